@@ -1,0 +1,78 @@
+"""The ``hyon`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hyon.errors import ScenarioError
+from hyon.loading import load_scenario
+from hyon.report import write_json
+
+
+def _summary(report: dict) -> str:
+    lines = [
+        f"fell: {report['fell']}" + (f" at {report['fall_time_s']:.3f} s ({report['fall_reason']})"
+                                     if report["fell"] else ""),
+        f"simulated {report['sim_time_s']:.2f} s in {report['wall_time_s']:.1f} s wall",
+    ]
+    if "max_com_horizontal_error_m" in report:
+        lines.append(f"CoM horizontal error: max {1e3 * report['max_com_horizontal_error_m']:.2f}"
+                     f" mm, final {1e3 * report['final_com_horizontal_error_m']:.2f} mm")
+        for foot, f in report["foot_force_z"].items():
+            lines.append(f"{foot}: vertical force measured {f['mean_measured_N']:.1f} N, "
+                         f"desired {f['mean_desired_N']:.1f} N, rms error "
+                         f"{f['rms_error_N']:.2f} N")
+    return "\n".join(lines)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from hyon.run import run
+
+    scenario = load_scenario(args.scenario, args.scenario_text)
+    path = Path(args.scenario)
+    for option in ("report", "graphviz"):
+        target = getattr(args, option)
+        if target and not Path(target).resolve().parent.is_dir():
+            raise ScenarioError(f"--{option} {target}: the folder does not exist")
+    result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
+                 progress=not args.quiet)
+    if args.graphviz:
+        Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=1))
+    if args.report:
+        write_json(args.report, result.report)
+    print(_summary(result.report))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hyon", description="Balance a simulated humanoid with passivity-based "
+        "optimal contact force control.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="simulate a scenario file")
+    run.add_argument("scenario", help="scenario YAML file, e.g. scenarios/stand.yaml")
+    run.add_argument("--scenario-text", default="{}",
+                     help="YAML layered over the scenario file, e.g. '{duration: 2}'")
+    run.add_argument("--report", metavar="FILE.json", help="write the run report as JSON")
+    run.add_argument("--graphviz", metavar="FILE.dot", help="write the systems diagram")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as e:
+        print(f"hyon: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hyon: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

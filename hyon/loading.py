@@ -1,0 +1,244 @@
+"""Loading scenario files, with errors a user can act on.
+
+The YAML is first checked against the schema (unknown keys, wrong types) so
+every mistake becomes one line naming the file, the key and the valid
+choices; only then does ``yaml_load_typed`` build the dataclasses.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import typing
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from hyon.errors import ScenarioError, choices
+from hyon.scenario import (
+    COLLISION_MODES,
+    CONTACT_MODELS,
+    DISCRETE_CONTACT_APPROXIMATIONS,
+    Scenario,
+)
+from systems.allocator import ALLOCATION_METHODS
+
+
+def _fields(schema) -> dict[str, typing.Any] | None:
+    """Field name -> type for dataclasses and Drake's bound config structs."""
+    if dc.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dc.fields(schema)}
+    drake_fields = getattr(schema, "__fields__", None)
+    if drake_fields is not None:
+        return {f.name: f.type for f in drake_fields}
+    return None
+
+
+_TYPE_NAMES = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
+
+
+def _check_node(node, schema, key: str, where: str) -> None:
+    """Raises ScenarioError for the first node that does not fit the schema."""
+    origin = typing.get_origin(schema)
+    args = typing.get_args(schema)
+    if origin is typing.Union:
+        if node is None and type(None) in args:
+            return
+        schema = next(a for a in args if a is not type(None))
+        return _check_node(node, schema, key, where)
+    label = key or "(top level)"
+    if origin in (list, typing.List):
+        if not isinstance(node, list):
+            raise ScenarioError(f"{where}: key '{label}' must be a list")
+        for i, item in enumerate(node):
+            _check_node(item, args[0], f"{key}[{i}]", where)
+        return
+    if origin in (dict, typing.Dict):
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{where}: key '{label}' must be a mapping")
+        for k, item in node.items():
+            _check_node(item, args[1], f"{key}.{k}" if key else str(k), where)
+        return
+    fields = _fields(schema)
+    if fields is not None:
+        if node is None:
+            return
+        if not isinstance(node, dict):
+            raise ScenarioError(
+                f"{where}: key '{label}' must be a mapping with keys: {choices(fields)}")
+        for k, item in node.items():
+            if k not in fields:
+                raise ScenarioError(
+                    f"{where}: unknown key '{f'{key}.{k}' if key else k}'; "
+                    f"valid keys{' of ' + repr(key) if key else ''}: {choices(fields)}")
+            _check_node(item, fields[k], f"{key}.{k}" if key else str(k), where)
+        return
+    if schema is float:
+        ok = isinstance(node, int | float) and not isinstance(node, bool)
+    elif schema is int:
+        ok = isinstance(node, int) and not isinstance(node, bool)
+    elif schema is bool:
+        ok = isinstance(node, bool)
+    elif schema is str:
+        ok = isinstance(node, str)
+    else:
+        ok = True
+    if not ok:
+        raise ScenarioError(
+            f"{where}: key '{label}' must be {_TYPE_NAMES.get(schema, schema)}, "
+            f"got {node!r}")
+
+
+def _parse_yaml(text: str, where: str):
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(e, "problem", None) or "malformed YAML"
+        raise ScenarioError(f"{where}: invalid YAML{at}: {problem}") from None
+    if data is None:
+        data = {}
+    _check_node(data, Scenario, "", where)
+    return data
+
+
+def _absolutize_paths(data: dict, folder: Path) -> dict:
+    """Relative model paths in a layer are relative to that layer's file."""
+    robot = data.get("robot")
+    if isinstance(robot, dict):
+        model = robot.get("model")
+        if isinstance(model, str) and model and "://" not in model:
+            robot["model"] = str((folder / model).resolve())
+        paths = robot.get("package_paths")
+        if isinstance(paths, list):
+            robot["package_paths"] = [str((folder / p).resolve()) if isinstance(p, str) else p
+                                      for p in paths]
+    return data
+
+
+def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, str]]:
+    """The file's YAML after the layers of its ``base_scenario`` chain."""
+    where = str(path)
+    if not path.is_file():
+        if chain:
+            raise ScenarioError(f"{chain[-1]}: key 'base_scenario': no such file {path}")
+        raise ScenarioError(f"{path}: no such scenario file")
+    if path.resolve() in chain:
+        raise ScenarioError(f"{where}: key 'base_scenario' makes a cycle")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{where}: cannot read: {e}") from None
+    data = _absolutize_paths(_parse_yaml(text, where), path.parent)
+    layers = []
+    base = data.pop("base_scenario", "")
+    if base:
+        layers = _file_layers(path.parent / base, (*chain, path.resolve()))
+    return [*layers, (data, where)]
+
+
+def load_scenario(filename: str | Path, scenario_text: str = "{}") -> Scenario:
+    """The scenario in ``filename`` (after its ``base_scenario``, if any) with
+    ``scenario_text`` (YAML) layered over it, validated. Raises ScenarioError
+    on any bad input."""
+    path = Path(filename)
+    layers = _file_layers(path)
+    text_data = _absolutize_paths(_parse_yaml(scenario_text, "--scenario-text"), Path.cwd())
+    text_data.pop("base_scenario", None)
+    layers.append((text_data, "--scenario-text"))
+    scenario = Scenario()
+    for data, where in layers:
+        try:
+            scenario = yaml_load_typed(schema=Scenario, data=yaml.safe_dump(data),
+                                       defaults=scenario)
+        except Exception as e:  # the schema check above should leave nothing here
+            raise ScenarioError(f"{where}: {' '.join(str(e).split())}") from None
+    validate_settings(scenario, str(path))
+    return scenario
+
+
+def _require(ok: bool, where: str, key: str, message: str) -> None:
+    if not ok:
+        raise ScenarioError(f"{where}: key '{key}' {message}")
+
+
+def _positive(value: float) -> bool:
+    return math.isfinite(value) and value > 0.0
+
+
+def _finite(values) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def validate_settings(scenario: Scenario, where: str) -> None:
+    """Checks that need no robot model (those come when it is loaded)."""
+    _require(_positive(scenario.duration), where, "duration",
+             f"must be a positive number of seconds, got {scenario.duration}")
+    pc = scenario.plant_config
+    _require(_positive(pc.time_step), where, "plant_config.time_step",
+             f"must be positive (a discrete plant), got {pc.time_step}")
+    _require(pc.contact_model in CONTACT_MODELS, where, "plant_config.contact_model",
+             f"is {pc.contact_model!r}; valid choices: {choices(CONTACT_MODELS)}")
+    _require(pc.discrete_contact_approximation in DISCRETE_CONTACT_APPROXIMATIONS, where,
+             "plant_config.discrete_contact_approximation",
+             f"is {pc.discrete_contact_approximation!r}; valid choices: "
+             f"{choices(DISCRETE_CONTACT_APPROXIMATIONS)}")
+    robot = scenario.robot
+    _require(bool(robot.model), where, "robot.model", "is required (a URDF or SDFormat file)")
+    _require(bool(robot.floating_base), where, "robot.floating_base",
+             "is required (the name of the base body)")
+    _require(robot.collision in COLLISION_MODES, where, "robot.collision",
+             f"is {robot.collision!r}; valid choices: {choices(COLLISION_MODES)}")
+    _require(_positive(robot.contact_sphere_radius), where, "robot.contact_sphere_radius",
+             "must be positive")
+    _require(len(robot.contacts) > 0, where, "robot.contacts",
+             "must list at least one contact body with its points")
+    for i, contact in enumerate(robot.contacts):
+        key = f"robot.contacts[{i}]"
+        _require(bool(contact.body), where, f"{key}.body", "is required")
+        _require(len(contact.points) > 0, where, f"{key}.points", "must not be empty")
+        for j, point in enumerate(contact.points):
+            _require(len(point.p_BS) == 3 and _finite(point.p_BS), where,
+                     f"{key}.points[{j}].p_BS", f"must be 3 finite numbers, got {point.p_BS}")
+    _require(len(robot.base_xy) == 2 and _finite(robot.base_xy), where, "robot.base_xy",
+             "must be 2 finite numbers")
+    _require(_finite(robot.initial_posture.values()), where, "robot.initial_posture",
+             "must hold finite angles")
+    for name, group in robot.joint_groups.items():
+        for attr in ("damping", "posture_stiffness"):
+            value = getattr(group, attr)
+            _require(math.isfinite(value) and value >= 0.0, where,
+                     f"robot.joint_groups.{name}.{attr}", f"must be >= 0, got {value}")
+    c = scenario.controller
+    _require(_positive(c.period), where, "controller.period", "must be positive")
+    _require(c.allocation in ALLOCATION_METHODS, where, "controller.allocation",
+             f"is {c.allocation!r}; valid choices: {choices(ALLOCATION_METHODS)}")
+    _require(_positive(c.friction_coefficient), where, "controller.friction_coefficient",
+             "must be positive")
+    _require(math.isfinite(c.cop_margin) and c.cop_margin >= 0.0, where,
+             "controller.cop_margin", "must be >= 0")
+    for attr in ("kp", "kd"):
+        value = getattr(c.balancer, attr)
+        _require(math.isfinite(value) and value >= 0.0, where,
+                 f"controller.balancer.{attr}", f"must be >= 0, got {value}")
+    bw = c.torque_servo.bandwidth_hz
+    _require(bw > 0.0 and not math.isnan(bw), where, "controller.torque_servo.bandwidth_hz",
+             f"must be positive (or .inf), got {bw}")
+    _require(_positive(scenario.ground.friction), where, "ground.friction", "must be positive")
+    for i, push in enumerate(scenario.pushes):
+        key = f"pushes[{i}]"
+        _require(bool(push.body), where, f"{key}.body", "is required")
+        _require(len(push.force) == 3 and _finite(push.force), where, f"{key}.force",
+                 "must be 3 finite numbers [N]")
+        _require(len(push.p_BQ) == 3 and _finite(push.p_BQ), where, f"{key}.p_BQ",
+                 "must be 3 finite numbers [m]")
+        _require(math.isfinite(push.start) and push.start >= 0.0, where, f"{key}.start",
+                 "must be >= 0")
+        _require(_positive(push.duration), where, f"{key}.duration", "must be positive")
+    r = scenario.report
+    _require(_positive(r.sample_period), where, "report.sample_period", "must be positive")
+    _require(math.isfinite(r.settle_time) and r.settle_time >= 0.0, where,
+             "report.settle_time", "must be >= 0")

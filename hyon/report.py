@@ -1,0 +1,75 @@
+"""The run report: what the physics did, from the monitor's log."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hyon.monitor import MonitorLayout
+
+
+def fall_time(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
+              height_fraction: float, max_tilt: float) -> tuple[float | None, str]:
+    """First sample time at which the robot counts as fallen, and why."""
+    if t.size == 0:
+        return None, ""
+    z0 = data[layout.com.start + 2, 0]
+    low = np.nonzero(data[layout.com.start + 2] < height_fraction * z0)[0]
+    rpy = data[layout.base_rpy]
+    tilt = np.nonzero(np.hypot(rpy[0], rpy[1]) > max_tilt)[0]
+    first = [(t[low[0]], "CoM height") if low.size else None,
+             (t[tilt[0]], "base tilt") if tilt.size else None]
+    first = [f for f in first if f is not None]
+    if not first:
+        return None, ""
+    when, why = min(first)
+    return float(when), why
+
+
+def balance_report(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
+                   foot_labels: list[str], settle_time: float) -> dict:
+    """CoM error and per-foot vertical force tracking from the logged signals."""
+    com_error = np.linalg.norm(data[layout.com][:2] - data[layout.support_center], axis=0)
+    settled = t >= min(settle_time, t[-1])
+    feet = {}
+    for i, label in enumerate(foot_labels):
+        measured = data[layout.measured_fz.start + i, settled]
+        desired = data[layout.desired_fz.start + i, settled]
+        err = measured - desired
+        feet[label] = {
+            "rms_error_N": float(np.sqrt(np.mean(err ** 2))),
+            "max_abs_error_N": float(np.max(np.abs(err))),
+            "max_relative_error": float(np.max(np.abs(err) / np.maximum(np.abs(desired),
+                                                                          1e-9))),
+            "mean_measured_N": float(np.mean(measured)),
+            "mean_desired_N": float(np.mean(desired)),
+        }
+    return {
+        "max_com_horizontal_error_m": float(com_error.max()),
+        "final_com_horizontal_error_m": float(com_error[-1]),
+        "min_com_height_m": float(data[layout.com.start + 2].min()),
+        "foot_force_z": feet,
+        "force_statistics_from_s": float(t[settled][0]),
+    }
+
+
+def write_json(path: str | Path, report: dict) -> None:
+    """Writes atomically: an existing file is replaced only by a complete one."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_finite_or_none(report), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def _finite_or_none(x):
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x

@@ -1,0 +1,87 @@
+"""Running a scenario: build, simulate with progress, report."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from hyon.report import balance_report, fall_time
+from hyon.scenario import Scenario
+from hyon.station import Station, make_station
+
+PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
+
+
+@dataclass
+class RunResult:
+    station: Station
+    report: dict
+
+
+def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
+        progress: bool = True, stop_on_fall: bool = True) -> RunResult:
+    """Simulates ``scenario`` and returns the station and the report."""
+    station = make_station(scenario, base_dir, where)
+    simulator = Simulator(station.diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    simulator.Initialize()
+    context = simulator.get_context()
+    log_context = station.log.GetMyContextFromRoot(context)
+    layout = station.monitor.layout
+    r = scenario.report
+
+    show = progress and scenario.duration > PROGRESS_AFTER_S
+    chunk = max(0.25, scenario.duration / 40.0)
+    wall_start = time.perf_counter()
+    fell_at, why, error = None, "", ""
+    t = 0.0
+    while t < scenario.duration:
+        t = min(scenario.duration, t + chunk)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as e:
+            fell_at, why = context.get_time(), "simulation failed"
+            error = " ".join(str(e).split())[:300]
+            break
+        if show:
+            _progress(t, scenario.duration, time.perf_counter() - wall_start)
+        log = station.log.GetLog(log_context)
+        if stop_on_fall and log.num_samples():
+            fell_at, why = fall_time(log.sample_times(), log.data(), layout,
+                                     r.fall_height_fraction, r.fall_tilt)
+            if fell_at is not None:
+                break
+    wall = time.perf_counter() - wall_start
+    if show:
+        sys.stderr.write("\n")
+    log = station.log.GetLog(log_context)
+    times, data = log.sample_times(), log.data()
+    if fell_at is None:
+        fell_at, why = fall_time(times, data, layout, r.fall_height_fraction, r.fall_tilt)
+    report = {
+        "fell": fell_at is not None,
+        "fall_time_s": fell_at,
+        "fall_reason": why,
+        "sim_time_s": float(context.get_time()),
+        "wall_time_s": wall,
+        "realtime_factor": float(context.get_time()) / wall if wall > 0 else None,
+        "mass_kg": station.mass,
+    }
+    if error:
+        report["error"] = error
+    if times.size:
+        report.update(balance_report(times, data, layout, station.robot.contact_labels,
+                                     r.settle_time))
+    return RunResult(station, report)
+
+
+def _progress(t: float, duration: float, wall: float) -> None:
+    width = 30
+    done = int(width * t / duration)
+    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] {t:6.2f}/{duration:.2f} s "
+                     f"sim, {wall:6.1f} s wall")
+    sys.stderr.flush()

@@ -1,0 +1,137 @@
+"""Diagram assembly: the simulated robot and the controller's stages.
+
+Always built in the same order: plant and scene graph, robot, ground,
+Finalize; the controller's own plant; the stages (each added by name);
+the wiring; the monitor and its log; visualisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from hyon.monitor import BalanceMonitor
+from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
+from hyon.scenario import Scenario
+from systems.allocator import Allocator
+from systems.balancer import Balancer
+from systems.cop_clamp import CopClamp
+from systems.kinematics import ContactKinematics
+from systems.pushes import PushSchedule, PushSource
+from systems.torque_mapping import TorqueMapping
+from systems.torque_servo import TorqueServo
+
+STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping",
+               "torque_servo", "pushes")
+
+
+@dataclass
+class Station:
+    diagram: Diagram
+    plant: MultibodyPlant
+    controller_plant: MultibodyPlant
+    robot: RobotInfo
+    mass: float
+    monitor: BalanceMonitor
+    log: VectorLogSink
+    stages: dict = field(default_factory=dict)
+
+    def stage(self, name: str):
+        return self.stages[name]
+
+
+def add_ground(plant: MultibodyPlant, friction: float) -> None:
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
+    world = plant.world_body()
+    plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", props)
+    plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.005]),
+                                 Box(4.0, 4.0, 0.01), "ground", [0.55, 0.55, 0.5, 1.0])
+
+
+def make_station(scenario: Scenario, base_dir: Path, where: str,
+                 builder: DiagramBuilder | None = None) -> Station:
+    """Builds the whole diagram. ``where`` names the scenario file in errors."""
+    builder = builder or DiagramBuilder()
+    robot_cfg = scenario.robot
+
+    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
+    instance = add_robot(plant, robot_cfg, base_dir, where, friction=scenario.ground.friction)
+    add_ground(plant, scenario.ground.friction)
+    check_push_bodies(plant, instance, scenario.pushes, where)
+    plant.Finalize()
+    robot = finalize_robot(plant, robot_cfg, instance, where)
+
+    # The controller believes in its own copy of the model.
+    controller_plant = MultibodyPlant(0.0)
+    controller_instance = add_robot(controller_plant, robot_cfg, base_dir, where)
+    controller_plant.Finalize()
+    finalize_robot(controller_plant, robot_cfg, controller_instance, where)
+    mass = controller_plant.CalcTotalMass(controller_plant.CreateDefaultContext(),
+                                          [controller_instance])
+    gravity = controller_plant.gravity_field().gravity_vector()
+
+    c = scenario.controller
+    kinematics = builder.AddNamedSystem("kinematics", ContactKinematics(
+        controller_plant, controller_instance, robot.contact_sets))
+    alpha = kinematics.num_contacts
+    balancer = builder.AddNamedSystem("balancer", Balancer(
+        mass, alpha, c.balancer.kp, c.balancer.kd))
+    cop_clamp = builder.AddNamedSystem("cop_clamp", CopClamp(
+        mass, gravity, alpha, c.cop_margin))
+    allocator = builder.AddNamedSystem("allocator", Allocator(
+        alpha, c.allocation, c.friction_coefficient))
+    torque_mapping = builder.AddNamedSystem("torque_mapping", TorqueMapping(
+        robot.damping, robot.posture_stiffness, robot.q0, alpha))
+    torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
+        robot.effort_limits, c.torque_servo.bandwidth_hz, c.period))
+    pushes = builder.AddNamedSystem("pushes", PushSource([
+        PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
+                     np.array(p.force), p.start, p.duration) for p in scenario.pushes]))
+
+    connect = builder.Connect
+    connect(plant.get_state_output_port(instance), kinematics.get_state_input_port())
+    for port in ("com_position", "com_velocity", "contact_positions"):
+        connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
+    connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
+    for port in ("com_position", "contact_positions"):
+        connect(kinematics.GetOutputPort(port), cop_clamp.GetInputPort(port))
+    connect(cop_clamp.get_desired_gaf_output_port(), allocator.get_desired_gaf_input_port())
+    connect(cop_clamp.get_desired_cop_output_port(), allocator.get_desired_cop_input_port())
+    connect(kinematics.get_contact_positions_output_port(),
+            allocator.get_contact_positions_input_port())
+    connect(allocator.get_contact_forces_output_port(),
+            torque_mapping.get_contact_forces_input_port())
+    for port in ("contact_jacobian", "joint_positions", "joint_velocities"):
+        connect(kinematics.GetOutputPort(port), torque_mapping.GetInputPort(port))
+    connect(torque_mapping.get_desired_torque_output_port(),
+            torque_servo.get_desired_torque_input_port())
+    connect(torque_servo.get_torque_output_port(), plant.get_actuation_input_port(instance))
+    connect(pushes.get_spatial_forces_output_port(),
+            plant.get_applied_spatial_force_input_port())
+
+    monitor = builder.AddNamedSystem("monitor", BalanceMonitor(
+        plant, robot, robot_cfg.floating_base, len(scenario.pushes)))
+    connect(plant.get_state_output_port(instance), monitor.GetInputPort("robot_state"))
+    connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
+    connect(allocator.get_contact_forces_output_port(), monitor.GetInputPort("contact_forces"))
+    connect(cop_clamp.get_desired_cop_output_port(), monitor.GetInputPort("desired_cop"))
+    connect(pushes.get_push_force_output_port(), monitor.GetInputPort("push_force"))
+    log = LogVectorOutput(monitor.get_output_port(), builder, scenario.report.sample_period)
+    log.set_name("monitor_log")
+
+    diagram = builder.Build()
+    diagram.set_name("hyon")
+    stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
+    return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages)

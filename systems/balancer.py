@@ -1,0 +1,79 @@
+"""Appendix D (D.7-D.8): the CoM balancer that produces the user force f_u.
+
+Sign convention (used by every stage): forces are those the robot applies to
+the ground, world frame, z up. The restoring force on the CoM is -f_u, so the
+paper's D.7-D.8 (written for the force acting on the CoM, per unit mass)
+
+    -f_u = -m (K_P e + K_D edot)
+
+gives f_u = m (K_P e + K_D edot), with e the horizontal offset of the CoM
+from the centre of the support points (the paper's balancing origin) and
+f_uz = 0. With the ZMP shift of D.6 the CoM error then obeys
+e'' + K_D e' + K_P e = 0 while the desired CoP stays inside the support.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+
+def support_center(p_WS: np.ndarray) -> np.ndarray:
+    """Horizontal centroid of the contact points (alpha x 3) -> (2,)."""
+    return p_WS[:, :2].mean(axis=0)
+
+
+def balancer_user_force(
+    p_WCm: np.ndarray,
+    v_WCm: np.ndarray,
+    p_target_xy: np.ndarray,
+    mass: float,
+    kp: float,
+    kd: float,
+) -> np.ndarray:
+    """f_u = m (K_P e + K_D edot), f_uz = 0 (D.7, D.8; sign as in the module doc)."""
+    e = p_WCm[:2] - p_target_xy
+    f_u = np.zeros(3)
+    f_u[:2] = mass * (kp * e + kd * v_WCm[:2])
+    return f_u
+
+
+class Balancer(LeafSystem):
+    """Inputs ``com_position``, ``com_velocity``, ``contact_positions``; output
+    ``user_force`` f_u. The gains are numeric parameters [K_P (1/s^2), K_D (1/s)]
+    of the Context, so they can be changed while running."""
+
+    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
+        super().__init__()
+        self._mass = float(mass)
+        self._gains_index = self.DeclareNumericParameter(BasicVector([kp, kd]))
+        self._com_position = self.DeclareVectorInputPort("com_position", 3)
+        self._com_velocity = self.DeclareVectorInputPort("com_velocity", 3)
+        self._contact_positions = self.DeclareVectorInputPort(
+            "contact_positions", 3 * num_contacts)
+        self._user_force = self.DeclareVectorOutputPort("user_force", 3, self._calc)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        kp, kd = context.get_numeric_parameter(self._gains_index).value()
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        output.SetFromVector(balancer_user_force(
+            self._com_position.Eval(context), self._com_velocity.Eval(context),
+            support_center(p_WS), self._mass, kp, kd))
+
+    def get_gains(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._gains_index).value().copy()
+
+    def set_gains(self, context, kp: float, kd: float) -> None:
+        context.get_mutable_numeric_parameter(self._gains_index).SetFromVector([kp, kd])
+
+    def get_com_position_input_port(self):
+        return self._com_position
+
+    def get_com_velocity_input_port(self):
+        return self._com_velocity
+
+    def get_contact_positions_input_port(self):
+        return self._contact_positions
+
+    def get_user_force_output_port(self):
+        return self._user_force

@@ -1,0 +1,101 @@
+"""Appendix D (D.6, D.9) with P3: desired GAF and desired CoP.
+
+P3 gravity compensation: f_P = f_u + M g (force on the ground, z up, so
+standing still f_P = [0, 0, -m g]).
+
+D.6, the simplified ZMP (rate of change of angular momentum ignored): the
+ground reaction -f_P must point from the CoP to the CoM, so relative to the
+CoM's ground projection the desired ZMP sits at
+
+    Delta_xy = -h f_Pxy / f_Pz,         h = z_C - z_ground
+
+which is the paper's x'_P = z_P f_ux / (m g + f_uz), z_P = -z_C, in this sign
+convention. Without this shift the horizontal balancing force leaves a moment
+about the CoM and the robot topples.
+
+D.9: if that ZMP leaves the support polygon (shrunk by a margin), the
+horizontal GAF is scaled down until the ZMP lies on the boundary; that point
+is the desired CoP r_P. If the CoM's projection itself is outside, r_P is the
+polygon's nearest point and the horizontal GAF is zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from systems import support_polygon as sp
+from systems.leaf_utils import declare_cached
+
+
+def desired_gaf_and_cop(
+    f_u: np.ndarray,
+    p_WCm: np.ndarray,
+    p_WS: np.ndarray,
+    mass: float,
+    gravity: np.ndarray,
+    margin: float,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Returns (f_P, r_P, s): desired GAF, desired CoP [x, y, z_ground] and the
+    fraction s in [0, 1] of the horizontal GAF kept by the clamp."""
+    f_P = f_u + mass * gravity  # P3
+    z_ground = float(p_WS[:, 2].mean())
+    h = float(p_WCm[2]) - z_ground
+    polygon = sp.shrink(sp.convex_hull(p_WS[:, :2]), margin)
+    c = (float(p_WCm[0]), float(p_WCm[1]))
+    if f_P[2] >= 0.0 or not sp.contains(polygon, c):
+        x, y = sp.nearest_point(polygon, c)
+        f_P = np.array([0.0, 0.0, min(f_P[2], 0.0)])
+        return f_P, np.array([x, y, z_ground]), 0.0
+    delta = (-h * f_P[0] / f_P[2], -h * f_P[1] / f_P[2])  # D.6
+    s = sp.ray_exit_fraction(polygon, c, delta)  # D.9
+    f_P[:2] *= s
+    return f_P, np.array([c[0] + s * delta[0], c[1] + s * delta[1], z_ground]), s
+
+
+class CopClamp(LeafSystem):
+    """Inputs ``user_force``, ``com_position``, ``contact_positions``; outputs
+    ``desired_gaf`` f_P (3) and ``desired_cop`` r_P (3, on the mean contact
+    height)."""
+
+    def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
+                 margin: float):
+        super().__init__()
+        self._mass = float(mass)
+        self._gravity = np.asarray(gravity, dtype=float).copy()
+        self._margin = float(margin)
+        self._user_force = self.DeclareVectorInputPort("user_force", 3)
+        self._com_position = self.DeclareVectorInputPort("com_position", 3)
+        self._contact_positions = self.DeclareVectorInputPort(
+            "contact_positions", 3 * num_contacts)
+        cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0),
+                               self._calc, {self.all_input_ports_ticket()})
+        deps = {cache.ticket()}
+        self._desired_gaf = self.DeclareVectorOutputPort(
+            "desired_gaf", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
+            prerequisites_of_calc=deps)
+        self._desired_cop = self.DeclareVectorOutputPort(
+            "desired_cop", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[1]),
+            prerequisites_of_calc=deps)
+
+    def _calc(self, context) -> tuple[np.ndarray, np.ndarray, float]:
+        return desired_gaf_and_cop(
+            self._user_force.Eval(context), self._com_position.Eval(context),
+            self._contact_positions.Eval(context).reshape(-1, 3),
+            self._mass, self._gravity, self._margin)
+
+    def get_user_force_input_port(self):
+        return self._user_force
+
+    def get_com_position_input_port(self):
+        return self._com_position
+
+    def get_contact_positions_input_port(self):
+        return self._contact_positions
+
+    def get_desired_gaf_output_port(self):
+        return self._desired_gaf
+
+    def get_desired_cop_output_port(self):
+        return self._desired_cop
+

@@ -1,0 +1,159 @@
+"""P1: whole-body kinematics for the contact force controller.
+
+From the robot's state this stage computes, once per tick, the centre of mass
+(CoM) position and velocity, the preset contact points' world positions and the
+multi-contact Jacobian
+
+    J_S = d(r_S - r_C)/dq        (3 alpha x n, joint columns only)
+
+i.e. each point's translational Jacobian minus the CoM Jacobian, both expressed
+in the world frame W, with the floating base's columns dropped. It maps forces
+the robot applies at the contact points to the joint torques producing them
+with the feet held still.
+
+The stage owns its own (controller) MultibodyPlant and Context, so the model it
+believes in may differ from the simulated one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from systems.leaf_utils import declare_cached
+
+
+@dataclass(frozen=True)
+class ContactSet:
+    """Preset contact points p_BS (k x 3) fixed on one body."""
+
+    body: str
+    p_BS: np.ndarray
+
+
+@dataclass
+class KinematicsFrame:
+    """Everything the downstream stages need, computed once per tick."""
+
+    p_WCm: np.ndarray  # (3,)
+    v_WCm: np.ndarray  # (3,)
+    p_WS: np.ndarray  # (alpha, 3)
+    J_S: np.ndarray  # (3 alpha, n)
+    q: np.ndarray  # (n,) actuated joint positions
+    qdot: np.ndarray  # (n,) actuated joint velocities
+
+
+def multi_contact_jacobian(
+    J_WS: np.ndarray, J_WCm: np.ndarray, joint_velocity_indices: np.ndarray
+) -> np.ndarray:
+    """J_S = J_WS - J_WCm per point, joint columns only (P1).
+
+    J_WS is (3 alpha x nv), J_WCm is (3 x nv); the result is (3 alpha x n).
+    """
+    alpha = J_WS.shape[0] // 3
+    J = J_WS.reshape(alpha, 3, -1) - J_WCm[np.newaxis]
+    return J.reshape(3 * alpha, -1)[:, joint_velocity_indices]
+
+
+class ContactKinematics(LeafSystem):
+    """Input ``state`` [q; v] of the robot. Outputs ``com_position``,
+    ``com_velocity``, ``contact_positions`` (3 alpha, point-major),
+    ``contact_jacobian`` (abstract ndarray 3 alpha x n), ``joint_positions``
+    and ``joint_velocities`` (n, actuator order)."""
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        model_instance: ModelInstanceIndex,
+        contact_sets: list[ContactSet],
+    ):
+        super().__init__()
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._instances = [model_instance]
+        self._frames = [plant.GetBodyByName(c.body, model_instance).body_frame()
+                        for c in contact_sets]
+        self._p_BS = [np.asarray(c.p_BS, dtype=float).T.copy() for c in contact_sets]
+        self._W = plant.world_frame()
+        actuators = [plant.get_joint_actuator(i)
+                     for i in plant.GetJointActuatorIndices(model_instance)]
+        joints = [a.joint() for a in actuators]
+        self._q_index = np.array([j.position_start() for j in joints])
+        self._v_index = np.array([j.velocity_start() for j in joints])
+        n = len(joints)
+        alpha = sum(p.shape[1] for p in self._p_BS)
+        self.num_joints = n
+        self.num_contacts = alpha
+
+        nx = plant.num_positions(model_instance) + plant.num_velocities(model_instance)
+        self._state_port = self.DeclareVectorInputPort("state", nx)
+        empty = KinematicsFrame(np.zeros(3), np.zeros(3), np.zeros((alpha, 3)),
+                                np.zeros((3 * alpha, n)), np.zeros(n), np.zeros(n))
+        cache = declare_cached(self, "kinematics", empty, self._calc_frame,
+                               {self._state_port.ticket()})
+        deps = {cache.ticket()}
+
+        def vector_port(name: str, size: int, getter):
+            def calc(context, output: BasicVector):
+                output.SetFromVector(getter(cache.Eval(context)))
+            return self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=deps)
+
+        self._com_position = vector_port("com_position", 3, lambda k: k.p_WCm)
+        self._com_velocity = vector_port("com_velocity", 3, lambda k: k.v_WCm)
+        self._contact_positions = vector_port(
+            "contact_positions", 3 * alpha, lambda k: k.p_WS.reshape(-1))
+        self._joint_positions = vector_port("joint_positions", n, lambda k: k.q)
+        self._joint_velocities = vector_port("joint_velocities", n, lambda k: k.qdot)
+        self._contact_jacobian = self.DeclareAbstractOutputPort(
+            "contact_jacobian",
+            lambda: AbstractValue.Make(np.zeros((3 * alpha, n))),
+            lambda context, output: output.set_value(cache.Eval(context).J_S),
+            prerequisites_of_calc=deps,
+        )
+
+    def _calc_frame(self, context) -> KinematicsFrame:
+        plant, ctx, W = self._plant, self._plant_context, self._W
+        x = self._state_port.Eval(context)
+        plant.SetPositionsAndVelocities(ctx, x)
+        nq = plant.num_positions()
+        q, v = x[:nq], x[nq:]
+        p_WCm = plant.CalcCenterOfMassPositionInWorld(ctx, self._instances)
+        v_WCm = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx, self._instances)
+        J_WCm = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            ctx, self._instances, JacobianWrtVariable.kV, W, W)
+        p_WS = []
+        J_WS = []
+        for frame, p_BS in zip(self._frames, self._p_BS, strict=True):
+            p_WS.append(plant.CalcPointsPositions(ctx, frame, p_BS, W).T)
+            J_WS.append(plant.CalcJacobianTranslationalVelocity(
+                ctx, JacobianWrtVariable.kV, frame, p_BS, W, W))
+        return KinematicsFrame(
+            p_WCm=p_WCm, v_WCm=v_WCm, p_WS=np.vstack(p_WS),
+            J_S=multi_contact_jacobian(np.vstack(J_WS), J_WCm, self._v_index),
+            q=q[self._q_index], qdot=v[self._v_index])
+
+    def get_state_input_port(self):
+        return self._state_port
+
+    def get_com_position_output_port(self):
+        return self._com_position
+
+    def get_com_velocity_output_port(self):
+        return self._com_velocity
+
+    def get_contact_positions_output_port(self):
+        return self._contact_positions
+
+    def get_contact_jacobian_output_port(self):
+        return self._contact_jacobian
+
+    def get_joint_positions_output_port(self):
+        return self._joint_positions
+
+    def get_joint_velocities_output_port(self):
+        return self._joint_velocities

@@ -1,0 +1,31 @@
+"""Small helpers shared by the stages' LeafSystems."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
+
+
+def declare_cached(
+    system: LeafSystem,
+    description: str,
+    model_value: Any,
+    calc: Callable[[Any], Any],
+    prerequisites: set,
+) -> CacheEntry:
+    """A cache entry holding the Python object ``calc(context)``, recomputed
+    only when one of ``prerequisites`` changes. Several output ports can then
+    share one computation per tick."""
+
+    def fill(context, value) -> None:
+        value.set_value(calc(context))
+
+    return system.DeclareCacheEntry(
+        description=description,
+        value_producer=ValueProducer(allocate=AbstractValue.Make(model_value).Clone,
+                                     calc=fill),
+        prerequisites_of_calc=prerequisites,
+    )
