@@ -49,13 +49,13 @@ def _check_node(node, schema, key: str, where: str) -> None:
         schema = next(a for a in args if a is not type(None))
         return _check_node(node, schema, key, where)
     label = key or "(top level)"
-    if origin in (list, typing.List):
+    if origin in (list, list):
         if not isinstance(node, list):
             raise ScenarioError(f"{where}: key '{label}' must be a list")
         for i, item in enumerate(node):
             _check_node(item, args[0], f"{key}[{i}]", where)
         return
-    if origin in (dict, typing.Dict):
+    if origin in (dict, dict):
         if not isinstance(node, dict):
             raise ScenarioError(f"{where}: key '{label}' must be a mapping")
         for k, item in node.items():

@@ -8,7 +8,6 @@ pushes and the duration. Drake's own ``SimulatorConfig`` and
 
 
 import dataclasses as dc
-import typing
 
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
@@ -21,7 +20,7 @@ class ContactPoint:
     # Used for reports and visualisation, e.g. "front_outer".
     name: str = ""
     # Position of the point in the body frame [m].
-    p_BS: typing.List[float] = dc.field(default_factory=list)
+    p_BS: list[float] = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -31,14 +30,14 @@ class ContactBody:
     # Label used in reports (e.g. "left_foot"); defaults to the body name.
     name: str = ""
     body: str = ""
-    points: typing.List[ContactPoint] = dc.field(default_factory=list)
+    points: list[ContactPoint] = dc.field(default_factory=list)
 
 
 @dc.dataclass
 class JointGroup:
     """Joints sharing the controller's damping and posture stiffness."""
 
-    joints: typing.List[str] = dc.field(default_factory=list)
+    joints: list[str] = dc.field(default_factory=list)
     # Damping injection D of eq (25) [N m s/rad].
     damping: float = 0.0
     # Weak stiffness toward the initial posture [N m/rad] (see torque_mapping).
@@ -52,21 +51,21 @@ class Robot:
     # the scenario and in ``package_paths``.
     model: str = ""
     # Extra folders searched for package.xml files (relative to the scenario).
-    package_paths: typing.List[str] = dc.field(default_factory=list)
+    package_paths: list[str] = dc.field(default_factory=list)
     # The body that floats freely (the base).
     floating_base: str = ""
     # "contact_points": drop the model's collision geometry and put a small
     # sphere at every contact point. "model": keep the model's own geometry.
     collision: str = "contact_points"
     contact_sphere_radius: float = 0.005
-    contacts: typing.List[ContactBody] = dc.field(default_factory=list)
+    contacts: list[ContactBody] = dc.field(default_factory=list)
     # Initial joint angles [rad] by joint name; unnamed joints start at 0.
-    initial_posture: typing.Dict[str, float] = dc.field(default_factory=dict)
+    initial_posture: dict[str, float] = dc.field(default_factory=dict)
     # Base yaw [rad] and horizontal position [m]; its height is chosen so the
     # lowest contact geometry touches the ground.
-    base_xy: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    base_xy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
     base_yaw: float = 0.0
-    joint_groups: typing.Dict[str, JointGroup] = dc.field(default_factory=dict)
+    joint_groups: dict[str, JointGroup] = dc.field(default_factory=dict)
     # Effort limit [N m] of the actuators added when the model declares none.
     default_effort_limit: float = 200.0
 
@@ -104,9 +103,9 @@ class Push:
 
     body: str = ""
     # Point of application in the body frame [m].
-    p_BQ: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    p_BQ: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
     # Force in the world frame [N].
-    force: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
     start: float = 0.0
     duration: float = 0.0
 
@@ -145,7 +144,7 @@ class Scenario:
     robot: Robot = dc.field(default_factory=Robot)
     controller: Controller = dc.field(default_factory=Controller)
     ground: Ground = dc.field(default_factory=Ground)
-    pushes: typing.List[Push] = dc.field(default_factory=list)
+    pushes: list[Push] = dc.field(default_factory=list)
     report: Report = dc.field(default_factory=Report)
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties
+from pydrake.geometry import AddContactMaterial, Box, ProximityProperties
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
@@ -55,7 +55,10 @@ def add_ground(plant: MultibodyPlant, friction: float) -> None:
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
     world = plant.world_body()
-    plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", props)
+    # A thick box rather than a HalfSpace: same contact, and no warning from
+    # the deformable-contact engine, which does not support half spaces.
+    X_WG = RigidTransform([0.0, 0.0, -0.5])
+    plant.RegisterCollisionGeometry(world, X_WG, Box(20.0, 20.0, 1.0), "ground", props)
     plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.005]),
                                  Box(4.0, 4.0, 0.01), "ground", [0.55, 0.55, 0.5, 1.0])
 

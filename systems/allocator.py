@@ -8,7 +8,7 @@ the same objective constrained to push-only forces inside a friction pyramid
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from systems.allocation import (
     AllocationKind,

@@ -22,7 +22,7 @@ polygon's nearest point and the horizontal GAF is zero.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from systems import support_polygon as sp
 from systems.leaf_utils import declare_cached

@@ -63,6 +63,9 @@ class TorqueMapping(LeafSystem):
     def set_damping(self, context, damping: np.ndarray) -> None:
         context.get_mutable_numeric_parameter(self._damping).SetFromVector(damping)
 
+    def set_posture_stiffness(self, context, stiffness: np.ndarray) -> None:
+        context.get_mutable_numeric_parameter(self._stiffness).SetFromVector(stiffness)
+
     def get_damping(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._damping).value().copy()
 

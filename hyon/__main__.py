@@ -1,0 +1,5 @@
+import sys
+
+from hyon.cli import main
+
+sys.exit(main())
