@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
+from hyon.logs import check_log_path, write_log
 from hyon.report import write_json
 
 
@@ -32,17 +34,28 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario, args.scenario_text)
     path = Path(args.scenario)
-    for option in ("report", "graphviz"):
+    for option in ("report", "graphviz", "plot"):
         target = getattr(args, option)
         if target and not Path(target).resolve().parent.is_dir():
             raise ScenarioError(f"--{option} {target}: the folder does not exist")
+    for target in args.log or []:
+        check_log_path(target)
+    viewer = viewer_for(args)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
-                 progress=not args.quiet)
+                 progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
     if args.graphviz:
         Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=1))
     if args.report:
         write_json(args.report, result.report)
+    for target in args.log or []:
+        write_log(target, result.log)
+    if args.plot:
+        from hyon.plots import write_plot
+
+        write_plot(args.plot, result.log, title=path.name)
     print(_summary(result.report))
+    if viewer is not None:
+        finish_viewer(viewer, args)
     return 0
 
 
@@ -57,8 +70,21 @@ def build_parser() -> argparse.ArgumentParser:
                      help="YAML layered over the scenario file, e.g. '{duration: 2}'")
     run.add_argument("--report", metavar="FILE.json", help="write the run report as JSON")
     run.add_argument("--graphviz", metavar="FILE.dot", help="write the systems diagram")
+    run.add_argument("--log", metavar="FILE.npz", action="append",
+                     help="write every logged signal (.npz or .csv; may be repeated)")
+    run.add_argument("--plot", metavar="FILE.png", help="write the Fig. 6 style figure")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)
+    from hyon.sweep import register as register_sweep_commands
+
+    register_sweep_commands(sub)  # hyon sweep, hyon recovery-map
+    from hyon.diagram import register as register_diagram_command
+
+    register_diagram_command(sub)  # hyon diagram
+    from hyon.results import add_parser as register_results_command
+
+    register_results_command(sub)  # hyon results
     return parser
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -17,9 +18,11 @@ from pydrake.common.yaml import yaml_load_typed
 
 from hyon.errors import ScenarioError, choices
 from hyon.scenario import (
+    BASE_ANGLES,
     COLLISION_MODES,
     CONTACT_MODELS,
     DISCRETE_CONTACT_APPROXIMATIONS,
+    PLOT_AXES,
     Scenario,
 )
 from systems.allocator import ALLOCATION_METHODS
@@ -91,9 +94,21 @@ def _check_node(node, schema, key: str, where: str) -> None:
             f"got {node!r}")
 
 
+class _Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading floats as YAML 1.2 (and Drake) do:
+    ``21.0e6`` and ``1e-3`` are numbers, not strings."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$"
+               r"|^[-+]?\.(inf|Inf|INF)$|^\.(nan|NaN|NAN)$"),
+    list("-+0123456789."))
+
+
 def _parse_yaml(text: str, where: str):
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 (a safe loader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -140,15 +155,16 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
     return [*layers, (data, where)]
 
 
-def load_scenario(filename: str | Path, scenario_text: str = "{}") -> Scenario:
+def load_scenario(filename: str | Path, scenario_text: str = "{}",
+                  text_where: str = "--scenario-text") -> Scenario:
     """The scenario in ``filename`` (after its ``base_scenario``, if any) with
     ``scenario_text`` (YAML) layered over it, validated. Raises ScenarioError
-    on any bad input."""
+    on any bad input; ``text_where`` names the text in its messages."""
     path = Path(filename)
     layers = _file_layers(path)
-    text_data = _absolutize_paths(_parse_yaml(scenario_text, "--scenario-text"), Path.cwd())
+    text_data = _absolutize_paths(_parse_yaml(scenario_text, text_where), Path.cwd())
     text_data.pop("base_scenario", None)
-    layers.append((text_data, "--scenario-text"))
+    layers.append((text_data, text_where))
     scenario = Scenario()
     for data, where in layers:
         try:
@@ -242,3 +258,16 @@ def validate_settings(scenario: Scenario, where: str) -> None:
     _require(_positive(r.sample_period), where, "report.sample_period", "must be positive")
     _require(math.isfinite(r.settle_time) and r.settle_time >= 0.0, where,
              "report.settle_time", "must be >= 0")
+    _require(_positive(r.settle_tolerance), where, "report.settle_tolerance",
+             "must be positive [m]")
+    for i, step in enumerate(scenario.ground.steps):
+        key = f"ground.steps[{i}]"
+        _require(len(step.center) == 3 and _finite(step.center), where, f"{key}.center",
+                 "must be 3 finite numbers [m]")
+        _require(len(step.size) == 3 and all(_positive(v) for v in step.size), where,
+                 f"{key}.size", "must be 3 positive numbers [m]")
+    plot = scenario.plot
+    _require(plot.axis in PLOT_AXES, where, "plot.axis",
+             f"is {plot.axis!r}; valid choices: {choices(PLOT_AXES)}")
+    _require(plot.base_angle in BASE_ANGLES, where, "plot.base_angle",
+             f"is {plot.base_angle!r}; valid choices: {choices(BASE_ANGLES)}")

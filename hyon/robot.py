@@ -41,7 +41,10 @@ class RobotInfo:
     q0: np.ndarray
     damping: np.ndarray
     posture_stiffness: np.ndarray
-    effort_limits: np.ndarray
+    tau_max: np.ndarray  # stall torque of each actuator [N m]
+    qdot_max: np.ndarray  # no-load speed [rad/s] (inf: not limited)
+    friction: np.ndarray  # actuator viscous friction [N m s/rad]
+    velocity_indices: np.ndarray  # of each actuated joint in the robot state [q; v]
 
 
 def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
@@ -194,7 +197,8 @@ def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> No
                                 f"{push.body!r}; valid choices: {choices(bodies)}")
 
 
-def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str) -> RobotInfo:
+def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
+                   supply_pressure: float = 21.0e6) -> RobotInfo:
     """After Finalize: the floating base's default pose (feet on the ground)
     and the robot's actuator-ordered tables."""
     base = plant.GetBodyByName(robot.floating_base, instance)
@@ -208,8 +212,11 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str) ->
 
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(instance)]
     joint_names = [a.joint().name() for a in actuators]
-    damping = np.zeros(len(actuators))
-    stiffness = np.zeros(len(actuators))
+    n = len(actuators)
+    damping, stiffness, friction = np.zeros(n), np.zeros(n), np.zeros(n)
+    tau_max = np.array([a.effort_limit() for a in actuators])
+    tau_max[~np.isfinite(tau_max)] = robot.default_effort_limit
+    qdot_max = np.full(n, np.inf)
     index = {name: i for i, name in enumerate(joint_names)}
     for group_name, group in robot.joint_groups.items():
         for name in group.joints:
@@ -217,17 +224,29 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str) ->
                 raise ScenarioError(
                     f"{where}: key 'robot.joint_groups.{group_name}.joints': joint {name!r} "
                     f"has no actuator; valid choices: {choices(joint_names)}")
-            damping[index[name]] = group.damping
-            stiffness[index[name]] = group.posture_stiffness
+            i = index[name]
+            damping[i] = group.damping
+            stiffness[i] = group.posture_stiffness
+            cylinder = group.actuator
+            lever = cylinder.piston_area * cylinder.moment_arm  # [m^3]
+            if lever > 0.0:
+                tau_max[i] = supply_pressure * lever
+                if cylinder.valve_flow > 0.0:
+                    qdot_max[i] = cylinder.valve_flow / lever
+            friction[i] = cylinder.viscous_friction
     q0 = np.array([a.joint().default_positions()[0] for a in actuators])
-    limits = np.array([a.effort_limit() for a in actuators])
-    limits[~np.isfinite(limits)] = robot.default_effort_limit
+    velocities = sorted(v for j in plant.GetJointIndices(instance)
+                        for v in range(plant.get_joint(j).velocity_start(),
+                                       plant.get_joint(j).velocity_start()
+                                       + plant.get_joint(j).num_velocities()))
+    in_state = {v: plant.num_positions(instance) + i for i, v in enumerate(velocities)}
+    velocity_indices = np.array([in_state[a.joint().velocity_start()] for a in actuators])
     labels = [c.name or c.body for c in robot.contacts]
     point_labels = [f"{label}/{p.name or i}" for label, c in zip(labels, robot.contacts,
                                                                  strict=True)
                     for i, p in enumerate(c.points)]
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
-                     damping, stiffness, limits)
+                     damping, stiffness, tau_max, qdot_max, friction, velocity_indices)
 
 
 def _standing_base_pose(plant, robot: Robot, instance, base, contact_sets) -> RigidTransform:

@@ -7,8 +7,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from hyon.experiments import experiment_report
+from hyon.live import Viewer
+from hyon.logs import RunLog, collect_log
 from hyon.report import balance_report, fall_time
 from hyon.scenario import Scenario
 from hyon.station import Station, make_station
@@ -20,14 +24,21 @@ PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
 class RunResult:
     station: Station
     report: dict
+    log: RunLog | None = None  # every logged signal by name (hyon.logs)
 
 
 def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
-        progress: bool = True, stop_on_fall: bool = True) -> RunResult:
-    """Simulates ``scenario`` and returns the station and the report."""
-    station = make_station(scenario, base_dir, where)
+        progress: bool = True, stop_on_fall: bool = True,
+        viewer: Viewer | None = None) -> RunResult:
+    """Simulates ``scenario`` and returns the station and the report;
+    ``viewer`` shows it in Meshcat (hyon.live)."""
+    station = make_station(scenario, base_dir, where, viewer=viewer)
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
+    station.diagram.SetRandomContext(simulator.get_mutable_context(),
+                                     RandomGenerator(scenario.random_seed))
+    if viewer is not None:
+        viewer.prepare(simulator, station)
     simulator.Initialize()
     context = simulator.get_context()
     log_context = station.log.GetMyContextFromRoot(context)
@@ -76,7 +87,9 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if times.size:
         report.update(balance_report(times, data, layout, station.robot.contact_labels,
                                      r.settle_time))
-    return RunResult(station, report)
+    run_log = collect_log(station, context, scenario)
+    report.update(experiment_report(run_log))
+    return RunResult(station, report, run_log)
 
 
 def _progress(t: float, duration: float, wall: float) -> None:

@@ -34,14 +34,28 @@ class ContactBody:
 
 
 @dc.dataclass
+class HydraulicActuator:
+    """The joint's hydraulic cylinder. With piston_area or moment_arm 0 the
+    stall torque is the model's effort limit; with valve_flow 0 the speed is
+    not limited."""
+
+    piston_area: float = 0.0  # [m^2]
+    moment_arm: float = 0.0  # [m]
+    # Rated valve flow at full opening [m^3/s]: the no-load speed is Q / (A r).
+    valve_flow: float = 0.0
+    viscous_friction: float = 0.0  # [N m s/rad]
+
+
+@dc.dataclass
 class JointGroup:
-    """Joints sharing the controller's damping and posture stiffness."""
+    """Joints sharing the controller's damping, posture stiffness and actuator."""
 
     joints: list[str] = dc.field(default_factory=list)
     # Damping injection D of eq (25) [N m s/rad].
     damping: float = 0.0
     # Weak stiffness toward the initial posture [N m/rad] (see torque_mapping).
     posture_stiffness: float = 0.0
+    actuator: HydraulicActuator = dc.field(default_factory=HydraulicActuator)
 
 
 @dc.dataclass
@@ -80,8 +94,16 @@ class Balancer:
 
 @dc.dataclass
 class TorqueServo:
+    """The hydraulic torque loops (see systems/torque_servo.py)."""
+
     # First-order torque-loop bandwidth [Hz]; .inf for an ideal servo.
     bandwidth_hz: float = 50.0
+    # Transport delay of the command [control ticks].
+    delay_ticks: int = 0
+    # Supply pressure [Pa] (the paper's robot: up to 21 MPa).
+    supply_pressure: float = 21.0e6
+    # Standard deviation of the torque-sensor noise [N m].
+    sensor_noise: float = 0.0
 
 
 @dc.dataclass
@@ -111,8 +133,20 @@ class Push:
 
 
 @dc.dataclass
+class GroundStep:
+    """A box on the ground (e.g. a step), registered for collision and visual."""
+
+    # Centre of the box in the world frame [m].
+    center: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.01])
+    # Edge lengths [m].
+    size: list[float] = dc.field(default_factory=lambda: [0.1, 0.1, 0.02])
+
+
+@dc.dataclass
 class Ground:
     friction: float = 1.0
+    # Extra boxes on the flat ground (uneven ground, appendix C).
+    steps: list[GroundStep] = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -126,6 +160,22 @@ class Report:
     # floating base tilted more than ``fall_tilt`` [rad].
     fall_height_fraction: float = 0.8
     fall_tilt: float = 0.785
+    # A push has settled once the CoM's horizontal error stays below this [m].
+    settle_tolerance: float = 0.005
+
+
+@dc.dataclass
+class Plot:
+    """What the Fig. 6 style figure (``--plot``) shows, in the robot's names."""
+
+    # Horizontal axis of the CoP / CoM panel: "x" or "y" (the paper: y).
+    axis: str = "y"
+    # Base angle beside the torso joints: "roll", "pitch" or "yaw".
+    base_angle: str = "roll"
+    # Joints beside the base angle (the paper: torso flexion).
+    torso_joints: list[str] = dc.field(default_factory=list)
+    # Joints of the third panel (the paper: hip ab/adduction).
+    hip_joints: list[str] = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -134,6 +184,8 @@ class Scenario:
 
     # A scenario file (relative to this one) that this file's keys override.
     base_scenario: str = ""
+    # Seed of every random element (sensor noise); runs are reproducible.
+    random_seed: int = 0
     # Simulated time [s].
     duration: float = 10.0
     simulator_config: SimulatorConfig = dc.field(
@@ -146,11 +198,14 @@ class Scenario:
     ground: Ground = dc.field(default_factory=Ground)
     pushes: list[Push] = dc.field(default_factory=list)
     report: Report = dc.field(default_factory=Report)
+    plot: Plot = dc.field(default_factory=Plot)
 
 
 COLLISION_MODES = ("contact_points", "model")
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged", "")
+PLOT_AXES = ("x", "y")
+BASE_ANGLES = ("roll", "pitch", "yaw")
 
 
 

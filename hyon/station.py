@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common import RandomDistribution
 from pydrake.geometry import AddContactMaterial, Box, ProximityProperties
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
@@ -19,11 +20,20 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    Gain,
+    LogVectorOutput,
+    MatrixGain,
+    RandomSource,
+    VectorLogSink,
+)
 
+from hyon.live import Viewer
 from hyon.monitor import BalanceMonitor
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
-from hyon.scenario import Scenario
+from hyon.scenario import GroundStep, Scenario
+from hyon.signals import RobotSignals, check_plot_joints
 from systems.allocator import Allocator
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
@@ -46,12 +56,16 @@ class Station:
     monitor: BalanceMonitor
     log: VectorLogSink
     stages: dict = field(default_factory=dict)
+    # Joint angles, delivered torques, pushed points, soles (hyon.signals).
+    signals: RobotSignals | None = None
+    signals_log: VectorLogSink | None = None
 
     def stage(self, name: str):
         return self.stages[name]
 
 
-def add_ground(plant: MultibodyPlant, friction: float) -> None:
+def add_ground(plant: MultibodyPlant, friction: float,
+               steps: list[GroundStep] | None = None) -> None:
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
     world = plant.world_body()
@@ -61,20 +75,50 @@ def add_ground(plant: MultibodyPlant, friction: float) -> None:
     plant.RegisterCollisionGeometry(world, X_WG, Box(20.0, 20.0, 1.0), "ground", props)
     plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.005]),
                                  Box(4.0, 4.0, 0.01), "ground", [0.55, 0.55, 0.5, 1.0])
+    for i, step in enumerate(steps or []):
+        X_WStep, box = RigidTransform(np.array(step.center)), Box(*step.size)
+        plant.RegisterCollisionGeometry(world, X_WStep, box, f"step_{i}", props)
+        plant.RegisterVisualGeometry(world, X_WStep, box, f"step_{i}", [0.45, 0.4, 0.35, 1.0])
+
+
+def _connect_servo_sensors(builder, plant, instance, robot: RobotInfo, servo: TorqueServo,
+                           noise_std: float, period: float) -> None:
+    """The servo's own sensors, in Drake's C++ systems: the true joint
+    velocities picked out of the plant state, and torque-sensor noise."""
+    n = len(robot.joint_names)
+    nx = plant.num_positions(instance) + plant.num_velocities(instance)
+    select = np.zeros((n, nx))
+    select[np.arange(n), robot.velocity_indices] = 1.0
+    picker = builder.AddNamedSystem("servo_joint_velocities", MatrixGain(select))
+    builder.Connect(plant.get_state_output_port(instance), picker.get_input_port())
+    builder.Connect(picker.get_output_port(), servo.get_joint_velocities_input_port())
+    if noise_std > 0.0:
+        source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
+            RandomDistribution.kGaussian, n, period))
+        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(noise_std, n))
+        builder.Connect(source.get_output_port(), gain.get_input_port())
+        noise = gain.get_output_port()
+    else:
+        noise = builder.AddNamedSystem("torque_sensor_noise",
+                                       ConstantVectorSource(np.zeros(n))).get_output_port()
+    builder.Connect(noise, servo.get_sensor_noise_input_port())
 
 
 def make_station(scenario: Scenario, base_dir: Path, where: str,
-                 builder: DiagramBuilder | None = None) -> Station:
-    """Builds the whole diagram. ``where`` names the scenario file in errors."""
+                 builder: DiagramBuilder | None = None, viewer: Viewer | None = None) -> Station:
+    """Builds the whole diagram. ``where`` names the scenario file in errors;
+    ``viewer`` adds Meshcat (hyon.live)."""
     builder = builder or DiagramBuilder()
     robot_cfg = scenario.robot
 
     plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
     instance = add_robot(plant, robot_cfg, base_dir, where, friction=scenario.ground.friction)
-    add_ground(plant, scenario.ground.friction)
+    add_ground(plant, scenario.ground.friction, scenario.ground.steps)
     check_push_bodies(plant, instance, scenario.pushes, where)
     plant.Finalize()
-    robot = finalize_robot(plant, robot_cfg, instance, where)
+    robot = finalize_robot(plant, robot_cfg, instance, where,
+                           scenario.controller.torque_servo.supply_pressure)
+    check_plot_joints(robot, scenario.plot, where)
 
     # The controller believes in its own copy of the model.
     controller_plant = MultibodyPlant(0.0)
@@ -97,8 +141,10 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         alpha, c.allocation, c.friction_coefficient))
     torque_mapping = builder.AddNamedSystem("torque_mapping", TorqueMapping(
         robot.damping, robot.posture_stiffness, robot.q0, alpha))
+    servo = c.torque_servo
     torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
-        robot.effort_limits, c.torque_servo.bandwidth_hz, c.period))
+        robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
+        robot.friction))
     pushes = builder.AddNamedSystem("pushes", PushSource([
         PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
                      np.array(p.force), p.start, p.duration) for p in scenario.pushes]))
@@ -121,8 +167,12 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     connect(torque_mapping.get_desired_torque_output_port(),
             torque_servo.get_desired_torque_input_port())
     connect(torque_servo.get_torque_output_port(), plant.get_actuation_input_port(instance))
-    connect(pushes.get_spatial_forces_output_port(),
-            plant.get_applied_spatial_force_input_port())
+    _connect_servo_sensors(builder, plant, instance, robot, torque_servo, servo.sensor_noise,
+                           c.period)
+    spatial_forces = pushes.get_spatial_forces_output_port()
+    if viewer is not None:  # live, the buttons' pushes join the scheduled ones
+        spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance, spatial_forces)
+    connect(spatial_forces, plant.get_applied_spatial_force_input_port())
 
     monitor = builder.AddNamedSystem("monitor", BalanceMonitor(
         plant, robot, robot_cfg.floating_base, len(scenario.pushes)))
@@ -133,8 +183,19 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     connect(pushes.get_push_force_output_port(), monitor.GetInputPort("push_force"))
     log = LogVectorOutput(monitor.get_output_port(), builder, scenario.report.sample_period)
     log.set_name("monitor_log")
+    signals = builder.AddNamedSystem("signals", RobotSignals(plant, robot, scenario.pushes))
+    connect(plant.get_state_output_port(instance), signals.GetInputPort("robot_state"))
+    connect(torque_servo.get_torque_output_port(), signals.GetInputPort("torque"))
+    connect(allocator.get_contact_forces_output_port(), signals.GetInputPort("contact_forces"))
+    signals_log = LogVectorOutput(signals.get_output_port(), builder,
+                                  scenario.report.sample_period)
+    signals_log.set_name("signals_log")
+    if viewer is not None:
+        viewer.add_visuals(builder, plant, robot, allocator.get_contact_forces_output_port(),
+                           cop_clamp.get_desired_cop_output_port(), spatial_forces)
 
     diagram = builder.Build()
     diagram.set_name("hyon")
     stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
-    return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages)
+    return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages,
+                   signals, signals_log)

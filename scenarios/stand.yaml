@@ -41,24 +41,40 @@ robot:
                r_hip_flexion, r_knee, r_ankle_rotation, r_ankle_flexion, r_ankle_inversion]
       damping: 2.0
       posture_stiffness: 100.0
+      actuator: {piston_area: 4.0e-4, moment_arm: 0.035, valve_flow: 1.2e-4,
+                 viscous_friction: 0.2}
     torso:
       joints: [torso_rotation, torso_adduction, torso_flexion]
       damping: 10.0
       posture_stiffness: 100.0
+      actuator: {piston_area: 3.0e-4, moment_arm: 0.030, valve_flow: 8.0e-5,
+                 viscous_friction: 0.2}
     arms:
       joints: [l_shoulder_flexion, l_shoulder_adduction, l_shoulder_rotation, l_elbow,
                r_shoulder_flexion, r_shoulder_adduction, r_shoulder_rotation, r_elbow]
       damping: 1.0
       posture_stiffness: 20.0
+      actuator: {piston_area: 2.0e-4, moment_arm: 0.025, valve_flow: 5.0e-5,
+                 viscous_friction: 0.1}
     wrists_and_neck:
       joints: [l_wrist_rotation, l_wrist_flexion, l_wrist_adduction,
                r_wrist_rotation, r_wrist_flexion, r_wrist_adduction,
                neck_rotation, neck_adduction, neck_flexion]
       damping: 0.2
       posture_stiffness: 5.0
+      actuator: {piston_area: 0.6e-4, moment_arm: 0.020, valve_flow: 1.5e-5,
+                 viscous_friction: 0.02}
 controller:
   period: 0.001
   balancer: {kp: 50.0, kd: 10.0}
   cop_margin: 0.01
   allocation: pseudo_inverse
-  torque_servo: {bandwidth_hz: 50.0}
+  # Hydraulic torque loops; stall torques come from the supply pressure and
+  # each joint group's cylinder (docs/actuators.md).
+  torque_servo: {bandwidth_hz: 50.0, delay_ticks: 1, supply_pressure: 21.0e6,
+                 sensor_noise: 0.1}
+plot:
+  axis: y
+  base_angle: roll
+  torso_joints: [torso_flexion, torso_adduction]
+  hip_joints: [l_hip_adduction, r_hip_adduction]

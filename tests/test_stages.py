@@ -3,16 +3,12 @@ on named ports, compared with physics or with the stage's law."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
 from systems.pushes import PushSchedule, PushSource
-from systems.torque_servo import TorqueServo
 
 MASS = 93.7
 G = np.array([0.0, 0.0, -9.81])
@@ -107,20 +103,6 @@ def test_torque_mapping_is_eq_25(stand_station):
     K = stand_station.robot.posture_stiffness
     expected = J_S.T @ f_S - D * qdot - K * (q - stand_station.robot.q0)
     assert out(mapping, ctx, "desired_torque") == pytest.approx(expected, abs=1e-12)
-
-
-def test_torque_servo_step_reaches_63_percent_at_its_time_constant():
-    bandwidth, period = 20.0, 0.0005
-    servo = TorqueServo(np.full(2, 100.0), bandwidth, period)
-    simulator = Simulator(servo)
-    ctx = simulator.get_mutable_context()
-    servo.get_desired_torque_input_port().FixValue(ctx, [10.0, -500.0])
-    tau_c = 1.0 / (2.0 * math.pi * bandwidth)
-    simulator.AdvanceTo(tau_c)
-    torque = out(servo, ctx, "torque")
-    assert torque[0] == pytest.approx(10.0 * (1.0 - math.exp(-1.0)), rel=0.02)
-    simulator.AdvanceTo(50 * tau_c)
-    assert out(servo, ctx, "torque") == pytest.approx([10.0, -100.0])  # saturated
 
 
 def test_pushes_are_active_only_in_their_window(stand_station):

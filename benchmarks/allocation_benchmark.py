@@ -1,0 +1,178 @@
+"""Time the contact-force allocation per call.
+
+    python benchmarks/allocation_benchmark.py [--problems FILE.npz] [--mu MU]
+
+Compares ``feasible_allocation``, ``pseudo_inverse_allocation`` and the same
+lexicographic problem, (V) then (H), built with pydrake's MathematicalProgram
+and solved by Clarabel, on (a) problems where the closed form is feasible and
+(b) problems where it is not. Without ``--problems`` the problems are random
+desired CoPs and GAFs for two feet of 0.22 x 0.10 m with centres 0.2 m apart
+carrying m = 93.7 kg; with it, ``FILE.npz`` holds ``p_xy (N, k, 2)``,
+``f_P (N, 3)`` and ``r_P (N, 2)`` recorded from a simulation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+
+from systems.allocation import AllocationKind, feasible_allocation, pseudo_inverse_allocation
+
+MASS = 93.7
+G = 9.81
+
+
+def two_feet(length: float = 0.22, width: float = 0.10, separation: float = 0.2) -> np.ndarray:
+    points = []
+    for cy in (separation / 2, -separation / 2):
+        for sx in (0.5, -0.5):
+            for sy in (0.5, -0.5):
+                points.append((sx * length, cy + sy * width))
+    return np.array(points)
+
+
+def random_problems(n: int, mu: float, closed_form_feasible: bool,
+                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n two-feet problems with the CoP in the support rectangle whose closed
+    form is (or is not) feasible."""
+    p = two_feet()
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    ps, fs, rs = [], [], []
+    while len(fs) < n:
+        r_P = rng.uniform(lo, hi)
+        f_P = np.array([*rng.uniform(-0.15, 0.15, 2) * MASS * G, -MASS * G * rng.uniform(0.8, 1.2)])
+        kind = feasible_allocation(p, f_P, r_P, mu).kind
+        if (kind == AllocationKind.CLOSED_FORM) == closed_form_feasible:
+            ps.append(p)
+            fs.append(f_P)
+            rs.append(r_P)
+    return np.array(ps), np.array(fs), np.array(rs)
+
+
+_SOLVER = ClarabelSolver()
+_OPTIONS = SolverOptions()
+for _name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+    _OPTIONS.SetOption(ClarabelSolver.id(), _name, 1e-12)
+
+
+def _qp(k: int, A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(k)
+    prog.AddQuadraticCost(2.0 * np.eye(k), np.zeros(k), x, is_convex=True)
+    prog.AddLinearEqualityConstraint(A, b, x)
+    prog.AddBoundingBoxConstraint(lo, hi, x)
+    return _SOLVER.Solve(prog, None, _OPTIONS).GetSolution(x)
+
+
+def qp_allocation(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, mu: float) -> np.ndarray:
+    """(V) then (H) per axis as three QPs built with MathematicalProgram and
+    solved by Clarabel (r_P must be producible)."""
+    k = len(p_xy)
+    c = p_xy.mean(axis=0)
+    d = p_xy - c
+    f_z = np.minimum(_qp(k, np.vstack([np.ones(k), d.T]),
+                         f_P[2] * np.array([1.0, *(r_P - c)]),
+                         np.full(k, -np.inf), np.zeros(k)), 0.0)
+    load = -f_z
+    N = load.sum()
+    cop = d.T @ load / N
+    out = np.zeros((k, 3))
+    out[:, 2] = f_z
+    for axis in range(2):
+        F = float(np.clip(f_P[axis], -mu * N, mu * N))
+        out[:, axis] = _qp(k, np.vstack([np.ones(k), d[:, axis] - cop[axis]]),
+                           np.array([F, 0.0]), -mu * load, mu * load)
+    return out
+
+
+def per_call_us(fn, problems: list[tuple], repeats: int) -> np.ndarray:
+    times = []
+    for _ in range(repeats):
+        for args in problems:
+            t0 = time.perf_counter_ns()
+            fn(*args)
+            times.append(time.perf_counter_ns() - t0)
+    return np.array(times) * 1e-3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--problems", help="npz with p_xy (N,k,2), f_P (N,3), r_P (N,2)")
+    parser.add_argument("--mu", type=float, default=0.6, help="friction coefficient")
+    parser.add_argument("-n", type=int, default=400, help="random problems per group")
+    parser.add_argument("--repeats", type=int, default=10, help="timing passes (fast methods)")
+    parser.add_argument("--qp-problems", type=int, default=100,
+                        help="problems per group timed through MathematicalProgram")
+    args = parser.parse_args()
+    mu = args.mu
+    rng = np.random.default_rng(0)
+
+    if args.problems:
+        data = np.load(args.problems)
+        p_all, f_all, r_all = data["p_xy"], data["f_P"], data["r_P"]
+        kinds = np.array([feasible_allocation(p, f, r, mu).kind
+                          for p, f, r in zip(p_all, f_all, r_all, strict=True)])
+        groups = {
+            "closed form feasible": np.flatnonzero(kinds == AllocationKind.CLOSED_FORM),
+            "closed form infeasible": np.flatnonzero(kinds != AllocationKind.CLOSED_FORM),
+        }
+        sets = {name: (p_all[i], f_all[i], r_all[i]) for name, i in groups.items()}
+        source = f"{args.problems}: {len(f_all)} ticks, {p_all.shape[1]} contact points"
+    else:
+        sets = {
+            "closed form feasible": random_problems(args.n, mu, True, rng),
+            "closed form infeasible": random_problems(args.n, mu, False, rng),
+        }
+        source = (f"two feet 0.22 x 0.10 m, centres 0.2 m apart, m = {MASS} kg, "
+                  f"random CoP in the support rectangle, |f_x|, |f_y| <= 0.15 m g")
+    print(source)
+    print(f"mu = {mu}; per-call times in microseconds (median / p90)\n")
+
+    rows: dict[str, dict[str, tuple[float, float]]] = {}
+    notes: dict[str, str] = {}
+    for name, (ps, fs, rs) in sets.items():
+        if len(fs) == 0:
+            continue
+        feasible_args = [(p, f, r, mu) for p, f, r in zip(ps, fs, rs, strict=True)]
+        pinv_args = [(p, f, r) for p, f, r in zip(ps, fs, rs, strict=True)]
+        # The QP is posed at the CoP actually producible (the request unless
+        # it lies outside the support hull).
+        qp_args = [(p, f, feasible_allocation(p, f, r, mu).r_P, mu)
+                   for p, f, r, _ in feasible_args[: args.qp_problems]]
+        results = {
+            "feasible_allocation": per_call_us(feasible_allocation, feasible_args, args.repeats),
+            "pseudo_inverse_allocation": per_call_us(pseudo_inverse_allocation, pinv_args,
+                                                     args.repeats),
+            "MathematicalProgram + Clarabel": per_call_us(qp_allocation, qp_args, 1),
+        }
+        for method, t in results.items():
+            rows.setdefault(method, {})[name] = (np.median(t), np.percentile(t, 90))
+        err = max(
+            np.abs(feasible_allocation(*a).f_S - qp_allocation(*b)).max() / np.linalg.norm(a[1])
+            for a, b in zip(feasible_args, qp_args, strict=False)
+        )
+        kinds = [feasible_allocation(*a).kind for a in feasible_args]
+        counts = ", ".join(f"{k.name} {kinds.count(k)}" for k in AllocationKind if k in kinds)
+        notes[name] = f"{len(fs)} problems ({counts}); max |f - f_QP| / |f_P| = {err:.1e}"
+
+    names = list(notes)
+    ratio_label = "speed-up (QP / feasible, median)"
+    width = max(len(ratio_label), *(len(m) for m in rows)) + 2
+    cell = 26
+    print(f"{'method':<{width}}" + "".join(f"{n:>{cell}}" for n in names))
+    for method, cols in rows.items():
+        cells = "".join(f"{f'{cols[n][0]:.1f} / {cols[n][1]:.1f}':>{cell}}" for n in names)
+        print(f"{method:<{width}}{cells}")
+    qp, fast = rows["MathematicalProgram + Clarabel"], rows["feasible_allocation"]
+    ratios = "".join(f"{f'{qp[n][0] / fast[n][0]:.0f}x':>{cell}}" for n in names)
+    print(f"{ratio_label:<{width}}{ratios}")
+    print()
+    for n in names:
+        print(f"{n}: {notes[n]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""``hyon diagram``: the systems diagram of a scenario, drawn by Graphviz.
+
+Every stage is a box named as in the diagram (``kinematics``, ``balancer``,
+...) with its named ports and the wires between them; docs/architecture.md
+walks through them and docs/visualization.md pairs the wiring with the
+signals drawn in Meshcat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+from pathlib import Path
+
+from hyon.errors import ScenarioError, choices
+from hyon.loading import load_scenario
+
+FORMATS = ("svg", "png", "pdf", "dot")
+
+
+def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: int = 1,
+                   live: bool = False) -> str:
+    """The Graphviz source of the scenario's diagram; ``live`` includes the
+    Meshcat systems of ``hyon run --meshcat``."""
+    from hyon.station import make_station
+
+    path = Path(scenario_file)
+    scenario = load_scenario(path, scenario_text)
+    viewer = None
+    if live:
+        from pydrake.geometry import Meshcat
+
+        from hyon.live import Viewer
+
+        viewer = Viewer(Meshcat(), live=True)
+    station = make_station(scenario, path.resolve().parent, str(path), viewer=viewer)
+    return station.diagram.GetGraphvizString(max_depth=depth)
+
+
+def render(source: str, output: str | Path) -> None:
+    """Writes ``source`` to ``output`` in the format its suffix names."""
+    output = Path(output)
+    fmt = output.suffix.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise ScenarioError(f"-o {output}: unknown format {fmt!r}; valid choices: "
+                            f"{choices(FORMATS)}")
+    if not output.resolve().parent.is_dir():
+        raise ScenarioError(f"-o {output}: the folder does not exist")
+    if fmt == "dot":
+        output.write_text(source)
+        return
+    dot = shutil.which("dot")
+    if dot is None:
+        raise ScenarioError(f"-o {output}: Graphviz's dot is not installed (apt-get install "
+                            "graphviz); -o FILE.dot writes the diagram's source instead")
+    done = subprocess.run([dot, f"-T{fmt}", "-o", str(output)], input=source, text=True,
+                          capture_output=True, check=False)
+    if done.returncode != 0:
+        raise ScenarioError(f"-o {output}: dot failed: {' '.join(done.stderr.split())[:300]}")
+
+
+def cmd_diagram(args: argparse.Namespace) -> int:
+    if args.depth < 1:
+        raise ScenarioError(f"--depth {args.depth}: must be at least 1")
+    render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat),
+           args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def register(sub) -> None:
+    parser = sub.add_parser("diagram", help="draw a scenario's systems diagram (Graphviz)")
+    parser.add_argument("scenario", help="scenario YAML file, e.g. scenarios/stand.yaml")
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.svg",
+                        help=f"output file; its suffix picks the format: {', '.join(FORMATS)}")
+    parser.add_argument("--scenario-text", default="{}",
+                        help="YAML layered over the scenario file, e.g. '{pushes: []}'")
+    parser.add_argument("--depth", type=int, default=1,
+                        help="levels of nested diagrams to expand (default 1: the stages)")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="include the systems that hyon run --meshcat adds")
+    parser.set_defaults(func=cmd_diagram)

@@ -1,0 +1,306 @@
+"""Meshcat for a run: the live view with its controls, and recorded replays.
+
+``Viewer`` is what ``hyon run --meshcat`` and ``--html`` hand to the station:
+it adds the robot and the balance markers (hyon.visualization) and, live,
+the Meshcat buttons (and keys) that push the robot's base and the sliders
+that retune the running controller.
+
+Button pushes come from ``LivePushes``, a source whose click counts and
+active push are discrete state; its forces join the scheduled ``pushes``
+before the plant's one ``applied_spatial_force`` input. The sliders are read
+after every simulator step and written, when they change, into the
+balancer's and torque mapping's numeric parameters in the diagram context.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import (
+    ExternallyAppliedSpatialForce,
+    ExternallyAppliedSpatialForceMultiplexer,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiagramBuilder,
+    EventStatus,
+    LeafSystem,
+    OutputPort,
+)
+
+from hyon.errors import ScenarioError
+from hyon.robot import RobotInfo
+from hyon.scenario import Robot
+from hyon.visualization import (
+    VisualizationParams,
+    add_balance_visualization,
+    set_default_camera,
+)
+
+# Button -> (key, direction in the robot's initial heading frame: forward, left).
+PUSH_BUTTONS = {
+    "push forward": ("ArrowUp", (1.0, 0.0)),
+    "push backward": ("ArrowDown", (-1.0, 0.0)),
+    "push left": ("ArrowLeft", (0.0, 1.0)),
+    "push right": ("ArrowRight", (0.0, -1.0)),
+}
+PUSH_FORCE_SLIDER = "push force [N]"
+PUSH_DURATION_SLIDER = "push duration [s]"
+KP_SLIDER = "balancer kp [1/s^2]"
+KD_SLIDER = "balancer kd [1/s]"
+DAMPING_SLIDER = "joint damping [x scenario]"
+
+
+@dataclass
+class LiveOptions:
+    realtime_rate: float = 1.0  # target simulated / wall time
+    push_force: float = 150.0  # [N], the buttons' initial force
+    push_duration: float = 0.2  # [s]
+    poll_period: float = 0.01  # [s] between reads of the buttons
+
+
+class LivePushes(LeafSystem):
+    """Pushes started from Meshcat's buttons: a force of the ``push force``
+    slider's magnitude on one body's origin, for ``push duration`` seconds.
+
+    Discrete state: [clicks seen per button (4), push end time, f_W (3)].
+    Outputs ``spatial_forces`` (list of ExternallyAppliedSpatialForce) and
+    ``push_force`` (3, the current world force)."""
+
+    def __init__(self, meshcat: Meshcat, body_index: BodyIndex, heading_yaw: float,
+                 poll_period: float):
+        super().__init__()
+        self._meshcat = meshcat
+        self._body_index = body_index
+        c, s = math.cos(heading_yaw), math.sin(heading_yaw)
+        self._directions = np.array([[c * fx - s * fy, s * fx + c * fy, 0.0]
+                                     for _, (fx, fy) in PUSH_BUTTONS.values()])
+        n = len(PUSH_BUTTONS)
+        self._clicks = slice(0, n)
+        self._until = n
+        self._force = slice(n + 1, n + 4)
+        self._state = self.DeclareDiscreteState(BasicVector(np.r_[np.zeros(n), -np.inf,
+                                                                  np.zeros(3)]))
+        self.DeclareInitializationDiscreteUpdateEvent(self._start)
+        self.DeclarePeriodicDiscreteUpdateEvent(poll_period, 0.0, self._poll)
+        deps = {self.time_ticket(), self.xd_ticket()}
+        self._spatial_forces = self.DeclareAbstractOutputPort(
+            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc_spatial_forces, prerequisites_of_calc=deps)
+        self._push_force = self.DeclareVectorOutputPort(
+            "push_force", 3, self._calc_push_force, prerequisites_of_calc=deps)
+
+    def _counts(self) -> np.ndarray:
+        return np.array([self._meshcat.GetButtonClicks(name) for name in PUSH_BUTTONS],
+                        dtype=float)
+
+    def _start(self, context, discrete_state) -> None:
+        # Clicks made before this run started do not push.
+        x = discrete_state.get_mutable_vector(self._state)
+        x.SetAtIndex(self._until, -np.inf)
+        x.get_mutable_value()[self._clicks] = self._counts()
+
+    def _poll(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).value().copy()
+        counts = self._counts()
+        pressed = np.flatnonzero(counts > x[self._clicks])
+        if pressed.size:
+            m = self._meshcat
+            x[self._force] = m.GetSliderValue(PUSH_FORCE_SLIDER) * self._directions[pressed[-1]]
+            x[self._until] = context.get_time() + m.GetSliderValue(PUSH_DURATION_SLIDER)
+        x[self._clicks] = counts
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+
+    def _current_force(self, context) -> np.ndarray:
+        x = context.get_discrete_state(self._state).value()
+        return x[self._force] if context.get_time() < x[self._until] else np.zeros(3)
+
+    def _calc_spatial_forces(self, context, output) -> None:
+        f_W = self._current_force(context)
+        forces = []
+        if f_W.any():
+            applied = ExternallyAppliedSpatialForce()
+            applied.body_index = self._body_index
+            applied.p_BoBq_B = np.zeros(3)
+            applied.F_Bq_W = SpatialForce(np.zeros(3), f_W)
+            forces.append(applied)
+        output.set_value(forces)
+
+    def _calc_push_force(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self._current_force(context))
+
+    def get_spatial_forces_output_port(self) -> OutputPort:
+        return self._spatial_forces
+
+    def get_push_force_output_port(self) -> OutputPort:
+        return self._push_force
+
+
+@dataclass
+class LiveControls:
+    """Writes the gain and damping sliders into the controller's parameters."""
+
+    meshcat: Meshcat
+    balancer: LeafSystem
+    torque_mapping: LeafSystem
+    damping: np.ndarray  # the scenario's per-joint damping, scaled by the slider
+
+    def add_sliders(self, kp: float, kd: float) -> None:
+        m = self.meshcat
+        m.AddSlider(KP_SLIDER, 0.0, max(200.0, 2.0 * kp), 1.0, kp)
+        m.AddSlider(KD_SLIDER, 0.0, max(40.0, 2.0 * kd), 0.5, kd)
+        m.AddSlider(DAMPING_SLIDER, 0.0, 5.0, 0.05, 1.0)
+
+    def apply(self, root_context: Context) -> None:
+        """Sets the parameters that differ from the sliders."""
+        m = self.meshcat
+        context = self.balancer.GetMyMutableContextFromRoot(root_context)
+        gains = np.array([m.GetSliderValue(KP_SLIDER), m.GetSliderValue(KD_SLIDER)])
+        if not np.array_equal(self.balancer.get_gains(context), gains):
+            self.balancer.set_gains(context, *gains)
+        context = self.torque_mapping.GetMyMutableContextFromRoot(root_context)
+        damping = m.GetSliderValue(DAMPING_SLIDER) * self.damping
+        if not np.array_equal(self.torque_mapping.get_damping(context), damping):
+            self.torque_mapping.set_damping(context, damping)
+
+    def monitor(self, root_context: Context) -> EventStatus:
+        self.apply(root_context)
+        return EventStatus.Succeeded()
+
+
+@dataclass
+class Viewer:
+    """Meshcat for one run. ``live``: buttons, sliders and real time;
+    ``record``: keep an animation for ``write_html``."""
+
+    meshcat: Meshcat
+    live: bool = False
+    record: bool = False
+    options: LiveOptions = field(default_factory=LiveOptions)
+    params: VisualizationParams = field(default_factory=VisualizationParams)
+    controls: LiveControls | None = None
+
+    @property
+    def url(self) -> str:
+        return self.meshcat.web_url()
+
+    def add_pushes(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: Robot,
+                   instance, scheduled: OutputPort) -> OutputPort:
+        """The scheduled pushes, joined live by the buttons' pushes on the base."""
+        if not self.live:
+            return scheduled
+        m, o = self.meshcat, self.options
+        for name, (key, _) in PUSH_BUTTONS.items():
+            m.AddButton(name, key)
+        m.AddSlider(PUSH_FORCE_SLIDER, 0.0, max(1000.0, o.push_force), 10.0, o.push_force)
+        m.AddSlider(PUSH_DURATION_SLIDER, 0.05, max(2.0, o.push_duration), 0.05,
+                    o.push_duration)
+        base = plant.GetBodyByName(robot.floating_base, instance)
+        live = builder.AddNamedSystem("live_pushes", LivePushes(
+            m, base.index(), robot.base_yaw, o.poll_period))
+        combined = builder.AddNamedSystem("applied_forces",
+                                          ExternallyAppliedSpatialForceMultiplexer(2))
+        builder.Connect(scheduled, combined.get_input_port(0))
+        builder.Connect(live.get_spatial_forces_output_port(), combined.get_input_port(1))
+        return combined.get_output_port()
+
+    def add_visuals(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
+                    contact_forces: OutputPort, desired_cop: OutputPort,
+                    spatial_forces: OutputPort) -> None:
+        add_balance_visualization(builder, self.meshcat, plant, robot, contact_forces,
+                                  desired_cop, spatial_forces, self.params)
+
+    def prepare(self, simulator: Simulator, station) -> None:
+        """Before Initialize: camera, recording, and live the controls and
+        real-time rate."""
+        set_default_camera(self.meshcat)
+        if self.record:
+            self.meshcat.StartRecording(1.0 / self.params.publish_period)
+        if self.live:
+            balancer = station.stage("balancer")
+            self.controls = LiveControls(self.meshcat, balancer, station.stage("torque_mapping"),
+                                         station.robot.damping.copy())
+            self.controls.add_sliders(*balancer.get_gains(
+                balancer.GetMyContextFromRoot(simulator.get_context())))
+            simulator.set_monitor(self.controls.monitor)
+            simulator.set_target_realtime_rate(self.options.realtime_rate)
+
+    def write_html(self, path: str | Path) -> int:
+        """Publishes the recording and writes the standalone replay; returns its size."""
+        if self.record:
+            self.meshcat.StopRecording()
+            self.meshcat.PublishRecording()
+        html = self.meshcat.StaticHtml()
+        Path(path).write_text(html)
+        return len(html)
+
+    def serve_forever(self) -> None:
+        """Keeps the page up (Ctrl+C to stop)."""
+        try:
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """``hyon run``'s Meshcat options."""
+    o = LiveOptions()
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the run live in Meshcat (prints its URL), at real time, "
+                        "with push buttons and gain sliders; keeps serving until Ctrl+C")
+    parser.add_argument("--html", metavar="FILE.html",
+                        help="record the run and write Meshcat's standalone replay")
+    parser.add_argument("--realtime-rate", type=float, default=o.realtime_rate, metavar="R",
+                        help=f"with --meshcat: simulated seconds per wall second, 0 for as "
+                        f"fast as possible (default {o.realtime_rate:g})")
+    parser.add_argument("--push-force", type=float, default=o.push_force, metavar="N",
+                        help=f"with --meshcat: the push buttons' force [N] (default "
+                        f"{o.push_force:g}; a slider in the page)")
+    parser.add_argument("--push-duration", type=float, default=o.push_duration, metavar="S",
+                        help=f"with --meshcat: the push buttons' duration [s] (default "
+                        f"{o.push_duration:g}; a slider in the page)")
+
+
+def viewer_for(args: argparse.Namespace) -> Viewer | None:
+    """The Viewer that ``hyon run``'s options ask for (None for neither
+    --meshcat nor --html); checks the options and prints the live URL."""
+    if not (args.meshcat or args.html):
+        return None
+    if args.html and not Path(args.html).resolve().parent.is_dir():
+        raise ScenarioError(f"--html {args.html}: the folder does not exist")
+    checks = (("realtime-rate", args.realtime_rate, 0.0, "must be >= 0"),
+              ("push-force", args.push_force, 0.0, "must be >= 0"),
+              ("push-duration", args.push_duration, 1e-9, "must be positive"))
+    for name, value, least, message in checks:
+        if not (math.isfinite(value) and value >= least):
+            raise ScenarioError(f"--{name} {value:g}: {message}")
+    options = LiveOptions(realtime_rate=args.realtime_rate, push_force=args.push_force,
+                          push_duration=args.push_duration)
+    viewer = Viewer(Meshcat(), live=args.meshcat, record=bool(args.html), options=options)
+    if viewer.live:
+        print(f"Meshcat: {viewer.url}  (push the robot with the arrow keys or the buttons "
+              "under Open Controls)", flush=True)
+    return viewer
+
+
+def finish_viewer(viewer: Viewer, args: argparse.Namespace) -> None:
+    """After the run: the replay file, then (live) serving until Ctrl+C."""
+    if args.html:
+        size = viewer.write_html(args.html)
+        print(f"wrote {args.html} ({size / 1e6:.1f} MB)", flush=True)
+    if viewer.live:
+        print(f"serving {viewer.url} until Ctrl+C", flush=True)
+        viewer.serve_forever()

@@ -1,0 +1,219 @@
+"""The push-recovery map: the largest recovered push impulse per direction,
+against the linear inverted pendulum's capture-point bound.
+
+For a push that gives the CoM a horizontal velocity v in direction u, the
+linear inverted pendulum (CoM height z, omega = sqrt(g / z)) can still be
+stopped with the CoP on the support polygon's edge if its capture point
+``x + v / omega`` stays inside the polygon, i.e. if ``v <= omega d(u)``,
+where d(u) is the distance from the CoM's ground projection to the polygon's
+edge along u. The impulse bound is therefore ``m omega d(u)`` [N s]. The
+polygon is the convex hull of the preset contact points in the robot's
+initial standing posture.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hyon.errors import ScenarioError
+from hyon.scenario import Scenario
+from systems.support_polygon import contains, convex_hull, ray_exit_fraction
+
+DIRECTION_AXIS = "direction_deg"
+
+
+@dataclass
+class StandingGeometry:
+    """The initial standing posture as the capture-point bound sees it."""
+
+    mass: float  # [kg]
+    gravity: float  # [m/s^2]
+    com: np.ndarray  # p_WCm (3,)
+    height: float  # CoM height above the mean contact-point height [m]
+    hull: list[tuple[float, float]]  # support polygon, counter-clockwise
+
+    @property
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / self.height)
+
+    def edge_distance(self, direction_deg: float) -> float:
+        """Distance [m] from the CoM's ground projection to the polygon's edge."""
+        if len(self.hull) < 3 or not contains(self.hull, self.com[:2]):
+            return 0.0
+        a = math.radians(direction_deg)
+        reach = 2.0 * max(math.dist(p, self.com[:2]) for p in self.hull)
+        u = (reach * math.cos(a), reach * math.sin(a))
+        return reach * ray_exit_fraction(self.hull, self.com[:2], u)
+
+    def bound(self, direction_deg: float) -> float:
+        """Capture-point impulse bound m omega d [N s]."""
+        return self.mass * self.omega * self.edge_distance(direction_deg)
+
+
+def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> StandingGeometry:
+    """Builds the station and reads the ``kinematics`` stage's outputs in the
+    default (initial standing) context."""
+    from hyon.station import make_station
+
+    station = make_station(scenario, base_dir, where)
+    context = station.diagram.CreateDefaultContext()
+    kinematics = station.stage("kinematics")
+    k_context = kinematics.GetMyContextFromRoot(context)
+    com = np.array(kinematics.get_com_position_output_port().Eval(k_context))
+    p_WS = np.array(kinematics.get_contact_positions_output_port().Eval(k_context))
+    p_WS = p_WS.reshape(-1, 3)
+    gravity = float(np.linalg.norm(station.controller_plant.gravity_field().gravity_vector()))
+    height = float(com[2] - p_WS[:, 2].mean())
+    if not height > 0.0:
+        raise ScenarioError(f"{where}: the CoM is not above the contact points "
+                            f"(height {height:.3f} m): no capture-point bound")
+    return StandingGeometry(station.mass, gravity, com, height,
+                            convex_hull(p_WS[:, :2].tolist()))
+
+
+@dataclass
+class MapRow:
+    direction_deg: float
+    edge_distance_m: float
+    bound_Ns: float
+    largest_recovered_Ns: float | None
+    smallest_fallen_Ns: float | None
+
+    @property
+    def ratio(self) -> float | None:
+        if self.largest_recovered_Ns is None or self.bound_Ns <= 0.0:
+            return None
+        return self.largest_recovered_Ns / self.bound_Ns
+
+
+def map_rows(geometry: StandingGeometry, searches: list[dict],
+             axis: str = DIRECTION_AXIS) -> list[MapRow]:
+    rows = []
+    for s in searches:
+        d = float(s[axis])
+        rows.append(MapRow(d, geometry.edge_distance(d), geometry.bound(d),
+                           s["largest_recovered"], s["smallest_fallen"]))
+    return sorted(rows, key=lambda r: r.direction_deg % 360.0)
+
+
+def markdown_table(rows: list[MapRow], geometry: StandingGeometry) -> str:
+    lines = [
+        f"m = {geometry.mass:.1f} kg, CoM height z = {geometry.height:.3f} m, "
+        f"omega = sqrt(g / z) = {geometry.omega:.3f} 1/s",
+        "",
+        "| direction | d to the edge [m] | bound m omega d [N s] | largest recovered [N s] "
+        "| fell at [N s] | ratio |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.direction_deg:g} deg | {r.edge_distance_m:.3f} | {r.bound_Ns:.1f} | "
+            f"{_num(r.largest_recovered_Ns)} | {_num(r.smallest_fallen_Ns)} | "
+            f"{'-' if r.ratio is None else f'{r.ratio:.2f}'} |")
+    return "\n".join(lines)
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
+             title: str = "Push-recovery map") -> None:
+    """Polar figure (top view, forward up, left to the left): the bound for
+    every direction, 80 % of it, and the measured largest recovered impulse."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.4, 6.4), dpi=110)
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")  # +x (forward) up; +y (left) to the left
+    degrees = np.linspace(0.0, 360.0, 721)
+    bound = np.array([geometry.bound(d) for d in degrees])
+    theta = np.radians(degrees)
+    ax.plot(theta, bound, color="0.2", lw=1.5, label="capture-point bound m omega d")
+    ax.plot(theta, 0.8 * bound, color="0.5", lw=1.0, ls="--", label="80 % of the bound")
+    done = [r for r in rows if r.largest_recovered_Ns is not None]
+    if done:
+        t = np.radians([r.direction_deg for r in done] + [done[0].direction_deg])
+        v = [r.largest_recovered_Ns for r in done] + [done[0].largest_recovered_Ns]
+        ax.plot(t, v, color="tab:blue", marker="o", lw=1.5, label="largest recovered")
+    fallen = [r for r in rows if r.smallest_fallen_Ns is not None]
+    if fallen:
+        ax.plot(np.radians([r.direction_deg for r in fallen]),
+                [r.smallest_fallen_Ns for r in fallen], ls="none", marker="x",
+                color="tab:red", label="smallest fallen")
+    ax.set_xticks(np.radians(np.arange(0, 360, 45)))
+    ax.set_xticklabels(["forward +x", "45", "left +y", "135", "back", "225", "right",
+                        "315"])
+    ax.set_rlabel_position(202.5)
+    ax.set_title(f"{title}\n[N s], pelvis push for 0.1 s", fontsize=10)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
+              frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def cmd_recovery_map(args) -> int:
+    from hyon.sweep import _plan_text, _summary, load_task, make_executor, prepare, run_sweep
+
+    sweep, out = prepare(args)
+    axis = args.direction_axis
+    if sweep.spec.search is None:
+        raise ScenarioError(f"{sweep.path}: key 'search' is required for a recovery map")
+    if sweep.axis_names != [axis]:
+        raise ScenarioError(f"{sweep.path}: key 'axes': a recovery map needs exactly one axis, "
+                            f"{axis!r} (degrees); got {sweep.axis_names}")
+    if not all(isinstance(v, float | int) for v in sweep.axis_values[0]):
+        raise ScenarioError(f"{sweep.path}: key 'axes[0].values': directions must be numbers "
+                            "[deg]")
+    png = Path(args.png) if args.png else out / "recovery_map.png"
+    if not png.resolve().parent.is_dir() and png.parent != out:
+        raise ScenarioError(f"--png {png}: the folder does not exist")
+    if args.dry_run:
+        print(_plan_text(sweep))
+        return 0
+    first = sweep.task({axis: sweep.axis_values[0][0], sweep.spec.search.name:
+                        sweep.spec.search.lo})
+    scenario = load_task(first)
+    geometry = standing_geometry(scenario, Path(first.scenario).parent, first.scenario)
+    executor = make_executor(args.jobs, args.scheduler)
+    try:
+        outcome = run_sweep(sweep, out, executor, progress=not args.quiet,
+                            resume=not args.fresh)
+    finally:
+        executor.close()
+    rows = map_rows(geometry, outcome.table.searches, axis)
+    plot_map(png, rows, geometry)
+    summary = {
+        "spec": str(sweep.path), "mass_kg": geometry.mass, "com_height_m": geometry.height,
+        "omega_per_s": geometry.omega, "support_polygon": geometry.hull,
+        "directions": [{**r.__dict__, "ratio": r.ratio} for r in rows],
+    }
+    (out / "recovery_map.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(_summary(outcome))
+    print(markdown_table(rows, geometry))
+    print(f"figure: {png}")
+    return 0
+
+
+def register(subparsers) -> None:
+    from hyon.sweep import add_sweep_arguments
+
+    parser = subparsers.add_parser(
+        "recovery-map", help="run a push-recovery sweep and plot it against the "
+        "capture-point bound")
+    add_sweep_arguments(parser)
+    parser.add_argument("--png", metavar="FILE.png",
+                        help="the polar figure (default DIR/recovery_map.png)")
+    parser.add_argument("--direction-axis", default=DIRECTION_AXIS, metavar="NAME",
+                        help=f"the axis holding the push direction in degrees "
+                        f"(default {DIRECTION_AXIS})")
+    parser.set_defaults(func=cmd_recovery_map)

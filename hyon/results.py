@@ -1,0 +1,145 @@
+"""``hyon results``: run the paper's experiments and write their figures.
+
+For every experiment below: ``<out>/<name>.png`` (the Fig. 6 style figure)
+and ``<out>/<name>.json`` (the run report); then ``<out>/summary.md``, a
+table of the reports' headline figures. docs/results.md discusses them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from hyon.errors import ScenarioError
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    scenario: str  # file in scenarios/
+    paper: str  # what it reproduces
+    scenario_text: str = "{}"
+
+
+EXPERIMENTS = (
+    Experiment("paper_session", "paper_session.yaml", "Fig. 6 (Figs. 4 and 5 in one session)"),
+    Experiment("hip_push", "hip_push.yaml", "Fig. 4"),
+    Experiment("torso_push", "torso_push.yaml", "Fig. 5"),
+    Experiment("arm_compliance", "arm_compliance.yaml", "Fig. 7"),
+    Experiment("knee_push", "knee_push.yaml", "Fig. 8"),
+    Experiment("uneven_ground", "uneven_ground.yaml", "appendix C"),
+    Experiment("uneven_ground_heel", "uneven_ground_heel.yaml", "appendix C, Fig. 9 (a)"),
+    Experiment("hip_push_hard", "hip_push_hard.yaml", "section 2.4 P5 (eq. 22)"),
+    Experiment("hip_push_hard_feasible", "hip_push_hard.yaml", "section 2.4 P5, push-only",
+               "{controller: {allocation: feasible}}"),
+)
+
+
+def run_experiment(experiment: Experiment, out: Path) -> dict:
+    """Simulates one experiment and writes its figure and report."""
+    from hyon.loading import load_scenario
+    from hyon.plots import write_plot
+    from hyon.report import write_json
+    from hyon.run import run
+
+    path = SCENARIOS / experiment.scenario
+    scenario = load_scenario(path, experiment.scenario_text)
+    result = run(scenario=scenario, base_dir=path.parent, where=str(path), progress=False)
+    title = experiment.scenario + ("" if experiment.scenario_text == "{}"
+                                   else f"  {experiment.scenario_text}")
+    write_plot(out / f"{experiment.name}.png", result.log, title=title)
+    write_json(out / f"{experiment.name}.json", result.report)
+    return result.report
+
+
+def _mm(x) -> str:
+    return "-" if x is None else f"{1e3 * x:.1f}"
+
+
+def summary_row(experiment: Experiment, report: dict) -> str:
+    weight = report["mass_kg"] * GRAVITY
+    feet = report.get("foot_force_z", {})
+    fz = ", ".join(f"{f['rms_error_N']:.1f} ({100 * f['rms_error_N'] / weight:.2f} %)"
+                   for f in feet.values())
+    pulls = report.get("allocation_pulls", {})
+    pushes = "; ".join(
+        f"{p['body']}: CoM {_mm(p.get('peak_com_deviation_m'))}, "
+        f"settle {'-' if p.get('settling_time_s') is None else format(p['settling_time_s'], '.2f')}"
+        f" s, point {_mm(p.get('peak_displacement_m'))}"
+        for p in report.get("pushes", []))
+    flat = ", ".join(
+        f"{foot}: {c['final_tilt_deg']:.1f} deg"
+        + ("" if c["flat_on_height_m"] is None else f", flat at {_mm(c['flat_on_height_m'])}")
+        for foot, c in report.get("contact_bodies", {}).items())
+    return (f"| {experiment.name} | {experiment.paper} | {report['fell']} | "
+            f"{_mm(report.get('cop_tracking_rms_error_m'))} | {fz} | "
+            f"{100 * pulls.get('pull_sample_fraction', 0.0):.1f} % / "
+            f"{pulls.get('max_pull_N', 0.0):.0f} N | {pushes or '-'} | {flat} |")
+
+
+def write_summary(out: Path, reports: dict[str, dict]) -> None:
+    lines = [
+        "# Experiment summary",
+        "",
+        "Written by `hyon results`; lengths in mm. Foot force: RMS error of measured "
+        "against desired vertical force per foot (left, right), N and % of the weight. "
+        "Pulls: share of samples in which the allocation asks some preset point to pull, "
+        "and the largest such pull. Pushes: peak CoM deviation from where it was when the "
+        "push began, settling time after the push ends, peak displacement of the pushed "
+        "point. Feet: final tilt, and the height of the surface the foot ends flat on.",
+        "",
+        "| experiment | paper | fell | CoP RMS error | foot force RMS error | pulls "
+        "| pushes | feet |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [summary_row(e, reports[e.name]) for e in EXPERIMENTS if e.name in reports]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if not out.is_dir():
+        raise ScenarioError(f"--out {out}: the folder does not exist")
+    names = [e.name for e in EXPERIMENTS]
+    for name in args.only or []:
+        if name not in names:
+            raise ScenarioError(f"--only {name}: unknown experiment; valid choices: "
+                                f"{', '.join(names)}")
+    chosen = [e for e in EXPERIMENTS if not args.only or e.name in args.only]
+    start = time.perf_counter()
+    jobs = max(1, min(args.jobs, len(chosen)))
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {e.name: pool.submit(run_experiment, e, out) for e in chosen}
+        reports = {}
+        for name, future in futures.items():
+            reports[name] = future.result()
+            print(f"{name}: fell {reports[name]['fell']}, "
+                  f"{reports[name]['wall_time_s']:.0f} s wall", flush=True)
+    previous = {}
+    for e in EXPERIMENTS:  # keep the other experiments' rows from earlier runs
+        file = out / f"{e.name}.json"
+        if e.name not in reports and file.is_file():
+            previous[e.name] = json.loads(file.read_text())
+    write_summary(out, {**previous, **reports})
+    print(f"wrote {len(chosen)} figures and {out / 'summary.md'} in "
+          f"{time.perf_counter() - start:.0f} s")
+    return 0
+
+
+def add_parser(sub) -> None:
+    parser = sub.add_parser("results", help="run the paper's experiments, write figures")
+    parser.add_argument("--out", default="docs/results",
+                        help="folder for the figures, reports and summary.md")
+    parser.add_argument("--only", nargs="+", metavar="NAME",
+                        help=f"only these experiments ({', '.join(e.name for e in EXPERIMENTS)})")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="simulations run in parallel (default: one per core)")
+    parser.set_defaults(func=cmd_results)

@@ -1,0 +1,326 @@
+"""Sweeps: spec loading, grid expansion, bisection, resume, the process pool,
+a local Dask cluster, and the push-recovery map's capture-point bound."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import pytest
+import yaml
+
+import hyon.run
+from hyon import sweep as sw
+from hyon.cli import main
+from hyon.loading import load_scenario
+from hyon.recovery_map import MapRow, map_rows, plot_map, standing_geometry
+from tests.conftest import SCENARIOS, scenario
+
+STAND = SCENARIOS / "stand.yaml"
+RECOVERY_MAP = SCENARIOS / "sweeps" / "recovery_map.sweep.yaml"
+
+
+def write_spec(tmp_path: Path, text: str, name: str = "s.sweep.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+GOOD = f"""
+scenario: {STAND}
+duration: 0.05
+axes:
+  - {{name: kd, key: controller.balancer.kd, values: [5, 20]}}
+  - {{name: fy, linspace: {{start: 0, stop: 150, num: 4}}}}
+  - {{name: kp, values: [40, 60]}}
+derived:
+  fy_half: fy / 2
+template: |
+  controller: {{balancer: {{kp: ${{kp}}}}}}
+  pushes: [{{body: pelvis, force: [0, ${{fy}}, 0], start: 0.0, duration: 0.05}}]
+"""
+
+BAD_SPECS = [
+    # (spec text, words the one-line error must contain)
+    ("axis: []", ["unknown key 'axis'", "axes", "template"]),
+    (f"scenario: {STAND}\naxes: [{{name: a}}]", ["axes[0]", "exactly one of", "values"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}, {{name: a, values: [2]}}]",
+     ["axes[1].name", "twice"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}]\ntemplate: 'duration: ${{b}}'",
+     ["template", "${b}", "valid names: a"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}]\nderived: {{b: c + 1}}",
+     ["derived.b", "unknown name 'c'", "a"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}]\n"
+     "derived: {b: \"__import__('os')\"}", ["derived.b", "functions"]),
+    (f"scenario: {STAND}\nsearch: {{name: j, lo: 5, hi: 1, tolerance: 1}}", ["lo < hi"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, key: controller.balancer.kpp, values: [1]}}]",
+     ["axes[0].key", "controller.balancer.kpp", "kd, kp"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [-1]}}]\ntemplate: 'duration: ${{a}}'",
+     ["run a=-1", "duration", "positive"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}]\ntemplate: 'durration: ${{a}}'",
+     ["run a=1", "unknown key 'durration'"]),
+    ("scenario: nowhere.yaml", ["scenario", "no such file"]),
+    ("axes: [1, 2", ["invalid YAML"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [.nan]}}]", ["axes[0].values", "finite"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, linspace: {{start: 0, stop: 1, num: 99999999}}}}]",
+     ["axes[0].linspace.num"]),
+    (f"scenario: {STAND}\nseed: -3", ["seed"]),
+]
+
+
+@pytest.mark.parametrize("text,words", BAD_SPECS)
+def test_bad_spec_gives_one_line_error(tmp_path, capsys, text, words):
+    path = write_spec(tmp_path, text)
+    code, _, err = cli(capsys, "sweep", path, "--dry-run")
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hyon: error: "), err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_missing_spec(capsys):
+    code, _, err = cli(capsys, "sweep", "no/such.sweep.yaml", "--dry-run")
+    assert code == 2 and "no such sweep file" in err
+
+
+def test_grid_expansion_keys_and_overrides(tmp_path):
+    sweep = sw.load_sweep(write_spec(tmp_path, GOOD))
+    points = sweep.grid()
+    assert len(points) == 16
+    assert points[0] == {"kd": 5.0, "fy": 0.0, "kp": 40.0}
+    assert points[-1] == {"kd": 20.0, "fy": 150.0, "kp": 60.0}
+    tasks = [sweep.task(p) for p in points]
+    assert len({t.key for t in tasks}) == 16
+    # stable: a fresh load of the same spec gives the same keys
+    again = sw.load_sweep(write_spec(tmp_path, GOOD, "again.sweep.yaml"))
+    assert [again.task(p).key for p in again.grid()] == [t.key for t in tasks]
+    s = load_scenario(tasks[-1].scenario, tasks[-1].overrides)
+    assert s.controller.balancer.kd == 20.0 and s.controller.balancer.kp == 60.0
+    assert s.pushes[0].force == [0.0, 150.0, 0.0] and s.duration == 0.05
+    assert yaml.safe_load(tasks[-1].overrides)["random_seed"] == 0
+
+
+def test_generators_and_seed(tmp_path):
+    text = f"""
+scenario: {STAND}
+seed: 7
+axes:
+  - {{name: a, arange: {{start: 0, stop: 1, step: 0.25}}}}
+  - {{name: b, uniform: {{low: 5, high: 6, count: 3}}}}
+"""
+    one = sw.load_sweep(write_spec(tmp_path, text))
+    assert one.axis_values[0] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert all(5.0 <= b < 6.0 for b in one.axis_values[1])
+    two = sw.load_sweep(write_spec(tmp_path, text, "b.sweep.yaml"))
+    assert one.axis_values == two.axis_values
+    other = sw.load_sweep(write_spec(tmp_path, text.replace("seed: 7", "seed: 8"), "c.yaml"))
+    assert other.axis_values[1] != one.axis_values[1]
+
+
+@pytest.mark.parametrize("value", [0.0, -3.0, 1.5e-07, 1e20, 123456.789, 2.0 ** -1074,
+                                   float("inf"), "pseudo_inverse", "[0, 1, 0]"])
+def test_values_become_yaml(value):
+    text = sw._yaml_scalar(value)
+    loaded = yaml.safe_load(text)
+    if isinstance(value, str):
+        assert text == value
+    else:
+        assert float(loaded) == value
+
+
+def fake_run(threshold: float, calls: list):
+    """A stand-in for simulations: falls iff the impulse exceeds ``threshold``."""
+    def run(*, scenario, **_):
+        impulse = math.hypot(*scenario.pushes[0].force[:2]) * scenario.pushes[0].duration
+        calls.append(impulse)
+        return hyon.run.RunResult(station=None, report={
+            "fell": impulse > threshold, "wall_time_s": 0.0, "sim_time_s": 1.0,
+            "max_com_horizontal_error_m": impulse / 1000.0})
+    return run
+
+
+SEARCH = f"""
+scenario: {STAND}
+duration: 1.0
+axes: [{{name: direction_deg, values: [0, 90]}}]
+search: {{name: impulse_Ns, lo: 0, hi: 64, tolerance: 0.5}}
+derived:
+  fx: impulse_Ns / 0.1 * cos(radians(direction_deg))
+  fy: impulse_Ns / 0.1 * sin(radians(direction_deg))
+template: |
+  pushes: [{{body: pelvis, force: [${{fx}}, ${{fy}}, 0], start: 0.2, duration: 0.1}}]
+"""
+
+
+def test_bisection_finds_the_threshold_and_resumes(tmp_path, monkeypatch):
+    calls: list = []
+    monkeypatch.setattr(hyon.run, "run", fake_run(37.3, calls))
+    sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
+    out = tmp_path / "out"
+    outcome = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
+    assert outcome.ran == len(calls) == 2 * 8  # hi, then 7 halvings of 64 down to 0.5
+    for row in outcome.table.searches:
+        assert 37.3 - 0.5 <= row["largest_recovered"] <= 37.3 < row["smallest_fallen"]
+        assert row["smallest_fallen"] - row["largest_recovered"] <= 0.5
+    data = json.loads((out / "results.json").read_text())
+    assert len(data["rows"]) == 16 and data["search"]["rows"] == outcome.table.searches
+    assert (out / "results.csv").read_text().count("\n") == 17
+    assert (out / "search.csv").read_text().splitlines()[0] == (
+        "direction_deg,largest_recovered,smallest_fallen,probes")
+    # A second run recomputes nothing and gives the same table.
+    calls.clear()
+    again = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
+    assert calls == [] and again.resumed == 16 and again.ran == 0
+    assert json.loads((out / "results.json").read_text()) == data
+
+
+def test_interrupted_sweep_keeps_finished_runs(tmp_path, monkeypatch):
+    calls: list = []
+    real = fake_run(37.3, calls)
+
+    def flaky(**kwargs):
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        return real(**kwargs)
+
+    monkeypatch.setattr(hyon.run, "run", flaky)
+    sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
+    assert len(json.loads((out / "results.json").read_text())["rows"]) == 5
+    monkeypatch.setattr(hyon.run, "run", real)
+    outcome = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
+    assert outcome.resumed == 5
+
+
+def test_error_inside_the_simulation_is_a_fallen_row(tmp_path, monkeypatch):
+    def broken(**_):
+        raise RuntimeError("SAP solver failed to converge")
+
+    monkeypatch.setattr(hyon.run, "run", broken)
+    sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
+    outcome = sw.run_sweep(sweep, tmp_path / "out", sw.SerialExecutor(), progress=False)
+    rows = outcome.table.sorted_rows()
+    assert rows and all(r["fell"] and "SAP solver failed" in r["error"] for r in rows)
+    assert all(s["largest_recovered"] is None for s in outcome.table.searches)
+
+
+def test_bad_run_stops_the_sweep_with_one_line(tmp_path, capsys):
+    spec = write_spec(tmp_path, f"""
+scenario: {STAND}
+duration: 0.05
+axes: [{{name: body, values: [pelvis, hand]}}]
+template: 'pushes: [{{body: ${{body}}, force: [0, 1, 0], duration: 0.01}}]'
+""")
+    code, _, err = cli(capsys, "sweep", spec, "--jobs", "1", "--quiet", "--out",
+                       tmp_path / "out")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "body=hand" in lines[0] and "unknown body 'hand'" in lines[0]
+
+
+def comparable(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in sw.TIMING_FIELDS} for r in rows]
+
+
+def test_process_pool_and_local_dask_cluster_give_the_same_table(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    spec = write_spec(tmp_path, GOOD)
+    pool_out, dask_out = tmp_path / "pool", tmp_path / "dask"
+    code, out, _ = cli(capsys, "sweep", spec, "--jobs", "2", "--out", pool_out, "--quiet")
+    assert code == 0 and "16 run(s) simulated" in out
+    pool = json.loads((pool_out / "results.json").read_text())["rows"]
+    assert len(pool) == 16 and not any(r["error"] for r in pool)
+    assert len({r["max_com_horizontal_error_m"] for r in pool}) > 8  # the runs differ
+    # resume: nothing is simulated again
+    code, out, _ = cli(capsys, "sweep", spec, "--jobs", "2", "--out", pool_out, "--quiet")
+    assert code == 0 and "0 run(s) simulated, 16 resumed" in out
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        code, out, err = cli(capsys, "sweep", spec, "--scheduler", cluster.scheduler_address,
+                             "--out", dask_out, "--quiet")
+    assert code == 0, err
+    dask = json.loads((dask_out / "results.json").read_text())["rows"]
+    assert comparable(dask) == comparable(pool)
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(sw, "CONNECT_TIMEOUT", "1s")
+    spec = write_spec(tmp_path, GOOD)
+    code, _, err = cli(capsys, "sweep", spec, "--scheduler", "tcp://127.0.0.1:9",
+                       "--out", tmp_path / "o")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "--scheduler" in err
+
+
+# ------------------------------------------------------------- recovery map
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    s = scenario("stand.yaml")
+    return standing_geometry(s, SCENARIOS, "stand.yaml")
+
+
+def test_capture_bound_from_the_actual_feet(geometry):
+    hull = geometry.hull
+    assert len(hull) == 4  # the outer corners of the two feet
+    xs, ys = [p[0] for p in hull], [p[1] for p in hull]
+    com_x, com_y = geometry.com[:2]
+    assert abs(com_y) < 1e-9
+    assert geometry.edge_distance(90.0) == pytest.approx(max(ys) - com_y, abs=1e-12)
+    assert geometry.edge_distance(0.0) == pytest.approx(max(xs) - com_x, abs=1e-12)
+    assert geometry.edge_distance(180.0) == pytest.approx(com_x - min(xs), abs=1e-12)
+    # the 45 deg ray leaves through the nearer of the front and the side edge
+    nearer = min(max(xs) - com_x, max(ys) - com_y)
+    assert geometry.edge_distance(45.0) == pytest.approx(nearer * math.sqrt(2))
+    omega = math.sqrt(9.81 / geometry.height)
+    assert geometry.bound(90.0) == pytest.approx(geometry.mass * omega * (max(ys) - com_y))
+    assert geometry.bound(90.0) == pytest.approx(geometry.bound(270.0))
+    assert 0.8 < geometry.height < 1.0 and geometry.mass == pytest.approx(93.7)
+
+
+def test_recovery_map_figure(tmp_path, geometry):
+    rows = map_rows(geometry, [
+        {"direction_deg": d, "largest_recovered": 0.9 * geometry.bound(d),
+         "smallest_fallen": geometry.bound(d)} for d in range(0, 360, 45)])
+    assert all(isinstance(r, MapRow) and r.ratio == pytest.approx(0.9) for r in rows)
+    png = tmp_path / "map.png"
+    plot_map(png, rows, geometry)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_shipped_recovery_map_spec_is_sound(capsys):
+    code, out, _ = cli(capsys, "recovery-map", RECOVERY_MAP, "--dry-run")
+    assert code == 0 and "8 grid point(s)" in out
+    sweep = sw.load_sweep(RECOVERY_MAP)
+    task = sweep.task({"direction_deg": 90.0, "impulse_Ns": 30.0})
+    push = load_scenario(task.scenario, task.overrides).pushes[0]
+    assert push.body == "pelvis" and push.duration == pytest.approx(0.1)
+    assert math.hypot(*push.force) * push.duration == pytest.approx(30.0)
+    assert push.force[1] == pytest.approx(300.0)
+
+
+def test_recovers_80_percent_of_the_bound_in_every_direction(geometry):
+    """The acceptance check of the recovery map, one probe per direction."""
+    sweep = sw.load_sweep(RECOVERY_MAP)
+    tasks = [sweep.task({"direction_deg": float(d), "impulse_Ns": 0.8 * geometry.bound(d)})
+             for d in range(0, 360, 45)]
+    executor = sw.make_executor(jobs=min(2, os.cpu_count() or 1))
+    try:
+        rows = [f.result() for f in [executor.submit(t) for t in tasks]]
+    finally:
+        executor.close()
+    for task, row in zip(tasks, rows, strict=True):
+        assert sw.recovered(row), (task.values, row)
+
