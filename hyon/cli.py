@@ -93,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except ScenarioError as e:
-        print(f"hyon: error: {e}", file=sys.stderr)
+        # one line, whatever the input held (control characters escaped)
+        message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(e))
+        print(f"hyon: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("hyon: interrupted", file=sys.stderr)

@@ -173,6 +173,7 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
         except Exception as e:  # the schema check above should leave nothing here
             raise ScenarioError(f"{where}: {' '.join(str(e).split())}") from None
     validate_settings(scenario, str(path))
+    validate_drake_settings(scenario, str(path))
     return scenario
 
 
@@ -271,3 +272,9 @@ def validate_settings(scenario: Scenario, where: str) -> None:
              f"is {plot.axis!r}; valid choices: {choices(PLOT_AXES)}")
     _require(plot.base_angle in BASE_ANGLES, where, "plot.base_angle",
              f"is {plot.base_angle!r}; valid choices: {choices(BASE_ANGLES)}")
+
+
+def validate_drake_settings(scenario: Scenario, where: str) -> None:
+    """Values Drake would reject with an exception of its own, and the seed."""
+    seed = getattr(scenario, "random_seed", 0)
+    _require(0 <= seed < 2 ** 32, where, "random_seed", f"must be in [0, 2^32), got {seed}")

@@ -57,6 +57,17 @@ def balance_report(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
     }
 
 
+def fault_report(fault_data: np.ndarray, stage_names) -> dict:
+    """Samples at which each stage was fed a non-finite input, and the control
+    ticks on which the servo held its last finite command."""
+    if fault_data.size == 0:
+        return {"stage_fault_samples": {name: 0 for name in stage_names},
+                "servo_held_ticks": 0}
+    return {"stage_fault_samples": {name: int(np.count_nonzero(fault_data[i]))
+                                    for i, name in enumerate(stage_names)},
+            "servo_held_ticks": int(fault_data[-1, -1])}
+
+
 def write_json(path: str | Path, report: dict) -> None:
     """Writes atomically: an existing file is replaced only by a complete one."""
     path = Path(path)

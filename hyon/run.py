@@ -13,9 +13,9 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from hyon.experiments import experiment_report
 from hyon.live import Viewer
 from hyon.logs import RunLog, collect_log
-from hyon.report import balance_report, fall_time
+from hyon.report import balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
-from hyon.station import Station, make_station
+from hyon.station import FAULT_STAGES, Station, make_station
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
 
@@ -87,6 +87,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if times.size:
         report.update(balance_report(times, data, layout, station.robot.contact_labels,
                                      r.settle_time))
+    report["faults"] = fault_report(
+        station.fault_log.FindLog(context).data(), FAULT_STAGES)
     run_log = collect_log(station, context, scenario)
     report.update(experiment_report(run_log))
     return RunResult(station, report, run_log)

@@ -107,6 +107,26 @@ class TorqueServo:
 
 
 @dc.dataclass
+class ModelError:
+    """Deliberate errors in the controller's own model of the robot."""
+
+    # Every body's mass is multiplied by this (1.2 = the controller believes
+    # the robot 20% heavier than it is).
+    mass_scale: float = 1.0
+    # Added to every body's CoM, in the body's frame [m].
+    com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dc.dataclass
+class StateNoise:
+    """Gaussian noise on the joint state the controller reads, resampled every
+    control tick (the floating base is left exact)."""
+
+    position: float = 0.0  # [rad]
+    velocity: float = 0.0  # [rad/s]
+
+
+@dc.dataclass
 class Controller:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = 0.001
@@ -117,6 +137,8 @@ class Controller:
     allocation: str = "pseudo_inverse"
     friction_coefficient: float = 0.8
     torque_servo: TorqueServo = dc.field(default_factory=TorqueServo)
+    model_error: ModelError = dc.field(default_factory=ModelError)
+    state_noise: StateNoise = dc.field(default_factory=StateNoise)
 
 
 @dc.dataclass

@@ -21,10 +21,12 @@ from pydrake.multibody.plant import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
+    Adder,
     ConstantVectorSource,
     Gain,
     LogVectorOutput,
     MatrixGain,
+    Multiplexer,
     RandomSource,
     VectorLogSink,
 )
@@ -32,7 +34,7 @@ from pydrake.systems.primitives import (
 from hyon.live import Viewer
 from hyon.monitor import BalanceMonitor
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
-from hyon.scenario import GroundStep, Scenario
+from hyon.scenario import GroundStep, Scenario, StateNoise
 from hyon.signals import RobotSignals, check_plot_joints
 from systems.allocator import Allocator
 from systems.balancer import Balancer
@@ -59,6 +61,8 @@ class Station:
     # Joint angles, delivered torques, pushed points, soles (hyon.signals).
     signals: RobotSignals | None = None
     signals_log: VectorLogSink | None = None
+    # Stages' non-finite-input flags and the servo's held-command count.
+    fault_log: VectorLogSink | None = None
 
     def stage(self, name: str):
         return self.stages[name]
@@ -104,6 +108,45 @@ def _connect_servo_sensors(builder, plant, instance, robot: RobotInfo, servo: To
     builder.Connect(noise, servo.get_sensor_noise_input_port())
 
 
+def _sensed_state(builder, plant, instance, robot: RobotInfo, noise: StateNoise,
+                  period: float):
+    """The robot state as the controller reads it: exact, or with Gaussian
+    joint noise added by Drake's C++ RandomSource, Gain and Adder."""
+    state = plant.get_state_output_port(instance)
+    if noise.position <= 0.0 and noise.velocity <= 0.0:
+        return state
+    nx = state.size()
+    std = np.zeros(nx)
+    velocity_rows = robot.velocity_indices
+    position_rows = np.array([plant.GetJointByName(name, instance).position_start()
+                              for name in robot.joint_names])
+    std[position_rows] = noise.position
+    std[velocity_rows] = noise.velocity
+    source = builder.AddNamedSystem("joint_state_noise", RandomSource(
+        RandomDistribution.kGaussian, nx, period))
+    gain = builder.AddNamedSystem("joint_state_noise_std", Gain(std))
+    adder = builder.AddNamedSystem("sensed_state", Adder(2, nx))
+    builder.Connect(source.get_output_port(), gain.get_input_port())
+    builder.Connect(state, adder.get_input_port(0))
+    builder.Connect(gain.get_output_port(), adder.get_input_port(1))
+    return adder.get_output_port()
+
+
+FAULT_STAGES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
+
+
+def _log_faults(builder, stages, period: float) -> VectorLogSink:
+    """Logs each stage's non-finite-input flag and the servo's count of held
+    commands (the last entry)."""
+    mux = builder.AddNamedSystem("faults", Multiplexer([1] * len(stages)))
+    for i, stage in enumerate(stages[:-1]):
+        builder.Connect(stage.get_fault_output_port(), mux.get_input_port(i))
+    builder.Connect(stages[-1].get_fault_count_output_port(), mux.get_input_port(len(stages) - 1))
+    log = LogVectorOutput(mux.get_output_port(), builder, period)
+    log.set_name("fault_log")
+    return log
+
+
 def make_station(scenario: Scenario, base_dir: Path, where: str,
                  builder: DiagramBuilder | None = None, viewer: Viewer | None = None) -> Station:
     """Builds the whole diagram. ``where`` names the scenario file in errors;
@@ -125,13 +168,13 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     controller_instance = add_robot(controller_plant, robot_cfg, base_dir, where)
     controller_plant.Finalize()
     finalize_robot(controller_plant, robot_cfg, controller_instance, where)
-    mass = controller_plant.CalcTotalMass(controller_plant.CreateDefaultContext(),
-                                          [controller_instance])
     gravity = controller_plant.gravity_field().gravity_vector()
 
     c = scenario.controller
     kinematics = builder.AddNamedSystem("kinematics", ContactKinematics(
-        controller_plant, controller_instance, robot.contact_sets))
+        controller_plant, controller_instance, robot.contact_sets,
+        c.model_error.mass_scale, np.array(c.model_error.com_offset)))
+    mass = kinematics.total_mass  # what the controller believes
     alpha = kinematics.num_contacts
     balancer = builder.AddNamedSystem("balancer", Balancer(
         mass, alpha, c.balancer.kp, c.balancer.kd))
@@ -150,7 +193,8 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
                      np.array(p.force), p.start, p.duration) for p in scenario.pushes]))
 
     connect = builder.Connect
-    connect(plant.get_state_output_port(instance), kinematics.get_state_input_port())
+    connect(_sensed_state(builder, plant, instance, robot, c.state_noise, c.period),
+            kinematics.get_state_input_port())
     for port in ("com_position", "com_velocity", "contact_positions"):
         connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
     connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
@@ -194,8 +238,11 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         viewer.add_visuals(builder, plant, robot, allocator.get_contact_forces_output_port(),
                            cop_clamp.get_desired_cop_output_port(), spatial_forces)
 
+    fault_log = _log_faults(builder, [kinematics, balancer, cop_clamp, allocator,
+                                      torque_mapping, torque_servo], scenario.report.sample_period)
+
     diagram = builder.Build()
     diagram.set_name("hyon")
     stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
     return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages,
-                   signals, signals_log)
+                   signals, signals_log, fault_log)

@@ -14,9 +14,10 @@ Two allocations are provided (the problem is stated in docs/allocation.md):
   optionally weighted, with a minimum-norm least-squares fallback when the
   geometry is degenerate (a single point, coincident or collinear points).
 * :func:`feasible_allocation` -- the same objective with every point pushing
-  and inside a friction pyramid, solved exactly by a dual active-set method
-  over the contact points. It returns the closed form itself whenever that is
-  already feasible.
+  and inside a friction pyramid, solved exactly by active-set steps over the
+  contact points (primal-dual steps, with the Goldfarb-Idnani dual active-set
+  method as the terminating fallback). It returns the closed form itself
+  whenever that is already feasible.
 
 Both accept ``fixed``: points whose forces are given explicitly; those forces
 are taken out of the total force and out of the CoP moment, and only the

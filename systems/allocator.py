@@ -15,7 +15,7 @@ from systems.allocation import (
     feasible_allocation,
     pseudo_inverse_allocation,
 )
-from systems.leaf_utils import declare_cached
+from systems.leaf_utils import all_finite, declare_cached
 
 ALLOCATION_METHODS = ("pseudo_inverse", "feasible")
 
@@ -55,7 +55,7 @@ class Allocator(LeafSystem):
         self._desired_gaf = self.DeclareVectorInputPort("desired_gaf", 3)
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._contact_positions = self.DeclareVectorInputPort("contact_positions", 3 * alpha)
-        cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0),
+        cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
         self._contact_forces = self.DeclareVectorOutputPort(
@@ -64,14 +64,23 @@ class Allocator(LeafSystem):
             prerequisites_of_calc=deps)
         self._status = self.DeclareVectorOutputPort(
             "allocation_status", 2,
-            lambda c, o: o.SetFromVector(np.array(cache.Eval(c)[1:], dtype=float)),
+            lambda c, o: o.SetFromVector(np.array(cache.Eval(c)[1:3], dtype=float)),
             prerequisites_of_calc=deps)
+        self._fault = self.DeclareVectorOutputPort(
+            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
+            prerequisites_of_calc=deps)
+        self._alpha = alpha
 
     def _calc(self, context):
-        return allocate(self._method,
-                        self._contact_positions.Eval(context).reshape(-1, 3),
-                        self._desired_gaf.Eval(context), self._desired_cop.Eval(context),
-                        self._mu, self._weights)
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        f_P = self._desired_gaf.Eval(context)
+        r_P = self._desired_cop.Eval(context)
+        if not all_finite(p_WS, f_P, r_P):
+            return np.zeros((self._alpha, 3)), 0, 0.0, True  # safe: no contact force
+        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, self._weights)
+        if not all_finite(f_S):
+            return np.zeros((self._alpha, 3)), kind, worst, True
+        return f_S, kind, worst, False
 
     def get_desired_gaf_input_port(self):
         return self._desired_gaf
@@ -87,3 +96,6 @@ class Allocator(LeafSystem):
 
     def get_allocation_status_output_port(self):
         return self._status
+
+    def get_fault_output_port(self):
+        return self._fault

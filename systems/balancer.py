@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from systems.leaf_utils import all_finite
+
 
 def support_center(p_WS: np.ndarray) -> np.ndarray:
     """Horizontal centroid of the contact points (alpha x 3) -> (2,)."""
@@ -52,13 +54,21 @@ class Balancer(LeafSystem):
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
         self._user_force = self.DeclareVectorOutputPort("user_force", 3, self._calc)
+        self._fault = self.DeclareVectorOutputPort(
+            "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
+
+    def _inputs(self, context):
+        return (self._com_position.Eval(context), self._com_velocity.Eval(context),
+                self._contact_positions.Eval(context))
 
     def _calc(self, context, output: BasicVector) -> None:
         kp, kd = context.get_numeric_parameter(self._gains_index).value()
-        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        p_WCm, v_WCm, p_WS = self._inputs(context)
+        if not all_finite(p_WCm, v_WCm, p_WS):
+            output.SetZero()  # safe: pure gravity compensation
+            return
         output.SetFromVector(balancer_user_force(
-            self._com_position.Eval(context), self._com_velocity.Eval(context),
-            support_center(p_WS), self._mass, kp, kd))
+            p_WCm, v_WCm, support_center(p_WS.reshape(-1, 3)), self._mass, kp, kd))
 
     def get_gains(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._gains_index).value().copy()
@@ -77,3 +87,6 @@ class Balancer(LeafSystem):
 
     def get_user_force_output_port(self):
         return self._user_force
+
+    def get_fault_output_port(self):
+        return self._fault

@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from systems import support_polygon as sp
-from systems.leaf_utils import declare_cached
+from systems.leaf_utils import all_finite, declare_cached
 
 
 def desired_gaf_and_cop(
@@ -68,7 +68,7 @@ class CopClamp(LeafSystem):
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
-        cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0),
+        cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
         self._desired_gaf = self.DeclareVectorOutputPort(
@@ -77,12 +77,21 @@ class CopClamp(LeafSystem):
         self._desired_cop = self.DeclareVectorOutputPort(
             "desired_cop", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[1]),
             prerequisites_of_calc=deps)
+        self._fault = self.DeclareVectorOutputPort(
+            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
+            prerequisites_of_calc=deps)
 
-    def _calc(self, context) -> tuple[np.ndarray, np.ndarray, float]:
-        return desired_gaf_and_cop(
-            self._user_force.Eval(context), self._com_position.Eval(context),
-            self._contact_positions.Eval(context).reshape(-1, 3),
-            self._mass, self._gravity, self._margin)
+    def _calc(self, context) -> tuple[np.ndarray, np.ndarray, float, bool]:
+        f_u = self._user_force.Eval(context)
+        p_WCm = self._com_position.Eval(context)
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        if not all_finite(f_u, p_WCm, p_WS):
+            # safe: gravity compensation, CoP at the centre of the finite points
+            finite = p_WS[np.isfinite(p_WS).all(axis=1)]
+            r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)
+            return self._mass * self._gravity, r_P, 0.0, True
+        return (*desired_gaf_and_cop(f_u, p_WCm, p_WS, self._mass, self._gravity,
+                                     self._margin), False)
 
     def get_user_force_input_port(self):
         return self._user_force
@@ -98,4 +107,7 @@ class CopClamp(LeafSystem):
 
     def get_desired_cop_output_port(self):
         return self._desired_cop
+
+    def get_fault_output_port(self):
+        return self._fault
 

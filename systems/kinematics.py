@@ -17,6 +17,7 @@ believes in may differ from the simulated one.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,7 @@ class KinematicsFrame:
     J_S: np.ndarray  # (3 alpha, n)
     q: np.ndarray  # (n,) actuated joint positions
     qdot: np.ndarray  # (n,) actuated joint velocities
+    fault: bool = False  # the state was not finite: everything above is zero
 
 
 def multi_contact_jacobian(
@@ -71,11 +73,21 @@ class ContactKinematics(LeafSystem):
         plant: MultibodyPlant,
         model_instance: ModelInstanceIndex,
         contact_sets: list[ContactSet],
+        mass_scale: float = 1.0,
+        p_BcmOffset: np.ndarray | None = None,
     ):
+        """``mass_scale`` and ``p_BcmOffset`` (added to every body's CoM, in
+        its own frame) make the controller's model deliberately wrong."""
         super().__init__()
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
         self._instances = [model_instance]
+        offset = np.zeros(3) if p_BcmOffset is None else np.asarray(p_BcmOffset, float)
+        for body_index in plant.GetBodyIndices(model_instance):
+            body = plant.get_body(body_index)
+            body.SetMass(self._plant_context, body.default_mass() * mass_scale)
+            body.SetCenterOfMassInBodyFrame(self._plant_context, body.default_com() + offset)
+        self.total_mass = plant.CalcTotalMass(self._plant_context, self._instances)
         self._frames = [plant.GetBodyByName(c.body, model_instance).body_frame()
                         for c in contact_sets]
         self._p_BS = [np.asarray(c.p_BS, dtype=float).T.copy() for c in contact_sets]
@@ -94,6 +106,7 @@ class ContactKinematics(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("state", nx)
         empty = KinematicsFrame(np.zeros(3), np.zeros(3), np.zeros((alpha, 3)),
                                 np.zeros((3 * alpha, n)), np.zeros(n), np.zeros(n))
+        self._empty = empty
         cache = declare_cached(self, "kinematics", empty, self._calc_frame,
                                {self._state_port.ticket()})
         deps = {cache.ticket()}
@@ -109,6 +122,7 @@ class ContactKinematics(LeafSystem):
             "contact_positions", 3 * alpha, lambda k: k.p_WS.reshape(-1))
         self._joint_positions = vector_port("joint_positions", n, lambda k: k.q)
         self._joint_velocities = vector_port("joint_velocities", n, lambda k: k.qdot)
+        self._fault = vector_port("fault", 1, lambda k: [float(k.fault)])
         self._contact_jacobian = self.DeclareAbstractOutputPort(
             "contact_jacobian",
             lambda: AbstractValue.Make(np.zeros((3 * alpha, n))),
@@ -119,6 +133,8 @@ class ContactKinematics(LeafSystem):
     def _calc_frame(self, context) -> KinematicsFrame:
         plant, ctx, W = self._plant, self._plant_context, self._W
         x = self._state_port.Eval(context)
+        if not np.all(np.isfinite(x)):
+            return dataclasses.replace(self._empty, fault=True)
         plant.SetPositionsAndVelocities(ctx, x)
         nq = plant.num_positions()
         q, v = x[:nq], x[nq:]
@@ -157,3 +173,6 @@ class ContactKinematics(LeafSystem):
 
     def get_joint_velocities_output_port(self):
         return self._joint_velocities
+
+    def get_fault_output_port(self):
+        return self._fault

@@ -5,8 +5,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
+
+
+def all_finite(*arrays) -> bool:
+    """True when every entry of every array is finite (the stages' input guard:
+    a stage fed NaN or inf outputs a safe value and raises its ``fault``)."""
+    return all(np.isfinite(a).all() for a in arrays)
 
 
 def declare_cached(

@@ -17,6 +17,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from systems.leaf_utils import all_finite
+
 
 def contact_torques(
     J_S: np.ndarray,
@@ -51,11 +53,20 @@ class TorqueMapping(LeafSystem):
         self._joint_positions = self.DeclareVectorInputPort("joint_positions", n)
         self._joint_velocities = self.DeclareVectorInputPort("joint_velocities", n)
         self._desired_torque = self.DeclareVectorOutputPort("desired_torque", n, self._calc)
+        self._fault = self.DeclareVectorOutputPort(
+            "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
+
+    def _inputs(self, context):
+        return (self._contact_jacobian.Eval(context), self._contact_forces.Eval(context),
+                self._joint_positions.Eval(context), self._joint_velocities.Eval(context))
 
     def _calc(self, context, output: BasicVector) -> None:
+        inputs = self._inputs(context)
+        if not all_finite(*inputs):
+            output.SetZero()  # safe: no torque
+            return
         output.SetFromVector(contact_torques(
-            self._contact_jacobian.Eval(context), self._contact_forces.Eval(context),
-            self._joint_positions.Eval(context), self._joint_velocities.Eval(context),
+            *inputs,
             context.get_numeric_parameter(self._damping).value(),
             context.get_numeric_parameter(self._stiffness).value(),
             context.get_numeric_parameter(self._q0).value()))
@@ -83,3 +94,6 @@ class TorqueMapping(LeafSystem):
 
     def get_desired_torque_output_port(self):
         return self._desired_torque
+
+    def get_fault_output_port(self):
+        return self._fault
