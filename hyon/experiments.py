@@ -141,6 +141,26 @@ def pull_requests(log: RunLog, from_time: float) -> dict:
             "max_pull_N": float(max(0.0, -worst.min()))}
 
 
+def plotted_ranges(log: RunLog) -> dict[str, list[float]]:
+    """[min, max] of every trace of the Fig. 6 style figure (hyon.plots), in its
+    units: CoP and CoM from the support centre [mm], angle changes [deg],
+    vertical forces after ``settle_time`` [N]."""
+    plot = log.meta["plot"]
+    a = plot["axis"]
+    origin = log[f"support_center_{a}"]
+    traces = {f"{name}_{a} [mm]": 1e3 * (log[f"{name}_{a}"] - origin)
+              for name in ("cop", "desired_cop", "com")}
+    angles = [f"base_{plot['base_angle']}"] + [f"q.{j}" for j in
+                                               plot["torso_joints"] + plot["hip_joints"]]
+    for name in angles:
+        traces[f"{name} [deg]"] = np.degrees(log[name] - log[name][0])
+    settled = log.t >= min(log.meta["settle_time"], log.t[-1])
+    for foot in log.feet:
+        for which in ("measured", "desired"):
+            traces[f"fz_{which}.{foot} [N]"] = log[f"fz_{which}.{foot}"][settled]
+    return {k: [float(np.nanmin(v)), float(np.nanmax(v))] for k, v in traces.items()}
+
+
 def experiment_report(log: RunLog) -> dict:
     """The report's experiment section (added beside ``balance_report``)."""
     if log.t.size == 0:

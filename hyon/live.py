@@ -51,16 +51,16 @@ from hyon.visualization import (
 
 # Button -> (key, direction in the robot's initial heading frame: forward, left).
 PUSH_BUTTONS = {
-    "push forward": ("ArrowUp", (1.0, 0.0)),
-    "push backward": ("ArrowDown", (-1.0, 0.0)),
-    "push left": ("ArrowLeft", (0.0, 1.0)),
-    "push right": ("ArrowRight", (0.0, -1.0)),
+    "push forward \N{UPWARDS ARROW}": ("ArrowUp", (1.0, 0.0)),
+    "push backward \N{DOWNWARDS ARROW}": ("ArrowDown", (-1.0, 0.0)),
+    "push left \N{LEFTWARDS ARROW}": ("ArrowLeft", (0.0, 1.0)),
+    "push right \N{RIGHTWARDS ARROW}": ("ArrowRight", (0.0, -1.0)),
 }
 PUSH_FORCE_SLIDER = "push force [N]"
 PUSH_DURATION_SLIDER = "push duration [s]"
-KP_SLIDER = "balancer kp [1/s^2]"
-KD_SLIDER = "balancer kd [1/s]"
-DAMPING_SLIDER = "joint damping [x scenario]"
+KP_SLIDER = "balancer kp"  # [1/s^2]
+KD_SLIDER = "balancer kd"  # [1/s]
+DAMPING_SLIDER = "joint damping \N{MULTIPLICATION SIGN}"  # times the scenario's
 
 
 @dataclass

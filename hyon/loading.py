@@ -274,7 +274,55 @@ def validate_settings(scenario: Scenario, where: str) -> None:
              f"is {plot.base_angle!r}; valid choices: {choices(BASE_ANGLES)}")
 
 
+MAX_FRICTION = 1.0e3  # larger coefficients overflow Drake's combined friction
+MAX_DELAY_TICKS = 10_000
+
+
 def validate_drake_settings(scenario: Scenario, where: str) -> None:
-    """Values Drake would reject with an exception of its own, and the seed."""
+    """Values Drake would reject with an exception (or an abort) of its own."""
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
     seed = getattr(scenario, "random_seed", 0)
     _require(0 <= seed < 2 ** 32, where, "random_seed", f"must be in [0, 2^32), got {seed}")
+    sc = scenario.simulator_config
+    schemes = GetIntegrationSchemes()
+    _require(sc.integration_scheme in schemes, where, "simulator_config.integration_scheme",
+             f"is {sc.integration_scheme!r}; valid choices: {choices(schemes)}")
+    for attr in ("max_step_size", "accuracy"):
+        _require(_positive(getattr(sc, attr)), where, f"simulator_config.{attr}",
+                 f"must be positive, got {getattr(sc, attr)}")
+    _require(sc.start_time == 0.0, where, "simulator_config.start_time",
+             f"must be 0 (runs start at t = 0), got {sc.start_time}")
+    _require(math.isfinite(sc.target_realtime_rate) and sc.target_realtime_rate >= 0.0, where,
+             "simulator_config.target_realtime_rate", "must be >= 0 (0: as fast as possible)")
+    pc = scenario.plant_config
+    for attr in ("penetration_allowance", "stiction_tolerance"):
+        _require(_positive(getattr(pc, attr)), where, f"plant_config.{attr}",
+                 f"must be positive, got {getattr(pc, attr)}")
+    _require(math.isfinite(pc.sap_near_rigid_threshold) and pc.sap_near_rigid_threshold >= 0,
+             where, "plant_config.sap_near_rigid_threshold", "must be >= 0")
+    representations = ("polygon", "triangle")
+    _require(pc.contact_surface_representation in representations, where,
+             "plant_config.contact_surface_representation",
+             f"is {pc.contact_surface_representation!r}; valid choices: "
+             f"{choices(representations)}")
+    robot = scenario.robot
+    _require(math.isfinite(robot.base_yaw), where, "robot.base_yaw", "must be finite [rad]")
+    _require(robot.default_effort_limit > 0.0, where, "robot.default_effort_limit",
+             f"must be positive [N m], got {robot.default_effort_limit}")
+    _require(scenario.ground.friction <= MAX_FRICTION, where, "ground.friction",
+             f"must be at most {MAX_FRICTION:g}, got {scenario.ground.friction}")
+    r = scenario.report
+    _require(0.0 <= r.fall_height_fraction <= 1.0, where, "report.fall_height_fraction",
+             f"must be in [0, 1], got {r.fall_height_fraction}")
+    _require(_positive(r.fall_tilt), where, "report.fall_tilt", "must be positive [rad]")
+    servo = scenario.controller.torque_servo
+    delay = getattr(servo, "delay_ticks", 0)
+    _require(0 <= delay <= MAX_DELAY_TICKS, where, "controller.torque_servo.delay_ticks",
+             f"must be in [0, {MAX_DELAY_TICKS}], got {delay}")
+    pressure = getattr(servo, "supply_pressure", 1.0)
+    _require(_positive(pressure), where, "controller.torque_servo.supply_pressure",
+             f"must be positive [Pa], got {pressure}")
+    noise = getattr(servo, "sensor_noise", 0.0)
+    _require(math.isfinite(noise) and noise >= 0.0, where,
+             "controller.torque_servo.sensor_noise", f"must be >= 0 [N m], got {noise}")

@@ -98,6 +98,8 @@ class BalanceMonitor(LeafSystem):
         self._contact_forces = self.DeclareVectorInputPort("contact_forces", 3 * alpha)
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._push_force = self.DeclareVectorInputPort("push_force", 3 * num_pushes)
+        # The balancer's target: the weighted centre of the support points.
+        self._target_weights = self.DeclareVectorInputPort("com_target_weights", alpha)
         self.DeclareVectorOutputPort("measurements", self.layout.size, self._calc)
 
     def _calc(self, context, output: BasicVector) -> None:
@@ -109,7 +111,8 @@ class BalanceMonitor(LeafSystem):
         W = plant.world_frame()
         p_WS = np.hstack([plant.CalcPointsPositions(ctx, f, p, W)
                           for f, p in zip(self._frames, self._p_BS, strict=True)])
-        out[L.support_center] = p_WS[:2].mean(axis=1)
+        w = self._target_weights.Eval(context)
+        out[L.support_center] = p_WS[:2] @ w / w.sum() if w.sum() > 0 else p_WS[:2].mean(1)
         fz, cop = measured_contact(self._contact_results.Eval(context), self._foot_of_body,
                                    L.num_feet)
         out[L.cop] = np.nan if cop is None else cop

@@ -68,6 +68,20 @@ def fault_report(fault_data: np.ndarray, stage_names) -> dict:
             "servo_held_ticks": int(fault_data[-1, -1])}
 
 
+def allocation_report(status: np.ndarray) -> dict:
+    """How often each allocation rule produced the result, and the smallest
+    vertical ground reaction the paper's closed form asked of any point
+    (negative: the point would have to pull on the ground)."""
+    kinds = status[0].astype(int) if status.size else np.zeros(0, int)
+    return {
+        "closed_form_samples": int(np.count_nonzero(kinds == 0)),
+        "constrained_samples": int(np.count_nonzero(kinds == 1)),
+        "clamped_cop_samples": int(np.count_nonzero(kinds == 2)),
+        "min_closed_form_ground_reaction_N": float(-status[1].max()) if status.size else None,
+        "min_commanded_ground_reaction_N": float(-status[2].max()) if status.size else None,
+    }
+
+
 def write_json(path: str | Path, report: dict) -> None:
     """Writes atomically: an existing file is replaced only by a complete one."""
     path = Path(path)

@@ -45,6 +45,7 @@ EXPERIMENTS = (
 
 def run_experiment(experiment: Experiment, out: Path) -> dict:
     """Simulates one experiment and writes its figure and report."""
+    from hyon.experiments import plotted_ranges
     from hyon.loading import load_scenario
     from hyon.plots import write_plot
     from hyon.report import write_json
@@ -56,8 +57,9 @@ def run_experiment(experiment: Experiment, out: Path) -> dict:
     title = experiment.scenario + ("" if experiment.scenario_text == "{}"
                                    else f"  {experiment.scenario_text}")
     write_plot(out / f"{experiment.name}.png", result.log, title=title)
-    write_json(out / f"{experiment.name}.json", result.report)
-    return result.report
+    report = {**result.report, "plotted_ranges": plotted_ranges(result.log)}
+    write_json(out / f"{experiment.name}.json", report)
+    return report
 
 
 def _mm(x) -> str:

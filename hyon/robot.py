@@ -45,6 +45,8 @@ class RobotInfo:
     qdot_max: np.ndarray  # no-load speed [rad/s] (inf: not limited)
     friction: np.ndarray  # actuator viscous friction [N m s/rad]
     velocity_indices: np.ndarray  # of each actuated joint in the robot state [q; v]
+    hold_stiffness: np.ndarray  # local position servo gains (P7)
+    hold_damping: np.ndarray
 
 
 def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
@@ -214,6 +216,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     joint_names = [a.joint().name() for a in actuators]
     n = len(actuators)
     damping, stiffness, friction = np.zeros(n), np.zeros(n), np.zeros(n)
+    hold_kp, hold_kd = np.full(n, 300.0), np.full(n, 10.0)
     tau_max = np.array([a.effort_limit() for a in actuators])
     tau_max[~np.isfinite(tau_max)] = robot.default_effort_limit
     qdot_max = np.full(n, np.inf)
@@ -234,6 +237,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                 if cylinder.valve_flow > 0.0:
                     qdot_max[i] = cylinder.valve_flow / lever
             friction[i] = cylinder.viscous_friction
+            hold_kp[i], hold_kd[i] = group.hold_stiffness, group.hold_damping
     q0 = np.array([a.joint().default_positions()[0] for a in actuators])
     velocities = sorted(v for j in plant.GetJointIndices(instance)
                         for v in range(plant.get_joint(j).velocity_start(),
@@ -246,7 +250,8 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                                                                  strict=True)
                     for i, p in enumerate(c.points)]
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
-                     damping, stiffness, tau_max, qdot_max, friction, velocity_indices)
+                     damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
+                     hold_kp, hold_kd)
 
 
 def _standing_base_pose(plant, robot: Robot, instance, base, contact_sets) -> RigidTransform:

@@ -13,7 +13,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from hyon.experiments import experiment_report
 from hyon.live import Viewer
 from hyon.logs import RunLog, collect_log
-from hyon.report import balance_report, fall_time, fault_report
+from hyon.report import allocation_report, balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
 from hyon.station import FAULT_STAGES, Station, make_station
 
@@ -87,6 +87,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if times.size:
         report.update(balance_report(times, data, layout, station.robot.contact_labels,
                                      r.settle_time))
+    report["allocation"] = allocation_report(
+        station.allocation_log.FindLog(context).data())
     report["faults"] = fault_report(
         station.fault_log.FindLog(context).data(), FAULT_STAGES)
     run_log = collect_log(station, context, scenario)

@@ -21,6 +21,12 @@ class ContactPoint:
     name: str = ""
     # Position of the point in the body frame [m].
     p_BS: list[float] = dc.field(default_factory=list)
+    # Weight of the point in the allocator's weighted norm f^T W f (the
+    # paper's W): a larger weight makes the point carry less.
+    weight: float = 1.0
+    # An explicitly given force on the ground [N, world] for this point; the
+    # other points share the rest. Empty: distributed.
+    force: list[float] = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -56,6 +62,9 @@ class JointGroup:
     # Weak stiffness toward the initial posture [N m/rad] (see torque_mapping).
     posture_stiffness: float = 0.0
     actuator: HydraulicActuator = dc.field(default_factory=HydraulicActuator)
+    # Local position servo (P7) used while a support phase holds the joint.
+    hold_stiffness: float = 300.0  # [N m/rad]
+    hold_damping: float = 10.0  # [N m s/rad]
 
 
 @dc.dataclass
@@ -127,6 +136,23 @@ class StateNoise:
 
 
 @dc.dataclass
+class SupportPhase:
+    """From ``start`` on: the active contacts (P4), the contacts the CoM is
+    aimed at, and the joints held by position servos (P7)."""
+
+    start: float = 0.0
+    # Contact labels (robot.contacts[].name) whose points are active; empty: all.
+    active_contacts: list[str] = dc.field(default_factory=list)
+    # Contact labels whose points' centre is the CoM target; empty: the active.
+    com_target: list[str] = dc.field(default_factory=list)
+    # Joints taken out of the contact task, held at these angles [rad].
+    held_joints: dict[str, float] = dc.field(default_factory=dict)
+    # Seconds over which the CoM target and held angles move from the previous
+    # phase's values.
+    ramp: float = 0.0
+
+
+@dc.dataclass
 class Controller:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = 0.001
@@ -134,10 +160,14 @@ class Controller:
     # Inward margin of the support polygon for the desired CoP [m] (D.9).
     cop_margin: float = 0.01
     # "pseudo_inverse" (eqs 22-24) or "feasible" (push-only, friction pyramid).
-    allocation: str = "pseudo_inverse"
+    allocation: str = "feasible"
     friction_coefficient: float = 0.8
     torque_servo: TorqueServo = dc.field(default_factory=TorqueServo)
     model_error: ModelError = dc.field(default_factory=ModelError)
+    # Apply the joint-space damping only in the contact task's null space (26).
+    null_space_damping: bool = False
+    # Active contacts and joints over time; empty: everything active throughout.
+    support_schedule: list[SupportPhase] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)
 
 

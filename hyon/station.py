@@ -36,6 +36,7 @@ from hyon.monitor import BalanceMonitor
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
 from hyon.scenario import GroundStep, Scenario, StateNoise
 from hyon.signals import RobotSignals, check_plot_joints
+from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
@@ -63,6 +64,8 @@ class Station:
     signals_log: VectorLogSink | None = None
     # Stages' non-finite-input flags and the servo's held-command count.
     fault_log: VectorLogSink | None = None
+    # The allocator's [kind, closed-form max f_z] per sample.
+    allocation_log: VectorLogSink | None = None
 
     def stage(self, name: str):
         return self.stages[name]
@@ -180,10 +183,13 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         mass, alpha, c.balancer.kp, c.balancer.kd))
     cop_clamp = builder.AddNamedSystem("cop_clamp", CopClamp(
         mass, gravity, alpha, c.cop_margin))
+    weights, fixed = point_allocation_settings(robot_cfg, where)
     allocator = builder.AddNamedSystem("allocator", Allocator(
-        alpha, c.allocation, c.friction_coefficient))
+        alpha, c.allocation, c.friction_coefficient, weights, fixed))
     torque_mapping = builder.AddNamedSystem("torque_mapping", TorqueMapping(
-        robot.damping, robot.posture_stiffness, robot.q0, alpha))
+        robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
+        robot.hold_damping, c.null_space_damping))
+    support = add_support_sources(builder, scenario, robot, where)
     servo = c.torque_servo
     torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
         robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
@@ -197,6 +203,11 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
             kinematics.get_state_input_port())
     for port in ("com_position", "com_velocity", "contact_positions"):
         connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
+    connect(support["com_target_weights"], balancer.get_com_target_weights_input_port())
+    connect(support["active_contacts"], cop_clamp.get_active_contacts_input_port())
+    connect(support["active_contacts"], allocator.get_active_contacts_input_port())
+    for port in ("active_contacts", "held_joints", "held_angles"):
+        connect(support[port], torque_mapping.GetInputPort(port))
     connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
     for port in ("com_position", "contact_positions"):
         connect(kinematics.GetOutputPort(port), cop_clamp.GetInputPort(port))
@@ -225,6 +236,7 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     connect(allocator.get_contact_forces_output_port(), monitor.GetInputPort("contact_forces"))
     connect(cop_clamp.get_desired_cop_output_port(), monitor.GetInputPort("desired_cop"))
     connect(pushes.get_push_force_output_port(), monitor.GetInputPort("push_force"))
+    connect(support["com_target_weights"], monitor.GetInputPort("com_target_weights"))
     log = LogVectorOutput(monitor.get_output_port(), builder, scenario.report.sample_period)
     log.set_name("monitor_log")
     signals = builder.AddNamedSystem("signals", RobotSignals(plant, robot, scenario.pushes))
@@ -238,6 +250,9 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         viewer.add_visuals(builder, plant, robot, allocator.get_contact_forces_output_port(),
                            cop_clamp.get_desired_cop_output_port(), spatial_forces)
 
+    allocation_log = LogVectorOutput(allocator.get_allocation_status_output_port(), builder,
+                                     scenario.report.sample_period)
+    allocation_log.set_name("allocation_log")
     fault_log = _log_faults(builder, [kinematics, balancer, cop_clamp, allocator,
                                       torque_mapping, torque_servo], scenario.report.sample_period)
 
@@ -245,4 +260,4 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     diagram.set_name("hyon")
     stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
     return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages,
-                   signals, signals_log, fault_log)
+                   signals, signals_log, fault_log, allocation_log)

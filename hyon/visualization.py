@@ -276,7 +276,7 @@ class BalanceVisualizer(LeafSystem):
 def set_default_camera(meshcat: Meshcat, target: np.ndarray | None = None) -> None:
     """Looks at the robot from its front left, slightly above the hips."""
     target = np.array([0.0, 0.0, 0.75]) if target is None else np.asarray(target, float)
-    meshcat.SetCameraPose(target + [1.9, 1.4, 0.35], target)
+    meshcat.SetCameraPose(target + [1.45, 1.05, 0.2], target)
 
 
 def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: MultibodyPlant,

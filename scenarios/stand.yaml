@@ -68,7 +68,7 @@ controller:
   period: 0.001
   balancer: {kp: 50.0, kd: 10.0}
   cop_margin: 0.01
-  allocation: pseudo_inverse
+  allocation: feasible
   # Hydraulic torque loops; stall torques come from the supply pressure and
   # each joint group's cylinder (docs/actuators.md).
   torque_servo: {bandwidth_hz: 50.0, delay_ticks: 1, supply_pressure: 21.0e6,

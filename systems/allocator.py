@@ -27,34 +27,45 @@ def allocate(
     r_P: np.ndarray,
     mu: float,
     weights: np.ndarray | None = None,
+    fixed: dict[int, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, int, float]:
     """Returns (f_S (alpha x 3), AllocationKind, the closed form's largest
-    vertical GAF, positive meaning a point would have to pull)."""
+    vertical GAF, positive meaning a point would have to pull). ``fixed``
+    points get the given forces; the rest share what remains."""
     p_xy = p_WS[:, :2]
     if method == "pseudo_inverse":
-        f_S = pseudo_inverse_allocation(p_xy, f_P, r_P[:2], weights)
+        f_S = pseudo_inverse_allocation(p_xy, f_P, r_P[:2], weights, fixed=fixed)
         return f_S, int(AllocationKind.CLOSED_FORM), float(f_S[:, 2].max())
-    result = feasible_allocation(p_xy, f_P, r_P[:2], mu, weights)
+    result = feasible_allocation(p_xy, f_P, r_P[:2], mu, weights, fixed=fixed)
     return result.f_S, int(result.kind), float(result.min_closed_form_fz)
 
 
 class Allocator(LeafSystem):
-    """Inputs ``desired_gaf``, ``desired_cop``, ``contact_positions``; outputs
-    ``contact_forces`` f_S (3 alpha, point-major) and ``allocation_status``
-    [kind, closed-form max f_z]."""
+    """Inputs ``desired_gaf``, ``desired_cop``, ``contact_positions`` and
+    ``active_contacts`` (P4: inactive points carry no force); outputs
+    ``contact_forces`` f_S (3 alpha, point-major), ``allocation_status``
+    [kind, the closed form's max f_z, the commanded max f_z] (positive: a point
+    pulls) and ``fault``.
+
+    ``weights`` (alpha) give the weighted pseudo-inverse W; ``fixed`` maps
+    point indices to explicitly given forces."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
-                 weights: np.ndarray | None = None):
+                 weights: np.ndarray | None = None,
+                 fixed: dict[int, np.ndarray] | None = None):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
         self._method = method
         self._mu = float(friction_coefficient)
         self._weights = None if weights is None else np.asarray(weights, dtype=float)
+        self._fixed = dict(fixed or {})
         alpha = num_contacts
+        self._alpha = alpha
         self._desired_gaf = self.DeclareVectorInputPort("desired_gaf", 3)
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._contact_positions = self.DeclareVectorInputPort("contact_positions", 3 * alpha)
+        self._active = self.DeclareVectorInputPort("active_contacts", alpha)
         cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
@@ -63,23 +74,36 @@ class Allocator(LeafSystem):
             lambda c, o: o.SetFromVector(cache.Eval(c)[0].reshape(-1)),
             prerequisites_of_calc=deps)
         self._status = self.DeclareVectorOutputPort(
-            "allocation_status", 2,
-            lambda c, o: o.SetFromVector(np.array(cache.Eval(c)[1:3], dtype=float)),
+            "allocation_status", 3,
+            lambda c, o: o.SetFromVector([*cache.Eval(c)[1:3], cache.Eval(c)[0][:, 2].max()]),
             prerequisites_of_calc=deps)
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
             prerequisites_of_calc=deps)
-        self._alpha = alpha
 
     def _calc(self, context):
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
-        if not all_finite(p_WS, f_P, r_P):
-            return np.zeros((self._alpha, 3)), 0, 0.0, True  # safe: no contact force
-        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, self._weights)
+        active = self._active.Eval(context) > 0.5
+        none = np.zeros((self._alpha, 3))
+        if not all_finite(p_WS, f_P, r_P) or not active.any():
+            return none, 0, 0.0, not all_finite(p_WS, f_P, r_P)  # safe: no contact force
+        weights, fixed = self._weights, self._fixed
+        subset = not active.all()
+        if subset:  # distribute over the active points only
+            index = np.flatnonzero(active)
+            position = {int(j): i for i, j in enumerate(index)}
+            p_WS = p_WS[index]
+            weights = None if weights is None else weights[index]
+            fixed = {position[j]: f for j, f in fixed.items() if j in position}
+        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, weights,
+                                    fixed or None)
         if not all_finite(f_S):
-            return np.zeros((self._alpha, 3)), kind, worst, True
+            return none, kind, worst, True
+        if subset:
+            none[index] = f_S
+            f_S = none
         return f_S, kind, worst, False
 
     def get_desired_gaf_input_port(self):
@@ -90,6 +114,9 @@ class Allocator(LeafSystem):
 
     def get_contact_positions_input_port(self):
         return self._contact_positions
+
+    def get_active_contacts_input_port(self):
+        return self._active
 
     def get_contact_forces_output_port(self):
         return self._contact_forces

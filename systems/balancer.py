@@ -20,9 +20,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from systems.leaf_utils import all_finite
 
 
-def support_center(p_WS: np.ndarray) -> np.ndarray:
-    """Horizontal centroid of the contact points (alpha x 3) -> (2,)."""
-    return p_WS[:, :2].mean(axis=0)
+def support_center(p_WS: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Horizontal (weighted) centroid of the contact points (alpha x 3) -> (2,).
+    The weights pick the points the CoM is aimed at (P4: e.g. one foot)."""
+    if weights is None or weights.sum() <= 0.0:
+        return p_WS[:, :2].mean(axis=0)
+    return weights @ p_WS[:, :2] / weights.sum()
 
 
 def balancer_user_force(
@@ -41,7 +44,8 @@ def balancer_user_force(
 
 
 class Balancer(LeafSystem):
-    """Inputs ``com_position``, ``com_velocity``, ``contact_positions``; output
+    """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
+    ``com_target_weights`` (which points' centroid is the CoM target); output
     ``user_force`` f_u. The gains are numeric parameters [K_P (1/s^2), K_D (1/s)]
     of the Context, so they can be changed while running."""
 
@@ -53,22 +57,23 @@ class Balancer(LeafSystem):
         self._com_velocity = self.DeclareVectorInputPort("com_velocity", 3)
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
+        self._target_weights = self.DeclareVectorInputPort("com_target_weights", num_contacts)
         self._user_force = self.DeclareVectorOutputPort("user_force", 3, self._calc)
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
 
     def _inputs(self, context):
         return (self._com_position.Eval(context), self._com_velocity.Eval(context),
-                self._contact_positions.Eval(context))
+                self._contact_positions.Eval(context), self._target_weights.Eval(context))
 
     def _calc(self, context, output: BasicVector) -> None:
         kp, kd = context.get_numeric_parameter(self._gains_index).value()
-        p_WCm, v_WCm, p_WS = self._inputs(context)
-        if not all_finite(p_WCm, v_WCm, p_WS):
+        p_WCm, v_WCm, p_WS, weights = self._inputs(context)
+        if not all_finite(p_WCm, v_WCm, p_WS, weights):
             output.SetZero()  # safe: pure gravity compensation
             return
         output.SetFromVector(balancer_user_force(
-            p_WCm, v_WCm, support_center(p_WS.reshape(-1, 3)), self._mass, kp, kd))
+            p_WCm, v_WCm, support_center(p_WS.reshape(-1, 3), weights), self._mass, kp, kd))
 
     def get_gains(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._gains_index).value().copy()
@@ -84,6 +89,9 @@ class Balancer(LeafSystem):
 
     def get_contact_positions_input_port(self):
         return self._contact_positions
+
+    def get_com_target_weights_input_port(self):
+        return self._target_weights
 
     def get_user_force_output_port(self):
         return self._user_force

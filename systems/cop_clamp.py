@@ -37,7 +37,8 @@ def desired_gaf_and_cop(
     margin: float,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Returns (f_P, r_P, s): desired GAF, desired CoP [x, y, z_ground] and the
-    fraction s in [0, 1] of the horizontal GAF kept by the clamp."""
+    fraction s in [0, 1] of the horizontal GAF kept by the clamp. ``p_WS``
+    holds the active contact points only."""
     f_P = f_u + mass * gravity  # P3
     z_ground = float(p_WS[:, 2].mean())
     h = float(p_WCm[2]) - z_ground
@@ -54,9 +55,10 @@ def desired_gaf_and_cop(
 
 
 class CopClamp(LeafSystem):
-    """Inputs ``user_force``, ``com_position``, ``contact_positions``; outputs
-    ``desired_gaf`` f_P (3) and ``desired_cop`` r_P (3, on the mean contact
-    height)."""
+    """Inputs ``user_force``, ``com_position``, ``contact_positions``,
+    ``active_contacts`` (P4: the support polygon is that of the active points);
+    outputs ``desired_gaf`` f_P (3) and ``desired_cop`` r_P (3, on the mean
+    contact height)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
                  margin: float):
@@ -68,6 +70,7 @@ class CopClamp(LeafSystem):
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
+        self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
         cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
@@ -85,6 +88,9 @@ class CopClamp(LeafSystem):
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        active = self._active.Eval(context) > 0.5
+        if active.any() and not active.all():
+            p_WS = p_WS[active]
         if not all_finite(f_u, p_WCm, p_WS):
             # safe: gravity compensation, CoP at the centre of the finite points
             finite = p_WS[np.isfinite(p_WS).all(axis=1)]
@@ -101,6 +107,9 @@ class CopClamp(LeafSystem):
 
     def get_contact_positions_input_port(self):
         return self._contact_positions
+
+    def get_active_contacts_input_port(self):
+        return self._active
 
     def get_desired_gaf_output_port(self):
         return self._desired_gaf

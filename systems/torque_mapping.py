@@ -8,7 +8,8 @@ the redundant joints' internal motion converge. The last term is an optional
 weak joint-space stiffness toward the initial posture q_0: the paper holds
 inactive joints by local position servos (P7); a weak version on every joint
 keeps the redundant posture from drifting after large pushes (K_q = 0 gives
-eq 25 exactly).
+eq 25 exactly). Optionally the joint-space term is applied in the null space
+of the contact task (eq 26).
 """
 
 from __future__ import annotations
@@ -33,43 +34,82 @@ def contact_torques(
     return J_S.T @ f_S - damping * qdot - stiffness * (q - q0)
 
 
+def null_space_torques(J_S: np.ndarray, f_S: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    """tau = J_S^T f_S + (I - J_S^T (J_S^T)^#) zeta   (26): the joint-space term
+    acts only where it does not disturb the contact forces."""
+    Jt = J_S.T
+    return Jt @ f_S + zeta - Jt @ (np.linalg.pinv(Jt, rcond=1e-9) @ zeta)
+
+
+def held_joint_torques(q: np.ndarray, qdot: np.ndarray, q_target: np.ndarray,
+                       kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
+    """P7: the local position servo of a joint taken out of the contact task."""
+    return -kp * (q - q_target) - kd * qdot
+
+
 class TorqueMapping(LeafSystem):
     """Inputs ``contact_forces``, ``contact_jacobian`` (abstract),
-    ``joint_positions``, ``joint_velocities``; output ``desired_torque``.
-    Parameters (in the Context): per-joint damping D, posture stiffness K_q and
-    posture q_0."""
+    ``joint_positions``, ``joint_velocities``, ``active_contacts``,
+    ``held_joints`` and ``held_angles``; outputs ``desired_torque`` and
+    ``fault``. Parameters (in the Context): per-joint damping D, posture
+    stiffness K_q, posture q_0.
+
+    Held joints (P4, P7) have their J_S columns dropped and follow a local PD
+    servo; with ``null_space_damping`` the joint-space term uses eq (26)
+    instead of eq (25)."""
 
     def __init__(self, damping: np.ndarray, stiffness: np.ndarray, q0: np.ndarray,
-                 num_contacts: int):
+                 num_contacts: int, hold_stiffness: np.ndarray | None = None,
+                 hold_damping: np.ndarray | None = None, null_space_damping: bool = False):
         super().__init__()
         n = len(q0)
         self._damping = self.DeclareNumericParameter(BasicVector(np.asarray(damping, float)))
         self._stiffness = self.DeclareNumericParameter(
             BasicVector(np.asarray(stiffness, float)))
         self._q0 = self.DeclareNumericParameter(BasicVector(np.asarray(q0, float)))
+        self._hold_kp = np.zeros(n) if hold_stiffness is None else np.asarray(hold_stiffness)
+        self._hold_kd = np.zeros(n) if hold_damping is None else np.asarray(hold_damping)
+        self._null_space = bool(null_space_damping)
         self._contact_forces = self.DeclareVectorInputPort("contact_forces", 3 * num_contacts)
         self._contact_jacobian = self.DeclareAbstractInputPort(
             "contact_jacobian", AbstractValue.Make(np.zeros((3 * num_contacts, n))))
         self._joint_positions = self.DeclareVectorInputPort("joint_positions", n)
         self._joint_velocities = self.DeclareVectorInputPort("joint_velocities", n)
+        self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
+        self._held = self.DeclareVectorInputPort("held_joints", n)
+        self._held_angles = self.DeclareVectorInputPort("held_angles", n)
         self._desired_torque = self.DeclareVectorOutputPort("desired_torque", n, self._calc)
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
 
     def _inputs(self, context):
         return (self._contact_jacobian.Eval(context), self._contact_forces.Eval(context),
-                self._joint_positions.Eval(context), self._joint_velocities.Eval(context))
+                self._joint_positions.Eval(context), self._joint_velocities.Eval(context),
+                self._held_angles.Eval(context))
 
     def _calc(self, context, output: BasicVector) -> None:
         inputs = self._inputs(context)
         if not all_finite(*inputs):
             output.SetZero()  # safe: no torque
             return
-        output.SetFromVector(contact_torques(
-            *inputs,
-            context.get_numeric_parameter(self._damping).value(),
-            context.get_numeric_parameter(self._stiffness).value(),
-            context.get_numeric_parameter(self._q0).value()))
+        J_S, f_S, q, qdot, q_held = inputs
+        D = context.get_numeric_parameter(self._damping).value()
+        K = context.get_numeric_parameter(self._stiffness).value()
+        q0 = context.get_numeric_parameter(self._q0).value()
+        held = self._held.Eval(context) > 0.5
+        if not held.any() and not self._null_space:
+            output.SetFromVector(contact_torques(J_S, f_S, q, qdot, D, K, q0))
+            return
+        tau = held_joint_torques(q, qdot, q_held, self._hold_kp, self._hold_kd)
+        free = ~held
+        rows = np.repeat(self._active.Eval(context) > 0.5, 3)
+        J = J_S[np.ix_(rows, free)]  # P4: active rows and force-controlled columns
+        zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
+        if self._null_space:
+            tau[free] = null_space_torques(J, f_S[rows], zeta)
+        else:
+            tau[free] = J.T @ f_S[rows] + zeta
+        output.SetFromVector(tau)
 
     def set_damping(self, context, damping: np.ndarray) -> None:
         context.get_mutable_numeric_parameter(self._damping).SetFromVector(damping)
@@ -91,6 +131,15 @@ class TorqueMapping(LeafSystem):
 
     def get_joint_velocities_input_port(self):
         return self._joint_velocities
+
+    def get_active_contacts_input_port(self):
+        return self._active
+
+    def get_held_joints_input_port(self):
+        return self._held
+
+    def get_held_angles_input_port(self):
+        return self._held_angles
 
     def get_desired_torque_output_port(self):
         return self._desired_torque
