@@ -85,10 +85,12 @@ class Allocator(LeafSystem):
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
-        active = self._active.Eval(context) > 0.5
+        active_in = self._active.Eval(context)
+        active = active_in > 0.5
         none = np.zeros((self._alpha, 3))
-        if not all_finite(p_WS, f_P, r_P) or not active.any():
-            return none, 0, 0.0, not all_finite(p_WS, f_P, r_P)  # safe: no contact force
+        finite = all_finite(p_WS, f_P, r_P, active_in)
+        if not finite or not active.any():
+            return none, 0, 0.0, not finite  # safe: no contact force
         weights, fixed = self._weights, self._fixed
         subset = not active.all()
         if subset:  # distribute over the active points only

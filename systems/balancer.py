@@ -37,10 +37,8 @@ def balancer_user_force(
     kd: float,
 ) -> np.ndarray:
     """f_u = m (K_P e + K_D edot), f_uz = 0 (D.7, D.8; sign as in the module doc)."""
-    e = p_WCm[:2] - p_target_xy
-    f_u = np.zeros(3)
-    f_u[:2] = mass * (kp * e + kd * v_WCm[:2])
-    return f_u
+    ex, ey = p_WCm[0] - p_target_xy[0], p_WCm[1] - p_target_xy[1]
+    return np.array([mass * (kp * ex + kd * v_WCm[0]), mass * (kp * ey + kd * v_WCm[1]), 0.0])
 
 
 class Balancer(LeafSystem):

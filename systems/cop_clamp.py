@@ -39,19 +39,23 @@ def desired_gaf_and_cop(
     """Returns (f_P, r_P, s): desired GAF, desired CoP [x, y, z_ground] and the
     fraction s in [0, 1] of the horizontal GAF kept by the clamp. ``p_WS``
     holds the active contact points only."""
-    f_P = f_u + mass * gravity  # P3
-    z_ground = float(p_WS[:, 2].mean())
+    # Plain floats: a handful of scalars, where numpy's per-call cost dominates.
+    fx, fy, fz = (float(f_u[i] + mass * gravity[i]) for i in range(3))  # P3
+    points = p_WS.tolist()
+    z_ground = sum(p[2] for p in points) / len(points)
     h = float(p_WCm[2]) - z_ground
-    polygon = sp.shrink(sp.convex_hull(p_WS[:, :2]), margin)
-    c = (float(p_WCm[0]), float(p_WCm[1]))
-    if f_P[2] >= 0.0 or not sp.contains(polygon, c):
-        x, y = sp.nearest_point(polygon, c)
-        f_P = np.array([0.0, 0.0, min(f_P[2], 0.0)])
-        return f_P, np.array([x, y, z_ground]), 0.0
-    delta = (-h * f_P[0] / f_P[2], -h * f_P[1] / f_P[2])  # D.6
-    s = sp.ray_exit_fraction(polygon, c, delta)  # D.9
-    f_P[:2] *= s
-    return f_P, np.array([c[0] + s * delta[0], c[1] + s * delta[1], z_ground]), s
+    cx, cy = float(p_WCm[0]), float(p_WCm[1])
+    hull = sp.convex_hull(points)
+    # the hull's edges moved inward by the margin
+    planes = [(ax, ay, b - margin) for ax, ay, b in sp.half_planes(hull)] \
+        if len(hull) >= 3 else []
+    if fz >= 0.0 or not planes or any(ax * cx + ay * cy > b for ax, ay, b in planes):
+        x, y = sp.nearest_point(sp.shrink(hull, margin), (cx, cy))
+        return np.array([0.0, 0.0, min(fz, 0.0)]), np.array([x, y, z_ground]), 0.0
+    dx, dy = -h * fx / fz, -h * fy / fz  # D.6
+    s = sp.ray_exit_fraction_planes(planes, (cx, cy), (dx, dy))  # D.9
+    return (np.array([s * fx, s * fy, fz]), np.array([cx + s * dx, cy + s * dy, z_ground]),
+            s)
 
 
 class CopClamp(LeafSystem):
@@ -88,10 +92,11 @@ class CopClamp(LeafSystem):
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
-        active = self._active.Eval(context) > 0.5
+        active_in = self._active.Eval(context)
+        active = active_in > 0.5
         if active.any() and not active.all():
             p_WS = p_WS[active]
-        if not all_finite(f_u, p_WCm, p_WS):
+        if not all_finite(f_u, p_WCm, p_WS, active_in):
             # safe: gravity compensation, CoP at the centre of the finite points
             finite = p_WS[np.isfinite(p_WS).all(axis=1)]
             r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)

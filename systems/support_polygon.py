@@ -109,9 +109,15 @@ def ray_exit_fraction(hull: Sequence[Point], origin: Sequence[float],
                       delta: Sequence[float]) -> float:
     """Largest s in [0, 1] with origin + s delta inside the polygon (origin
     inside). Used by D.9 to scale the horizontal GAF back to the boundary."""
+    return ray_exit_fraction_planes(half_planes(hull), origin, delta)
+
+
+def ray_exit_fraction_planes(planes: Sequence[tuple[float, float, float]],
+                             origin: Sequence[float], delta: Sequence[float]) -> float:
+    """``ray_exit_fraction`` for a polygon given by its half-planes."""
     s = 1.0
     ox, oy, dx, dy = float(origin[0]), float(origin[1]), float(delta[0]), float(delta[1])
-    for ax, ay, b in half_planes(hull):
+    for ax, ay, b in planes:
         rate = ax * dx + ay * dy
         if rate > 0.0:
             s = min(s, max(0.0, (b - ax * ox - ay * oy) / rate))

@@ -85,24 +85,25 @@ class TorqueMapping(LeafSystem):
     def _inputs(self, context):
         return (self._contact_jacobian.Eval(context), self._contact_forces.Eval(context),
                 self._joint_positions.Eval(context), self._joint_velocities.Eval(context),
-                self._held_angles.Eval(context))
+                self._held_angles.Eval(context), self._held.Eval(context),
+                self._active.Eval(context))
 
     def _calc(self, context, output: BasicVector) -> None:
         inputs = self._inputs(context)
         if not all_finite(*inputs):
             output.SetZero()  # safe: no torque
             return
-        J_S, f_S, q, qdot, q_held = inputs
+        J_S, f_S, q, qdot, q_held, held_in, active_in = inputs
         D = context.get_numeric_parameter(self._damping).value()
         K = context.get_numeric_parameter(self._stiffness).value()
         q0 = context.get_numeric_parameter(self._q0).value()
-        held = self._held.Eval(context) > 0.5
+        held = held_in > 0.5
         if not held.any() and not self._null_space:
             output.SetFromVector(contact_torques(J_S, f_S, q, qdot, D, K, q0))
             return
         tau = held_joint_torques(q, qdot, q_held, self._hold_kp, self._hold_kd)
         free = ~held
-        rows = np.repeat(self._active.Eval(context) > 0.5, 3)
+        rows = np.repeat(active_in > 0.5, 3)
         J = J_S[np.ix_(rows, free)]  # P4: active rows and force-controlled columns
         zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
         if self._null_space:

@@ -32,11 +32,14 @@ def test_balancer_restores_toward_support_center():
     balancer = Balancer(MASS, len(FEET), kp=50.0, kd=10.0)
     center_x = FEET[:, 0].mean()
     ctx = fixed(balancer, com_position=[center_x, 0.02, 0.9], com_velocity=[0.0, 0.1, 0.0],
-                contact_positions=FEET.reshape(-1))
+                contact_positions=FEET.reshape(-1), com_target_weights=np.ones(8))
     f_u = out(balancer, ctx, "user_force")
     # The robot pushes the ground toward the offset; the reaction on the CoM,
     # -f_u, restores: -f_u = -m (kp e + kd edot)   (D.7, D.8).
     assert f_u == pytest.approx([0.0, MASS * (50.0 * 0.02 + 10.0 * 0.1), 0.0], abs=1e-9)
+    # aimed at the right foot (y = -0.1), the same CoM is 0.12 m to its left
+    balancer.GetInputPort("com_target_weights").FixValue(ctx, [0.0] * 4 + [1.0] * 4)
+    assert out(balancer, ctx, "user_force")[1] == pytest.approx(MASS * (50 * 0.12 + 10 * 0.1))
     balancer.set_gains(ctx, 0.0, 0.0)
     assert np.all(out(balancer, ctx, "user_force") == 0.0)
 
@@ -46,7 +49,7 @@ def test_cop_clamp_gravity_compensation_and_zmp_shift():
     h = 0.9
     f_u = np.array([0.0, 20.0, 0.0])
     ctx = fixed(clamp, user_force=f_u, com_position=[0.04, 0.0, h],
-                contact_positions=FEET.reshape(-1))
+                contact_positions=FEET.reshape(-1), active_contacts=np.ones(8))
     f_P = out(clamp, ctx, "desired_gaf")
     r_P = out(clamp, ctx, "desired_cop")
     assert f_P == pytest.approx(f_u + MASS * G)  # P3
@@ -60,7 +63,7 @@ def test_cop_clamp_scales_horizontal_force_back_to_the_boundary():
     clamp = CopClamp(MASS, G, len(FEET), margin=0.01)
     h = 0.9
     ctx = fixed(clamp, user_force=[0.0, 500.0, 0.0], com_position=[0.04, 0.05, h],
-                contact_positions=FEET.reshape(-1))
+                contact_positions=FEET.reshape(-1), active_contacts=np.ones(8))
     f_P = out(clamp, ctx, "desired_gaf")
     r_P = out(clamp, ctx, "desired_cop")
     assert r_P[1] == pytest.approx(0.15 - 0.01)  # the shrunk left edge
@@ -72,7 +75,7 @@ def test_cop_clamp_scales_horizontal_force_back_to_the_boundary():
 def test_cop_clamp_com_outside_support_projects_and_drops_horizontal_force():
     clamp = CopClamp(MASS, G, len(FEET), margin=0.0)
     ctx = fixed(clamp, user_force=[0.0, 50.0, 0.0], com_position=[0.04, 0.3, 0.9],
-                contact_positions=FEET.reshape(-1))
+                contact_positions=FEET.reshape(-1), active_contacts=np.ones(8))
     assert out(clamp, ctx, "desired_cop")[:2] == pytest.approx([0.04, 0.15])
     assert out(clamp, ctx, "desired_gaf")[:2] == pytest.approx([0.0, 0.0])
 
@@ -82,7 +85,7 @@ def test_allocator_reproduces_gaf_and_cop(stand_station):
     f_P = np.array([10.0, -5.0, -MASS * 9.81])
     r_P = np.array([0.05, 0.03, 0.0])
     ctx = fixed(allocator, desired_gaf=f_P, desired_cop=r_P,
-                contact_positions=FEET.reshape(-1))
+                contact_positions=FEET.reshape(-1), active_contacts=np.ones(8))
     f_S = out(allocator, ctx, "contact_forces").reshape(-1, 3)
     assert f_S.sum(axis=0) == pytest.approx(f_P)
     assert (FEET[:, :2] * f_S[:, 2:]).sum(axis=0) / f_P[2] == pytest.approx(r_P[:2])
@@ -98,11 +101,21 @@ def test_torque_mapping_is_eq_25(stand_station):
     q = stand_station.robot.q0 + rng.normal(scale=0.1, size=n)
     qdot = rng.normal(size=n)
     ctx = fixed(mapping, contact_forces=f_S, contact_jacobian=J_S, joint_positions=q,
-                joint_velocities=qdot)
+                joint_velocities=qdot, active_contacts=np.ones(alpha),
+                held_joints=np.zeros(n), held_angles=np.zeros(n))
     D = stand_station.robot.damping
     K = stand_station.robot.posture_stiffness
     expected = J_S.T @ f_S - D * qdot - K * (q - stand_station.robot.q0)
     assert out(mapping, ctx, "desired_torque") == pytest.approx(expected, abs=1e-12)
+    # a held joint (P7) leaves the contact task for its local position servo
+    held = np.zeros(n)
+    held[5] = 1.0
+    mapping.GetInputPort("held_joints").FixValue(ctx, held)
+    mapping.GetInputPort("held_angles").FixValue(ctx, np.full(n, 0.3))
+    tau = out(mapping, ctx, "desired_torque")
+    kp, kd = stand_station.robot.hold_stiffness[5], stand_station.robot.hold_damping[5]
+    assert tau[5] == pytest.approx(-kp * (q[5] - 0.3) - kd * qdot[5])
+    assert np.delete(tau, 5) == pytest.approx(np.delete(expected, 5), abs=1e-12)
 
 
 def test_pushes_are_active_only_in_their_window(stand_station):

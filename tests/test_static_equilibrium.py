@@ -27,6 +27,8 @@ def stage_torques_and_forces(station, plant_context):
     clamp.get_user_force_input_port().FixValue(clamp_ctx, np.zeros(3))
     clamp.get_com_position_input_port().FixValue(clamp_ctx, com)
     clamp.get_contact_positions_input_port().FixValue(clamp_ctx, p_WS)
+    alpha = len(p_WS) // 3
+    clamp.get_active_contacts_input_port().FixValue(clamp_ctx, np.ones(alpha))
 
     alloc = station.stage("allocator")
     alloc_ctx = alloc.CreateDefaultContext()
@@ -35,6 +37,7 @@ def stage_torques_and_forces(station, plant_context):
     alloc.get_desired_cop_input_port().FixValue(
         alloc_ctx, clamp.get_desired_cop_output_port().Eval(clamp_ctx))
     alloc.get_contact_positions_input_port().FixValue(alloc_ctx, p_WS)
+    alloc.get_active_contacts_input_port().FixValue(alloc_ctx, np.ones(alpha))
     f_S = alloc.get_contact_forces_output_port().Eval(alloc_ctx)
 
     mapping = station.stage("torque_mapping")
@@ -48,6 +51,9 @@ def stage_torques_and_forces(station, plant_context):
     mapping.get_joint_positions_input_port().FixValue(
         map_ctx, kin.get_joint_positions_output_port().Eval(kin_ctx))
     mapping.get_joint_velocities_input_port().FixValue(map_ctx, np.zeros(n))
+    mapping.get_active_contacts_input_port().FixValue(map_ctx, np.ones(alpha))
+    mapping.get_held_joints_input_port().FixValue(map_ctx, np.zeros(n))
+    mapping.get_held_angles_input_port().FixValue(map_ctx, np.zeros(n))
     tau = mapping.get_desired_torque_output_port().Eval(map_ctx)
     return tau, f_S.reshape(-1, 3)
 
