@@ -139,9 +139,9 @@ class ContactKinematics(LeafSystem):
         nq = plant.num_positions()
         q, v = x[:nq], x[nq:]
         p_WCm = plant.CalcCenterOfMassPositionInWorld(ctx, self._instances)
-        v_WCm = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx, self._instances)
         J_WCm = plant.CalcJacobianCenterOfMassTranslationalVelocity(
             ctx, self._instances, JacobianWrtVariable.kV, W, W)
+        v_WCm = J_WCm @ v  # one Drake call fewer than asking for it
         p_WS = []
         J_WS = []
         for frame, p_BS in zip(self._frames, self._p_BS, strict=True):
