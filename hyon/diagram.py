@@ -38,8 +38,8 @@ def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: 
     return station.diagram.GetGraphvizString(max_depth=depth)
 
 
-def render(source: str, output: str | Path) -> None:
-    """Writes ``source`` to ``output`` in the format its suffix names."""
+def check_output(output: str | Path) -> str:
+    """The format that ``output``'s suffix names; raises ScenarioError."""
     output = Path(output)
     fmt = output.suffix.lower().lstrip(".")
     if fmt not in FORMATS:
@@ -47,6 +47,13 @@ def render(source: str, output: str | Path) -> None:
                             f"{choices(FORMATS)}")
     if not output.resolve().parent.is_dir():
         raise ScenarioError(f"-o {output}: the folder does not exist")
+    return fmt
+
+
+def render(source: str, output: str | Path) -> None:
+    """Writes ``source`` to ``output`` in the format its suffix names."""
+    output = Path(output)
+    fmt = check_output(output)
     if fmt == "dot":
         output.write_text(source)
         return
@@ -63,6 +70,7 @@ def render(source: str, output: str | Path) -> None:
 def cmd_diagram(args: argparse.Namespace) -> int:
     if args.depth < 1:
         raise ScenarioError(f"--depth {args.depth}: must be at least 1")
+    check_output(args.output)
     render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat),
            args.output)
     print(f"wrote {args.output}")

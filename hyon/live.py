@@ -225,7 +225,9 @@ class Viewer:
     def prepare(self, simulator: Simulator, station) -> None:
         """Before Initialize: camera, recording, and live the controls and
         real-time rate."""
-        set_default_camera(self.meshcat)
+        plant = station.plant
+        set_default_camera(self.meshcat, plant.CalcCenterOfMassPositionInWorld(
+            plant.GetMyContextFromRoot(simulator.get_context()), [station.robot.instance]))
         if self.record:
             self.meshcat.StartRecording(1.0 / self.params.publish_period)
         if self.live:
@@ -247,8 +249,9 @@ class Viewer:
         return len(html)
 
     def serve_forever(self) -> None:
-        """Keeps the page up (Ctrl+C to stop)."""
+        """Keeps the page up until Ctrl+C."""
         try:
+            print(f"serving {self.url} until Ctrl+C", flush=True)
             while True:
                 time.sleep(0.5)
         except KeyboardInterrupt:
@@ -302,5 +305,4 @@ def finish_viewer(viewer: Viewer, args: argparse.Namespace) -> None:
         size = viewer.write_html(args.html)
         print(f"wrote {args.html} ({size / 1e6:.1f} MB)", flush=True)
     if viewer.live:
-        print(f"serving {viewer.url} until Ctrl+C", flush=True)
         viewer.serve_forever()

@@ -68,13 +68,14 @@ class VisualizationParams:
     push_color: Rgba = field(default_factory=lambda: Rgba(0.75, 0.1, 0.85, 1.0))
 
 
-class _Segments:
-    """Creates and poses stretchable segments and arrows on Meshcat paths.
+class _Shapes:
+    """Stretchable segments and arrows on Meshcat paths, and the visibility
+    of every marker.
 
     Geometry under ``path``: ``shaft`` (a unit cylinder along +z, from 0 to 1,
     stretched by the ``scale`` property) and, for arrows, ``head`` (a cone
-    whose tip is moved to the end). ``_shown`` mirrors what the browser shows,
-    so that ``visible`` is sent only when it changes.
+    whose tip is moved to the end). ``_shown`` mirrors what the browser shows
+    (it is not system state), so that ``visible`` is sent only when it changes.
     """
 
     def __init__(self, meshcat: Meshcat):
@@ -86,10 +87,14 @@ class _Segments:
         self._shown.clear()
         self._head.clear()
 
+    def hide_until_drawn(self, path: str) -> None:
+        # Stamped at t = 0 so that a replay does not show it before either.
+        self._meshcat.SetProperty(path, "visible", False, 0.0)
+        self._shown[path] = False
+
     def create(self, path: str, radius: float, rgba: Rgba, head: bool) -> None:
         m = self._meshcat
-        m.SetProperty(path, "visible", False, 0.0)  # hidden until first drawn
-        self._shown[path] = False
+        self.hide_until_drawn(path)
         m.SetObject(f"{path}/shaft/cylinder", Cylinder(radius, 1.0), rgba)
         m.SetTransform(f"{path}/shaft/cylinder", RigidTransform([0.0, 0.0, 0.5]))
         if head:
@@ -173,7 +178,7 @@ class BalanceVisualizer(LeafSystem):
         self._foot_of_body = {int(plant.GetBodyByName(c.body, robot.instance).index()): i
                               for i, c in enumerate(robot.contact_sets)}
         self._point_labels = list(robot.point_labels)
-        self._segments = _Segments(meshcat)
+        self._segments = _Shapes(meshcat)
         alpha = len(self._point_foot)
         nx = plant.num_positions(robot.instance) + plant.num_velocities(robot.instance)
         self._robot_state = self.DeclareVectorInputPort("robot_state", nx)
@@ -191,12 +196,13 @@ class BalanceVisualizer(LeafSystem):
         m, p, s = self._meshcat, self._params, self._segments
         m.Delete(PREFIX)
         s.reset()
+        # Drake's cylinders stand along z: the discs below lie on the ground.
         m.SetObject(f"{PREFIX}/com", Sphere(0.03), p.com_color)
         m.SetObject(f"{PREFIX}/com_projection/disc", Cylinder(0.03, 0.004), p.com_color)
         s.create(f"{PREFIX}/com_projection/plumb_line", 0.003, p.com_color, head=False)
         m.SetObject(f"{PREFIX}/desired_cop", Sphere(0.018), p.desired_color)
         m.SetObject(f"{PREFIX}/measured_cop", Cylinder(0.03, 0.006), p.measured_color)
-        m.SetProperty(f"{PREFIX}/measured_cop", "visible", False, 0.0)
+        s.hide_until_drawn(f"{PREFIX}/measured_cop")  # shown while the feet touch
         for k in range(len(self._point_foot)):
             s.create(f"{PREFIX}/support_polygon/edge_{k}", 0.004, p.polygon_color, head=False)
         for label in self._point_labels:
@@ -228,7 +234,7 @@ class BalanceVisualizer(LeafSystem):
         if cop is not None:
             m.SetTransform(f"{PREFIX}/measured_cop",
                            RigidTransform([cop[0], cop[1], z_ground]), t)
-        m.SetProperty(f"{PREFIX}/measured_cop", "visible", cop is not None, t)
+        s.set_visible(f"{PREFIX}/measured_cop", cop is not None, t)
 
         hull = sp.convex_hull(p_WS[:, :2])
         for k in range(len(self._point_foot)):
@@ -273,10 +279,12 @@ class BalanceVisualizer(LeafSystem):
             k += 1
 
 
-def set_default_camera(meshcat: Meshcat, target: np.ndarray | None = None) -> None:
-    """Looks at the robot from its front left, slightly above the hips."""
-    target = np.array([0.0, 0.0, 0.75]) if target is None else np.asarray(target, float)
-    meshcat.SetCameraPose(target + [1.45, 1.05, 0.2], target)
+def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:
+    """Looks at a robot facing +x, whose CoM is at p_WCm, from its front
+    right (where a push to its left comes from), the whole body in view."""
+    h = float(p_WCm[2])
+    target = np.array([p_WCm[0], p_WCm[1], 0.85 * h])
+    meshcat.SetCameraPose(target + h * np.array([1.6, -1.15, 0.25]), target)
 
 
 def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: MultibodyPlant,

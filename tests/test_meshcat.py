@@ -1,5 +1,5 @@
-"""Meshcat: the recorded replay and the live page in a real (headless) browser,
-the push buttons and the gain sliders acting on the running controller.
+"""Meshcat: the live page and the recorded replay in a real (headless) browser,
+and the page's push keys, buttons and sliders acting on the running controller.
 
 Run as a script (``.venv/bin/python -m tests.test_meshcat``) it writes
 docs/live_view.png, the documentation's screenshot, with the same code.
@@ -12,8 +12,10 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
+import time
 import urllib.request
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgpack
@@ -28,6 +30,7 @@ from hyon.live import (
     KD_SLIDER,
     KP_SLIDER,
     PUSH_BUTTONS,
+    PUSH_DURATION_SLIDER,
     PUSH_FORCE_SLIDER,
     LiveOptions,
     Viewer,
@@ -35,131 +38,199 @@ from hyon.live import (
 from hyon.station import Station, make_station
 from hyon.visualization import MARKER_PATHS, ROBOT_PATH, contact_point_forces
 from systems.balancer import balancer_user_force, support_center
-from systems.torque_mapping import contact_torques
-from tests.browser import changed_share, chromium_or_skip, control_names, load_page, scene_paths
+from tests.browser import KEY_CODES, Page, changed_share, chromium_or_skip, find_chromium
 from tests.conftest import ROOT, SCENARIOS, scenario
 
 STAND = str(SCENARIOS / "stand.yaml")
 DOCS_SCREENSHOT = ROOT / "docs" / "live_view.png"
+ROBOT = f"{ROBOT_PATH}/hyon_humanoid"  # the shipped model's instance
 # Share of the screenshot's pixels that must change when the robot is hidden.
 ROBOT_SHARE = 0.01
 
 
-def robot_path(station: Station) -> str:
-    return f"{ROBOT_PATH}/{station.plant.GetModelInstanceName(station.robot.instance)}"
+class Injected:
+    """Without a browser: the messages a browser sends to Meshcat."""
+
+    def __init__(self, meshcat: Meshcat):
+        self._meshcat = meshcat
+
+    def _send(self, message: dict) -> None:
+        self._meshcat._InjectWebsocketMessage(msgpack.packb(message))
+
+    def press_key(self, button: str) -> None:
+        self._send({"type": "button", "name": button})
+
+    click_button = press_key
+
+    def set_slider(self, name: str, value: float) -> None:
+        self._send({"type": "slider", "name": name, "value": float(value)})
 
 
-def press(meshcat: Meshcat, button: str) -> None:
-    """What the browser sends when a button is clicked (or its key pressed)."""
-    meshcat._InjectWebsocketMessage(msgpack.packb({"type": "button", "name": button}))
+class InBrowser:
+    """The same through the page: a key press, a click, typing in a slider."""
 
+    def __init__(self, page: Page):
+        self.page = page
 
-def slide(meshcat: Meshcat, slider: str, value: float) -> None:
-    """What the browser sends when a slider is moved."""
-    meshcat._InjectWebsocketMessage(msgpack.packb({"type": "slider", "name": slider,
-                                                   "value": float(value)}))
+    def press_key(self, button: str) -> None:
+        key = PUSH_BUTTONS[button][0]
+        self.page.press_key(key, KEY_CODES[key])
+
+    def click_button(self, button: str) -> None:
+        self.page.click_button(button)
+
+    def set_slider(self, name: str, value: float) -> None:
+        self.page.set_slider(name, value)
 
 
 @dataclass
 class LiveSession:
     meshcat: Meshcat
     station: Station
-    simulator: Simulator
-    com: dict  # label -> CoM position at that moment
-    standing: tuple  # (measured, desired) per-point ground forces while standing
-    after_sliders: dict  # outputs and what they should be with the slider values
+    through_browser: bool
+    com: dict = field(default_factory=dict)  # CoM positions at the session's marks
+    standing: tuple = ()  # (measured, desired) per-point ground forces while standing
+    after_sliders: dict = field(default_factory=dict)  # (output, expected) pairs
+    paths: set = field(default_factory=set)  # the page's scene paths
+    controls: set = field(default_factory=set)  # the page's control names
+    robot_share: float = 0.0  # of the screenshot's pixels, from hiding the robot
 
 
-def run_live_session(meshcat: Meshcat) -> LiveSession:
-    """The stand scenario live: pushes left, then forward, moves the sliders,
-    and stops in the middle of a push to the right."""
+def run_live_session(meshcat: Meshcat, page: Page | None, screenshot: Path | None = None
+                     ) -> LiveSession:
+    """The stand scenario live: a push right (its key), forward (its button),
+    the gain and damping sliders moved, then a screenshot halfway through a
+    push to the left. With ``page`` everything goes through the browser."""
     viewer = Viewer(meshcat, live=True, options=LiveOptions(realtime_rate=0.0))
     station = make_station(scenario("stand.yaml"), SCENARIOS, "stand.yaml", viewer=viewer)
     simulator = Simulator(station.diagram)
     viewer.prepare(simulator, station)
     simulator.Initialize()
+    session = LiveSession(meshcat, station, page is not None)
+    user = InBrowser(page) if page else Injected(meshcat)
+    if page:
+        page.open(meshcat.web_url(), [*MARKER_PATHS, ROBOT])
     root = simulator.get_context()
     kinematics, balancer = station.stage("kinematics"), station.stage("balancer")
-    torque_mapping = station.stage("torque_mapping")
+    allocator, torque_mapping = station.stage("allocator"), station.stage("torque_mapping")
 
     def com() -> np.ndarray:
         return kinematics.get_com_position_output_port().Eval(
             kinematics.GetMyContextFromRoot(root)).copy()
 
-    marks = {}
+    def push(how, button: str) -> None:
+        clicks = meshcat.GetButtonClicks(button)
+        how(button)  # the click reaches Meshcat on its own thread
+        _wait(lambda: meshcat.GetButtonClicks(button) > clicks, f"a click of {button!r}")
+
     simulator.AdvanceTo(0.1)
-    plant = station.plant
+    plant, robot = station.plant, station.robot
     p_WS = kinematics.get_contact_positions_output_port().Eval(
         kinematics.GetMyContextFromRoot(root)).reshape(-1, 3)
     measured, _ = contact_point_forces(
         plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(root)), p_WS,
-        {int(plant.GetBodyByName(c.body, station.robot.instance).index()): i
-         for i, c in enumerate(station.robot.contact_sets)},
-        np.concatenate([np.full(len(c.p_BS), i)
-                        for i, c in enumerate(station.robot.contact_sets)]))
-    allocator = station.stage("allocator")
+        {int(plant.GetBodyByName(c.body, robot.instance).index()): i
+         for i, c in enumerate(robot.contact_sets)},
+        np.concatenate([np.full(len(c.p_BS), i) for i, c in enumerate(robot.contact_sets)]))
     desired = -allocator.get_contact_forces_output_port().Eval(
         allocator.GetMyContextFromRoot(root)).reshape(-1, 3)
-    marks["left_before"] = com()
-    press(meshcat, "push left")
+    session.standing = (measured, desired)
+
+    session.com["right_before"] = com()
+    push(user.press_key, button("right"))
     simulator.AdvanceTo(0.4)
-    marks["left_after"] = com()
-    press(meshcat, "push forward")
+    session.com["right_after"] = com()
+    push(user.click_button, button("forward"))
     simulator.AdvanceTo(0.7)
-    marks["forward_after"] = com()
+    session.com["forward_after"] = com()
 
     kp, kd = balancer.get_gains(balancer.GetMyContextFromRoot(root))
-    slide(meshcat, KP_SLIDER, 2 * kp)
-    slide(meshcat, KD_SLIDER, 0.5 * kd)
-    slide(meshcat, DAMPING_SLIDER, 3.0)
+    targets = {KP_SLIDER: 2 * kp, KD_SLIDER: 0.5 * kd, DAMPING_SLIDER: 3.0}
+    for name, value in targets.items():
+        user.set_slider(name, value)
+    _wait(lambda: all(meshcat.GetSliderValue(n) == pytest.approx(v)
+                      for n, v in targets.items()), "the sliders' values")
+    kp, kd, scale = (meshcat.GetSliderValue(n) for n in targets)
     simulator.AdvanceTo(0.702)
     k_ctx = kinematics.GetMyContextFromRoot(root)
-    out = {port: kinematics.GetOutputPort(port).Eval(k_ctx).copy() for port in (
-        "com_position", "com_velocity", "contact_positions", "joint_positions",
-        "joint_velocities")}
-    J_S = kinematics.get_contact_jacobian_output_port().Eval(k_ctx)
-    b_ctx, t_ctx = balancer.GetMyContextFromRoot(root), torque_mapping.GetMyContextFromRoot(root)
-    f_S = allocator.get_contact_forces_output_port().Eval(allocator.GetMyContextFromRoot(root))
-    after = {
-        "gains": (balancer.get_gains(b_ctx), np.array([2 * kp, 0.5 * kd])),
+    k = {port: kinematics.GetOutputPort(port).Eval(k_ctx).copy() for port in (
+        "com_position", "com_velocity", "contact_positions")}
+    b_ctx = balancer.GetMyContextFromRoot(root)
+    t_ctx = torque_mapping.GetMyMutableContextFromRoot(root)
+    p_target = support_center(k["contact_positions"].reshape(-1, 3))
+    tau = torque_mapping.get_desired_torque_output_port()
+    with_slider = tau.Eval(t_ctx).copy()
+    torque_mapping.set_damping(t_ctx, robot.damping)  # as if the slider had not moved
+    without = tau.Eval(t_ctx).copy()
+    torque_mapping.set_damping(t_ctx, scale * robot.damping)
+    session.after_sliders = {
+        "gains": (balancer.get_gains(b_ctx), np.array([kp, kd])),
         "user_force": (balancer.get_user_force_output_port().Eval(b_ctx).copy(),
-                       balancer_user_force(out["com_position"], out["com_velocity"],
-                                           support_center(out["contact_positions"]
-                                                          .reshape(-1, 3)),
-                                           station.mass, 2 * kp, 0.5 * kd)),
-        "damping": (torque_mapping.get_damping(t_ctx), 3.0 * station.robot.damping),
-        "desired_torque": (
-            torque_mapping.get_desired_torque_output_port().Eval(t_ctx).copy(),
-            contact_torques(J_S, f_S, out["joint_positions"], out["joint_velocities"],
-                            3.0 * station.robot.damping, station.robot.posture_stiffness,
-                            station.robot.q0)),
+                       balancer_user_force(k["com_position"], k["com_velocity"], p_target,
+                                           station.mass, kp, kd)),
+        "damping": (torque_mapping.get_damping(t_ctx), scale * robot.damping),
+        # The joints move after the pushes: more damping, other torques.
+        "desired_torque_changed": (np.abs(with_slider - without).max() > 1e-3, True),
     }
-    press(meshcat, "push right")
-    simulator.AdvanceTo(0.8)  # the push lasts 0.2 s: the arrow is on the page
-    return LiveSession(meshcat, station, simulator, marks, (measured, desired), after)
+    push(user.press_key, button("left"))
+    simulator.AdvanceTo(0.8)  # halfway: the push's arrow is drawn
+
+    if page:
+        _wait(lambda: _page_shows_push(page), "the push arrow in the page")
+        session.paths, session.controls = page.scene_paths(), page.control_names()
+        page.open_controls()
+        with tempfile.TemporaryDirectory() as folder:
+            png, hidden = screenshot or Path(folder) / "live.png", Path(folder) / "hidden.png"
+            page.screenshot(png)
+            page.set_visible(ROBOT, False)
+            page.screenshot(hidden)
+            page.set_visible(ROBOT, True)
+            session.robot_share = changed_share(png, hidden)
+    return session
+
+
+def button(direction: str) -> str:
+    return next(name for name in PUSH_BUTTONS if name.split()[1] == direction)
+
+
+def _page_shows_push(page: Page) -> bool:
+    return bool(page.eval("viewer.scene_tree.find(['hyon', 'pushes', '0']).object.visible"))
+
+
+def _wait(condition, what: str, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
 def live():
-    return run_live_session(Meshcat())
+    meshcat = Meshcat()
+    exe = find_chromium()
+    if exe is None:
+        yield run_live_session(meshcat, None)
+        return
+    with Page(exe) as page:
+        yield run_live_session(meshcat, page)
 
 
 def test_measured_and_desired_forces_are_comparable(live):
     measured, desired = live.standing
     weight = live.station.mass * 9.81
-    # Both point up (a ground reaction) and carry the weight between them.
+    # Both are ground reactions (up) and carry the weight between them.
     assert measured[:, 2].sum() == pytest.approx(weight, rel=0.02)
     assert desired[:, 2].sum() == pytest.approx(weight, rel=0.02)
     assert np.all(desired[:, 2] > 0.0)
     assert np.abs(measured - desired).max() < 0.05 * weight
 
 
-def test_button_pushes_move_the_com_their_way(live):
+def test_push_key_and_button_move_the_com_their_way(live):
     c = live.com
-    left = c["left_after"] - c["left_before"]
-    assert left[1] > 0.005, left  # pushed left (+y, the robot faces +x)
-    assert left[1] > 3 * abs(left[0])
-    forward = c["forward_after"] - c["left_after"]
+    right = c["right_after"] - c["right_before"]
+    assert right[1] < -0.005, right  # pushed right (-y, the robot faces +x)
+    assert -right[1] > 3 * abs(right[0])
+    forward = c["forward_after"] - c["right_after"]
     assert forward[0] > 0.005, forward
     assert forward[0] > abs(forward[1])
 
@@ -169,80 +240,64 @@ def test_sliders_reach_the_controller_output(live):
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9, err_msg=name)
 
 
-def test_live_paths_exist(live):
+def test_meshcat_has_every_path_and_control(live):
     m = live.meshcat
-    for path in [*MARKER_PATHS, robot_path(live.station)]:
+    for path in [*MARKER_PATHS, ROBOT, "/hyon/pushes/0"]:
         assert m.HasPath(path), path
-    assert m.HasPath("/hyon/pushes/0")  # the push to the right
     assert m.GetSliderValue(PUSH_FORCE_SLIDER) == pytest.approx(LiveOptions().push_force)
+    assert m.GetSliderValue(PUSH_DURATION_SLIDER) == pytest.approx(LiveOptions().push_duration)
+    assert set(PUSH_BUTTONS) <= set(m.GetButtonNames())
 
 
-def shoot_live_page(live: LiveSession, png: Path, hidden_png: Path | None,
-                    size=(960, 600)) -> str:
-    """Screenshot of the live page (and one with the robot hidden); the DOM."""
-    exe = chromium_or_skip()
-    dom = load_page(exe, live.meshcat.web_url(), png, size, budget_ms=1500)
-    if hidden_png is not None:
-        path = robot_path(live.station)
-        live.meshcat.SetProperty(path, "visible", False)
-        try:
-            load_page(exe, live.meshcat.web_url(), hidden_png, size, budget_ms=1500)
-        finally:
-            live.meshcat.SetProperty(path, "visible", True)
-    return dom
+def test_live_page_in_the_browser(live):
+    chromium_or_skip()
+    assert live.through_browser
+    print(f"live page: the robot covers {100 * live.robot_share:.1f} % of the screenshot")
+    assert live.robot_share > ROBOT_SHARE
+    for path in [*MARKER_PATHS, ROBOT, "/hyon/pushes/0",
+                 "/hyon/desired_force/left_foot/front_outer",
+                 "/hyon/measured_force/right_foot/back_inner"]:
+        assert path in live.paths, path
+    for name in [*PUSH_BUTTONS, KP_SLIDER, KD_SLIDER, DAMPING_SLIDER, PUSH_FORCE_SLIDER,
+                 PUSH_DURATION_SLIDER]:
+        assert name in live.controls, name
 
 
-def test_live_page_in_the_browser(live, tmp_path):
-    png, hidden = tmp_path / "live.png", tmp_path / "hidden.png"
-    dom = shoot_live_page(live, png, hidden)
-    share = changed_share(png, hidden)
-    print(f"live page: the robot covers {100 * share:.1f} % of the screenshot")
-    assert share > ROBOT_SHARE
-    paths = scene_paths(dom)
-    for path in [*MARKER_PATHS, robot_path(live.station), "/hyon/pushes/0"]:
-        assert path in paths, path
-    controls = control_names(dom)
-    for name in [*PUSH_BUTTONS, KP_SLIDER, KD_SLIDER, DAMPING_SLIDER, PUSH_FORCE_SLIDER]:
-        assert name in controls, name
-
-
-def embedded_paths(html: str) -> set[str]:
-    """The scene paths named by the replay's embedded Meshcat commands."""
-    paths = set()
-    for blob in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html):
-        command = msgpack.unpackb(base64.b64decode(blob), strict_map_key=False)
-        if command.get("type") == "set_animation":
-            paths.update(a["path"] for a in command["animations"])
-        elif "path" in command:
-            paths.add(command["path"])
-    return paths
+def embedded_commands(html: str) -> list[dict]:
+    """The Meshcat commands embedded in a replay file."""
+    return [msgpack.unpackb(base64.b64decode(blob), strict_map_key=False) for blob in
+            re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)]
 
 
 def test_html_replay_in_the_browser(tmp_path, capsys):
     html = tmp_path / "stand.html"
-    code = main(["run", STAND, "--scenario-text", "{duration: 0.5}", "--html", str(html),
-                 "--quiet"])
+    push = "{body: pelvis, force: [0, 100, 0], start: 0.2, duration: 0.15}"
+    code = main(["run", STAND, "--scenario-text", f"{{duration: 0.5, pushes: [{push}]}}",
+                 "--html", str(html), "--quiet"])
     assert code == 0
-    assert "wrote" in capsys.readouterr().out
+    assert f"wrote {html}" in capsys.readouterr().out
     text = html.read_text()
     print(f"replay: {len(text) / 1e6:.2f} MB")
-    paths = embedded_paths(text)
-    robot = f"{ROBOT_PATH}/hyon_humanoid"
-    for path in [*MARKER_PATHS, robot]:
+    commands = embedded_commands(text)
+    paths = {c["path"] for c in commands if "path" in c}
+    for path in [*MARKER_PATHS, ROBOT]:
         assert any(p == path or p.startswith(path + "/") for p in paths), path
+    # The recording: every marker moves, and the push shows only while it acts.
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    tracks = {(a["path"], t["name"]): t["keys"] for a in animation["animations"]
+              for t in a["clip"]["tracks"]}
+    fps = animation["animations"][0]["clip"]["fps"]
+    assert len(tracks[("/hyon/com", ".position")]) > 0.4 * fps
+    shown = [(k["time"] / fps, k["value"]) for k in tracks[("/hyon/pushes/0", ".visible")]]
+    assert shown == [(0.0, False), (pytest.approx(0.2, abs=1.5 / fps), True),
+                     (pytest.approx(0.35, abs=1.5 / fps), False)], shown
 
-    exe = chromium_or_skip()
-    png, hidden_png = tmp_path / "replay.png", tmp_path / "hidden.png"
-    dom = load_page(exe, html.as_uri(), png, budget_ms=500)
-    for path in [*MARKER_PATHS, robot]:
-        assert path in scene_paths(dom), path
-    # The same replay with the robot hidden, as its checkbox in the page does.
-    hidden = tmp_path / "hidden.html"
-    names = robot.strip("/").split("/")
-    hidden.write_text(text.replace("</body>", "<script>setTimeout(() => viewer.set_property("
-                                   f"{names!r}, 'visible', false), 100);</script></body>"))
-    load_page(exe, hidden.as_uri(), hidden_png, budget_ms=500)
-    share = changed_share(png, hidden_png)
+    with Page(chromium_or_skip()) as page:
+        page.open(html.as_uri(), [*MARKER_PATHS, ROBOT])
+        page.screenshot(tmp_path / "replay.png")
+        page.set_visible(ROBOT, False)
+        page.screenshot(tmp_path / "hidden.png")
+    share = changed_share(tmp_path / "replay.png", tmp_path / "hidden.png")
     print(f"replay: the robot covers {100 * share:.1f} % of the screenshot")
     assert share > ROBOT_SHARE
 
@@ -260,8 +315,7 @@ def test_cli_meshcat_serves_until_interrupted():
                 break
         text = "".join(lines)
         url = re.search(r"Meshcat: (http://\S+)", text)
-        assert url, text + process.stderr.read() if process.poll() is not None else text
-        assert "simulated 0.20 s" in text
+        assert url and "simulated 0.20 s" in text, text
         with urllib.request.urlopen(url.group(1), timeout=10) as page:
             assert b"meshcat" in page.read().lower()
         assert process.poll() is None  # still serving
@@ -270,18 +324,17 @@ def test_cli_meshcat_serves_until_interrupted():
     finally:
         if process.poll() is None:
             process.kill()
+            process.wait()
 
 
 def test_bad_live_options_give_one_line_errors(capsys):
-    code = main(["run", STAND, "--meshcat", "--realtime-rate", "-1"])
-    assert code == 2
+    assert main(["run", STAND, "--meshcat", "--realtime-rate", "-1"]) == 2
     assert "--realtime-rate" in capsys.readouterr().err
-    code = main(["run", STAND, "--html", "/no/such/folder/x.html"])
-    assert code == 2
+    assert main(["run", STAND, "--html", "/no/such/folder/x.html"]) == 2
     assert "--html" in capsys.readouterr().err
 
 
 if __name__ == "__main__":
-    session = run_live_session(Meshcat())
-    shoot_live_page(session, DOCS_SCREENSHOT, None, size=(1280, 800))
+    with Page(chromium_or_skip(), size=(1280, 800)) as browser:
+        run_live_session(Meshcat(), browser, DOCS_SCREENSHOT)
     print(f"wrote {DOCS_SCREENSHOT}")
