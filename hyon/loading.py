@@ -114,6 +114,8 @@ def _parse_yaml(text: str, where: str):
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(e, "problem", None) or "malformed YAML"
         raise ScenarioError(f"{where}: invalid YAML{at}: {problem}") from None
+    except (ValueError, OverflowError, RecursionError) as e:  # e.g. an escape out of range
+        raise ScenarioError(f"{where}: invalid YAML: {type(e).__name__}: {e}") from None
     if data is None:
         data = {}
     _check_node(data, Scenario, "", where)

@@ -191,7 +191,7 @@ def cmd_recovery_map(args) -> int:
     finally:
         executor.close()
     rows = map_rows(geometry, outcome.table.searches, axis)
-    plot_map(png, rows, geometry)
+    plot_map(png, rows, geometry, title=f"Push-recovery map: {sweep.path.name}")
     summary = {
         "spec": str(sweep.path), "mass_kg": geometry.mass, "com_height_m": geometry.height,
         "omega_per_s": geometry.omega, "support_polygon": geometry.hull,

@@ -239,7 +239,7 @@ class Sweep:
         layer = self._layer(values, where)
         digest = hashlib.sha256(json.dumps(
             {"scenario": self.spec.scenario, "overrides": layer}, sort_keys=True,
-            allow_nan=True).encode()).hexdigest()[:16]
+            allow_nan=True, default=repr).encode()).hexdigest()[:16]
         # Paths in the template are relative to the spec (after hashing, so the
         # key does not depend on where the files are).
         layer = _absolutize_paths(copy.deepcopy(layer), self.path.parent)
@@ -287,13 +287,16 @@ def _describe(values: dict) -> str:
 
 
 def _safe_load(text: str, where: str):
+    from hyon import loading
+
     try:
-        return yaml.safe_load(text)
+        # as scenario files are read (YAML 1.2 numbers: 1e-3 is a number)
+        return yaml.load(text, Loader=getattr(loading, "_Yaml12Loader", yaml.SafeLoader))  # noqa: S506
     except yaml.YAMLError as e:
         problem = getattr(e, "problem", None) or "malformed YAML"
         raise ScenarioError(f"{where}: invalid YAML: {problem}") from None
-    except RecursionError:
-        raise ScenarioError(f"{where}: invalid YAML: nested too deeply") from None
+    except (ValueError, OverflowError, RecursionError) as e:  # e.g. an escape out of range
+        raise ScenarioError(f"{where}: invalid YAML: {type(e).__name__}: {e}") from None
 
 
 def _merge(base: dict, top: dict) -> None:
@@ -448,10 +451,6 @@ def _require(ok: bool, where: str, key: str, message: str) -> None:
         raise ScenarioError(f"{where}: key '{key}' {message}")
 
 
-def _finite_number(x) -> bool:
-    return _is_number(x) and math.isfinite(x)
-
-
 def _validate(spec: SweepSpec, path: Path) -> Sweep:
     from hyon.loading import load_scenario
 
@@ -497,14 +496,18 @@ def _validate(spec: SweepSpec, path: Path) -> Sweep:
                  f"{s.tolerance}")
         if s.key:
             _check_key_path(s.key, where, "search.key")
+    uses: dict[str, set[str]] = {}  # derived name -> the names its expression uses
     for name, expression in spec.derived.items():
         key = f"derived.{name}"
         name_ok(name, key)
         if not isinstance(expression, str):
             _require(math.isfinite(expression), where, key, "must be a finite number")
+            uses[name] = set()
             continue
         node = _parse_expression(expression, f"{where}: key '{key}'")
         _check_expression(node, names[:-1], f"{where}: key '{key}'")
+        uses[name] = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+    placeholders: set[str] = set()
     if spec.template:
         try:
             placeholders = {m.group("named") or m.group("braced")
@@ -516,6 +519,18 @@ def _validate(spec: SweepSpec, path: Path) -> Sweep:
         _require(not unknown, where, "template",
                  f"uses unknown placeholder ${{{unknown[0] if unknown else ''}}}; "
                  f"valid names: {choices(names)}")
+    # Every axis must change the runs, or its rows would be one simulation.
+    used = set(placeholders)
+    for name in reversed(list(uses)):
+        if name in used:
+            used |= uses[name]
+    for i, axis in enumerate(spec.axes):
+        _require(bool(axis.key) or axis.name in used, where, f"axes[{i}]",
+                 f"{axis.name!r} changes nothing: give it a key, or use it in the template "
+                 "(directly or through a derived value)")
+    if s is not None:
+        _require(bool(s.key) or s.name in used, where, "search",
+                 f"{s.name!r} changes nothing: give it a key, or use it in the template")
     sweep = Sweep(spec, path, scenario_path, values)
     load_scenario(scenario_path)  # the base scenario itself is sound
     for values_ in _validation_points(sweep):
@@ -594,7 +609,7 @@ def _axis_values(axis: Axis, seed: int, where: str, key: str) -> list[float | st
         return list(v)
     if axis.linspace is not None:
         g = axis.linspace
-        _require(math.isfinite(g.start) and math.isfinite(g.stop), where, f"{key}.linspace",
+        _require(math.isfinite(g.stop - g.start), where, f"{key}.linspace",
                  "needs finite start and stop")
         _require(1 <= g.num <= MAX_AXIS_VALUES, where, f"{key}.linspace.num",
                  f"must be 1 to {MAX_AXIS_VALUES}, got {g.num}")
@@ -606,12 +621,12 @@ def _axis_values(axis: Axis, seed: int, where: str, key: str) -> list[float | st
         ok = all(math.isfinite(x) for x in (g.start, g.stop, g.step))
         _require(ok and g.step > 0.0 and g.stop >= g.start, where, f"{key}.arange",
                  "needs finite start <= stop and step > 0")
-        count = math.floor((g.stop - g.start) / g.step * (1 + 1e-12)) + 1
-        _require(count <= MAX_AXIS_VALUES, where, f"{key}.arange",
-                 f"makes {count} values; at most {MAX_AXIS_VALUES}")
-        return [g.start + i * g.step for i in range(count)]
+        steps = (g.stop - g.start) / g.step * (1 + 1e-12)
+        _require(steps < MAX_AXIS_VALUES, where, f"{key}.arange",
+                 f"makes {steps + 1:.3g} values; at most {MAX_AXIS_VALUES}")
+        return [g.start + i * g.step for i in range(math.floor(steps) + 1)]
     g = axis.uniform
-    _require(math.isfinite(g.low) and math.isfinite(g.high) and g.low <= g.high, where,
+    _require(math.isfinite(g.high - g.low) and g.low <= g.high, where,
              f"{key}.uniform", "needs finite low <= high")
     _require(1 <= g.count <= MAX_AXIS_VALUES, where, f"{key}.uniform.count",
              f"must be 1 to {MAX_AXIS_VALUES}, got {g.count}")
@@ -924,6 +939,8 @@ def run_sweep(sweep: Sweep, out_dir: Path, executor, progress: bool = True,
             if cached is not None:
                 if task.key not in table.rows:
                     outcome.resumed += 1
+                    outcome.fell += bool(cached["fell"])
+                    outcome.errors += bool(cached["error"])
                     bar.update(outcome, resumed=True)
                 table.add(cached, order)
                 row = cached
@@ -1087,7 +1104,7 @@ def _plan_text(sweep: Sweep) -> str:
 def _summary(outcome: SweepOutcome) -> str:
     t = outcome.table
     lines = [f"{outcome.ran} run(s) simulated, {outcome.resumed} resumed from the table; "
-             f"{outcome.fell} fell, {outcome.errors} with errors",
+             f"{outcome.fell} of them fell, {outcome.errors} with errors",
              f"results: {t.csv_path} and {t.json_path}"]
     for row in t.searches:
         values = {k: row[k] for k in t.sweep.axis_names}

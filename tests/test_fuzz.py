@@ -53,7 +53,7 @@ NUMBERS = [float("nan"), float("inf"), float("-inf"), 0.0, -0.0, -1.0, 1e308, -1
 junk_scalar = st.one_of(
     st.none(), st.booleans(), st.sampled_from(NUMBERS), st.integers(),
     st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(NAMES),
-    st.text(max_size=12))
+    st.text(max_size=12), st.dates(), st.binary(max_size=4))  # !!timestamp, !!binary
 junk = st.recursive(
     junk_scalar,
     lambda children: st.one_of(st.lists(children, max_size=3),
@@ -75,7 +75,7 @@ def fields_of(schema) -> dict[str, typing.Any] | None:
 @st.composite
 def value_for(draw, schema, depth: int = 0):
     """Mostly a value of the schema's type (often a hostile one), sometimes junk."""
-    if draw(st.integers(0, 9)) == 0:
+    if draw(st.integers(0, 19)) == 0:
         return draw(junk)
     origin, args = typing.get_origin(schema), typing.get_args(schema)
     if origin in (typing.Union, types.UnionType):
@@ -108,14 +108,14 @@ def mapping_for(draw, schema, depth: int = 0):
     fields = fields_of(schema)
     chosen = draw(st.lists(st.sampled_from(sorted(fields)), unique=True, max_size=4))
     data = {name: draw(value_for(fields[name], depth)) for name in chosen}
-    if draw(st.integers(0, 7)) == 0:  # an unknown key
+    if draw(st.integers(0, 11)) == 0:  # an unknown key
         data[draw(st.sampled_from(NAMES) | st.text(min_size=1, max_size=8))] = draw(junk)
     return data
 
 
 def render(draw, data: dict) -> bytes:
-    style = draw(st.sampled_from(["block", "block", "flow", "truncated", "binary",
-                                  "junk"]))
+    style = draw(st.sampled_from(["block", "block", "block", "flow", "flow", "truncated",
+                                  "binary", "junk"]))
     if style == "junk":
         return draw(st.binary(max_size=64))
     try:
@@ -176,7 +176,7 @@ def check_outcome(code: int, out: str, err: str, case: str) -> None:
 def scenario_case(draw):
     data = draw(mapping_for(Scenario))
     # the shipped robot underneath (most cases), or a file standing alone
-    if draw(st.integers(0, 9)) < 8:
+    if draw(st.integers(0, 9)) < 9:
         data = {"base_scenario": STAND, **data}
     channel = draw(st.sampled_from(["file", "file", "file", "text"]))
     if channel == "text":
@@ -248,32 +248,64 @@ def axis_doc(draw):
     return axis
 
 
+VALID_SWEEP = {
+    "scenario": STAND,
+    "seed": 3,
+    "duration": 0.02,
+    "axes": [{"name": "a", "values": [0.5, 1.0]},
+             {"name": "b", "linspace": {"start": 0.0, "stop": 10.0, "num": 3}}],
+    "derived": {"c": "a * b", "d": "sin(radians(b)) * 100"},
+    "template": "controller: {balancer: {kd: ${a}}}\n"
+                "pushes: [{body: pelvis, force: [0, ${c}, ${d}], duration: 0.1}]\n",
+}
+
+
 @st.composite
 def sweep_case(draw):
-    doc: dict = {}
-    if draw(st.integers(0, 9)):
-        doc["scenario"] = draw(st.sampled_from([STAND, STAND, STAND, "stand.yaml",
-                                                "nowhere.yaml", ""]) | junk)
-    if draw(st.booleans()):
-        doc["seed"] = draw(st.sampled_from(NUMBERS) | junk)
-    if draw(st.booleans()):
-        doc["duration"] = draw(st.sampled_from(NUMBERS) | junk)
-    if draw(st.integers(0, 5)):
-        doc["axes"] = draw(st.lists(axis_doc(), max_size=3))
+    """A sound spec with a few hostile changes, or one made from scratch."""
     if draw(st.integers(0, 3)) == 0:
-        doc["search"] = {k: draw(st.sampled_from(NUMBERS)) for k in ("lo", "hi", "tolerance")
-                         if draw(st.integers(0, 5))}
-        doc["search"]["name"] = draw(st.sampled_from(AXIS_NAMES))
-        if draw(st.integers(0, 3)) == 0:
-            doc["search"]["key"] = draw(st.sampled_from(KEYS))
-    if draw(st.booleans()):
-        doc["derived"] = draw(st.dictionaries(
-            st.sampled_from(AXIS_NAMES + ["d", "e"]),
-            st.sampled_from(EXPRESSIONS) | st.sampled_from(NUMBERS) | junk, max_size=3))
-    if draw(st.booleans()):
-        doc["template"] = draw(st.sampled_from(TEMPLATES) | junk)
-    if draw(st.integers(0, 7)) == 0:
-        doc[draw(st.sampled_from(NAMES))] = draw(junk)
+        doc: dict = {}
+        for key in ("scenario", "seed", "duration", "template"):
+            if draw(st.booleans()):
+                doc[key] = draw(st.sampled_from([STAND, *NUMBERS, *TEMPLATES]) | junk)
+        if draw(st.booleans()):
+            doc["axes"] = draw(st.lists(axis_doc(), max_size=3))
+        return render(draw, doc)
+    doc = yaml.safe_load(yaml.safe_dump(VALID_SWEEP))
+    hostile = st.sampled_from(NUMBERS) | st.sampled_from(NAMES) | junk
+    for _ in range(draw(st.sampled_from([0, 1, 1, 1, 2, 3]))):
+        change = draw(st.sampled_from([
+            "top", "axis", "axis_values", "new_axis", "derived", "template", "search",
+            "key", "unknown", "drop"]))
+        if change == "top":
+            doc[draw(st.sampled_from(sorted(VALID_SWEEP)))] = draw(hostile)
+        elif change == "axis" and isinstance(doc.get("axes"), list) and doc["axes"]:
+            axis = doc["axes"][0]
+            if isinstance(axis, dict):
+                axis[draw(st.sampled_from(["name", "values", "linspace", "key"]))] = \
+                    draw(hostile)
+        elif change == "axis_values":
+            doc["axes"] = [{"name": "a", "values": draw(st.lists(hostile, min_size=1,
+                                                                 max_size=3))},
+                           {"name": "b", "values": [1.0]}]
+        elif change == "new_axis":
+            doc["axes"] = [*(doc.get("axes") or [])][:2] + [draw(axis_doc())]
+        elif change == "derived":
+            doc["derived"] = {draw(st.sampled_from(["c", "d", "e", "a", "1x"])):
+                              draw(st.sampled_from(EXPRESSIONS) | hostile)}
+        elif change == "template":
+            doc["template"] = draw(st.sampled_from(TEMPLATES) | hostile)
+        elif change == "search":
+            doc["search"] = {"name": draw(st.sampled_from(AXIS_NAMES)),
+                             **{k: draw(st.sampled_from(NUMBERS)) for k in
+                                ("lo", "hi", "tolerance") if draw(st.integers(0, 5))}}
+        elif change == "key":
+            doc["axes"] = [{"name": "a", "values": [draw(hostile)],
+                            "key": draw(st.sampled_from(KEYS))}]
+        elif change == "unknown":
+            doc[draw(st.sampled_from(NAMES))] = draw(junk)
+        elif change == "drop":
+            doc.pop(draw(st.sampled_from(sorted(VALID_SWEEP))), None)
     return render(draw, doc)
 
 

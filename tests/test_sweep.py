@@ -73,6 +73,8 @@ BAD_SPECS = [
     (f"scenario: {STAND}\naxes: [{{name: a, linspace: {{start: 0, stop: 1, num: 99999999}}}}]",
      ["axes[0].linspace.num"]),
     (f"scenario: {STAND}\nseed: -3", ["seed"]),
+    (f"scenario: {STAND}\naxes: [{{name: a, values: [1, 2]}}]\nderived: {{b: a + 1}}",
+     ["axes[0]", "'a' changes nothing"]),
 ]
 
 
@@ -116,6 +118,7 @@ seed: 7
 axes:
   - {{name: a, arange: {{start: 0, stop: 1, step: 0.25}}}}
   - {{name: b, uniform: {{low: 5, high: 6, count: 3}}}}
+template: 'controller: {{balancer: {{kp: ${{b}}, kd: ${{a}}}}}}'
 """
     one = sw.load_sweep(write_spec(tmp_path, text))
     assert one.axis_values[0] == [0.0, 0.25, 0.5, 0.75, 1.0]
@@ -312,10 +315,12 @@ def test_shipped_recovery_map_spec_is_sound(capsys):
 
 
 def test_recovers_80_percent_of_the_bound_in_every_direction(geometry):
-    """The acceptance check of the recovery map, one probe per direction."""
+    """The recovery map's acceptance check: a push of 80 % of the bound is
+    recovered. The robot and its posture are mirror-symmetric (left/right), so
+    the directions from 0 to 180 deg stand for all 8."""
     sweep = sw.load_sweep(RECOVERY_MAP)
     tasks = [sweep.task({"direction_deg": float(d), "impulse_Ns": 0.8 * geometry.bound(d)})
-             for d in range(0, 360, 45)]
+             for d in range(0, 181, 45)]
     executor = sw.make_executor(jobs=min(2, os.cpu_count() or 1))
     try:
         rows = [f.result() for f in [executor.submit(t) for t in tasks]]
