@@ -118,9 +118,10 @@ def wall_per_sim_second(scenario_name: str, duration: float, physics_only: bool)
 def physics_alone(scenario, station):
     """The same plant, its actuation from a C++ constant source: the torques the
     controller asks for in the initial standing posture."""
+    from pydrake.multibody.plant import AddMultibodyPlant
+
     from hyon.robot import add_robot, finalize_robot
     from hyon.station import add_ground
-    from pydrake.multibody.plant import AddMultibodyPlant
 
     context = station.diagram.CreateDefaultContext()
     mapping = station.stage("torque_mapping")
