@@ -72,7 +72,7 @@ class StageTimer:
                 port = system.get_input_port(i)
                 port.FixValue(private, port.EvalAbstract(live))
             if system.num_discrete_state_groups():
-                private.SetDiscreteState(live.get_discrete_state_vector().value())
+                private.get_mutable_discrete_state().SetFrom(live.get_discrete_state())
             start = time.perf_counter()
             if system.num_discrete_state_groups():
                 system.EvalUniquePeriodicDiscreteUpdate(private)

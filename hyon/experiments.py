@@ -100,7 +100,8 @@ def support_height(log: RunLog, x: float, y: float) -> float:
 
 def contact_body_metrics(log: RunLog, rest_gap: float = 0.005,
                          flat_tilt: float = math.radians(3.0)) -> dict:
-    """Per contact body at the end of the run: its tilt [deg]; for each preset
+    """Per contact body at the end of the run: its tilt [deg]; how far it has
+    moved horizontally since the start (slipped or stepped) [m]; for each preset
     point the height of the surface it rests on (None: hanging more than
     ``rest_gap`` above it); and ``flat_on_height_m``, the height of the one
     surface at least three of its points rest on with the body tilted less
@@ -111,6 +112,7 @@ def contact_body_metrics(log: RunLog, rest_gap: float = 0.005,
         tilt = log[f"tilt.{foot}"]
         names = [p for p in log.meta["points"] if p.split(".", 1)[0] == foot]
         gaps, rests = {}, {}
+        xy = np.array([[log[f"point_{a}.{p}"] for a in "xy"] for p in names]).mean(axis=0)
         for p in names:
             x, y, z = (float(log[f"point_{a}.{p}"][-1]) for a in "xyz")
             top = support_height(log, x, y)
@@ -125,6 +127,7 @@ def contact_body_metrics(log: RunLog, rest_gap: float = 0.005,
         out[foot] = {
             "final_tilt_deg": math.degrees(float(tilt[-1])),
             "max_tilt_deg": math.degrees(float(tilt.max())),
+            "final_horizontal_displacement_m": float(np.linalg.norm(xy[:, -1] - xy[:, 0])),
             "final_point_gaps_m": gaps,
             "final_point_support_heights_m": rests,
             "flat_on_height_m": flat_on,
@@ -143,8 +146,8 @@ def pull_requests(log: RunLog, from_time: float) -> dict:
 
 def plotted_ranges(log: RunLog) -> dict[str, list[float]]:
     """[min, max] of every trace of the Fig. 6 style figure (hyon.plots), in its
-    units: CoP and CoM from the support centre [mm], angle changes [deg],
-    vertical forces after ``settle_time`` [N]."""
+    units: CoP and CoM from the support centre [mm], angle changes from the
+    first sample [deg], vertical forces [N]; all after ``settle_time``."""
     plot = log.meta["plot"]
     a = plot["axis"]
     origin = log[f"support_center_{a}"]
@@ -154,11 +157,12 @@ def plotted_ranges(log: RunLog) -> dict[str, list[float]]:
                                                plot["torso_joints"] + plot["hip_joints"]]
     for name in angles:
         traces[f"{name} [deg]"] = np.degrees(log[name] - log[name][0])
-    settled = log.t >= min(log.meta["settle_time"], log.t[-1])
     for foot in log.feet:
         for which in ("measured", "desired"):
-            traces[f"fz_{which}.{foot} [N]"] = log[f"fz_{which}.{foot}"][settled]
-    return {k: [float(np.nanmin(v)), float(np.nanmax(v))] for k, v in traces.items()}
+            traces[f"fz_{which}.{foot} [N]"] = log[f"fz_{which}.{foot}"]
+    settled = log.t >= min(log.meta["settle_time"], log.t[-1])
+    return {k: [float(np.nanmin(v[settled])), float(np.nanmax(v[settled]))]
+            for k, v in traces.items()}
 
 
 def experiment_report(log: RunLog) -> dict:
@@ -176,5 +180,5 @@ def experiment_report(log: RunLog) -> dict:
     report["foot_force_rms_error_of_weight"] = fz_rms
     report["pushes"] = push_metrics(log, log.meta["settle_tolerance"])
     report["contact_bodies"] = contact_body_metrics(log)
-    report["allocation_pulls"] = pull_requests(log, settle)
+    report["commanded_pulls"] = pull_requests(log, settle)
     return report

@@ -1,13 +1,14 @@
 """The paper's Fig. 6, from a run's log: four panels over time.
 
 1. actual CoP, desired CoP and CoM along the scenario's ``plot.axis``
-   (relative to the support centre, the balancer's goal), pushes marked;
+   (relative to the support centre, the balancer's goal), pushes marked
+   (shaded while they act, an arrow with the body's name at the start);
 2. the base angle ``plot.base_angle`` and the ``plot.torso_joints``;
-3. the ``plot.hip_joints``;
+3. the ``plot.hip_joints`` (the paper: hip ab/adduction);
 4. each contact body's measured vertical force and its desired value.
 
-Joint angles are drawn relative to their first sample, as the paper draws
-them around the initial posture.
+Joint angles are drawn as changes from their first sample (the initial
+posture), in degrees.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from hyon.logs import RunLog  # noqa: E402
 
-PANEL_TITLES = ("CoP and CoM", "base and torso", "hip", "vertical ground reaction")
+PANEL_TITLES = ("CoP and CoM", "base and torso", "joints", "vertical ground reaction")
 
 
 def _mark_pushes(ax, log: RunLog) -> None:
@@ -36,6 +37,16 @@ def _deg(x: np.ndarray) -> np.ndarray:
     return np.degrees(x - x[0])
 
 
+def _fit_y(ax, traces: list[np.ndarray]) -> None:
+    """Y limits from the traces (impacts at the first instant left out)."""
+    values = np.concatenate(traces) if traces else np.zeros(0)
+    values = values[np.isfinite(values)]
+    if values.size:
+        lo, hi = values.min(), values.max()
+        pad = 0.05 * max(hi - lo, 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+
+
 def fig6(log: RunLog, title: str = ""):
     """The figure (matplotlib Figure) with the four panels."""
     plot = log.meta["plot"]
@@ -43,13 +54,14 @@ def fig6(log: RunLog, title: str = ""):
     fig, axes = plt.subplots(4, 1, sharex=True, figsize=(10.0, 9.0), constrained_layout=True)
     t = log.t
     origin = log[f"support_center_{a}"]
+    settled = t >= min(log.meta.get("settle_time", 0.0), t[-1])
 
     ax = axes[0]
-    ax.plot(t, 1e3 * (log[f"cop_{a}"] - origin), color="tab:blue", lw=0.8,
-            label=f"{a}_P (actual, contact results)")
-    ax.plot(t, 1e3 * (log[f"desired_cop_{a}"] - origin), color="tab:orange", lw=0.8,
-            ls="--", label=f"{a}_P,des")
-    ax.plot(t, 1e3 * (log[f"com_{a}"] - origin), color="k", lw=1.2, label=f"{a}_C (CoM)")
+    cop = {name: 1e3 * (log[f"{name}_{a}"] - origin) for name in ("cop", "desired_cop", "com")}
+    ax.plot(t, cop["cop"], color="tab:blue", lw=0.8, label=f"{a}_P (actual, contact results)")
+    ax.plot(t, cop["desired_cop"], color="tab:orange", lw=0.8, ls="--", label=f"{a}_P,des")
+    ax.plot(t, cop["com"], color="k", lw=1.2, label=f"{a}_C (CoM)")
+    _fit_y(ax, [v[settled] for v in cop.values()])
     for push in log.pushes:
         if push["start"] <= t[-1]:
             ax.annotate(push["body"], xy=(push["start"], 1.0), xycoords=("data", "axes fraction"),
@@ -77,14 +89,7 @@ def fig6(log: RunLog, title: str = ""):
                 label=f"{foot} desired")
     ax.set_ylabel("F_z [N]")
     ax.set_xlabel("time [s]")
-    # Impacts at the first instant would set the scale: clip to the forces after it.
-    settled = t >= min(log.meta.get("settle_time", 0.0), t[-1])
-    forces = np.concatenate([log[f"fz_{w}.{f}"][settled] for f in log.feet
-                             for w in ("measured", "desired")])
-    if forces.size and np.isfinite(forces).any():
-        lo, hi = np.nanmin(forces), np.nanmax(forces)
-        pad = 0.05 * max(hi - lo, 1.0)
-        ax.set_ylim(lo - pad, hi + pad)
+    _fit_y(ax, [log[f"fz_{w}.{f}"][settled] for f in log.feet for w in ("measured", "desired")])
 
     for ax, name in zip(axes, PANEL_TITLES, strict=True):
         _mark_pushes(ax, log)

@@ -32,11 +32,18 @@ class Experiment:
 EXPERIMENTS = (
     Experiment("paper_session", "paper_session.yaml", "Fig. 6 (Figs. 4 and 5 in one session)"),
     Experiment("hip_push", "hip_push.yaml", "Fig. 4"),
+    Experiment("hip_push_paper_kd", "hip_push.yaml", "Fig. 4, the paper's K_DC = 3 per unit mass",
+               "{controller: {balancer: {kd: 3.0}}}"),
     Experiment("torso_push", "torso_push.yaml", "Fig. 5"),
     Experiment("arm_compliance", "arm_compliance.yaml", "Fig. 7"),
     Experiment("knee_push", "knee_push.yaml", "Fig. 8"),
+    Experiment("knee_push_stiff_legs", "knee_push.yaml", "Fig. 8, stand.yaml's leg stiffness",
+               "{robot: {joint_groups: {legs: {posture_stiffness: 100.0}}}}"),
     Experiment("uneven_ground", "uneven_ground.yaml", "appendix C"),
     Experiment("uneven_ground_heel", "uneven_ground_heel.yaml", "appendix C, Fig. 9 (a)"),
+    Experiment("uneven_ground_heel_free_legs", "uneven_ground_heel.yaml",
+               "appendix C, Fig. 9 (a), eq. (25) alone in the legs",
+               "{robot: {joint_groups: {legs: {posture_stiffness: 0.0}}}}"),
     Experiment("hip_push_hard", "hip_push_hard.yaml", "section 2.4 P5 (eq. 22)"),
     Experiment("hip_push_hard_feasible", "hip_push_hard.yaml", "section 2.4 P5, push-only",
                "{controller: {allocation: feasible}}"),
@@ -57,7 +64,8 @@ def run_experiment(experiment: Experiment, out: Path) -> dict:
     title = experiment.scenario + ("" if experiment.scenario_text == "{}"
                                    else f"  {experiment.scenario_text}")
     write_plot(out / f"{experiment.name}.png", result.log, title=title)
-    report = {**result.report, "plotted_ranges": plotted_ranges(result.log)}
+    report = {**result.report, "allocation_method": scenario.controller.allocation,
+              "plotted_ranges": plotted_ranges(result.log)}
     write_json(out / f"{experiment.name}.json", report)
     return report
 
@@ -71,18 +79,23 @@ def summary_row(experiment: Experiment, report: dict) -> str:
     feet = report.get("foot_force_z", {})
     fz = ", ".join(f"{f['rms_error_N']:.1f} ({100 * f['rms_error_N'] / weight:.2f} %)"
                    for f in feet.values())
-    pulls = report.get("allocation_pulls", {})
+    pulls = report.get("commanded_pulls", {})
+    closed = report.get("allocation", {}).get("min_closed_form_ground_reaction_N")
     pushes = "; ".join(
         f"{p['body']}: CoM {_mm(p.get('peak_com_deviation_m'))}, "
         f"settle {'-' if p.get('settling_time_s') is None else format(p['settling_time_s'], '.2f')}"
         f" s, point {_mm(p.get('peak_displacement_m'))}"
         for p in report.get("pushes", []))
-    flat = ", ".join(
-        f"{foot}: {c['final_tilt_deg']:.1f} deg"
-        + ("" if c["flat_on_height_m"] is None else f", flat at {_mm(c['flat_on_height_m'])}")
+    flat = "; ".join(
+        f"{foot}: tilt {c['final_tilt_deg']:.1f} deg (max {c['max_tilt_deg']:.1f}), "
+        + ("not flat" if c["flat_on_height_m"] is None
+           else f"flat at {_mm(c['flat_on_height_m'])}")
+        + f", moved {_mm(c['final_horizontal_displacement_m'])}"
         for foot, c in report.get("contact_bodies", {}).items())
-    return (f"| {experiment.name} | {experiment.paper} | {report['fell']} | "
+    return (f"| {experiment.name} | {experiment.paper} | "
+            f"{report.get('allocation_method', '-')} | {report['fell']} | "
             f"{_mm(report.get('cop_tracking_rms_error_m'))} | {fz} | "
+            f"{'-' if closed is None else format(closed, '.0f')} | "
             f"{100 * pulls.get('pull_sample_fraction', 0.0):.1f} % / "
             f"{pulls.get('max_pull_N', 0.0):.0f} N | {pushes or '-'} | {flat} |")
 
@@ -93,28 +106,31 @@ def write_summary(out: Path, reports: dict[str, dict]) -> None:
         "",
         "Written by `hyon results`; lengths in mm. Foot force: RMS error of measured "
         "against desired vertical force per foot (left, right), N and % of the weight. "
-        "Pulls: share of samples in which the allocation asks some preset point to pull, "
-        "and the largest such pull. Pushes: peak CoM deviation from where it was when the "
+        "Closed form: the smallest vertical ground reaction eq. (22) asks of any preset "
+        "point (negative: a pull). Commanded pulls: share of samples in which the "
+        "allocation actually used asks some point to pull, and the largest such pull. "
+        "Pushes: peak CoM deviation from where it was when the "
         "push began, settling time after the push ends, peak displacement of the pushed "
-        "point. Feet: final tilt, and the height of the surface the foot ends flat on.",
+        "point. Feet: final (and largest) tilt, the height of the surface the foot ends "
+        "flat on, and how far it has moved horizontally since the start.",
         "",
-        "| experiment | paper | fell | CoP RMS error | foot force RMS error | pulls "
-        "| pushes | feet |",
-        "|---|---|---|---|---|---|---|---|",
+        "| experiment | paper | allocation | fell | CoP RMS error | foot force RMS error "
+        "| closed form [N] | commanded pulls | pushes | feet |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [summary_row(e, reports[e.name]) for e in EXPERIMENTS if e.name in reports]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
 
 
 def cmd_results(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if not out.is_dir():
-        raise ScenarioError(f"--out {out}: the folder does not exist")
     names = [e.name for e in EXPERIMENTS]
     for name in args.only or []:
         if name not in names:
             raise ScenarioError(f"--only {name}: unknown experiment; valid choices: "
                                 f"{', '.join(names)}")
+    out = Path(args.out)
+    if not out.is_dir():
+        raise ScenarioError(f"--out {out}: the folder does not exist")
     chosen = [e for e in EXPERIMENTS if not args.only or e.name in args.only]
     start = time.perf_counter()
     jobs = max(1, min(args.jobs, len(chosen)))
