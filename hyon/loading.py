@@ -28,7 +28,7 @@ from hyon.scenario import (
 from systems.allocator import ALLOCATION_METHODS
 
 
-def _fields(schema) -> dict[str, typing.Any] | None:
+def schema_fields(schema) -> dict[str, typing.Any] | None:
     """Field name -> type for dataclasses and Drake's bound config structs."""
     if dc.is_dataclass(schema):
         hints = typing.get_type_hints(schema)
@@ -64,7 +64,7 @@ def _check_node(node, schema, key: str, where: str) -> None:
         for k, item in node.items():
             _check_node(item, args[1], f"{key}.{k}" if key else str(k), where)
         return
-    fields = _fields(schema)
+    fields = schema_fields(schema)
     if fields is not None:
         if node is None:
             return

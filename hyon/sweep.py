@@ -40,6 +40,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from hyon.errors import ScenarioError, choices
+from hyon.loading import schema_fields
 from hyon.scenario import Scenario
 
 MAX_RUNS = 100_000  # a grid larger than this is surely a mistake
@@ -135,11 +136,6 @@ _SCALARS = {float: "a number", int: "an integer", str: "a string"}
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
-def _spec_fields(schema) -> dict[str, typing.Any]:
-    hints = typing.get_type_hints(schema)
-    return {f.name: hints[f.name] for f in dc.fields(schema)}
-
-
 def _is_number(node) -> bool:
     return isinstance(node, int | float) and not isinstance(node, bool)
 
@@ -172,7 +168,7 @@ def _check_spec_node(node, schema, key: str, where: str) -> None:
             _check_spec_node(item, args[1], f"{key}.{k}", where)
         return
     if dc.is_dataclass(schema):
-        fields = _spec_fields(schema)
+        fields = schema_fields(schema)
         if not isinstance(node, dict):
             raise ScenarioError(f"{where}: key '{label}' must be a mapping with keys: "
                                 f"{choices(fields)}")
@@ -585,7 +581,7 @@ def _check_key_path(key: str, where: str, label: str) -> None:
     for i, part in enumerate(parts):
         fields = None
         if dc.is_dataclass(schema):
-            fields = _spec_fields(schema)
+            fields = schema_fields(schema)
         elif hasattr(schema, "__fields__"):
             fields = {f.name: f.type for f in schema.__fields__}
         if fields is None:

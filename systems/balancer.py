@@ -23,9 +23,15 @@ from systems.leaf_utils import all_finite
 def support_center(p_WS: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """Horizontal (weighted) centroid of the contact points (alpha x 3) -> (2,).
     The weights pick the points the CoM is aimed at (P4: e.g. one foot)."""
-    if weights is None or weights.sum() <= 0.0:
+    if weights is None:
         return p_WS[:, :2].mean(axis=0)
-    return weights @ p_WS[:, :2] / weights.sum()
+    w = weights.tolist()
+    total = sum(w)
+    if total <= 0.0:
+        return p_WS[:, :2].mean(axis=0)
+    points = p_WS.tolist()
+    return np.array([sum(wi * p[0] for wi, p in zip(w, points, strict=True)) / total,
+                     sum(wi * p[1] for wi, p in zip(w, points, strict=True)) / total])
 
 
 def balancer_user_force(

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
@@ -12,8 +14,12 @@ from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
 
 def all_finite(*arrays) -> bool:
     """True when every entry of every array is finite (the stages' input guard:
-    a stage fed NaN or inf outputs a safe value and raises its ``fault``)."""
-    return all(np.isfinite(a).all() for a in arrays)
+    a stage fed NaN or inf outputs a safe value and raises its ``fault``).
+
+    A sum is finite exactly when its terms are (inf - inf is NaN), short of
+    overflow at 1e308, far beyond any physical signal here; one reduction per
+    array is much cheaper than elementwise tests on these tiny arrays."""
+    return math.isfinite(sum(float(np.sum(a)) for a in arrays))
 
 
 def declare_cached(

@@ -10,7 +10,6 @@ line ``hyon: error: ...`` with exit status 2: never an exception escaping
 from __future__ import annotations
 
 import contextlib
-import dataclasses as dc
 import io
 import os
 import signal
@@ -25,6 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hyon.cli import main
+from hyon.loading import schema_fields as fields_of
 from hyon.scenario import Scenario
 from tests.conftest import SCENARIOS
 
@@ -60,16 +60,6 @@ junk = st.recursive(
                                st.dictionaries(st.sampled_from(NAMES) | st.text(max_size=6),
                                                children, max_size=3)),
     max_leaves=6)
-
-
-def fields_of(schema) -> dict[str, typing.Any] | None:
-    if dc.is_dataclass(schema):
-        hints = typing.get_type_hints(schema)
-        return {f.name: hints[f.name] for f in dc.fields(schema)}
-    drake = getattr(schema, "__fields__", None)
-    if drake is not None:
-        return {f.name: f.type for f in drake}
-    return None
 
 
 @st.composite
