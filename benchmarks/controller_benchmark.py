@@ -36,6 +36,8 @@ from hyon.loading import load_scenario  # noqa: E402
 from hyon.station import STAGE_NAMES, make_station  # noqa: E402
 
 SCENARIOS = ROOT / "scenarios"
+# Read only by the logs (at the report's sample period), not every tick.
+SAMPLED_PORTS = {"fault", "fault_count", "push_force", "allocation_status"}
 
 
 def cpu_model() -> str:
@@ -77,7 +79,9 @@ class StageTimer:
             if system.num_discrete_state_groups():
                 system.EvalUniquePeriodicDiscreteUpdate(private)
             for j in range(system.num_output_ports()):
-                system.get_output_port(j).EvalAbstract(private)
+                port = system.get_output_port(j)
+                if port.get_name() not in SAMPLED_PORTS:
+                    port.EvalAbstract(private)
             elapsed = time.perf_counter() - start
             self.samples[name].append(elapsed)
             total += elapsed

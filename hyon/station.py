@@ -29,6 +29,7 @@ from pydrake.systems.primitives import (
     Multiplexer,
     RandomSource,
     VectorLogSink,
+    ZeroOrderHold,
 )
 
 from hyon.live import Viewer
@@ -138,14 +139,24 @@ def _sensed_state(builder, plant, instance, robot: RobotInfo, noise: StateNoise,
 FAULT_STAGES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
 
 
-def _log_faults(builder, stages, period: float) -> VectorLogSink:
+def _sampled(builder, port, name: str, period: float):
+    """The port's value held from the last control tick (a C++ ZeroOrderHold
+    updated with the servo): logging and drawing the controller's signals then
+    never makes the controller compute them again at another instant."""
+    hold = builder.AddNamedSystem(name, ZeroOrderHold(period, port.size()))
+    builder.Connect(port, hold.get_input_port())
+    return hold.get_output_port()
+
+
+def _log_faults(builder, stages, control_period: float, period: float) -> VectorLogSink:
     """Logs each stage's non-finite-input flag and the servo's count of held
     commands (the last entry)."""
     mux = builder.AddNamedSystem("faults", Multiplexer([1] * len(stages)))
     for i, stage in enumerate(stages[:-1]):
         builder.Connect(stage.get_fault_output_port(), mux.get_input_port(i))
     builder.Connect(stages[-1].get_fault_count_output_port(), mux.get_input_port(len(stages) - 1))
-    log = LogVectorOutput(mux.get_output_port(), builder, period)
+    log = LogVectorOutput(_sampled(builder, mux.get_output_port(), "sampled_faults",
+                                   control_period), builder, period)
     log.set_name("fault_log")
     return log
 
@@ -229,12 +240,16 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance, spatial_forces)
     connect(spatial_forces, plant.get_applied_spatial_force_input_port())
 
+    contact_forces = _sampled(builder, allocator.get_contact_forces_output_port(),
+                              "sampled_contact_forces", c.period)
+    desired_cop = _sampled(builder, cop_clamp.get_desired_cop_output_port(),
+                           "sampled_desired_cop", c.period)
     monitor = builder.AddNamedSystem("monitor", BalanceMonitor(
         plant, robot, robot_cfg.floating_base, len(scenario.pushes)))
     connect(plant.get_state_output_port(instance), monitor.GetInputPort("robot_state"))
     connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
-    connect(allocator.get_contact_forces_output_port(), monitor.GetInputPort("contact_forces"))
-    connect(cop_clamp.get_desired_cop_output_port(), monitor.GetInputPort("desired_cop"))
+    connect(contact_forces, monitor.GetInputPort("contact_forces"))
+    connect(desired_cop, monitor.GetInputPort("desired_cop"))
     connect(pushes.get_push_force_output_port(), monitor.GetInputPort("push_force"))
     connect(support["com_target_weights"], monitor.GetInputPort("com_target_weights"))
     log = LogVectorOutput(monitor.get_output_port(), builder, scenario.report.sample_period)
@@ -242,19 +257,20 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     signals = builder.AddNamedSystem("signals", RobotSignals(plant, robot, scenario.pushes))
     connect(plant.get_state_output_port(instance), signals.GetInputPort("robot_state"))
     connect(torque_servo.get_torque_output_port(), signals.GetInputPort("torque"))
-    connect(allocator.get_contact_forces_output_port(), signals.GetInputPort("contact_forces"))
+    connect(contact_forces, signals.GetInputPort("contact_forces"))
     signals_log = LogVectorOutput(signals.get_output_port(), builder,
                                   scenario.report.sample_period)
     signals_log.set_name("signals_log")
     if viewer is not None:
-        viewer.add_visuals(builder, plant, robot, allocator.get_contact_forces_output_port(),
-                           cop_clamp.get_desired_cop_output_port(), spatial_forces)
+        viewer.add_visuals(builder, plant, robot, contact_forces, desired_cop, spatial_forces)
 
-    allocation_log = LogVectorOutput(allocator.get_allocation_status_output_port(), builder,
-                                     scenario.report.sample_period)
+    allocation_log = LogVectorOutput(
+        _sampled(builder, allocator.get_allocation_status_output_port(),
+                 "sampled_allocation_status", c.period), builder, scenario.report.sample_period)
     allocation_log.set_name("allocation_log")
     fault_log = _log_faults(builder, [kinematics, balancer, cop_clamp, allocator,
-                                      torque_mapping, torque_servo], scenario.report.sample_period)
+                                      torque_mapping, torque_servo], c.period,
+                            scenario.report.sample_period)
 
     diagram = builder.Build()
     diagram.set_name("hyon")
