@@ -17,9 +17,9 @@ import argparse
 import time
 
 import numpy as np
-from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from systems.allocation import AllocationKind, feasible_allocation, pseudo_inverse_allocation
+from systems.allocation_qp import reference_allocation
 
 MASS = 93.7
 G = 9.81
@@ -52,40 +52,10 @@ def random_problems(n: int, mu: float, closed_form_feasible: bool,
     return np.array(ps), np.array(fs), np.array(rs)
 
 
-_SOLVER = ClarabelSolver()
-_OPTIONS = SolverOptions()
-for _name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
-    _OPTIONS.SetOption(ClarabelSolver.id(), _name, 1e-12)
-
-
-def _qp(k: int, A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(k)
-    prog.AddQuadraticCost(2.0 * np.eye(k), np.zeros(k), x, is_convex=True)
-    prog.AddLinearEqualityConstraint(A, b, x)
-    prog.AddBoundingBoxConstraint(lo, hi, x)
-    return _SOLVER.Solve(prog, None, _OPTIONS).GetSolution(x)
-
-
 def qp_allocation(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, mu: float) -> np.ndarray:
     """(V) then (H) per axis as three QPs built with MathematicalProgram and
     solved by Clarabel (r_P must be producible)."""
-    k = len(p_xy)
-    c = p_xy.mean(axis=0)
-    d = p_xy - c
-    f_z = np.minimum(_qp(k, np.vstack([np.ones(k), d.T]),
-                         f_P[2] * np.array([1.0, *(r_P - c)]),
-                         np.full(k, -np.inf), np.zeros(k)), 0.0)
-    load = -f_z
-    N = load.sum()
-    cop = d.T @ load / N
-    out = np.zeros((k, 3))
-    out[:, 2] = f_z
-    for axis in range(2):
-        F = float(np.clip(f_P[axis], -mu * N, mu * N))
-        out[:, axis] = _qp(k, np.vstack([np.ones(k), d[:, axis] - cop[axis]]),
-                           np.array([F, 0.0]), -mu * load, mu * load)
-    return out
+    return reference_allocation(p_xy, f_P, r_P, mu)
 
 
 def per_call_us(fn, problems: list[tuple], repeats: int) -> np.ndarray:

@@ -62,7 +62,12 @@ class Balancer(LeafSystem):
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
         self._target_weights = self.DeclareVectorInputPort("com_target_weights", num_contacts)
-        self._user_force = self.DeclareVectorOutputPort("user_force", 3, self._calc)
+        # Narrow prerequisites: recomputed when an input or a gain changes, not
+        # whenever time advances.
+        self._user_force = self.DeclareVectorOutputPort(
+            "user_force", 3, self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket(),
+                                   self.all_parameters_ticket()})
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
 

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
-import math
-
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
 
@@ -16,10 +14,14 @@ def all_finite(*arrays) -> bool:
     """True when every entry of every array is finite (the stages' input guard:
     a stage fed NaN or inf outputs a safe value and raises its ``fault``).
 
-    A sum is finite exactly when its terms are (inf - inf is NaN), short of
-    overflow at 1e308, far beyond any physical signal here; one reduction per
-    array is much cheaper than elementwise tests on these tiny arrays."""
-    return math.isfinite(sum(float(np.sum(a)) for a in arrays))
+    A sum of squares is finite exactly when every entry is, short of overflow
+    at |x| > 1e154, far beyond any physical signal here; one dot product per
+    array is the cheapest test on these tiny arrays."""
+    for a in arrays:
+        v = a.ravel()
+        if not math.isfinite(v.dot(v)):
+            return False
+    return True
 
 
 def declare_cached(

@@ -78,7 +78,10 @@ class TorqueMapping(LeafSystem):
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
         self._held = self.DeclareVectorInputPort("held_joints", n)
         self._held_angles = self.DeclareVectorInputPort("held_angles", n)
-        self._desired_torque = self.DeclareVectorOutputPort("desired_torque", n, self._calc)
+        self._desired_torque = self.DeclareVectorOutputPort(
+            "desired_torque", n, self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket(),
+                                   self.all_parameters_ticket()})
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
 

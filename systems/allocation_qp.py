@@ -1,0 +1,58 @@
+"""The allocation problem of ``systems.allocation`` through a general solver.
+
+The same lexicographic problem, (V) then (H) per axis (docs/allocation.md),
+built with pydrake's MathematicalProgram and solved by Clarabel at tight
+tolerances: the reference the dedicated method is tested against, and the
+general-solver cost the benchmark compares it with. Not used by the
+controller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+
+_SOLVER = ClarabelSolver()
+_OPTIONS = SolverOptions()
+for _name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+    _OPTIONS.SetOption(ClarabelSolver.id(), _name, 1e-12)
+_OPTIONS.SetOption(ClarabelSolver.id(), "max_iter", 500)
+
+
+def _min_weighted_norm(w: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndarray,
+                       hi: np.ndarray) -> np.ndarray:
+    """argmin sum w x^2 s.t. A x = b, lo <= x <= hi, by the general solver."""
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(len(w))
+    prog.AddQuadraticCost(np.diag(2.0 * w), np.zeros(len(w)), x, is_convex=True)
+    prog.AddLinearEqualityConstraint(A, b, x)
+    prog.AddBoundingBoxConstraint(lo, hi, x)
+    result = _SOLVER.Solve(prog, None, _OPTIONS)
+    if not result.is_success():
+        raise RuntimeError(f"the reference QP failed: {result.get_solution_result()}")
+    return result.GetSolution(x)
+
+
+def reference_allocation(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, mu: float,
+                         weights: np.ndarray | None = None) -> np.ndarray:
+    """(V): min sum w f_z^2, sum f_z = f_zP, CoP = r_P, f_z <= 0; then (H) per
+    axis: min sum w f_x^2, sum f_x = clip(f_xP, +-mu N), sum (x_j - x_cop) f_xj
+    = 0 with x_cop the CoP of (V), |f_xj| <= mu (-f_zj). Rows are written
+    relative to the centroid for conditioning."""
+    k = len(p_xy)
+    w = np.ones(k) if weights is None else np.asarray(weights, dtype=float)
+    c = p_xy.mean(axis=0)
+    d = p_xy - c
+    A = np.vstack([np.ones(k), d.T])
+    b = f_P[2] * np.array([1.0, *(r_P - c)])
+    f_z = np.minimum(_min_weighted_norm(w, A, b, np.full(k, -np.inf), np.zeros(k)), 0.0)
+    load = -f_z
+    N = load.sum()
+    cop = d.T @ load / N
+    out = np.zeros((k, 3))
+    out[:, 2] = f_z
+    for axis in range(2):
+        F = float(np.clip(f_P[axis], -mu * N, mu * N))
+        A = np.vstack([np.ones(k), d[:, axis] - cop[axis]])
+        out[:, axis] = _min_weighted_norm(w, A, np.array([F, 0.0]), -mu * load, mu * load)
+    return out
