@@ -89,6 +89,7 @@ def main() -> None:
             "closed form feasible": np.flatnonzero(kinds == AllocationKind.CLOSED_FORM),
             "closed form infeasible": np.flatnonzero(kinds != AllocationKind.CLOSED_FORM),
         }
+        groups["all ticks"] = np.arange(len(f_all))  # the median over the whole run
         sets = {name: (p_all[i], f_all[i], r_all[i]) for name, i in groups.items()}
         source = f"{args.problems}: {len(f_all)} ticks, {p_all.shape[1]} contact points"
     else:
