@@ -37,6 +37,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     station.diagram.SetRandomContext(simulator.get_mutable_context(),
                                      RandomGenerator(scenario.random_seed))
+    station.latch_holds(simulator.get_mutable_context())
     if viewer is not None:
         viewer.prepare(simulator, station)
     simulator.Initialize()

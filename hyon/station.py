@@ -71,6 +71,15 @@ class Station:
     def stage(self, name: str):
         return self.stages[name]
 
+    def latch_holds(self, root_context) -> None:
+        """Starts every sampling hold at its input's initial value, so the logs'
+        first sample shows the controller's first tick rather than zeros."""
+        for hold in self.diagram.GetSystems():
+            if not isinstance(hold, ZeroOrderHold):
+                continue
+            context = hold.GetMyMutableContextFromRoot(root_context)
+            context.SetDiscreteState(hold.get_input_port().Eval(context))
+
 
 def add_ground(plant: MultibodyPlant, friction: float,
                steps: list[GroundStep] | None = None) -> None:
