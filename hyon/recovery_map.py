@@ -162,7 +162,7 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
 
 
 def cmd_recovery_map(args) -> int:
-    from hyon.sweep import _plan_text, _summary, load_task, make_executor, prepare, run_sweep
+    from hyon.sweep import _plan_text, _summary, load_task, prepare, run_sweep_for
 
     sweep, out = prepare(args)
     axis = args.direction_axis
@@ -184,12 +184,7 @@ def cmd_recovery_map(args) -> int:
                         sweep.spec.search.lo})
     scenario = load_task(first)
     geometry = standing_geometry(scenario, Path(first.scenario).parent, first.scenario)
-    executor = make_executor(args.jobs, args.scheduler)
-    try:
-        outcome = run_sweep(sweep, out, executor, progress=not args.quiet,
-                            resume=not args.fresh)
-    finally:
-        executor.close()
+    outcome = run_sweep_for(args, sweep, out)
     rows = map_rows(geometry, outcome.table.searches, axis)
     plot_map(png, rows, geometry, title=f"Push-recovery map: {sweep.path.name}")
     summary = {

@@ -82,19 +82,24 @@ def allocation_report(status: np.ndarray) -> dict:
     }
 
 
-def write_json(path: str | Path, report: dict) -> None:
+def write_json(path: str | Path, report: dict, indent: int = 2) -> None:
     """Writes atomically: an existing file is replaced only by a complete one."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_finite_or_none(report), indent=2) + "\n")
+    write_atomically(Path(path), json.dumps(finite_or_none(report), indent=indent) + "\n")
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Replaces ``path`` only once the new text is completely written."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
     os.replace(tmp, path)
 
 
-def _finite_or_none(x):
+def finite_or_none(x):
+    """The value with every non-finite float as None (JSON has no NaN)."""
     if isinstance(x, dict):
-        return {k: _finite_or_none(v) for k, v in x.items()}
+        return {k: finite_or_none(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_finite_or_none(v) for v in x]
+        return [finite_or_none(v) for v in x]
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x

@@ -41,6 +41,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from hyon.errors import ScenarioError, choices
 from hyon.loading import schema_fields
+from hyon.report import write_atomically, write_json
 from hyon.scenario import Scenario
 
 MAX_RUNS = 100_000  # a grid larger than this is surely a mistake
@@ -808,12 +809,12 @@ class ResultsTable:
                 "columns": self.columns, "rows": rows}
         if self.sweep.spec.search is not None:
             data["search"] = {"name": self.sweep.spec.search.name, "rows": self.searches}
-        _atomic_write(self.json_path, json.dumps(_json_safe(data), indent=1) + "\n")
-        _atomic_write(self.csv_path, _csv_text(self.columns, rows))
+        write_json(self.json_path, data, indent=1)
+        write_atomically(self.csv_path, _csv_text(self.columns, rows))
         if self.sweep.spec.search is not None:
             columns = [*self.sweep.axis_names, "largest_recovered", "smallest_fallen",
                        "probes"]
-            _atomic_write(self.out_dir / "search.csv", _csv_text(columns, self.searches))
+            write_atomically(self.out_dir / "search.csv", _csv_text(columns, self.searches))
 
 
 def _csv_text(columns: list[str], rows: list[dict]) -> str:
@@ -833,22 +834,6 @@ def _csv_cell(value) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
-
-
-def _json_safe(x):
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------- driving
@@ -1067,18 +1052,21 @@ def prepare(args) -> tuple[Sweep, Path]:
     return sweep, out
 
 
+def run_sweep_for(args, sweep: Sweep, out: Path):
+    """Runs the sweep with the executor and options the command line asked for."""
+    executor = make_executor(args.jobs, args.scheduler)
+    try:
+        return run_sweep(sweep, out, executor, progress=not args.quiet, resume=not args.fresh)
+    finally:
+        executor.close()
+
+
 def cmd_sweep(args) -> int:
     sweep, out = prepare(args)
     if args.dry_run:
         print(_plan_text(sweep))
         return 0
-    executor = make_executor(args.jobs, args.scheduler)
-    try:
-        outcome = run_sweep(sweep, out, executor, progress=not args.quiet,
-                            resume=not args.fresh)
-    finally:
-        executor.close()
-    print(_summary(outcome))
+    print(_summary(run_sweep_for(args, sweep, out)))
     return 0
 
 
