@@ -269,6 +269,16 @@ def validate_settings(scenario: Scenario, where: str) -> None:
                  "must be 3 finite numbers [m]")
         _require(len(step.size) == 3 and all(_positive(v) for v in step.size), where,
                  f"{key}.size", "must be 3 positive numbers [m]")
+    for i, door in enumerate(scenario.ground.trapdoors):
+        key = f"ground.trapdoors[{i}]"
+        _require(len(door.top_center) == 3 and _finite(door.top_center), where,
+                 f"{key}.top_center", "must be 3 finite numbers [m]")
+        _require(len(door.size) == 3 and all(_positive(v) for v in door.size), where,
+                 f"{key}.size", "must be 3 positive numbers [m]")
+        _require(math.isfinite(door.drop_time) and door.drop_time >= 0.0, where,
+                 f"{key}.drop_time", "must be >= 0 [s]")
+        _require(_positive(door.depth) and door.depth <= 10.0, where, f"{key}.depth",
+                 "must be positive, at most 10 [m]")
     plot = scenario.plot
     _require(plot.axis in PLOT_AXES, where, "plot.axis",
              f"is {plot.axis!r}; valid choices: {choices(PLOT_AXES)}")

@@ -195,10 +195,25 @@ class GroundStep:
 
 
 @dc.dataclass
+class Trapdoor:
+    """A platform on the ground that drops away at ``drop_time``: a foot
+    standing on it loses its contact, unannounced to the controller."""
+
+    # Centre of the platform's top face at rest, in the world frame [m].
+    top_center: list[float] = dc.field(default_factory=lambda: [0.0, 0.1, 0.02])
+    # Edge lengths [m].
+    size: list[float] = dc.field(default_factory=lambda: [0.3, 0.2, 0.02])
+    drop_time: float = 1.0  # [s]
+    # How far it drops [m].
+    depth: float = 0.02
+
+
+@dc.dataclass
 class Ground:
     friction: float = 1.0
     # Extra boxes on the flat ground (uneven ground, appendix C).
     steps: list[GroundStep] = dc.field(default_factory=list)
+    trapdoors: list[Trapdoor] = dc.field(default_factory=list)
 
 
 @dc.dataclass

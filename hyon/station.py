@@ -12,12 +12,25 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.geometry import AddContactMaterial, Box, ProximityProperties
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    CollisionFilterDeclaration,
+    GeometrySet,
+    ProximityProperties,
+)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
+    ExternallyAppliedSpatialForceMultiplexer,
     MultibodyPlant,
+)
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    PrismaticJoint,
+    SpatialInertia,
+    UnitInertia,
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -35,7 +48,7 @@ from pydrake.systems.primitives import (
 from hyon.live import Viewer
 from hyon.monitor import BalanceMonitor
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
-from hyon.scenario import GroundStep, Scenario, StateNoise
+from hyon.scenario import GroundStep, Scenario, StateNoise, Trapdoor
 from hyon.signals import RobotSignals, check_plot_joints
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
@@ -82,20 +95,58 @@ class Station:
 
 
 def add_ground(plant: MultibodyPlant, friction: float,
-               steps: list[GroundStep] | None = None) -> None:
+               steps: list[GroundStep] | None = None):
+    """The floor and its steps; returns the floor's collision geometry."""
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
     world = plant.world_body()
     # A thick box rather than a HalfSpace: same contact, and no warning from
     # the deformable-contact engine, which does not support half spaces.
     X_WG = RigidTransform([0.0, 0.0, -0.5])
-    plant.RegisterCollisionGeometry(world, X_WG, Box(20.0, 20.0, 1.0), "ground", props)
+    floor = plant.RegisterCollisionGeometry(world, X_WG, Box(20.0, 20.0, 1.0), "ground",
+                                            props)
     plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.005]),
                                  Box(4.0, 4.0, 0.01), "ground", [0.55, 0.55, 0.5, 1.0])
     for i, step in enumerate(steps or []):
         X_WStep, box = RigidTransform(np.array(step.center)), Box(*step.size)
         plant.RegisterCollisionGeometry(world, X_WStep, box, f"step_{i}", props)
         plant.RegisterVisualGeometry(world, X_WStep, box, f"step_{i}", [0.45, 0.4, 0.35, 1.0])
+    return floor
+
+
+TRAPDOOR_MASS = 5.0  # [kg]
+TRAPDOOR_HOLD = 3000.0  # [N] upward while closed, far above the weight it carries
+
+
+def add_trapdoors(plant: MultibodyPlant, scene_graph, trapdoors: list[Trapdoor],
+                  friction: float, ground_id) -> list[PushSchedule]:
+    """Each trapdoor is a box on a vertical prismatic joint, held against the
+    joint's upper limit until its drop time and then free to fall ``depth``
+    to its lower limit (it passes through the floor, which it does not touch).
+    Returns the holding forces' schedules."""
+    if not trapdoors:
+        return []
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
+    instance = plant.AddModelInstance("trapdoors")
+    holds, ids = [], []
+    for i, door in enumerate(trapdoors):
+        sx, sy, sz = door.size
+        body = plant.AddRigidBody(f"trapdoor_{i}", instance, SpatialInertia(
+            TRAPDOOR_MASS, np.zeros(3), UnitInertia.SolidBox(sx, sy, sz)))
+        X_BG = RigidTransform([0.0, 0.0, -sz / 2])  # the body frame is on the top face
+        box = Box(sx, sy, sz)
+        ids.append(plant.RegisterCollisionGeometry(body, X_BG, box, f"trapdoor_{i}", props))
+        plant.RegisterVisualGeometry(body, X_BG, box, f"trapdoor_{i}", [0.6, 0.35, 0.3, 1.0])
+        rest = plant.AddFrame(FixedOffsetFrame(
+            f"trapdoor_{i}_rest", plant.world_frame(), RigidTransform(np.array(door.top_center))))
+        plant.AddJoint(PrismaticJoint(f"trapdoor_{i}_slide", rest, body.body_frame(),
+                                      [0.0, 0.0, 1.0], -door.depth, 0.0))
+        holds.append(PushSchedule(body.index(), np.zeros(3),
+                                  np.array([0.0, 0.0, TRAPDOOR_HOLD]), 0.0, door.drop_time))
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(GeometrySet(ids), GeometrySet(ground_id)))
+    return holds
 
 
 def _connect_servo_sensors(builder, plant, instance, robot: RobotInfo, servo: TorqueServo,
@@ -177,9 +228,11 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     builder = builder or DiagramBuilder()
     robot_cfg = scenario.robot
 
-    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     instance = add_robot(plant, robot_cfg, base_dir, where, friction=scenario.ground.friction)
-    add_ground(plant, scenario.ground.friction, scenario.ground.steps)
+    floor = add_ground(plant, scenario.ground.friction, scenario.ground.steps)
+    trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
+                                   scenario.ground.friction, floor)
     check_push_bodies(plant, instance, scenario.pushes, where)
     plant.Finalize()
     robot = finalize_robot(plant, robot_cfg, instance, where,
@@ -245,6 +298,13 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     _connect_servo_sensors(builder, plant, instance, robot, torque_servo, servo.sensor_noise,
                            c.period)
     spatial_forces = pushes.get_spatial_forces_output_port()
+    if trapdoor_holds:  # the trapdoors' holding forces join the pushes
+        supports = builder.AddNamedSystem("trapdoor_supports", PushSource(trapdoor_holds))
+        mux = builder.AddNamedSystem("applied_forces_with_trapdoors",
+                                     ExternallyAppliedSpatialForceMultiplexer(2))
+        connect(spatial_forces, mux.get_input_port(0))
+        connect(supports.get_spatial_forces_output_port(), mux.get_input_port(1))
+        spatial_forces = mux.get_output_port()
     if viewer is not None:  # live, the buttons' pushes join the scheduled ones
         spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance, spatial_forces)
     connect(spatial_forces, plant.get_applied_spatial_force_input_port())

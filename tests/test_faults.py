@@ -77,3 +77,25 @@ def test_hip_push_is_recovered_under_fault(fault):
     assert not report["fell"], fault
     assert report["final_com_horizontal_error_m"] < 0.01, fault
     assert report["faults"]["servo_held_ticks"] == 0
+
+
+def test_a_foot_losing_its_contact_unannounced():
+    """scenarios/trapdoor.yaml: the platform under the left foot drops 2 cm at
+    t = 2 s. The contact is lost, the leg yields down to the floor (no contact
+    sensing), and balance holds."""
+    result = run(scenario=scenario("trapdoor.yaml"), base_dir=SCENARIOS, where="trapdoor",
+                 progress=False)
+    log, report = result.log, result.report
+    assert not report["fell"]
+    weight = report["mass_kg"] * 9.81
+    measured = log["fz_measured.left_foot"]
+    before = (log.t > 1.5) & (log.t < 2.0)
+    assert np.all(measured[before] > 0.4 * weight)
+    just_after = (log.t > 2.0) & (log.t < 2.05)
+    assert measured[just_after].min() < 0.1 * weight  # the contact is lost
+    sole = [log[f"point_z.left_foot.{c}"] for c in ("front_outer", "back_inner")]
+    assert all(z[before].mean() > 0.02 for z in sole)  # on the platform
+    end = log.t > log.t[-1] - 1.0
+    assert all(z[end].max() < 0.008 for z in sole)  # down on the floor
+    assert np.all(measured[end] > 0.4 * weight)  # carrying its share again
+    assert report["final_com_horizontal_error_m"] < 0.01
