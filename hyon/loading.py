@@ -271,10 +271,10 @@ def validate_settings(scenario: Scenario, where: str) -> None:
                  f"{key}.size", "must be 3 positive numbers [m]")
     for i, door in enumerate(scenario.ground.trapdoors):
         key = f"ground.trapdoors[{i}]"
-        _require(len(door.top_center) == 3 and _finite(door.top_center), where,
-                 f"{key}.top_center", "must be 3 finite numbers [m]")
-        _require(len(door.size) == 3 and all(_positive(v) for v in door.size), where,
-                 f"{key}.size", "must be 3 positive numbers [m]")
+        _require(len(door.top_center) == 3 and all(abs(v) <= 1.0e3 for v in door.top_center),
+                 where, f"{key}.top_center", "must be 3 numbers within 1000 m")
+        _require(len(door.size) == 3 and all(_positive(v) and v <= 100.0 for v in door.size),
+                 where, f"{key}.size", "must be 3 positive numbers, at most 100 [m]")
         _require(math.isfinite(door.drop_time) and door.drop_time >= 0.0, where,
                  f"{key}.drop_time", "must be >= 0 [s]")
         _require(_positive(door.depth) and door.depth <= 10.0, where, f"{key}.depth",

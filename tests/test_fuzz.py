@@ -279,7 +279,8 @@ def sweep_case(draw):
                                                                  max_size=3))},
                            {"name": "b", "values": [1.0]}]
         elif change == "new_axis":
-            doc["axes"] = [*(doc.get("axes") or [])][:2] + [draw(axis_doc())]
+            axes = doc.get("axes")
+            doc["axes"] = (axes[:2] if isinstance(axes, list) else []) + [draw(axis_doc())]
         elif change == "derived":
             doc["derived"] = {draw(st.sampled_from(["c", "d", "e", "a", "1x"])):
                               draw(st.sampled_from(EXPRESSIONS) | hostile)}
