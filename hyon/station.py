@@ -78,7 +78,7 @@ class Station:
     signals_log: VectorLogSink | None = None
     # Stages' non-finite-input flags and the servo's held-command count.
     fault_log: VectorLogSink | None = None
-    # The allocator's [kind, closed-form max f_z] per sample.
+    # The allocator's [kind, closed-form max f_z, commanded max f_z] per sample.
     allocation_log: VectorLogSink | None = None
 
     def stage(self, name: str):
@@ -208,13 +208,14 @@ def _sampled(builder, port, name: str, period: float):
     return hold.get_output_port()
 
 
-def _log_faults(builder, stages, control_period: float, period: float) -> VectorLogSink:
-    """Logs each stage's non-finite-input flag and the servo's count of held
-    commands (the last entry)."""
-    mux = builder.AddNamedSystem("faults", Multiplexer([1] * len(stages)))
-    for i, stage in enumerate(stages[:-1]):
-        builder.Connect(stage.get_fault_output_port(), mux.get_input_port(i))
-    builder.Connect(stages[-1].get_fault_count_output_port(), mux.get_input_port(len(stages) - 1))
+def _log_faults(builder, stages: dict, servo: TorqueServo, control_period: float,
+                period: float) -> VectorLogSink:
+    """Logs the non-finite-input flag of each of FAULT_STAGES, in that order,
+    and the servo's count of held commands (the last entry)."""
+    mux = builder.AddNamedSystem("faults", Multiplexer([1] * (len(FAULT_STAGES) + 1)))
+    for i, name in enumerate(FAULT_STAGES):
+        builder.Connect(stages[name].get_fault_output_port(), mux.get_input_port(i))
+    builder.Connect(servo.get_fault_count_output_port(), mux.get_input_port(len(FAULT_STAGES)))
     log = LogVectorOutput(_sampled(builder, mux.get_output_port(), "sampled_faults",
                                    control_period), builder, period)
     log.set_name("fault_log")
@@ -337,9 +338,10 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
         _sampled(builder, allocator.get_allocation_status_output_port(),
                  "sampled_allocation_status", c.period), builder, scenario.report.sample_period)
     allocation_log.set_name("allocation_log")
-    fault_log = _log_faults(builder, [kinematics, balancer, cop_clamp, allocator,
-                                      torque_mapping, torque_servo], c.period,
-                            scenario.report.sample_period)
+    fault_log = _log_faults(
+        builder, {"kinematics": kinematics, "balancer": balancer, "cop_clamp": cop_clamp,
+                  "allocator": allocator, "torque_mapping": torque_mapping},
+        torque_servo, c.period, scenario.report.sample_period)
 
     diagram = builder.Build()
     diagram.set_name("hyon")

@@ -40,6 +40,12 @@ def allocate(
     return result.f_S, int(result.kind), float(result.min_closed_form_fz)
 
 
+def _status(value: tuple[np.ndarray, int, float, bool]) -> list[float]:
+    """[kind, the closed form's max f_z, the commanded max f_z] of a result."""
+    f_S, kind, worst, _ = value
+    return [kind, worst, f_S[:, 2].max()]
+
+
 class Allocator(LeafSystem):
     """Inputs ``desired_gaf``, ``desired_cop``, ``contact_positions`` and
     ``active_contacts`` (P4: inactive points carry no force); outputs
@@ -75,7 +81,7 @@ class Allocator(LeafSystem):
             prerequisites_of_calc=deps)
         self._status = self.DeclareVectorOutputPort(
             "allocation_status", 3,
-            lambda c, o: o.SetFromVector([*cache.Eval(c)[1:3], cache.Eval(c)[0][:, 2].max()]),
+            lambda c, o: o.SetFromVector(_status(cache.Eval(c))),
             prerequisites_of_calc=deps)
         self._fault = self.DeclareVectorOutputPort(
             "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),

@@ -108,11 +108,12 @@ class TorqueMapping(LeafSystem):
         free = ~held
         rows = np.repeat(active_in > 0.5, 3)
         J = J_S[np.ix_(rows, free)]  # P4: active rows and force-controlled columns
-        zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
         if self._null_space:
+            zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
             tau[free] = null_space_torques(J, f_S[rows], zeta)
         else:
-            tau[free] = J.T @ f_S[rows] + zeta
+            tau[free] = contact_torques(J, f_S[rows], q[free], qdot[free], D[free], K[free],
+                                        q0[free])
         output.SetFromVector(tau)
 
     def set_damping(self, context, damping: np.ndarray) -> None:
