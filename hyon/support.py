@@ -4,7 +4,7 @@ names to the stages' index arrays."""
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import AffineSystem
 
 from hyon.errors import ScenarioError, choices
 from hyon.robot import RobotInfo
@@ -63,8 +63,17 @@ def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: st
     alpha, n = len(robot.point_labels), len(robot.joint_names)
     values = {"active_contacts": np.ones(alpha), "com_target_weights": np.ones(alpha),
               "held_joints": np.zeros(n), "held_angles": robot.q0}
-    return {name: builder.AddNamedSystem(name, ConstantVectorSource(values[name]))
+    return {name: builder.AddNamedSystem(name, time_independent_constant(values[name]))
             .get_output_port() for name in PORTS}
+
+
+def time_independent_constant(value: np.ndarray) -> AffineSystem:
+    """A C++ source y = y0 with no state and no input. ConstantVectorSource's
+    output depends on time, so every stage caching something derived from it
+    would recompute that every tick; this one's output never changes."""
+    n = len(value)
+    return AffineSystem(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0), np.zeros((n, 0)),
+                        np.zeros((n, 0)), np.asarray(value, dtype=float))
 
 
 def point_allocation_settings(robot_cfg: Robot, where: str

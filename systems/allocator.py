@@ -15,7 +15,7 @@ from systems.allocation import (
     feasible_allocation,
     pseudo_inverse_allocation,
 )
-from systems.leaf_utils import all_finite, declare_cached
+from systems.leaf_utils import ActiveSet, all_finite, declare_cached
 
 ALLOCATION_METHODS = ("pseudo_inverse", "feasible")
 
@@ -72,6 +72,11 @@ class Allocator(LeafSystem):
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._contact_positions = self.DeclareVectorInputPort("contact_positions", 3 * alpha)
         self._active = self.DeclareVectorInputPort("active_contacts", alpha)
+        # The active set and its share of the settings change with the support
+        # phase only, not every tick.
+        self._settings = declare_cached(
+            self, "active_settings", self._active_settings(np.ones(alpha)),
+            lambda c: self._active_settings(self._active.Eval(c)), {self._active.ticket()})
         cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
@@ -87,30 +92,34 @@ class Allocator(LeafSystem):
             "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
             prerequisites_of_calc=deps)
 
+    def _active_settings(self, active_in: np.ndarray
+                         ) -> tuple[ActiveSet, np.ndarray | None, dict | None]:
+        """The active set, and the weights and fixed forces of its points
+        (re-indexed to the active points)."""
+        active = ActiveSet.of(active_in)
+        weights, fixed = self._weights, self._fixed
+        if active.index is not None:
+            position = {int(j): i for i, j in enumerate(active.index)}
+            weights = None if weights is None else weights[active.index]
+            fixed = {position[j]: f for j, f in fixed.items() if j in position}
+        return active, weights, fixed or None
+
     def _calc(self, context):
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
-        active_in = self._active.Eval(context)
-        active = active_in > 0.5
+        active, weights, fixed = self._settings.Eval(context)
         none = np.zeros((self._alpha, 3))
-        finite = all_finite(p_WS, f_P, r_P, active_in)
-        if not finite or not active.any():
+        finite = active.finite and all_finite(p_WS, f_P, r_P)
+        if not finite or not active.any_active:
             return none, 0, 0.0, not finite  # safe: no contact force
-        weights, fixed = self._weights, self._fixed
-        subset = not active.all()
-        if subset:  # distribute over the active points only
-            index = np.flatnonzero(active)
-            position = {int(j): i for i, j in enumerate(index)}
-            p_WS = p_WS[index]
-            weights = None if weights is None else weights[index]
-            fixed = {position[j]: f for j, f in fixed.items() if j in position}
-        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, weights,
-                                    fixed or None)
+        if active.index is not None:  # distribute over the active points only
+            p_WS = p_WS[active.index]
+        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, weights, fixed)
         if not all_finite(f_S):
             return none, kind, worst, True
-        if subset:
-            none[index] = f_S
+        if active.index is not None:
+            none[active.index] = f_S
             f_S = none
         return f_S, kind, worst, False
 

@@ -17,21 +17,24 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.leaf_utils import all_finite
+from systems.leaf_utils import all_finite, declare_cached
+
+
+def target_weights(weights: np.ndarray | None, num_contacts: int) -> np.ndarray:
+    """Weights normalised to sum to one (alpha,); none, or none positive, means
+    every point equally. The balancer recomputes these only when its
+    ``com_target_weights`` input changes."""
+    if weights is not None:
+        total = float(weights.sum())
+        if total > 0.0:
+            return weights / total
+    return np.full(num_contacts, 1.0 / num_contacts)
 
 
 def support_center(p_WS: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """Horizontal (weighted) centroid of the contact points (alpha x 3) -> (2,).
     The weights pick the points the CoM is aimed at (P4: e.g. one foot)."""
-    if weights is None:
-        return p_WS[:, :2].mean(axis=0)
-    w = weights.tolist()
-    total = sum(w)
-    if total <= 0.0:
-        return p_WS[:, :2].mean(axis=0)
-    points = p_WS.tolist()
-    return np.array([sum(wi * p[0] for wi, p in zip(w, points, strict=True)) / total,
-                     sum(wi * p[1] for wi, p in zip(w, points, strict=True)) / total])
+    return (target_weights(weights, len(p_WS)) @ p_WS)[:2]
 
 
 def balancer_user_force(
@@ -43,8 +46,9 @@ def balancer_user_force(
     kd: float,
 ) -> np.ndarray:
     """f_u = m (K_P e + K_D edot), f_uz = 0 (D.7, D.8; sign as in the module doc)."""
-    ex, ey = p_WCm[0] - p_target_xy[0], p_WCm[1] - p_target_xy[1]
-    return np.array([mass * (kp * ex + kd * v_WCm[0]), mass * (kp * ey + kd * v_WCm[1]), 0.0])
+    (cx, cy, *_), (vx, vy, *_) = p_WCm.tolist(), v_WCm.tolist()
+    tx, ty, *_ = p_target_xy.tolist()
+    return np.array([mass * (kp * (cx - tx) + kd * vx), mass * (kp * (cy - ty) + kd * vy), 0.0])
 
 
 class Balancer(LeafSystem):
@@ -62,27 +66,38 @@ class Balancer(LeafSystem):
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
         self._target_weights = self.DeclareVectorInputPort("com_target_weights", num_contacts)
+        # The weights change with the support phase only, not every tick.
+        self._weights = declare_cached(
+            self, "normalised_target_weights", (np.zeros(num_contacts), True),
+            self._calc_weights, {self._target_weights.ticket()})
         # Narrow prerequisites: recomputed when an input or a gain changes, not
         # whenever time advances.
+        cache = declare_cached(self, "user_force", (np.zeros(3), False), self._calc,
+                               {self.all_input_ports_ticket(), self.all_parameters_ticket()})
+        deps = {cache.ticket()}
         self._user_force = self.DeclareVectorOutputPort(
-            "user_force", 3, self._calc,
-            prerequisites_of_calc={self.all_input_ports_ticket(),
-                                   self.all_parameters_ticket()})
+            "user_force", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
+            prerequisites_of_calc=deps)
         self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
+            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[1])]),
+            prerequisites_of_calc=deps)
 
-    def _inputs(self, context):
-        return (self._com_position.Eval(context), self._com_velocity.Eval(context),
-                self._contact_positions.Eval(context), self._target_weights.Eval(context))
+    def _calc_weights(self, context) -> tuple[np.ndarray, bool]:
+        weights = self._target_weights.Eval(context)
+        if not all_finite(weights):
+            return target_weights(None, len(weights)), False
+        return target_weights(weights, len(weights)), True
 
-    def _calc(self, context, output: BasicVector) -> None:
+    def _calc(self, context) -> tuple[np.ndarray, bool]:
+        p_WCm = self._com_position.Eval(context)
+        v_WCm = self._com_velocity.Eval(context)
+        p_WS = self._contact_positions.Eval(context)
+        weights, weights_finite = self._weights.Eval(context)
+        if not (weights_finite and all_finite(p_WCm, v_WCm, p_WS)):
+            return np.zeros(3), True  # safe: pure gravity compensation
         kp, kd = context.get_numeric_parameter(self._gains_index).value()
-        p_WCm, v_WCm, p_WS, weights = self._inputs(context)
-        if not all_finite(p_WCm, v_WCm, p_WS, weights):
-            output.SetZero()  # safe: pure gravity compensation
-            return
-        output.SetFromVector(balancer_user_force(
-            p_WCm, v_WCm, support_center(p_WS.reshape(-1, 3), weights), self._mass, kp, kd))
+        p_target = weights @ p_WS.reshape(-1, 3)
+        return balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd), False
 
     def get_gains(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._gains_index).value().copy()

@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from systems import support_polygon as sp
-from systems.leaf_utils import all_finite, declare_cached
+from systems.leaf_utils import ActiveSet, all_finite, declare_cached
 
 
 def desired_gaf_and_cop(
@@ -75,6 +75,10 @@ class CopClamp(LeafSystem):
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
+        # The active set changes with the support phase only, not every tick.
+        self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
+                                          lambda c: ActiveSet.of(self._active.Eval(c)),
+                                          {self._active.ticket()})
         cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0, False),
                                self._calc, {self.all_input_ports_ticket()})
         deps = {cache.ticket()}
@@ -92,11 +96,10 @@ class CopClamp(LeafSystem):
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
-        active_in = self._active.Eval(context)
-        active = active_in > 0.5
-        if active.any() and not active.all():
-            p_WS = p_WS[active]
-        if not all_finite(f_u, p_WCm, p_WS, active_in):
+        active = self._active_set.Eval(context)
+        if active.index is not None:
+            p_WS = p_WS[active.index]
+        if not (active.finite and all_finite(f_u, p_WCm, p_WS)):
             # safe: gravity compensation, CoP at the centre of the finite points
             finite = p_WS[np.isfinite(p_WS).all(axis=1)]
             r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)

@@ -26,7 +26,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.leaf_utils import declare_cached
+from systems.leaf_utils import all_finite, declare_cached
 
 
 @dataclass(frozen=True)
@@ -51,15 +51,23 @@ class KinematicsFrame:
 
 
 def multi_contact_jacobian(
-    J_WS: np.ndarray, J_WCm: np.ndarray, joint_velocity_indices: np.ndarray
+    J_WS: np.ndarray, J_WCm: np.ndarray, joint_velocity_indices: np.ndarray | slice
 ) -> np.ndarray:
     """J_S = J_WS - J_WCm per point, joint columns only (P1).
 
     J_WS is (3 alpha x nv), J_WCm is (3 x nv); the result is (3 alpha x n).
     """
     alpha = J_WS.shape[0] // 3
-    J = J_WS.reshape(alpha, 3, -1) - J_WCm[np.newaxis]
-    return J.reshape(3 * alpha, -1)[:, joint_velocity_indices]
+    J = J_WS[:, joint_velocity_indices].reshape(alpha, 3, -1) \
+        - J_WCm[np.newaxis, :, joint_velocity_indices]
+    return J.reshape(3 * alpha, -1)
+
+
+def as_slice(indices: np.ndarray) -> np.ndarray | slice:
+    """A consecutive run of indices as a slice (a view, no copy, when indexing)."""
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
 
 
 class ContactKinematics(LeafSystem):
@@ -91,12 +99,15 @@ class ContactKinematics(LeafSystem):
         self._frames = [plant.GetBodyByName(c.body, model_instance).body_frame()
                         for c in contact_sets]
         self._p_BS = [np.asarray(c.p_BS, dtype=float).T.copy() for c in contact_sets]
+        self._points = list(zip(self._frames, self._p_BS, strict=True))
         self._W = plant.world_frame()
         actuators = [plant.get_joint_actuator(i)
                      for i in plant.GetJointActuatorIndices(model_instance)]
         joints = [a.joint() for a in actuators]
-        self._q_index = np.array([j.position_start() for j in joints])
-        self._v_index = np.array([j.velocity_start() for j in joints])
+        # Joints in actuator order; usually a consecutive run of the state.
+        self._q_index = as_slice(np.array([j.position_start() for j in joints], dtype=int))
+        self._v_index = as_slice(np.array([j.velocity_start() for j in joints], dtype=int))
+        self._nq = plant.num_positions()
         n = len(joints)
         alpha = sum(p.shape[1] for p in self._p_BS)
         self.num_joints = n
@@ -131,26 +142,22 @@ class ContactKinematics(LeafSystem):
         )
 
     def _calc_frame(self, context) -> KinematicsFrame:
-        plant, ctx, W = self._plant, self._plant_context, self._W
+        plant, ctx, W, kV = self._plant, self._plant_context, self._W, JacobianWrtVariable.kV
         x = self._state_port.Eval(context)
-        if not np.all(np.isfinite(x)):
+        if not all_finite(x):
             return dataclasses.replace(self._empty, fault=True)
         plant.SetPositionsAndVelocities(ctx, x)
-        nq = plant.num_positions()
-        q, v = x[:nq], x[nq:]
+        q, v = x[:self._nq], x[self._nq:]
         p_WCm = plant.CalcCenterOfMassPositionInWorld(ctx, self._instances)
         J_WCm = plant.CalcJacobianCenterOfMassTranslationalVelocity(
-            ctx, self._instances, JacobianWrtVariable.kV, W, W)
-        v_WCm = J_WCm @ v  # one Drake call fewer than asking for it
-        p_WS = []
-        J_WS = []
-        for frame, p_BS in zip(self._frames, self._p_BS, strict=True):
-            p_WS.append(plant.CalcPointsPositions(ctx, frame, p_BS, W).T)
-            J_WS.append(plant.CalcJacobianTranslationalVelocity(
-                ctx, JacobianWrtVariable.kV, frame, p_BS, W, W))
+            ctx, self._instances, kV, W, W)
+        p_WS = np.concatenate([plant.CalcPointsPositions(ctx, frame, p_BS, W).T
+                               for frame, p_BS in self._points])
+        J_WS = np.concatenate([plant.CalcJacobianTranslationalVelocity(
+            ctx, kV, frame, p_BS, W, W) for frame, p_BS in self._points])
         return KinematicsFrame(
-            p_WCm=p_WCm, v_WCm=v_WCm, p_WS=np.vstack(p_WS),
-            J_S=multi_contact_jacobian(np.vstack(J_WS), J_WCm, self._v_index),
+            p_WCm=p_WCm, v_WCm=J_WCm @ v,  # one Drake call fewer than asking for v_WCm
+            p_WS=p_WS, J_S=multi_contact_jacobian(J_WS, J_WCm, self._v_index),
             q=q[self._q_index], qdot=v[self._v_index])
 
     def get_state_input_port(self):

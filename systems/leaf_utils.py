@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
 
@@ -44,3 +46,22 @@ def declare_cached(
                                      calc=fill),
         prerequisites_of_calc=prerequisites,
     )
+
+
+@dataclass(frozen=True)
+class ActiveSet:
+    """An ``active_contacts`` input (1.0 active, 0.0 inactive per point),
+    digested once per change of the input rather than every tick."""
+
+    index: np.ndarray | None  # the active points; None when all or none are
+    finite: bool  # the input was finite
+    any_active: bool
+
+    @staticmethod
+    def of(active_in: np.ndarray) -> ActiveSet:
+        finite = all_finite(active_in)
+        active = active_in > 0.5
+        any_active = bool(active.any())
+        if not finite or not any_active or active.all():
+            return ActiveSet(None, finite, any_active)
+        return ActiveSet(np.flatnonzero(active), finite, True)

@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.leaf_utils import all_finite
+from systems.leaf_utils import all_finite, declare_cached
 
 
 def contact_torques(
@@ -78,43 +78,65 @@ class TorqueMapping(LeafSystem):
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
         self._held = self.DeclareVectorInputPort("held_joints", n)
         self._held_angles = self.DeclareVectorInputPort("held_angles", n)
+        # Digested once per change of the parameters, or of the support phase.
+        self._gains = declare_cached(
+            self, "joint_gains", (np.zeros(n), np.zeros(n), np.zeros(n)), self._calc_gains,
+            {self.all_parameters_ticket()})
+        self._split = declare_cached(
+            self, "held_split",
+            self._held_split(np.zeros(n), np.ones(num_contacts), np.zeros(n)),
+            lambda c: self._held_split(self._held.Eval(c), self._active.Eval(c),
+                                       self._held_angles.Eval(c)),
+            {self._held.ticket(), self._active.ticket(), self._held_angles.ticket()})
+        cache = declare_cached(self, "desired_torque", (np.zeros(n), False), self._calc,
+                               {self.all_input_ports_ticket(), self.all_parameters_ticket()})
+        deps = {cache.ticket()}
         self._desired_torque = self.DeclareVectorOutputPort(
-            "desired_torque", n, self._calc,
-            prerequisites_of_calc={self.all_input_ports_ticket(),
-                                   self.all_parameters_ticket()})
+            "desired_torque", n, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
+            prerequisites_of_calc=deps)
         self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(not all_finite(*self._inputs(c)))]))
+            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[1])]),
+            prerequisites_of_calc=deps)
 
-    def _inputs(self, context):
-        return (self._contact_jacobian.Eval(context), self._contact_forces.Eval(context),
-                self._joint_positions.Eval(context), self._joint_velocities.Eval(context),
-                self._held_angles.Eval(context), self._held.Eval(context),
-                self._active.Eval(context))
+    def _calc_gains(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(D, K_q, q_0) from the Context's parameters."""
+        return tuple(context.get_numeric_parameter(i).value().copy()
+                     for i in (self._damping, self._stiffness, self._q0))
 
-    def _calc(self, context, output: BasicVector) -> None:
-        inputs = self._inputs(context)
-        if not all_finite(*inputs):
-            output.SetZero()  # safe: no torque
-            return
-        J_S, f_S, q, qdot, q_held, held_in, active_in = inputs
-        D = context.get_numeric_parameter(self._damping).value()
-        K = context.get_numeric_parameter(self._stiffness).value()
-        q0 = context.get_numeric_parameter(self._q0).value()
+    @staticmethod
+    def _held_split(held_in: np.ndarray, active_in: np.ndarray, held_angles: np.ndarray):
+        """(held joints or None, force-controlled joints, active rows of J_S or
+        None when all are, the held angles) for P4 and P7, and whether the
+        inputs were finite."""
+        finite = all_finite(held_in, active_in, held_angles)
         held = held_in > 0.5
-        if not held.any() and not self._null_space:
-            output.SetFromVector(contact_torques(J_S, f_S, q, qdot, D, K, q0))
-            return
-        tau = held_joint_torques(q, qdot, q_held, self._hold_kp, self._hold_kd)
-        free = ~held
         rows = np.repeat(active_in > 0.5, 3)
-        J = J_S[np.ix_(rows, free)]  # P4: active rows and force-controlled columns
-        if self._null_space:
-            zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
-            tau[free] = null_space_torques(J, f_S[rows], zeta)
-        else:
-            tau[free] = contact_torques(J, f_S[rows], q[free], qdot[free], D[free], K[free],
-                                        q0[free])
-        output.SetFromVector(tau)
+        return (held if held.any() else None, ~held, None if rows.all() else rows,
+                held_angles), finite
+
+    def _calc(self, context) -> tuple[np.ndarray, bool]:
+        J_S = self._contact_jacobian.Eval(context)
+        f_S = self._contact_forces.Eval(context)
+        q = self._joint_positions.Eval(context)
+        qdot = self._joint_velocities.Eval(context)
+        (held, free, rows, q_held), split_finite = self._split.Eval(context)
+        if not (split_finite and all_finite(J_S, f_S, q, qdot)):
+            return np.zeros(len(q)), True  # safe: no torque
+        D, K, q0 = self._gains.Eval(context)
+        if not self._null_space:
+            if held is None:  # inactive points carry f_S = 0: their rows add nothing
+                return contact_torques(J_S, f_S, q, qdot, D, K, q0), False
+            tau = held_joint_torques(q, qdot, q_held, self._hold_kp, self._hold_kd)
+            tau[free] = contact_torques(J_S[:, free], f_S, q[free], qdot[free], D[free],
+                                        K[free], q0[free])
+            return tau, False
+        tau = np.zeros(len(q)) if held is None else held_joint_torques(
+            q, qdot, q_held, self._hold_kp, self._hold_kd)
+        if rows is not None:  # eq (26) projects with the active rows only
+            J_S, f_S = J_S[rows], f_S[rows]
+        zeta = -D[free] * qdot[free] - K[free] * (q[free] - q0[free])
+        tau[free] = null_space_torques(J_S[:, free], f_S, zeta)
+        return tau, False
 
     def set_damping(self, context, damping: np.ndarray) -> None:
         context.get_mutable_numeric_parameter(self._damping).SetFromVector(damping)

@@ -162,3 +162,35 @@ def test_kinematics_jacobian_matches_finite_differences(stand_station):
     v[plant.GetJointByName(stand_station.robot.joint_names[3]).velocity_start()] = 1.5
     c = fixed(kin, state=np.concatenate([x[:nq], v]))
     assert out(kin, c, "joint_velocities")[3] == 1.5
+
+
+def test_support_digests_are_not_recomputed_as_time_advances(stand_station):
+    """The stages digest their support-phase inputs (active set, CoM target
+    weights, held joints) once per change of those inputs; a source whose
+    output depended on time would make them recompute every tick."""
+    diagram = stand_station.diagram
+    context = diagram.CreateDefaultContext()
+    digests = {"balancer": "normalised_target_weights", "cop_clamp": "active_set",
+               "allocator": "active_settings", "torque_mapping": "held_split"}
+    entries = {}
+    for stage, description in digests.items():
+        system = stand_station.stage(stage)
+        entries[stage] = next(entry for entry in _cache_entries(system)
+                              if entry.description() == description)
+    torque = stand_station.stage("torque_mapping").get_desired_torque_output_port()
+    torque.Eval(stand_station.stage("torque_mapping").GetMyContextFromRoot(context))
+    context.SetTime(0.5)
+    for stage, entry in entries.items():
+        system_context = stand_station.stage(stage).GetMyContextFromRoot(context)
+        assert not entry.is_out_of_date(system_context), stage
+
+
+def _cache_entries(system):
+    from pydrake.systems.framework import CacheIndex
+    i = 0
+    while True:
+        try:
+            yield system.get_cache_entry(CacheIndex(i))
+        except (IndexError, RuntimeError):
+            return
+        i += 1
