@@ -36,8 +36,10 @@ from hyon.loading import load_scenario  # noqa: E402
 from hyon.station import STAGE_NAMES, make_station  # noqa: E402
 
 SCENARIOS = ROOT / "scenarios"
-# Read only by the logs (at the report's sample period), not every tick.
-SAMPLED_PORTS = {"fault", "fault_count", "push_force", "allocation_status"}
+# Read only by the logs (at the report's sample period), not every tick. The
+# stages' fault flags and the allocation status are sampled every tick (by the
+# logs' holds), so they are timed.
+SAMPLED_PORTS = {"push_force"}
 
 
 def cpu_model() -> str:

@@ -1,4 +1,4 @@
-"""The run report: what the physics did, from the monitor's log."""
+"""The run report: what the physics did, from the monitor's measurements."""
 
 from __future__ import annotations
 
@@ -13,11 +13,15 @@ from hyon.monitor import MonitorLayout
 
 
 def fall_time(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
-              height_fraction: float, max_tilt: float) -> tuple[float | None, str]:
-    """First sample time at which the robot counts as fallen, and why."""
-    if t.size == 0:
+              height_fraction: float, max_tilt: float,
+              start: int = 0) -> tuple[float | None, str]:
+    """First sample time, from sample ``start`` on, at which the robot counts as
+    fallen (CoM below ``height_fraction`` of its first height, or base tilted
+    more than ``max_tilt``), and why."""
+    if t.size <= start:
         return None, ""
     z0 = data[layout.com.start + 2, 0]
+    t, data = t[start:], data[:, start:]
     low = np.nonzero(data[layout.com.start + 2] < height_fraction * z0)[0]
     rpy = data[layout.base_rpy]
     tilt = np.nonzero(np.hypot(rpy[0], rpy[1]) > max_tilt)[0]
@@ -58,14 +62,11 @@ def balance_report(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
 
 
 def fault_report(fault_data: np.ndarray, stage_names) -> dict:
-    """Samples at which each stage was fed a non-finite input, and the control
-    ticks on which the servo held its last finite command."""
+    """Samples at which each stage was fed a non-finite input."""
     if fault_data.size == 0:
-        return {"stage_fault_samples": {name: 0 for name in stage_names},
-                "servo_held_ticks": 0}
+        return {"stage_fault_samples": {name: 0 for name in stage_names}}
     return {"stage_fault_samples": {name: int(np.count_nonzero(fault_data[i]))
-                                    for i, name in enumerate(stage_names)},
-            "servo_held_ticks": int(fault_data[-1, -1])}
+                                    for i, name in enumerate(stage_names)}}
 
 
 def allocation_report(status: np.ndarray) -> dict:

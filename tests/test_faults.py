@@ -76,7 +76,7 @@ def test_hip_push_is_recovered_under_fault(fault):
     report = run(scenario=sc, base_dir=SCENARIOS, where=fault, progress=False).report
     assert not report["fell"], fault
     assert report["final_com_horizontal_error_m"] < 0.01, fault
-    assert report["faults"]["servo_held_ticks"] == 0
+    assert not any(report["faults"]["stage_fault_samples"].values()), fault
 
 
 def test_a_foot_losing_its_contact_unannounced():
