@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hyon.errors import ScenarioError
+from hyon.monitor import Measurements
 from hyon.scenario import Scenario
 
 LOG_SUFFIXES = (".npz", ".csv")
@@ -71,15 +72,16 @@ class RunLog:
         return RunLog(self.t[keep], {k: v[keep] for k, v in self.columns.items()}, self.meta)
 
 
-def collect_log(station, context, scenario: Scenario) -> RunLog:
-    """The monitor's and the signals' logs of a simulated ``station``."""
-    monitor_log = station.log.FindLog(context)
-    signals_log = station.signals_log.FindLog(context)
-    t = monitor_log.sample_times().copy()
-    m, s = monitor_log.data(), signals_log.data()
-    n = min(m.shape[1], s.shape[1])
-    t, m, s = t[:n], m[:, :n], s[:, :n]
-    L, S = station.monitor.layout, station.signals.layout
+def collect_log(station, context, scenario: Scenario,
+                measurements: Measurements | None = None) -> RunLog:
+    """The monitor's and the signals' arrays of a simulated ``station`` by
+    name; ``measurements`` (hyon.monitor), when given, already rebuilt from
+    its logs up to some time, saves replaying those samples again."""
+    if measurements is None:
+        measurements = Measurements(station)
+    measurements.update(context)
+    t, m, s = measurements.t.copy(), measurements.monitor, measurements.signals
+    L, S = measurements.layout, measurements.signal_layout
     robot = station.robot
     cols: dict[str, np.ndarray] = {}
     for k, a in enumerate("xyz"):

@@ -1,8 +1,30 @@
 """Measurements of the simulated robot, independent of the controller.
 
-The monitor reads the simulated plant's state and Drake's contact results,
-never the controller's own numbers (except the desired values it compares
-against), so the report says what the physics did.
+The report's numbers come from the simulated plant's state and Drake's contact
+results, never from the controller's own numbers (except the desired values
+they are compared with), so the report says what the physics did.
+
+Measuring costs the simulation next to nothing: at every report sample,
+Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) record
+
+- ``robot_state``: the simulated plant's state of the robot, [q; v]
+  (``plant.get_state_output_port(instance)``);
+- ``measured_contact``: each contact body's vertical ground reaction and the
+  CoP, from the plant's ``ContactResults`` (``ContactMonitor``, the only Python
+  system here: contact forces cannot be rebuilt from the state afterwards);
+- ``contact_forces``: the desired per-point forces f_S, the allocator's output
+  held from the last control tick (the station's ``sampled_contact_forces``);
+- ``desired_cop``: the CoP clamp's output, held likewise (``sampled_desired_cop``);
+- ``torque``: the torque servo's ``torque``, the torque delivered to the plant;
+- ``push_force``: the ``pushes`` system's current force of each scheduled push;
+- ``com_target_weights``: the support schedule's weights of the balancer's
+  target, the preset contact points.
+
+``Measurements`` then rebuilds, for the logged samples, the arrays that
+``MonitorLayout`` and ``hyon.signals.SignalLayout`` describe: it replays each
+logged robot state through the simulated plant in a context of its own (CoM,
+base attitude, the contact bodies' and pushed bodies' poses) and takes the
+rest from the other logs.
 """
 
 from __future__ import annotations
@@ -13,14 +35,17 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from hyon.robot import RobotInfo
+from hyon.scenario import Push
+from hyon.signals import SignalLayout
 
 
 @dataclass(frozen=True)
 class MonitorLayout:
-    """Slices of the monitor's output vector."""
+    """Rows of the monitor's array (``Measurements.monitor``)."""
 
     num_feet: int
     num_pushes: int
@@ -48,80 +73,235 @@ class MonitorLayout:
         return slice(self.desired_fz.stop, self.desired_fz.stop + 3 * self.num_pushes)
 
 
-def measured_contact(contact_results: ContactResults, foot_of_body: dict[int, int],
-                     num_feet: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """Per-foot vertical ground reaction [N] and the CoP of all contacts."""
-    fz = np.zeros(num_feet)
-    moment = np.zeros(2)
-    total = 0.0
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        f_Bc_W = info.contact_force()  # on body B
-        a, b = int(info.bodyA_index()), int(info.bodyB_index())
-        if b in foot_of_body:
-            f_up = f_Bc_W[2]
-            fz[foot_of_body[b]] += f_up
-        elif a in foot_of_body:
-            f_up = -f_Bc_W[2]
-            fz[foot_of_body[a]] += f_up
-        else:
-            continue
-        moment += f_up * info.contact_point()[:2]
-        total += f_up
-    cop = moment / total if total > 1e-9 else None
-    return fz, cop
+class ContactMonitor(LeafSystem):
+    """Input ``contact_results`` (the simulated plant's); output
+    ``measured_contact``: each contact body's vertical ground reaction [N, up],
+    then the CoP (x, y) [m] of all their point contacts, NaN when none touches.
 
+    Evaluated only by its log, once per report sample, and written for
+    pydrake's per-call cost: at most five calls into Drake per contact, plain
+    floats, each contact body found by its index in one dictionary."""
 
-class BalanceMonitor(LeafSystem):
-    """Inputs ``robot_state``, ``contact_results``, ``contact_forces`` (f_S),
-    ``desired_cop``, ``push_force``; output ``measurements`` (MonitorLayout)."""
-
-    def __init__(self, plant: MultibodyPlant, robot: RobotInfo, base_body: str,
-                 num_pushes: int):
+    def __init__(self, plant: MultibodyPlant, robot: RobotInfo):
         super().__init__()
-        self._plant = plant
-        self._context = plant.CreateDefaultContext()
-        self._instance = robot.instance
-        self._base = plant.GetBodyByName(base_body, robot.instance)
-        self._frames = [plant.GetBodyByName(c.body, robot.instance).body_frame()
-                        for c in robot.contact_sets]
-        self._p_BS = [c.p_BS.T.copy() for c in robot.contact_sets]
         self._foot_of_body = {int(plant.GetBodyByName(c.body, robot.instance).index()): i
                               for i, c in enumerate(robot.contact_sets)}
-        self._points_per_foot = [len(c.p_BS) for c in robot.contact_sets]
-        self.layout = MonitorLayout(len(robot.contact_sets), num_pushes)
-        nx = plant.num_positions(robot.instance) + plant.num_velocities(robot.instance)
-        alpha = sum(self._points_per_foot)
-        self._state = self.DeclareVectorInputPort("robot_state", nx)
+        self._num_feet = len(robot.contact_sets)
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
-        self._contact_forces = self.DeclareVectorInputPort("contact_forces", 3 * alpha)
-        self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
-        self._push_force = self.DeclareVectorInputPort("push_force", 3 * num_pushes)
-        # The balancer's target: the weighted centre of the support points.
-        self._target_weights = self.DeclareVectorInputPort("com_target_weights", alpha)
-        self.DeclareVectorOutputPort("measurements", self.layout.size, self._calc)
+        self.DeclareVectorOutputPort("measured_contact", self._num_feet + 2, self._calc,
+                                     prerequisites_of_calc={self._contact_results.ticket()})
 
     def _calc(self, context, output: BasicVector) -> None:
-        plant, ctx, L = self._plant, self._context, self.layout
-        x = self._state.Eval(context)
-        plant.SetPositionsAndVelocities(ctx, self._instance, x)
-        out = np.zeros(L.size)
-        out[L.com] = plant.CalcCenterOfMassPositionInWorld(ctx, [self._instance])
-        W = plant.world_frame()
-        p_WS = np.hstack([plant.CalcPointsPositions(ctx, f, p, W)
-                          for f, p in zip(self._frames, self._p_BS, strict=True)])
-        w = self._target_weights.Eval(context)
-        out[L.support_center] = p_WS[:2] @ w / w.sum() if w.sum() > 0 else p_WS[:2].mean(1)
-        fz, cop = measured_contact(self._contact_results.Eval(context), self._foot_of_body,
-                                   L.num_feet)
-        out[L.cop] = np.nan if cop is None else cop
-        out[L.desired_cop] = self._desired_cop.Eval(context)[:2]
-        X_WB = plant.EvalBodyPoseInWorld(ctx, self._base)
-        out[L.base_rpy] = RollPitchYaw(X_WB.rotation()).vector()
-        out[L.measured_fz] = fz
-        f_S = self._contact_forces.Eval(context).reshape(-1, 3)
-        bounds = np.cumsum([0] + self._points_per_foot)
-        out[L.desired_fz] = [-f_S[bounds[i]:bounds[i + 1], 2].sum() for i in range(L.num_feet)]
-        out[L.push] = self._push_force.Eval(context)
-        output.SetFromVector(out)
+        results = self._contact_results.Eval(context)
+        contact, foot_of = results.point_pair_contact_info, self._foot_of_body.get
+        fz = [0.0] * self._num_feet
+        mx = my = total = 0.0
+        for i in range(results.num_point_pair_contacts()):
+            info = contact(i)
+            foot = foot_of(int(info.bodyB_index()))
+            if foot is not None:  # contact_force() is the force on body B
+                f_up = info.contact_force().item(2)
+            else:
+                foot = foot_of(int(info.bodyA_index()))
+                if foot is None:
+                    continue
+                f_up = -info.contact_force().item(2)
+            x, y, _ = info.contact_point().tolist()
+            fz[foot] += f_up
+            mx += f_up * x
+            my += f_up * y
+            total += f_up
+        cop = [mx / total, my / total] if total > 1e-9 else [np.nan, np.nan]
+        output.SetFromVector(fz + cop)
+
+
+@dataclass
+class MeasurementLogs:
+    """The C++ logs behind the report (the module docstring says what each
+    holds) and the scenario's names that ``Measurements`` needs to read them."""
+
+    contact_monitor: ContactMonitor
+    robot_state: VectorLogSink
+    measured_contact: VectorLogSink
+    contact_forces: VectorLogSink
+    desired_cop: VectorLogSink
+    torque: VectorLogSink
+    push_force: VectorLogSink
+    com_target_weights: VectorLogSink
+    base_body: str  # the floating base, whose attitude is measured
+    pushes: list[Push]
+
+    def sinks(self) -> tuple[VectorLogSink, ...]:
+        return (self.robot_state, self.measured_contact, self.contact_forces,
+                self.desired_cop, self.torque, self.push_force, self.com_target_weights)
+
+
+def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
+                         base_body: str, pushes: list[Push], *, contact_forces: OutputPort,
+                         desired_cop: OutputPort, torque: OutputPort, push_force: OutputPort,
+                         com_target_weights: OutputPort, period: float) -> MeasurementLogs:
+    """The contact monitor and a log every ``period`` seconds of each signal
+    the measurements are rebuilt from."""
+    monitor = builder.AddNamedSystem("contact_monitor", ContactMonitor(plant, robot))
+    builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
+
+    def log(port: OutputPort, name: str) -> VectorLogSink:
+        sink = LogVectorOutput(port, builder, period)
+        sink.set_name(f"{name}_log")
+        return sink
+
+    return MeasurementLogs(
+        monitor, log(plant.get_state_output_port(robot.instance), "robot_state"),
+        log(monitor.get_output_port(), "measured_contact"),
+        log(contact_forces, "contact_forces"), log(desired_cop, "desired_cop"),
+        log(torque, "torque"), log(push_force, "push_force"),
+        log(com_target_weights, "com_target_weights"), base_body, list(pushes))
+
+
+def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
+    """(N, k, 3) positions of k points p_BQ (k, 3) of a body whose (N, 3, 4)
+    poses [R | p] are X_WB: R p_BQ + p, summed in the order Drake's
+    CalcPointsPositions sums (Eigen's: x and y left to right, z from the
+    right), so the result is bit-identical to calling it sample by sample."""
+    R, p = X_WB[:, None, :, :3], X_WB[:, None, :, 3]
+    x = p_BQ[:, None, 0], p_BQ[:, None, 1], p_BQ[:, None, 2]
+    p_WQ = (R[..., 0] * x[0] + R[..., 1] * x[1] + R[..., 2] * x[2]) + p
+    z = R[..., 2, :]
+    p_WQ[..., 2] = (z[..., 0] * p_BQ[:, 0] + (z[..., 1] * p_BQ[:, 1] + z[..., 2] * p_BQ[:, 2])
+                    + p[..., 2])
+    return p_WQ
+
+
+class Measurements:
+    """The monitor's and the signals' arrays of a simulated station (rows as
+    ``layout`` and ``signal_layout`` name them, one column per logged sample),
+    rebuilt from the station's logs. ``update`` adds the samples logged since
+    its last call, so a running simulation can be checked as it goes."""
+
+    def __init__(self, station):
+        plant, robot = station.plant, station.robot
+        logs: MeasurementLogs = station.measurement_logs
+        self._plant, self._logs = plant, logs
+        self._context = plant.CreateDefaultContext()
+        self._instance = robot.instance
+        self._nq = plant.num_positions(robot.instance)
+        self._base = plant.GetBodyByName(logs.base_body, robot.instance)
+        feet = [plant.GetBodyByName(c.body, robot.instance) for c in robot.contact_sets]
+        pushed = [plant.GetBodyByName(p.body, robot.instance) for p in logs.pushes]
+        self._bodies = feet + pushed  # whose poses each sample records
+        self._p_BS = [np.asarray(c.p_BS, dtype=float).reshape(-1, 3)
+                      for c in robot.contact_sets]
+        self._p_BQ = [np.array(p.p_BQ, dtype=float).reshape(1, 3) for p in logs.pushes]
+        self._point_bounds = np.cumsum([0] + [len(p) for p in self._p_BS])
+        # Each actuated joint's angle: its row in the robot's own state [q; v].
+        in_plant = plant.GetPositionsFromArray(
+            robot.instance, np.arange(plant.num_positions(), dtype=float))
+        row = {int(k): i for i, k in enumerate(in_plant)}
+        self._q_rows = np.array([row[plant.GetJointByName(n, robot.instance).position_start()]
+                                 for n in robot.joint_names], dtype=int)
+        num_feet, num_pushes = len(feet), len(pushed)
+        self.layout = MonitorLayout(num_feet, num_pushes)
+        self.signal_layout = SignalLayout(len(robot.joint_names), num_pushes,
+                                          int(self._point_bounds[-1]), num_feet)
+        self.num_samples = 0
+        # Rebuilt in blocks, one per update; joined when asked for.
+        self._blocks: dict[str, list[np.ndarray]] = {
+            "t": [np.zeros(0)], "monitor": [np.zeros((self.layout.size, 0))],
+            "signals": [np.zeros((self.signal_layout.size, 0))]}
+        self._joined: dict[str, np.ndarray] = {}
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [s]."""
+        return self._join("t")
+
+    @property
+    def monitor(self) -> np.ndarray:
+        """(layout.size, N)."""
+        return self._join("monitor")
+
+    @property
+    def signals(self) -> np.ndarray:
+        """(signal_layout.size, N)."""
+        return self._join("signals")
+
+    def update(self, root_context) -> int:
+        """Rebuilds the samples logged since the last call (those every log
+        has); returns the index of the first of them."""
+        logs = [sink.FindLog(root_context) for sink in self._logs.sinks()]
+        start, stop = self.num_samples, min(log.num_samples() for log in logs)
+        if stop <= start:
+            return start
+        # Copies: a log's data() is a view that the next sample may reallocate.
+        state, contact, f_S, cop_d, tau, push, weights = (
+            np.array(log.data()[:, start:stop]) for log in logs)
+        t = np.array(logs[0].sample_times()[start:stop])
+        com, rpy, X_WB = self._replay(state[:self._nq])
+        nf = self.layout.num_feet
+        p_WS = np.concatenate([points_in_world(X_WB[:, i], p)
+                               for i, p in enumerate(self._p_BS)], axis=1)  # (N, alpha, 3)
+        p_WQ = [points_in_world(X_WB[:, nf + i], p) for i, p in enumerate(self._p_BQ)]
+        f_Sz = f_S[2::3]  # (alpha, N)
+
+        L = self.layout
+        m = np.empty((L.size, stop - start))
+        m[L.com] = com.T
+        m[L.support_center] = self._support_center(p_WS, weights)
+        m[L.cop] = contact[nf:nf + 2]
+        m[L.desired_cop] = cop_d[:2]
+        m[L.base_rpy] = rpy.T
+        m[L.measured_fz] = contact[:nf]
+        b = self._point_bounds
+        m[L.desired_fz] = [-f_Sz[b[i]:b[i + 1]].sum(axis=0) for i in range(nf)]
+        m[L.push] = push
+
+        S = self.signal_layout
+        s = np.empty((S.size, stop - start))
+        s[S.q] = state[self._q_rows]
+        s[S.tau] = tau
+        if p_WQ:
+            s[S.push_points] = np.concatenate(p_WQ, axis=1).reshape(stop - start, -1).T
+        s[S.contact_points] = p_WS.reshape(stop - start, -1).T  # point-major
+        s[S.desired_point_fz] = -f_Sz
+        s[S.foot_tilt] = np.arccos(np.clip(X_WB[:, :nf, 2, 2], -1.0, 1.0)).T
+
+        for name, block in (("t", t), ("monitor", m), ("signals", s)):
+            self._blocks[name].append(block)
+        self._joined.clear()
+        self.num_samples = stop
+        return start
+
+    def _replay(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CoM (N, 3), base roll-pitch-yaw (N, 3) and the recorded bodies'
+        poses (N, bodies, 3, 4) of the robot at positions q (nq, N); the
+        velocities change none of them."""
+        plant, ctx, instance, base = self._plant, self._context, self._instance, self._base
+        set_positions, pose = plant.SetPositions, plant.EvalBodyPoseInWorld
+        com_of, instances = plant.CalcCenterOfMassPositionInWorld, [instance]
+        bodies = self._bodies
+        q = np.ascontiguousarray(q.T)
+        n = len(q)
+        com, rpy = np.empty((n, 3)), np.empty((n, 3))
+        X_WB = np.empty((n, len(bodies), 3, 4))
+        for k in range(n):
+            set_positions(ctx, instance, q[k])
+            com[k] = com_of(ctx, instances)
+            rpy[k] = RollPitchYaw(pose(ctx, base).rotation()).vector()
+            for j, body in enumerate(bodies):
+                X_WB[k, j] = pose(ctx, body).GetAsMatrix34()
+        return com, rpy, X_WB
+
+    @staticmethod
+    def _support_center(p_WS: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """(2, N): the balancer's target, the contact points' centre weighted by
+        the support schedule (their plain centre when every weight is 0)."""
+        xy = p_WS[:, :, :2]  # (N, alpha, 2)
+        total = weights.sum(axis=0)
+        weighted = np.einsum("nai,an->in", xy, weights) / np.where(total > 0, total, 1.0)
+        return np.where(total > 0, weighted, xy.mean(axis=1).T)
+
+    def _join(self, name: str) -> np.ndarray:
+        if name not in self._joined:
+            self._joined[name] = np.concatenate(self._blocks[name], axis=-1)
+        return self._joined[name]

@@ -13,6 +13,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from hyon.experiments import experiment_report
 from hyon.live import Viewer
 from hyon.logs import RunLog, collect_log
+from hyon.monitor import Measurements
 from hyon.report import allocation_report, balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
 from hyon.station import FAULT_STAGES, Station, make_station
@@ -42,8 +43,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         viewer.prepare(simulator, station)
     simulator.Initialize()
     context = simulator.get_context()
-    log_context = station.log.GetMyContextFromRoot(context)
-    layout = station.monitor.layout
+    measurements = Measurements(station)  # rebuilt from the logs as the run goes
+    layout = measurements.layout
     r = scenario.report
 
     show = progress and scenario.duration > PROGRESS_AFTER_S
@@ -61,17 +62,17 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             break
         if show:
             _progress(t, scenario.duration, time.perf_counter() - wall_start)
-        log = station.log.GetLog(log_context)
-        if stop_on_fall and log.num_samples():
-            fell_at, why = fall_time(log.sample_times(), log.data(), layout,
-                                     r.fall_height_fraction, r.fall_tilt)
+        if stop_on_fall:  # the new samples only
+            new = measurements.update(context)
+            fell_at, why = fall_time(measurements.t, measurements.monitor, layout,
+                                     r.fall_height_fraction, r.fall_tilt, start=new)
             if fell_at is not None:
                 break
     wall = time.perf_counter() - wall_start
     if show:
         sys.stderr.write("\n")
-    log = station.log.GetLog(log_context)
-    times, data = log.sample_times(), log.data()
+    measurements.update(context)
+    times, data = measurements.t, measurements.monitor
     if fell_at is None:
         fell_at, why = fall_time(times, data, layout, r.fall_height_fraction, r.fall_tilt)
     report = {
@@ -92,7 +93,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         station.allocation_log.FindLog(context).data())
     report["faults"] = fault_report(
         station.fault_log.FindLog(context).data(), FAULT_STAGES)
-    run_log = collect_log(station, context, scenario)
+    run_log = collect_log(station, context, scenario, measurements)
     report.update(experiment_report(run_log))
     return RunResult(station, report, run_log)
 

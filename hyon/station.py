@@ -2,7 +2,7 @@
 
 Always built in the same order: plant and scene graph, robot, ground,
 Finalize; the controller's own plant; the stages (each added by name);
-the wiring; the monitor and its log; visualisation.
+the wiring; the contact monitor and the measurement logs; visualisation.
 """
 
 from __future__ import annotations
@@ -46,10 +46,10 @@ from pydrake.systems.primitives import (
 )
 
 from hyon.live import Viewer
-from hyon.monitor import BalanceMonitor
+from hyon.monitor import MeasurementLogs, add_measurement_logs
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
 from hyon.scenario import GroundStep, Scenario, StateNoise, Trapdoor
-from hyon.signals import RobotSignals, check_plot_joints
+from hyon.signals import check_plot_joints
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
@@ -70,13 +70,10 @@ class Station:
     controller_plant: MultibodyPlant
     robot: RobotInfo
     mass: float
-    monitor: BalanceMonitor
-    log: VectorLogSink
+    # What the report measures is rebuilt from (hyon.monitor.Measurements).
+    measurement_logs: MeasurementLogs
     stages: dict = field(default_factory=dict)
-    # Joint angles, delivered torques, pushed points, soles (hyon.signals).
-    signals: RobotSignals | None = None
-    signals_log: VectorLogSink | None = None
-    # Stages' non-finite-input flags and the servo's held-command count.
+    # Stages' non-finite-input flags, in FAULT_STAGES order.
     fault_log: VectorLogSink | None = None
     # The allocator's [kind, closed-form max f_z, commanded max f_z] per sample.
     allocation_log: VectorLogSink | None = None
@@ -208,14 +205,12 @@ def _sampled(builder, port, name: str, period: float):
     return hold.get_output_port()
 
 
-def _log_faults(builder, stages: dict, servo: TorqueServo, control_period: float,
+def _log_faults(builder, stages: dict, control_period: float,
                 period: float) -> VectorLogSink:
-    """Logs the non-finite-input flag of each of FAULT_STAGES, in that order,
-    and the servo's count of held commands (the last entry)."""
-    mux = builder.AddNamedSystem("faults", Multiplexer([1] * (len(FAULT_STAGES) + 1)))
+    """Logs the non-finite-input flag of each of FAULT_STAGES, in that order."""
+    mux = builder.AddNamedSystem("faults", Multiplexer([1] * len(FAULT_STAGES)))
     for i, name in enumerate(FAULT_STAGES):
         builder.Connect(stages[name].get_fault_output_port(), mux.get_input_port(i))
-    builder.Connect(servo.get_fault_count_output_port(), mux.get_input_port(len(FAULT_STAGES)))
     log = LogVectorOutput(_sampled(builder, mux.get_output_port(), "sampled_faults",
                                    control_period), builder, period)
     log.set_name("fault_log")
@@ -314,23 +309,13 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
                               "sampled_contact_forces", c.period)
     desired_cop = _sampled(builder, cop_clamp.get_desired_cop_output_port(),
                            "sampled_desired_cop", c.period)
-    monitor = builder.AddNamedSystem("monitor", BalanceMonitor(
-        plant, robot, robot_cfg.floating_base, len(scenario.pushes)))
-    connect(plant.get_state_output_port(instance), monitor.GetInputPort("robot_state"))
-    connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
-    connect(contact_forces, monitor.GetInputPort("contact_forces"))
-    connect(desired_cop, monitor.GetInputPort("desired_cop"))
-    connect(pushes.get_push_force_output_port(), monitor.GetInputPort("push_force"))
-    connect(support["com_target_weights"], monitor.GetInputPort("com_target_weights"))
-    log = LogVectorOutput(monitor.get_output_port(), builder, scenario.report.sample_period)
-    log.set_name("monitor_log")
-    signals = builder.AddNamedSystem("signals", RobotSignals(plant, robot, scenario.pushes))
-    connect(plant.get_state_output_port(instance), signals.GetInputPort("robot_state"))
-    connect(torque_servo.get_torque_output_port(), signals.GetInputPort("torque"))
-    connect(contact_forces, signals.GetInputPort("contact_forces"))
-    signals_log = LogVectorOutput(signals.get_output_port(), builder,
-                                  scenario.report.sample_period)
-    signals_log.set_name("signals_log")
+    measurement_logs = add_measurement_logs(
+        builder, plant, robot, robot_cfg.floating_base, scenario.pushes,
+        contact_forces=contact_forces, desired_cop=desired_cop,
+        torque=torque_servo.get_torque_output_port(),
+        push_force=pushes.get_push_force_output_port(),
+        com_target_weights=support["com_target_weights"],
+        period=scenario.report.sample_period)
     if viewer is not None:
         viewer.add_visuals(builder, plant, robot, contact_forces, desired_cop, spatial_forces)
 
@@ -341,10 +326,10 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
     fault_log = _log_faults(
         builder, {"kinematics": kinematics, "balancer": balancer, "cop_clamp": cop_clamp,
                   "allocator": allocator, "torque_mapping": torque_mapping},
-        torque_servo, c.period, scenario.report.sample_period)
+        c.period, scenario.report.sample_period)
 
     diagram = builder.Build()
     diagram.set_name("hyon")
     stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
-    return Station(diagram, plant, controller_plant, robot, mass, monitor, log, stages,
-                   signals, signals_log, fault_log, allocation_log)
+    return Station(diagram, plant, controller_plant, robot, mass, measurement_logs, stages,
+                   fault_log, allocation_log)
