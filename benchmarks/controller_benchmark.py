@@ -57,6 +57,7 @@ class StageTimer:
 
     def __init__(self, station, root_context):
         self._root = root_context
+        self._last: dict[tuple[str, int], np.ndarray] = {}
         self._entries = []
         for name in STAGE_NAMES:
             system = station.stage(name)
@@ -74,7 +75,15 @@ class StageTimer:
             private.SetTime(live.get_time())
             for i in range(system.num_input_ports()):
                 port = system.get_input_port(i)
-                port.FixValue(private, port.EvalAbstract(live))
+                abstract = port.EvalAbstract(live)
+                value = abstract.get_value()
+                value = value.get_value() if hasattr(value, "get_value") else value
+                # As in the simulation, an input that did not change (the
+                # support phase's constants) leaves the stage's caches valid.
+                key = (name, i)
+                if key not in self._last or not np.array_equal(self._last[key], value):
+                    self._last[key] = np.array(value, copy=True)
+                    port.FixValue(private, abstract)
             if system.num_discrete_state_groups():
                 private.get_mutable_discrete_state().SetFrom(live.get_discrete_state())
             start = time.perf_counter()
