@@ -24,7 +24,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
+from pydrake.systems.primitives import Demultiplexer
 
 from systems.leaf_utils import all_finite, declare_cached
 
@@ -49,6 +50,12 @@ class KinematicsFrame:
     qdot: np.ndarray  # (n,) actuated joint velocities
     fault: bool = False  # the state was not finite: everything above is zero
 
+    @property
+    def signals(self) -> np.ndarray:
+        """The vectors named in SIGNALS, concatenated."""
+        return np.concatenate([self.p_WCm, self.v_WCm, self.p_WS.reshape(-1), self.q,
+                               self.qdot, [float(self.fault)]])
+
 
 def multi_contact_jacobian(
     J_WS: np.ndarray, J_WCm: np.ndarray, joint_velocity_indices: np.ndarray | slice
@@ -70,11 +77,16 @@ def as_slice(indices: np.ndarray) -> np.ndarray | slice:
     return indices
 
 
-class ContactKinematics(LeafSystem):
-    """Input ``state`` [q; v] of the robot. Outputs ``com_position``,
-    ``com_velocity``, ``contact_positions`` (3 alpha, point-major),
-    ``contact_jacobian`` (abstract ndarray 3 alpha x n), ``joint_positions``
-    and ``joint_velocities`` (n, actuator order)."""
+# The stage's vector outputs, in order; the law's ``signals`` output is their
+# concatenation.
+SIGNALS = ("com_position", "com_velocity", "contact_positions", "joint_positions",
+           "joint_velocities", "fault")
+
+
+class MultiContactKinematics(LeafSystem):
+    """The stage's law as one LeafSystem: input ``state`` [q; v] of the robot;
+    outputs ``signals`` (the vectors named in SIGNALS, concatenated) and
+    ``contact_jacobian`` (abstract ndarray 3 alpha x n)."""
 
     def __init__(
         self,
@@ -122,18 +134,11 @@ class ContactKinematics(LeafSystem):
                                {self._state_port.ticket()})
         deps = {cache.ticket()}
 
-        def vector_port(name: str, size: int, getter):
-            def calc(context, output: BasicVector):
-                output.SetFromVector(getter(cache.Eval(context)))
-            return self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=deps)
-
-        self._com_position = vector_port("com_position", 3, lambda k: k.p_WCm)
-        self._com_velocity = vector_port("com_velocity", 3, lambda k: k.v_WCm)
-        self._contact_positions = vector_port(
-            "contact_positions", 3 * alpha, lambda k: k.p_WS.reshape(-1))
-        self._joint_positions = vector_port("joint_positions", n, lambda k: k.q)
-        self._joint_velocities = vector_port("joint_velocities", n, lambda k: k.qdot)
-        self._fault = vector_port("fault", 1, lambda k: [float(k.fault)])
+        self.signal_sizes = dict(zip(SIGNALS, (3, 3, 3 * alpha, n, n, 1), strict=True))
+        self._signals = self.DeclareVectorOutputPort(
+            "signals", sum(self.signal_sizes.values()),
+            lambda context, output: output.SetFromVector(cache.Eval(context).signals),
+            prerequisites_of_calc=deps)
         self._contact_jacobian = self.DeclareAbstractOutputPort(
             "contact_jacobian",
             lambda: AbstractValue.Make(np.zeros((3 * alpha, n))),
@@ -160,26 +165,70 @@ class ContactKinematics(LeafSystem):
             p_WS=p_WS, J_S=multi_contact_jacobian(J_WS, J_WCm, self._v_index),
             q=q[self._q_index], qdot=v[self._v_index])
 
-    def get_state_input_port(self):
+    def get_state_input_port(self) -> InputPort:
         return self._state_port
 
-    def get_com_position_output_port(self):
-        return self._com_position
+    def get_signals_output_port(self) -> OutputPort:
+        return self._signals
 
-    def get_com_velocity_output_port(self):
-        return self._com_velocity
-
-    def get_contact_positions_output_port(self):
-        return self._contact_positions
-
-    def get_contact_jacobian_output_port(self):
+    def get_contact_jacobian_output_port(self) -> OutputPort:
         return self._contact_jacobian
 
-    def get_joint_positions_output_port(self):
-        return self._joint_positions
 
-    def get_joint_velocities_output_port(self):
-        return self._joint_velocities
+class ContactKinematics(Diagram):
+    """The kinematics stage: input ``state`` [q; v] of the robot; outputs
+    ``com_position``, ``com_velocity``, ``contact_positions`` (3 alpha,
+    point-major), ``joint_positions`` and ``joint_velocities`` (n, actuator
+    order), ``fault`` and ``contact_jacobian`` (abstract ndarray 3 alpha x n).
 
-    def get_fault_output_port(self):
-        return self._fault
+    The law (MultiContactKinematics) computes everything in one call per
+    tick; a C++ Demultiplexer hands out the vectors, so each of the many
+    readers of these ports costs no call into Python."""
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        model_instance: ModelInstanceIndex,
+        contact_sets: list[ContactSet],
+        mass_scale: float = 1.0,
+        p_BcmOffset: np.ndarray | None = None,
+    ):
+        super().__init__()
+        builder = DiagramBuilder()
+        law = builder.AddNamedSystem("multi_contact_kinematics", MultiContactKinematics(
+            plant, model_instance, contact_sets, mass_scale, p_BcmOffset))
+        split = builder.AddNamedSystem("kinematics_signals",
+                                       Demultiplexer(list(law.signal_sizes.values())))
+        builder.Connect(law.get_signals_output_port(), split.get_input_port())
+        builder.ExportInput(law.get_state_input_port(), "state")
+        for i, name in enumerate(law.signal_sizes):
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.ExportOutput(law.get_contact_jacobian_output_port(), "contact_jacobian")
+        builder.BuildInto(self)
+        self.total_mass = law.total_mass
+        self.num_joints = law.num_joints
+        self.num_contacts = law.num_contacts
+
+    def get_state_input_port(self) -> InputPort:
+        return self.GetInputPort("state")
+
+    def get_com_position_output_port(self) -> OutputPort:
+        return self.GetOutputPort("com_position")
+
+    def get_com_velocity_output_port(self) -> OutputPort:
+        return self.GetOutputPort("com_velocity")
+
+    def get_contact_positions_output_port(self) -> OutputPort:
+        return self.GetOutputPort("contact_positions")
+
+    def get_contact_jacobian_output_port(self) -> OutputPort:
+        return self.GetOutputPort("contact_jacobian")
+
+    def get_joint_positions_output_port(self) -> OutputPort:
+        return self.GetOutputPort("joint_positions")
+
+    def get_joint_velocities_output_port(self) -> OutputPort:
+        return self.GetOutputPort("joint_velocities")
+
+    def get_fault_output_port(self) -> OutputPort:
+        return self.GetOutputPort("fault")
