@@ -116,6 +116,65 @@ def time_stages(scenario_name: str, duration: float) -> dict[str, list[float]]:
     return timer.samples
 
 
+# The stages' laws and their Drake kinematics, as the LeafSystems call them.
+LAWS = (("kinematics", "systems.kinematics", "MultiContactKinematics._calc_frame"),
+        ("balancer", "systems.balancer", "balancer_user_force"),
+        ("cop_clamp", "systems.cop_clamp", "desired_gaf_and_cop"),
+        ("allocator", "systems.allocator", "allocate"),
+        ("torque_mapping", "systems.torque_mapping", "contact_torques"))
+
+
+def time_laws_in_place(scenario_name: str, duration: float) -> dict[str, tuple[float, float]]:
+    """Each law's median cost per call inside the running simulation, and the
+    median of the same calls (recorded arguments) repeated back to back, where
+    the processor's caches stay warm: (in place, warm) in seconds. The
+    kinematics is timed with its plant calls, on its own context."""
+    import importlib
+
+    patched, calls, times = [], {}, {}
+    for stage, module_name, attr in LAWS:
+        module = importlib.import_module(module_name)
+        owner, name = (getattr(module, attr.split(".")[0]), attr.split(".")[1]) \
+            if "." in attr else (module, attr)
+        original = getattr(owner, name)
+        calls[stage], times[stage] = [], []
+
+        def timed(*args, _f=original, _stage=stage):
+            start = time.perf_counter()
+            result = _f(*args)
+            times[_stage].append(time.perf_counter() - start)
+            calls[_stage].append(args)
+            return result
+
+        setattr(owner, name, timed)
+        patched.append((owner, name, original))
+    try:
+        scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
+        station = make_station(scenario, SCENARIOS, scenario_name)
+        simulator = Simulator(station.diagram)
+        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        simulator.AdvanceTo(duration)
+    finally:
+        for owner, name, original in patched:
+            setattr(owner, name, original)
+    result = {}
+    for stage, module_name, attr in LAWS:
+        owner_name = attr.split(".")[0] if "." in attr else None
+        module = importlib.import_module(module_name)
+        f = getattr(getattr(module, owner_name), attr.split(".")[1]) if owner_name \
+            else getattr(module, attr)
+        recorded = calls[stage][len(calls[stage]) // 2:][:500]
+        warm = []
+        for args in recorded:
+            for _ in range(3):  # the last of three repeats: caches warm
+                start = time.perf_counter()
+                f(*args)
+                elapsed = time.perf_counter() - start
+            warm.append(elapsed)
+        result[stage] = (float(np.median(times[stage])), float(np.median(warm)))
+    return result
+
+
 def wall_per_sim_second(scenario_name: str, duration: float, physics_only: bool) -> float:
     scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
     station = make_station(scenario, SCENARIOS, scenario_name)
@@ -181,6 +240,15 @@ def main() -> None:
     for stage, values in rows.items():
         v = 1e6 * np.asarray(values)
         print(f"  {stage:<16}{np.median(v):>10.1f}{np.percentile(v, 90):>10.1f}")
+
+    laws = time_laws_in_place("stand.yaml", args.duration)
+    print(f"\neach stage's law per call in stand.yaml ({args.duration:g} s), us: inside the "
+          "simulation, and the same calls repeated with warm caches")
+    print(f"  {'law':<16}{'in place':>10}{'warm':>10}")
+    for stage, (in_place, warm) in laws.items():
+        print(f"  {stage:<16}{1e6 * in_place:>10.1f}{1e6 * warm:>10.1f}")
+    print(f"  {'sum':<16}{1e6 * sum(v[0] for v in laws.values()):>10.1f}"
+          f"{1e6 * sum(v[1] for v in laws.values()):>10.1f}")
 
     print("\nwall time per simulated second, s")
     print(f"  {'scenario':<16}{'full':>10}{'physics':>10}{'ratio':>8}")
