@@ -21,16 +21,21 @@ _OPTIONS.SetOption(ClarabelSolver.id(), "max_iter", 500)
 
 def _min_weighted_norm(w: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndarray,
                        hi: np.ndarray) -> np.ndarray:
-    """argmin sum w x^2 s.t. A x = b, lo <= x <= hi, by the general solver."""
+    """argmin sum w x^2 s.t. A x = b, lo <= x <= hi, by the general solver.
+
+    Solved for x / s with s = max |b| (the problem is homogeneous in b, lo and
+    hi), so the solver's absolute tolerances mean the same for a 10 N and a
+    1000 N load."""
+    scale = float(np.abs(b).max()) or 1.0
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(len(w))
     prog.AddQuadraticCost(np.diag(2.0 * w), np.zeros(len(w)), x, is_convex=True)
-    prog.AddLinearEqualityConstraint(A, b, x)
-    prog.AddBoundingBoxConstraint(lo, hi, x)
+    prog.AddLinearEqualityConstraint(A, b / scale, x)
+    prog.AddBoundingBoxConstraint(lo / scale, hi / scale, x)
     result = _SOLVER.Solve(prog, None, _OPTIONS)
     if not result.is_success():
         raise RuntimeError(f"the reference QP failed: {result.get_solution_result()}")
-    return result.GetSolution(x)
+    return scale * result.GetSolution(x)
 
 
 def reference_allocation(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, mu: float,
