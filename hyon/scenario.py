@@ -63,8 +63,11 @@ class JointGroup:
     posture_stiffness: float = 0.0
     actuator: HydraulicActuator = dc.field(default_factory=HydraulicActuator)
     # Local position servo (P7) used while a support phase holds the joint.
+    # The damping is a discrete derivative gain acting through the servo's
+    # delay and lag: on a light distal joint (a lifted foot's ankle) 10 N m s/rad
+    # at 1 kHz already makes it chatter at the sampling rate.
     hold_stiffness: float = 300.0  # [N m/rad]
-    hold_damping: float = 10.0  # [N m s/rad]
+    hold_damping: float = 2.0  # [N m s/rad]
 
 
 @dc.dataclass

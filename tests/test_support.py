@@ -93,6 +93,14 @@ def test_single_support_stands_five_seconds_on_one_foot():
     assert np.all(log["fz_measured.right_foot"][last5] < 0.005 * MASS_G)  # lifted
     assert np.mean(log["fz_measured.left_foot"][last5]) == pytest.approx(MASS_G, rel=0.02)
     assert report["final_com_horizontal_error_m"] < 0.01  # over the left foot
+    # The lifted leg's position servos hold it still: near the held angles
+    # (the sag under the leg's weight is ~0.04 rad at 300 N m/rad), and their
+    # torques change smoothly rather than chattering at the sampling rate.
+    held = scenario("single_support.yaml").controller.support_schedule[-1].held_joints
+    assert held
+    for joint, angle in held.items():
+        assert np.abs(log[f"q.{joint}"][last5] - angle).max() < 0.06, joint
+        assert np.abs(np.diff(log[f"tau.{joint}"][last5])).max() < 5.0, joint
 
 
 def test_feasible_allocation_tracks_the_cop_better_under_a_sustained_push():
