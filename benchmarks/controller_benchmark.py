@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -213,12 +212,25 @@ def physics_alone(scenario, station):
     return builder.Build()
 
 
+# Runs `hyon run` in this process and prints its peak resident set size: the
+# kernel's high-water mark of this process's own memory (VmHWM). The rusage
+# figures would also count the parent's pages the child held between fork and
+# exec.
+_RUN_AND_REPORT_PEAK = """
+import sys
+from hyon.cli import main
+code = main(["run", sys.argv[1], "--quiet"])
+peak = next(line for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(int(peak.split()[1]), file=sys.stderr)
+sys.exit(code)
+"""
+
+
 def peak_rss_mb(scenario_name: str) -> float:
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-m", "hyon", "run", str(SCENARIOS / scenario_name),
-                    "--quiet"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return max(before, after) / 1024.0
+    done = subprocess.run([sys.executable, "-c", _RUN_AND_REPORT_PEAK,
+                           str(SCENARIOS / scenario_name)], check=True, cwd=ROOT,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return int(done.stderr.strip().splitlines()[-1]) / 1024.0
 
 
 def main() -> None:
