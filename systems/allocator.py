@@ -15,7 +15,7 @@ from systems.allocation import (
     feasible_allocation,
     pseudo_inverse_allocation,
 )
-from systems.leaf_utils import ActiveSet, all_finite, declare_cached
+from systems.leaf_utils import ActiveSet, all_finite, declare_cached, declare_cached_output
 
 ALLOCATION_METHODS = ("pseudo_inverse", "feasible")
 
@@ -79,18 +79,10 @@ class Allocator(LeafSystem):
             lambda c: self._active_settings(self._active.Eval(c)), {self._active.ticket()})
         cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0, False),
                                self._calc, {self.all_input_ports_ticket()})
-        deps = {cache.ticket()}
-        self._contact_forces = self.DeclareVectorOutputPort(
-            "contact_forces", 3 * alpha,
-            lambda c, o: o.SetFromVector(cache.Eval(c)[0].reshape(-1)),
-            prerequisites_of_calc=deps)
-        self._status = self.DeclareVectorOutputPort(
-            "allocation_status", 3,
-            lambda c, o: o.SetFromVector(_status(cache.Eval(c))),
-            prerequisites_of_calc=deps)
-        self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
-            prerequisites_of_calc=deps)
+        self._contact_forces = declare_cached_output(self, "contact_forces", 3 * alpha, cache,
+                                                     lambda v: v[0].reshape(-1))
+        self._status = declare_cached_output(self, "allocation_status", 3, cache, _status)
+        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[3])])
 
     def _active_settings(self, active_in: np.ndarray
                          ) -> tuple[ActiveSet, np.ndarray | None, dict | None]:

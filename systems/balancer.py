@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.leaf_utils import all_finite, declare_cached
+from systems.leaf_utils import all_finite, declare_cached, declare_cached_output
 
 
 def target_weights(weights: np.ndarray | None, num_contacts: int) -> np.ndarray:
@@ -74,13 +74,8 @@ class Balancer(LeafSystem):
         # whenever time advances.
         cache = declare_cached(self, "user_force", (np.zeros(3), False), self._calc,
                                {self.all_input_ports_ticket(), self.all_parameters_ticket()})
-        deps = {cache.ticket()}
-        self._user_force = self.DeclareVectorOutputPort(
-            "user_force", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
-            prerequisites_of_calc=deps)
-        self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[1])]),
-            prerequisites_of_calc=deps)
+        self._user_force = declare_cached_output(self, "user_force", 3, cache, lambda v: v[0])
+        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[1])])
 
     def _calc_weights(self, context) -> tuple[np.ndarray, bool]:
         weights = self._target_weights.Eval(context)

@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from systems import support_polygon as sp
-from systems.leaf_utils import ActiveSet, all_finite, declare_cached
+from systems.leaf_utils import ActiveSet, all_finite, declare_cached, declare_cached_output
 
 
 def desired_gaf_and_cop(
@@ -81,16 +81,9 @@ class CopClamp(LeafSystem):
                                           {self._active.ticket()})
         cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0, False),
                                self._calc, {self.all_input_ports_ticket()})
-        deps = {cache.ticket()}
-        self._desired_gaf = self.DeclareVectorOutputPort(
-            "desired_gaf", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
-            prerequisites_of_calc=deps)
-        self._desired_cop = self.DeclareVectorOutputPort(
-            "desired_cop", 3, lambda c, o: o.SetFromVector(cache.Eval(c)[1]),
-            prerequisites_of_calc=deps)
-        self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[3])]),
-            prerequisites_of_calc=deps)
+        self._desired_gaf = declare_cached_output(self, "desired_gaf", 3, cache, lambda v: v[0])
+        self._desired_cop = declare_cached_output(self, "desired_cop", 3, cache, lambda v: v[1])
+        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[3])])
 
     def _calc(self, context) -> tuple[np.ndarray, np.ndarray, float, bool]:
         f_u = self._user_force.Eval(context)

@@ -27,7 +27,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
 from pydrake.systems.primitives import Demultiplexer
 
-from systems.leaf_utils import all_finite, declare_cached
+from systems.leaf_utils import all_finite, declare_cached, declare_cached_output
 
 
 @dataclass(frozen=True)
@@ -135,10 +135,8 @@ class MultiContactKinematics(LeafSystem):
         deps = {cache.ticket()}
 
         self.signal_sizes = dict(zip(SIGNALS, (3, 3, 3 * alpha, n, n, 1), strict=True))
-        self._signals = self.DeclareVectorOutputPort(
-            "signals", sum(self.signal_sizes.values()),
-            lambda context, output: output.SetFromVector(cache.Eval(context).signals),
-            prerequisites_of_calc=deps)
+        self._signals = declare_cached_output(self, "signals", sum(self.signal_sizes.values()),
+                                              cache, lambda frame: frame.signals)
         self._contact_jacobian = self.DeclareAbstractOutputPort(
             "contact_jacobian",
             lambda: AbstractValue.Make(np.zeros((3 * alpha, n))),

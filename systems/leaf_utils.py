@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import CacheEntry, LeafSystem, ValueProducer
+from pydrake.systems.framework import CacheEntry, LeafSystem, OutputPort, ValueProducer
 
 
 def all_finite(*arrays) -> bool:
@@ -46,6 +46,19 @@ def declare_cached(
                                      calc=fill),
         prerequisites_of_calc=prerequisites,
     )
+
+
+def declare_cached_output(system: LeafSystem, name: str, size: int, cache: CacheEntry,
+                          pick: Callable[[Any], Any]) -> OutputPort:
+    """A vector output port ``pick(value)`` of a ``declare_cached`` entry's
+    value: several ports share the entry's one computation per tick and are
+    recomputed only with it."""
+
+    def calc(context, output) -> None:
+        output.SetFromVector(pick(cache.Eval(context)))
+
+    return system.DeclareVectorOutputPort(name, size, calc,
+                                          prerequisites_of_calc={cache.ticket()})
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from systems.leaf_utils import all_finite, declare_cached
+from systems.leaf_utils import all_finite, declare_cached, declare_cached_output
 
 
 def contact_torques(
@@ -90,13 +90,9 @@ class TorqueMapping(LeafSystem):
             {self._held.ticket(), self._active.ticket(), self._held_angles.ticket()})
         cache = declare_cached(self, "desired_torque", (np.zeros(n), False), self._calc,
                                {self.all_input_ports_ticket(), self.all_parameters_ticket()})
-        deps = {cache.ticket()}
-        self._desired_torque = self.DeclareVectorOutputPort(
-            "desired_torque", n, lambda c, o: o.SetFromVector(cache.Eval(c)[0]),
-            prerequisites_of_calc=deps)
-        self._fault = self.DeclareVectorOutputPort(
-            "fault", 1, lambda c, o: o.SetFromVector([float(cache.Eval(c)[1])]),
-            prerequisites_of_calc=deps)
+        self._desired_torque = declare_cached_output(self, "desired_torque", n, cache,
+                                                     lambda v: v[0])
+        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[1])])
 
     def _calc_gains(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(D, K_q, q_0) from the Context's parameters."""
