@@ -132,9 +132,10 @@ def time_laws_in_place(scenario_name: str, duration: float) -> dict[str, tuple[f
 
     patched, calls, times = [], {}, {}
     for stage, module_name, attr in LAWS:
-        module = importlib.import_module(module_name)
-        owner, name = (getattr(module, attr.split(".")[0]), attr.split(".")[1]) \
-            if "." in attr else (module, attr)
+        owner = importlib.import_module(module_name)
+        *path, name = attr.split(".")
+        for part in path:
+            owner = getattr(owner, part)
         original = getattr(owner, name)
         calls[stage], times[stage] = [], []
 
@@ -146,7 +147,7 @@ def time_laws_in_place(scenario_name: str, duration: float) -> dict[str, tuple[f
             return result
 
         setattr(owner, name, timed)
-        patched.append((owner, name, original))
+        patched.append((stage, owner, name, original))
     try:
         scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
         station = make_station(scenario, SCENARIOS, scenario_name)
@@ -154,20 +155,15 @@ def time_laws_in_place(scenario_name: str, duration: float) -> dict[str, tuple[f
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.AdvanceTo(duration)
     finally:
-        for owner, name, original in patched:
+        for _, owner, name, original in patched:
             setattr(owner, name, original)
     result = {}
-    for stage, module_name, attr in LAWS:
-        owner_name = attr.split(".")[0] if "." in attr else None
-        module = importlib.import_module(module_name)
-        f = getattr(getattr(module, owner_name), attr.split(".")[1]) if owner_name \
-            else getattr(module, attr)
-        recorded = calls[stage][len(calls[stage]) // 2:][:500]
+    for stage, _, _, original in patched:
         warm = []
-        for args in recorded:
+        for args in calls[stage][len(calls[stage]) // 2:][:500]:
             for _ in range(3):  # the last of three repeats: caches warm
                 start = time.perf_counter()
-                f(*args)
+                original(*args)
                 elapsed = time.perf_counter() - start
             warm.append(elapsed)
         result[stage] = (float(np.median(times[stage])), float(np.median(warm)))
