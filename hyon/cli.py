@@ -76,9 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)
-    from hyon.sweep import register as register_sweep_commands
+    from hyon.recovery_map import register as register_recovery_map_command
+    from hyon.sweep.cli import register as register_sweep_command
 
-    register_sweep_commands(sub)  # hyon sweep, hyon recovery-map
+    register_sweep_command(sub)  # hyon sweep
+    register_recovery_map_command(sub)  # hyon recovery-map
     from hyon.diagram import register as register_diagram_command
 
     register_diagram_command(sub)  # hyon diagram

@@ -22,6 +22,8 @@ import numpy as np
 
 from hyon.errors import ScenarioError
 from hyon.scenario import Scenario
+from hyon.sweep import load_task
+from hyon.sweep.cli import add_sweep_arguments, plan_text, prepare, run_sweep_for, summary_text
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
 DIRECTION_AXIS = "direction_deg"
@@ -162,7 +164,6 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
 
 
 def cmd_recovery_map(args) -> int:
-    from hyon.sweep import _plan_text, _summary, load_task, prepare, run_sweep_for
 
     sweep, out = prepare(args)
     axis = args.direction_axis
@@ -178,7 +179,7 @@ def cmd_recovery_map(args) -> int:
     if not png.resolve().parent.is_dir() and png.parent != out:
         raise ScenarioError(f"--png {png}: the folder does not exist")
     if args.dry_run:
-        print(_plan_text(sweep))
+        print(plan_text(sweep))
         return 0
     first = sweep.task({axis: sweep.axis_values[0][0], sweep.spec.search.name:
                         sweep.spec.search.lo})
@@ -193,15 +194,13 @@ def cmd_recovery_map(args) -> int:
         "directions": [{**r.__dict__, "ratio": r.ratio} for r in rows],
     }
     (out / "recovery_map.json").write_text(json.dumps(summary, indent=1) + "\n")
-    print(_summary(outcome))
+    print(summary_text(outcome))
     print(markdown_table(rows, geometry))
     print(f"figure: {png}")
     return 0
 
 
 def register(subparsers) -> None:
-    from hyon.sweep import add_sweep_arguments
-
     parser = subparsers.add_parser(
         "recovery-map", help="run a push-recovery sweep and plot it against the "
         "capture-point bound")

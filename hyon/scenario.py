@@ -6,11 +6,31 @@ pushes and the duration. Drake's own ``SimulatorConfig`` and
 ``MultibodyPlantConfig`` are nested as they are in Drake's hardware_sim.
 """
 
-
 import dataclasses as dc
+import math
 
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
+
+from hyon.yaml_schema import (
+    OneOf,
+    Range,
+    declare_checks,
+    nonnegative,
+    one_of,
+    positive,
+    ranged,
+    vector,
+)
+from systems.allocator import ALLOCATION_METHODS
+
+MAX_DURATION_S = 86_400.0  # one day
+MAX_ANGLE = 2.0 * math.pi  # [rad]
+COLLISION_MODES = ("contact_points", "model")
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged", "")
+PLOT_AXES = ("x", "y")
+BASE_ANGLES = ("roll", "pitch", "yaw")
 
 
 @dc.dataclass
@@ -20,13 +40,13 @@ class ContactPoint:
     # Used for reports and visualisation, e.g. "front_outer".
     name: str = ""
     # Position of the point in the body frame [m].
-    p_BS: list[float] = dc.field(default_factory=list)
+    p_BS: list[float] = vector(list, 3, 100.0, "m")
     # Weight of the point in the allocator's weighted norm f^T W f (the
     # paper's W): a larger weight makes the point carry less.
-    weight: float = 1.0
+    weight: float = positive(1.0, 1.0e6)
     # An explicitly given force on the ground [N, world] for this point; the
     # other points share the rest. Empty: distributed.
-    force: list[float] = dc.field(default_factory=list)
+    force: list[float] = vector(list, (0, 3), 1.0e6, "N")
 
 
 @dc.dataclass
@@ -45,11 +65,11 @@ class HydraulicActuator:
     stall torque is the model's effort limit; with valve_flow 0 the speed is
     not limited."""
 
-    piston_area: float = 0.0  # [m^2]
-    moment_arm: float = 0.0  # [m]
+    piston_area: float = nonnegative(0.0, 1.0, "m^2")
+    moment_arm: float = nonnegative(0.0, 10.0, "m")
     # Rated valve flow at full opening [m^3/s]: the no-load speed is Q / (A r).
-    valve_flow: float = 0.0
-    viscous_friction: float = 0.0  # [N m s/rad]
+    valve_flow: float = nonnegative(0.0, 1.0, "m^3/s")
+    viscous_friction: float = nonnegative(0.0, 1.0e4, "N m s/rad")
 
 
 @dc.dataclass
@@ -58,16 +78,16 @@ class JointGroup:
 
     joints: list[str] = dc.field(default_factory=list)
     # Damping injection D of eq (25) [N m s/rad].
-    damping: float = 0.0
+    damping: float = nonnegative(0.0, 1.0e4, "N m s/rad")
     # Weak stiffness toward the initial posture [N m/rad] (see torque_mapping).
-    posture_stiffness: float = 0.0
+    posture_stiffness: float = nonnegative(0.0, 1.0e5, "N m/rad")
     actuator: HydraulicActuator = dc.field(default_factory=HydraulicActuator)
     # Local position servo (P7) used while a support phase holds the joint.
     # The damping is a discrete derivative gain acting through the servo's
     # delay and lag: on a light distal joint (a lifted foot's ankle) 10 N m s/rad
     # at 1 kHz already makes it chatter at the sampling rate.
-    hold_stiffness: float = 300.0  # [N m/rad]
-    hold_damping: float = 2.0  # [N m s/rad]
+    hold_stiffness: float = nonnegative(300.0, 1.0e6, "N m/rad")
+    hold_damping: float = nonnegative(2.0, 1.0e4, "N m s/rad")
 
 
 @dc.dataclass
@@ -82,26 +102,27 @@ class Robot:
     floating_base: str = ""
     # "contact_points": drop the model's collision geometry and put a small
     # sphere at every contact point. "model": keep the model's own geometry.
-    collision: str = "contact_points"
-    contact_sphere_radius: float = 0.005
+    collision: str = one_of("contact_points", COLLISION_MODES)
+    contact_sphere_radius: float = positive(0.005, 0.1, "m")
     contacts: list[ContactBody] = dc.field(default_factory=list)
     # Initial joint angles [rad] by joint name; unnamed joints start at 0.
-    initial_posture: dict[str, float] = dc.field(default_factory=dict)
+    initial_posture: dict[str, float] = ranged(low=-MAX_ANGLE, high=MAX_ANGLE, unit="rad",
+                                               factory=dict)
     # Base yaw [rad] and horizontal position [m]; its height is chosen so the
     # lowest contact geometry touches the ground.
-    base_xy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
-    base_yaw: float = 0.0
+    base_xy: list[float] = vector(lambda: [0.0, 0.0], 2, 1.0e3, "m")
+    base_yaw: float = ranged(0.0, -MAX_ANGLE, MAX_ANGLE, unit="rad")
     joint_groups: dict[str, JointGroup] = dc.field(default_factory=dict)
     # Effort limit [N m] of the actuators added when the model declares none.
-    default_effort_limit: float = 200.0
+    default_effort_limit: float = positive(200.0, 1.0e5, "N m")
 
 
 @dc.dataclass
 class Balancer:
     """Appendix D gains, per unit mass: f = m (kp e + kd edot)."""
 
-    kp: float = 50.0  # [1/s^2]
-    kd: float = 10.0  # [1/s]
+    kp: float = nonnegative(50.0, 1.0e4, "1/s^2")
+    kd: float = nonnegative(10.0, 1.0e3, "1/s")
 
 
 @dc.dataclass
@@ -109,13 +130,13 @@ class TorqueServo:
     """The hydraulic torque loops (see systems/torque_servo.py)."""
 
     # First-order torque-loop bandwidth [Hz]; .inf for an ideal servo.
-    bandwidth_hz: float = 50.0
+    bandwidth_hz: float = positive(50.0, math.inf, "Hz")
     # Transport delay of the command [control ticks].
-    delay_ticks: int = 0
+    delay_ticks: int = nonnegative(0, 10_000)
     # Supply pressure [Pa] (the paper's robot: up to 21 MPa).
-    supply_pressure: float = 21.0e6
+    supply_pressure: float = positive(21.0e6, 1.0e9, "Pa")
     # Standard deviation of the torque-sensor noise [N m].
-    sensor_noise: float = 0.0
+    sensor_noise: float = nonnegative(0.0, 1.0e4, "N m")
 
 
 @dc.dataclass
@@ -124,9 +145,9 @@ class ModelError:
 
     # Every body's mass is multiplied by this (1.2 = the controller believes
     # the robot 20% heavier than it is).
-    mass_scale: float = 1.0
+    mass_scale: float = ranged(1.0, 0.01, 100.0)
     # Added to every body's CoM, in the body's frame [m].
-    com_offset: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    com_offset: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 1.0, "m")
 
 
 @dc.dataclass
@@ -134,8 +155,8 @@ class StateNoise:
     """Gaussian noise on the joint state the controller reads, resampled every
     control tick (the floating base is left exact)."""
 
-    position: float = 0.0  # [rad]
-    velocity: float = 0.0  # [rad/s]
+    position: float = nonnegative(0.0, 1.0, "rad")
+    velocity: float = nonnegative(0.0, 100.0, "rad/s")
 
 
 @dc.dataclass
@@ -143,28 +164,29 @@ class SupportPhase:
     """From ``start`` on: the active contacts (P4), the contacts the CoM is
     aimed at, and the joints held by position servos (P7)."""
 
-    start: float = 0.0
+    start: float = nonnegative(0.0, MAX_DURATION_S, "s")
     # Contact labels (robot.contacts[].name) whose points are active; empty: all.
     active_contacts: list[str] = dc.field(default_factory=list)
     # Contact labels whose points' centre is the CoM target; empty: the active.
     com_target: list[str] = dc.field(default_factory=list)
     # Joints taken out of the contact task, held at these angles [rad].
-    held_joints: dict[str, float] = dc.field(default_factory=dict)
+    held_joints: dict[str, float] = ranged(low=-MAX_ANGLE, high=MAX_ANGLE, unit="rad",
+                                           factory=dict)
     # Seconds over which the CoM target and held angles move from the previous
     # phase's values.
-    ramp: float = 0.0
+    ramp: float = nonnegative(0.0, MAX_DURATION_S, "s")
 
 
 @dc.dataclass
 class Controller:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
-    period: float = 0.001
+    period: float = positive(0.001, 1.0, "s")
     balancer: Balancer = dc.field(default_factory=Balancer)
     # Inward margin of the support polygon for the desired CoP [m] (D.9).
-    cop_margin: float = 0.01
+    cop_margin: float = nonnegative(0.01, 1.0, "m")
     # "pseudo_inverse" (eqs 22-24) or "feasible" (push-only, friction pyramid).
-    allocation: str = "feasible"
-    friction_coefficient: float = 0.8
+    allocation: str = one_of("feasible", ALLOCATION_METHODS)
+    friction_coefficient: float = positive(0.8, 100.0)
     torque_servo: TorqueServo = dc.field(default_factory=TorqueServo)
     model_error: ModelError = dc.field(default_factory=ModelError)
     # Apply the joint-space damping only in the contact task's null space (26).
@@ -180,11 +202,12 @@ class Push:
 
     body: str = ""
     # Point of application in the body frame [m].
-    p_BQ: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    p_BQ: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 10.0, "m")
     # Force in the world frame [N].
-    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    start: float = 0.0
-    duration: float = 0.0
+    force: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 1.0e6, "N")
+    start: float = nonnegative(0.0, MAX_DURATION_S, "s")
+    # Required: a push without a duration is a mistake.
+    duration: float = ranged(0.0, 0.0, MAX_DURATION_S, low_open=True, unit="s")
 
 
 @dc.dataclass
@@ -192,9 +215,10 @@ class GroundStep:
     """A box on the ground (e.g. a step), registered for collision and visual."""
 
     # Centre of the box in the world frame [m].
-    center: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.01])
+    center: list[float] = vector(lambda: [0.0, 0.0, 0.01], 3, 1.0e3, "m")
     # Edge lengths [m].
-    size: list[float] = dc.field(default_factory=lambda: [0.1, 0.1, 0.02])
+    size: list[float] = ranged(low=0.0, high=100.0, low_open=True, unit="m", lengths=(3,),
+                               factory=lambda: [0.1, 0.1, 0.02])
 
 
 @dc.dataclass
@@ -203,17 +227,18 @@ class Trapdoor:
     standing on it loses its contact, unannounced to the controller."""
 
     # Centre of the platform's top face at rest, in the world frame [m].
-    top_center: list[float] = dc.field(default_factory=lambda: [0.0, 0.1, 0.02])
+    top_center: list[float] = vector(lambda: [0.0, 0.1, 0.02], 3, 1.0e3, "m")
     # Edge lengths [m].
-    size: list[float] = dc.field(default_factory=lambda: [0.3, 0.2, 0.02])
-    drop_time: float = 1.0  # [s]
+    size: list[float] = ranged(low=0.0, high=100.0, low_open=True, unit="m", lengths=(3,),
+                               factory=lambda: [0.3, 0.2, 0.02])
+    drop_time: float = nonnegative(1.0, MAX_DURATION_S, "s")
     # How far it drops [m].
-    depth: float = 0.02
+    depth: float = positive(0.02, 10.0, "m")
 
 
 @dc.dataclass
 class Ground:
-    friction: float = 1.0
+    friction: float = positive(1.0, 1.0e3)
     # Extra boxes on the flat ground (uneven ground, appendix C).
     steps: list[GroundStep] = dc.field(default_factory=list)
     trapdoors: list[Trapdoor] = dc.field(default_factory=list)
@@ -222,16 +247,16 @@ class Ground:
 @dc.dataclass
 class Report:
     # Samples per second of the logged signals behind the report.
-    sample_period: float = 0.002
+    sample_period: float = positive(0.002, 10.0, "s")
     # The first seconds, while the robot settles onto its contacts, are left
     # out of the force-tracking statistics.
-    settle_time: float = 0.5
+    settle_time: float = nonnegative(0.5, MAX_DURATION_S, "s")
     # Fallen: CoM height below this fraction of its initial height, or the
     # floating base tilted more than ``fall_tilt`` [rad].
-    fall_height_fraction: float = 0.8
-    fall_tilt: float = 0.785
+    fall_height_fraction: float = ranged(0.8, 0.0, 1.0)
+    fall_tilt: float = positive(0.785, math.pi, "rad")
     # A push has settled once the CoM's horizontal error stays below this [m].
-    settle_tolerance: float = 0.005
+    settle_tolerance: float = positive(0.005, 10.0, "m")
 
 
 @dc.dataclass
@@ -239,9 +264,9 @@ class Plot:
     """What the Fig. 6 style figure (``--plot``) shows, in the robot's names."""
 
     # Horizontal axis of the CoP / CoM panel: "x" or "y" (the paper: y).
-    axis: str = "y"
+    axis: str = one_of("y", PLOT_AXES)
     # Base angle beside the torso joints: "roll", "pitch" or "yaw".
-    base_angle: str = "roll"
+    base_angle: str = one_of("roll", BASE_ANGLES)
     # Joints beside the base angle (the paper: torso flexion).
     torso_joints: list[str] = dc.field(default_factory=list)
     # Joints of the third panel (the paper: hip ab/adduction).
@@ -255,9 +280,9 @@ class Scenario:
     # A scenario file (relative to this one) that this file's keys override.
     base_scenario: str = ""
     # Seed of every random element (sensor noise); runs are reproducible.
-    random_seed: int = 0
-    # Simulated time [s].
-    duration: float = 10.0
+    random_seed: int = ranged(0, 0, 2 ** 32, high_open=True)
+    # Simulated time [s], at most a day.
+    duration: float = positive(10.0, MAX_DURATION_S, "s")
     simulator_config: SimulatorConfig = dc.field(
         default_factory=lambda: SimulatorConfig(target_realtime_rate=0.0))
     plant_config: MultibodyPlantConfig = dc.field(
@@ -271,12 +296,26 @@ class Scenario:
     plot: Plot = dc.field(default_factory=Plot)
 
 
-COLLISION_MODES = ("contact_points", "model")
-CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
-DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged", "")
-PLOT_AXES = ("x", "y")
-BASE_ANGLES = ("roll", "pitch", "yaw")
+def _declare_drake_checks() -> None:
+    from pydrake.systems.analysis import GetIntegrationSchemes
+
+    declare_checks(SimulatorConfig, {
+        "integration_scheme": OneOf(tuple(GetIntegrationSchemes())),
+        "max_step_size": Range(0.0, 1.0, low_open=True, unit="s"),
+        "accuracy": Range(0.0, 1.0, low_open=True),
+        # Runs start at t = 0 (the schedules and reports count from there).
+        "start_time": Range(0.0, 0.0, unit="s"),
+        "target_realtime_rate": Range(0.0, 1.0e6),  # 0: as fast as possible
+    })
+    declare_checks(MultibodyPlantConfig, {
+        "time_step": Range(0.0, 0.1, low_open=True, unit="s"),  # a discrete plant
+        "penetration_allowance": Range(0.0, 1.0, low_open=True, unit="m"),
+        "stiction_tolerance": Range(0.0, 1.0, low_open=True, unit="m/s"),
+        "contact_model": OneOf(CONTACT_MODELS),
+        "discrete_contact_approximation": OneOf(DISCRETE_CONTACT_APPROXIMATIONS),
+        "sap_near_rigid_threshold": Range(0.0, 1.0e3),
+        "contact_surface_representation": OneOf(("polygon", "triangle")),
+    })
 
 
-
-
+_declare_drake_checks()

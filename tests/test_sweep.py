@@ -132,7 +132,7 @@ template: 'controller: {{balancer: {{kp: ${{b}}, kd: ${{a}}}}}}'
 @pytest.mark.parametrize("value", [0.0, -3.0, 1.5e-07, 1e20, 123456.789, 2.0 ** -1074,
                                    float("inf"), "pseudo_inverse", "[0, 1, 0]"])
 def test_values_become_yaml(value):
-    text = sw._yaml_scalar(value)
+    text = sw.yaml_scalar(value)
     loaded = yaml.safe_load(text)
     if isinstance(value, str):
         assert text == value
@@ -259,7 +259,7 @@ def test_process_pool_and_local_dask_cluster_give_the_same_table(tmp_path, capsy
 
 def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr(sw, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(sw.executors, "CONNECT_TIMEOUT", "1s")
     spec = write_spec(tmp_path, GOOD)
     code, _, err = cli(capsys, "sweep", spec, "--scheduler", "tcp://127.0.0.1:9",
                        "--out", tmp_path / "o")

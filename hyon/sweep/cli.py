@@ -1,0 +1,94 @@
+"""``hyon sweep``: the command line of sweeps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hyon.errors import ScenarioError
+from hyon.sweep.executors import make_executor
+from hyon.sweep.search import SweepOutcome, expected_runs, run_sweep
+from hyon.sweep.spec import Sweep, describe
+from hyon.sweep.validation import load_sweep
+
+
+def default_out_dir(spec_path: Path) -> Path:
+    stem = spec_path.name.removesuffix(".yaml").removesuffix(".sweep")
+    return Path("out") / "sweeps" / stem
+
+
+def add_sweep_arguments(parser) -> None:
+    parser.add_argument("spec", help="sweep spec, e.g. scenarios/recovery_map.sweep.yaml")
+    parser.add_argument("--out", metavar="DIR",
+                        help="folder of the results table (default out/sweeps/NAME)")
+    parser.add_argument("--jobs", type=int, metavar="N",
+                        help="parallel processes (default: the number of CPUs)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on this Dask distributed scheduler, e.g. tcp://host:8786")
+    parser.add_argument("--fresh", action="store_true",
+                        help="recompute every run instead of resuming the table")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="check the spec and list the runs; simulate nothing")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def prepare(args) -> tuple[Sweep, Path]:
+    if args.jobs is not None and args.jobs < 1:
+        raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
+    sweep = load_sweep(args.spec)
+    out = Path(args.out) if args.out else default_out_dir(sweep.path)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: not a folder")
+    return sweep, out
+
+
+def run_sweep_for(args, sweep: Sweep, out: Path):
+    """Runs the sweep with the executor and options the command line asked for."""
+    executor = make_executor(args.jobs, args.scheduler)
+    try:
+        return run_sweep(sweep, out, executor, progress=not args.quiet, resume=not args.fresh)
+    finally:
+        executor.close()
+
+
+def cmd_sweep(args) -> int:
+    sweep, out = prepare(args)
+    if args.dry_run:
+        print(plan_text(sweep))
+        return 0
+    print(summary_text(run_sweep_for(args, sweep, out)))
+    return 0
+
+
+def plan_text(sweep: Sweep) -> str:
+    points = sweep.grid()
+    s = sweep.spec.search
+    lines = [f"{sweep.path}: {len(points)} grid point(s) over {sweep.spec.scenario}"
+             + (f", each bisecting {s.name} in [{s.lo}, {s.hi}] to {s.tolerance}" if s else "")
+             + f"; about {expected_runs(sweep)} run(s)"]
+    for point in points[:20]:
+        values = {**point, s.name: s.hi} if s else point
+        task = sweep.task(values)
+        lines.append(f"  {task.key}  {describe(values)}: {task.overrides}")
+    if len(points) > 20:
+        lines.append(f"  ... and {len(points) - 20} more")
+    return "\n".join(lines)
+
+
+def summary_text(outcome: SweepOutcome) -> str:
+    t = outcome.table
+    lines = [f"{outcome.ran} run(s) simulated, {outcome.resumed} resumed from the table; "
+             f"{outcome.fell} of them fell, {outcome.errors} with errors",
+             f"results: {t.csv_path} and {t.json_path}"]
+    for row in t.searches:
+        values = {k: row[k] for k in t.sweep.axis_names}
+        lines.append(f"  {describe(values)}: largest recovered {t.sweep.spec.search.name} "
+                     f"{row['largest_recovered']} (fell at {row['smallest_fallen']}, "
+                     f"{row['probes']} probes)")
+    return "\n".join(lines)
+
+
+def register(subparsers) -> None:
+    """Adds ``hyon sweep`` to the command line."""
+    sweep = subparsers.add_parser("sweep", help="run a grid of scenario overrides")
+    add_sweep_arguments(sweep)
+    sweep.set_defaults(func=cmd_sweep)
