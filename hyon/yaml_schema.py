@@ -97,6 +97,12 @@ def nonnegative(default, high: float = math.inf, unit: str = ""):
     return ranged(default, 0.0, high, unit=unit)
 
 
+def finite(default=dc.MISSING, unit: str = "", factory=dc.MISSING):
+    """Any finite number (no NaN, no infinity)."""
+    return ranged(default, -math.inf, math.inf, low_open=True, high_open=True, unit=unit,
+                  factory=factory)
+
+
 def vector(factory, n: int | tuple[int, ...], bound: float, unit: str = ""):
     """A list of ``n`` numbers (or any of the lengths ``n``) within +-bound."""
     lengths = (n,) if isinstance(n, int) else n

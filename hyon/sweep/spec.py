@@ -22,9 +22,9 @@ import yaml
 
 from hyon.errors import ScenarioError, choices
 from hyon.loading import absolutize_paths
-from hyon.scenario import Scenario
+from hyon.scenario import MAX_DURATION_S, Scenario
 from hyon.sweep.expressions import evaluate
-from hyon.yaml_schema import merge, parse_yaml
+from hyon.yaml_schema import finite, merge, parse_yaml, ranged
 
 MAX_RUNS = 100_000  # a grid larger than this is surely a mistake
 MAX_AXIS_VALUES = 10_000
@@ -36,27 +36,27 @@ NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 class Linspace:
     """``num`` evenly spaced values from ``start`` to ``stop``, both included."""
 
-    start: float = 0.0
-    stop: float = 1.0
-    num: int = 2
+    start: float = finite(0.0)
+    stop: float = finite(1.0)
+    num: int = ranged(2, 1, MAX_AXIS_VALUES)
 
 
 @dc.dataclass
 class Arange:
     """``start, start + step, ...`` up to ``stop`` (included if hit)."""
 
-    start: float = 0.0
-    stop: float = 1.0
-    step: float = 1.0
+    start: float = finite(0.0)
+    stop: float = finite(1.0)
+    step: float = ranged(1.0, 0.0, math.inf, low_open=True, high_open=True)
 
 
 @dc.dataclass
 class Uniform:
     """``count`` values drawn uniformly in [low, high) from the sweep's seed."""
 
-    low: float = 0.0
-    high: float = 1.0
-    count: int = 1
+    low: float = finite(0.0)
+    high: float = finite(1.0)
+    count: int = ranged(1, 1, MAX_AXIS_VALUES)
 
 
 @dc.dataclass
@@ -64,7 +64,7 @@ class Axis:
     """One named dimension of the grid: a list of values or a generator."""
 
     name: str = ""
-    values: list[float | str] | None = None
+    values: list[float | str] | None = finite(None)
     linspace: Linspace | None = None
     arange: Arange | None = None
     uniform: Uniform | None = None
@@ -80,9 +80,10 @@ class Search:
     no probe above it is) and ``hi`` (probed first), to ``tolerance``."""
 
     name: str = ""
-    lo: float = 0.0
-    hi: float = 0.0
-    tolerance: float = 0.0
+    lo: float = finite(0.0)
+    hi: float = finite(0.0)
+    # Required (> 0).
+    tolerance: float = ranged(0.0, 0.0, math.inf, low_open=True, high_open=True)
     key: str = ""
 
 
@@ -92,14 +93,14 @@ class SweepSpec:
     scenario: str = ""
     # Seed of the uniform generators, and every run's ``random_seed``
     # (unless an axis or the template sets it).
-    seed: int = 0
+    seed: int = ranged(0, 0, 2 ** 31, high_open=True)
     # Simulated seconds of every run (unless an axis or the template sets it).
-    duration: float | None = None
+    duration: float | None = ranged(None, 0.0, MAX_DURATION_S, low_open=True, unit="s")
     axes: list[Axis] = dc.field(default_factory=list)
     search: Search | None = None
     # Values computed from the axes' values, in order: name -> a number or an
     # arithmetic expression of the names before it.
-    derived: dict[str, float | str] = dc.field(default_factory=dict)
+    derived: dict[str, float | str] = finite(factory=dict)
     # A scenario layer in YAML with ``${name}`` placeholders.
     template: str = ""
 

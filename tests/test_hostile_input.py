@@ -1,0 +1,178 @@
+"""Hostile input, kind by kind: every numeric field has a declared range, and
+a value outside it, a YAML surprise or a run that cannot finish is one line
+``hyon: error: ...`` with exit status 2, refused before anything is simulated.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+import typing
+
+import pytest
+from pydrake.common.yaml import yaml_dump_typed
+
+from hyon.cli import main
+from hyon.errors import ScenarioError
+from hyon.scenario import Scenario
+from hyon.sweep.spec import SweepSpec
+from hyon.yaml_schema import (
+    OneOf,
+    Range,
+    StrictLoader,
+    field_checks,
+    parse_checked,
+    parse_yaml,
+    schema_fields,
+)
+from tests.conftest import SCENARIOS
+
+STAND = str(SCENARIOS / "stand.yaml")
+
+
+def _numeric(schema) -> bool:
+    """Whether a field of this type holds numbers (directly, in a list or as
+    a mapping's values)."""
+    origin, args = typing.get_origin(schema), typing.get_args(schema)
+    if origin in (typing.Union, types.UnionType):
+        return any(_numeric(a) for a in args if a is not type(None))
+    if origin is list:
+        return _numeric(args[0])
+    if origin is dict:
+        return _numeric(args[1])
+    return schema in (float, int)
+
+
+def _schemas(schema, seen=None):
+    """Every struct reachable from ``schema``."""
+    seen = seen if seen is not None else []
+    fields = schema_fields(schema)
+    if fields is None:
+        for arg in typing.get_args(schema):
+            _schemas(arg, seen)
+        return seen
+    if schema in seen:
+        return seen
+    seen.append(schema)
+    for t in fields.values():
+        _schemas(t, seen)
+    return seen
+
+
+@pytest.mark.parametrize("root", [Scenario, SweepSpec])
+def test_every_numeric_field_declares_its_range(root):
+    missing = []
+    for schema in _schemas(root):
+        checks = field_checks(schema)
+        for name, t in schema_fields(schema).items():
+            if _numeric(t) and not isinstance(checks.get(name), Range):
+                missing.append(f"{schema.__name__}.{name}")
+    assert not missing, missing
+
+
+def test_every_default_lies_in_its_range():
+    parse_checked(yaml_dump_typed(Scenario()), Scenario, "defaults")
+    for path in SCENARIOS.glob("*.yaml"):
+        parse_checked(path.read_text(), Scenario, str(path))
+
+
+def test_string_choices_are_declared():
+    checks = {**field_checks(Scenario().controller.__class__),
+              **field_checks(Scenario().robot.__class__)}
+    assert isinstance(checks["allocation"], OneOf)
+    assert isinstance(checks["collision"], OneOf)
+
+
+@pytest.mark.parametrize("text,value", [
+    ("a: 1:30", "1:30"), ("a: 0x10", "0x10"), ("a: 0o17", "0o17"), ("a: 1_000", "1_000"),
+    ("a: 010", 10), ("a: 1e-3", 1e-3), ("a: 21.0e6", 21.0e6), ("a: -.inf", -math.inf),
+    ("a: yes", "yes"), ("a: on", "on"), ("a: true", True), ("a: 2001-12-14", "2001-12-14"),
+])
+def test_numbers_are_decimal_only(text, value):
+    assert parse_yaml(text, "t")["a"] == value
+    assert type(parse_yaml(text, "t")["a"]) is type(value)
+
+
+def test_a_key_given_twice_is_an_error():
+    with pytest.raises(ScenarioError, match="line 1.*duplicate key 'duration'"):
+        parse_yaml("{duration: 1, duration: 2}", "t")
+    with pytest.raises(ScenarioError, match="duplicate key 'kd'"):
+        parse_yaml("controller:\n  balancer:\n    kd: 1\n    kd: 2\n", "t")
+    assert StrictLoader is not None
+
+
+HOSTILE = [
+    # values that used to reach Drake or numpy unchecked
+    ("{controller: {model_error: {mass_scale: 0}}}", "controller.model_error.mass_scale"),
+    ("{controller: {model_error: {mass_scale: -1}}}", "controller.model_error.mass_scale"),
+    ("{controller: {model_error: {mass_scale: -.inf}}}", "controller.model_error.mass_scale"),
+    ("{controller: {model_error: {com_offset: [0, 0]}}}", "controller.model_error.com_offset"),
+    ("{controller: {model_error: {com_offset: [0, .nan, 0]}}}",
+     "controller.model_error.com_offset[1]"),
+    ("{robot: {contacts: [{body: l_foot, points: [{p_BS: [0, 0, 0]}]}, "
+     "{body: l_foot, points: [{p_BS: [0.1, 0, 0]}]}]}}", "robot.contacts"),
+    # nonsense that used to run and exit 0
+    ("{controller: {state_noise: {position: .nan}}}", "controller.state_noise.position"),
+    ("{controller: {state_noise: {velocity: -1}}}", "controller.state_noise.velocity"),
+    ("{controller: {model_error: {mass_scale: .nan}}}", "controller.model_error.mass_scale"),
+    ("{robot: {joint_groups: {legs: {actuator: {viscous_friction: .nan}}}}}",
+     "robot.joint_groups.legs.actuator.viscous_friction"),
+    ("{robot: {joint_groups: {legs: {actuator: {piston_area: -1}}}}}",
+     "robot.joint_groups.legs.actuator.piston_area"),
+    ("{robot: {joint_groups: {legs: {actuator: {moment_arm: .inf}}}}}",
+     "robot.joint_groups.legs.actuator.moment_arm"),
+    ("{robot: {joint_groups: {legs: {actuator: {valve_flow: -1e-4}}}}}",
+     "robot.joint_groups.legs.actuator.valve_flow"),
+    ("{robot: {joint_groups: {legs: {hold_stiffness: -1}}}}",
+     "robot.joint_groups.legs.hold_stiffness"),
+    ("{robot: {joint_groups: {legs: {hold_damping: .inf}}}}",
+     "robot.joint_groups.legs.hold_damping"),
+    ("{controller: {support_schedule: [{start: 0, held_joints: {l_knee: .nan}}]}}",
+     "controller.support_schedule[0].held_joints.l_knee"),
+    ("{controller: {torque_servo: {bandwidth_hz: .nan}}}",
+     "controller.torque_servo.bandwidth_hz"),
+    ("{controller: {torque_servo: {delay_ticks: -1}}}", "controller.torque_servo.delay_ticks"),
+    # YAML surprises
+    ("{duration: 1, duration: 2}", "duplicate key 'duration'"),
+    ("{duration: 1:30}", "duration"),
+    ("{duration: 0x10}", "duration"),
+    ("{controller: null}", "controller"),
+    ("{robot: {joint_groups: {extra: {joints: [l_knee]}}}}", "l_knee"),
+    ("{simulator_config: {accuracy: -1}}", "simulator_config.accuracy"),
+    ("{simulator_config: {start_time: 1}}", "simulator_config.start_time"),
+    ("{plant_config: {time_step: 0}}", "plant_config.time_step"),
+    ("{plant_config: {penetration_allowance: .nan}}", "plant_config.penetration_allowance"),
+    ("{plant_config: {contact_model: magic}}", "plant_config.contact_model"),
+    ("{controller: {support_schedule: [{start: 1}, {start: 0.5}]}}",
+     "controller.support_schedule"),
+    # durations that cannot finish
+    ("{duration: 1e9}", "duration"),
+    ("{duration: 86401}", "duration"),
+    ("{duration: .inf}", "duration"),
+]
+
+
+@pytest.mark.parametrize("text,key", HOSTILE)
+def test_hostile_value_is_one_line_before_anything_runs(capsys, monkeypatch, text, key):
+    import hyon.run
+
+    def no_simulation(**_):
+        raise AssertionError("a simulation started")
+
+    monkeypatch.setattr(hyon.run, "run", no_simulation)
+    code = main(["run", STAND, "--quiet", "--scenario-text", text])
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("hyon: error: "), err
+    assert key in lines[0], lines[0]
+
+
+def test_a_symlink_loop_as_model_is_one_line(tmp_path, capsys):
+    loop = tmp_path / "loop.urdf"
+    loop.symlink_to(tmp_path / "loop.urdf")
+    code = main(["run", STAND, "--quiet", "--scenario-text",
+                 f"{{robot: {{model: {loop}}}}}"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--scenario-text" in err and "robot.model" in err
