@@ -19,6 +19,7 @@ from hyon.scenario import Scenario
 from hyon.station import FAULT_STAGES, Station, make_station
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
+LONG_RUN_S = 60.0  # runs longer than this (simulated) say how long they will take
 
 
 @dataclass
@@ -60,6 +61,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             fell_at, why = context.get_time(), "simulation failed"
             error = " ".join(str(e).split())[:300]
             break
+        if t == chunk and scenario.duration > LONG_RUN_S:
+            _estimate(scenario.duration, (time.perf_counter() - wall_start) / t)
         if show:
             _progress(t, scenario.duration, time.perf_counter() - wall_start)
         if stop_on_fall:  # the new samples only
@@ -103,4 +106,13 @@ def _progress(t: float, duration: float, wall: float) -> None:
     done = int(width * t / duration)
     sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] {t:6.2f}/{duration:.2f} s "
                      f"sim, {wall:6.1f} s wall")
+    sys.stderr.flush()
+
+
+def _estimate(duration: float, wall_per_sim_s: float) -> None:
+    """One line on stderr: the run's wall time at the pace of its first chunk."""
+    wall = duration * wall_per_sim_s
+    when = f"{wall / 3600:.1f} h" if wall >= 3600 else f"{wall / 60:.0f} min"
+    sys.stderr.write(f"hyon: {duration:g} s simulated will take about {when} of wall time "
+                     f"({wall_per_sim_s:.2f} s per simulated second so far)\n")
     sys.stderr.flush()

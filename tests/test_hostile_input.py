@@ -176,3 +176,15 @@ def test_a_symlink_loop_as_model_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert "--scenario-text" in err and "robot.model" in err
+
+
+def test_a_run_longer_than_a_minute_starts_with_its_wall_time(capsys):
+    # pushed over at once, so the run stops after its first chunk
+    code = main(["run", STAND, "--quiet", "--scenario-text",
+                 "{duration: 61, pushes: [{body: pelvis, force: [4000, 0, 0], "
+                 "duration: 0.5}]}"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    first = captured.err.strip().splitlines()[0]
+    assert first.startswith("hyon: 61 s simulated will take about"), captured.err
+    assert "fell" in captured.out
