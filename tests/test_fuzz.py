@@ -1,7 +1,8 @@
 """Hostile input: the scenario and sweep loaders, fuzzed.
 
 Hypothesis writes YAML documents made of the real schema's keys mixed with
-junk keys, wrong types, NaN, infinities, huge numbers, truncated documents and
+junk keys, wrong types, NaN, infinities, huge numbers, null sections, keys given
+twice, sexagesimal and hex numbers, truncated documents and
 binary junk. Every case must end in a run (exit status 0) or in exactly one
 line ``hyon: error: ...`` with exit status 2: never an exception escaping
 ``hyon.cli.main``, and never a hang (each case has a time limit).
@@ -45,7 +46,8 @@ NAMES = ["pelvis", "l_foot", "r_foot", "torso", "head", "l_hand", "l_knee", "r_k
          "point", "hydroelastic", "pseudo_inverse", "feasible", "contact_points", "model",
          "x", "y", "roll", "legs", "arms", "", " ", "hand", "../models/none.urdf",
          "package://hyon_humanoid/hyon_humanoid.urdf", "stand.yaml", "nowhere.yaml",
-         "\u00e9\u00e8", "a" * 300, "1e3", ".nan", "true", "~"]
+         "\u00e9\u00e8", "a" * 300, "1e3", ".nan", "true", "~", "1:30", "0x10", "1_000",
+         "l_knee"]
 NUMBERS = [float("nan"), float("inf"), float("-inf"), 0.0, -0.0, -1.0, 1e308, -1e308,
            5e-324, 10 ** 400, -(10 ** 400), 2 ** 63, 2 ** 31, -1, 0, 1, 2, 3, 0.5, 0.001,
            0.01, 0.15, 100.0, 1e-3, 50.0]
@@ -79,8 +81,8 @@ def value_for(draw, schema, depth: int = 0):
         return {k: draw(value_for(args[1], depth + 1)) for k in keys} if depth < 4 else {}
     fields = fields_of(schema)
     if fields is not None:
-        if depth >= 4:
-            return {}
+        if depth >= 4 or draw(st.integers(0, 29)) == 0:  # a null section, now and then
+            return None if depth < 4 else {}
         return draw(mapping_for(schema, depth + 1))
     if schema is float:
         return draw(st.one_of(st.sampled_from(NUMBERS), st.floats(-1e3, 1e3)))
@@ -105,7 +107,7 @@ def mapping_for(draw, schema, depth: int = 0):
 
 def render(draw, data: dict) -> bytes:
     style = draw(st.sampled_from(["block", "block", "block", "flow", "flow", "truncated",
-                                  "binary", "junk"]))
+                                  "binary", "junk", "duplicate"]))
     if style == "junk":
         return draw(st.binary(max_size=64))
     try:
@@ -114,6 +116,10 @@ def render(draw, data: dict) -> bytes:
     except (yaml.YAMLError, RecursionError, ValueError):
         text = "{}"
     raw = text.encode("utf-8", "surrogatepass")
+    if style == "duplicate" and data:  # a top-level key given twice
+        key = draw(st.sampled_from(sorted(map(str, data))))
+        raw += yaml.safe_dump({key: draw(junk)}, allow_unicode=True).encode(
+            "utf-8", "surrogatepass")
     if style == "truncated":
         raw = raw[:draw(st.integers(0, len(raw)))]
     if style == "binary":
