@@ -18,8 +18,9 @@ import time
 
 import numpy as np
 
-from systems.allocation import AllocationKind, feasible_allocation, pseudo_inverse_allocation
-from systems.allocation_qp import reference_allocation
+from systems.allocation_closed_form import pseudo_inverse_allocation
+from systems.allocation_feasible import AllocationKind, feasible_allocation
+from systems.allocation_reference import reference_allocation
 
 MASS = 93.7
 G = 9.81

@@ -10,11 +10,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from systems.allocation import (
-    AllocationKind,
-    feasible_allocation,
-    pseudo_inverse_allocation,
-)
+from systems.allocation_closed_form import pseudo_inverse_allocation
+from systems.allocation_feasible import AllocationKind, feasible_allocation
 from systems.leaf_utils import ActiveSet, all_finite, declare_cached, declare_cached_output
 
 ALLOCATION_METHODS = ("pseudo_inverse", "feasible")

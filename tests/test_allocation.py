@@ -1,4 +1,5 @@
-"""Tests of the contact-force allocation (systems.allocation).
+"""Tests of the contact-force allocation (systems.allocation_closed_form,
+systems.allocation_feasible).
 
 The feasible allocation is checked for its constraints on random support
 sets and against the same lexicographic problem, (V) then (H), solved by a
@@ -13,13 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from systems.allocation import (
-    AllocationKind,
-    AllocationResult,
-    feasible_allocation,
-    pseudo_inverse_allocation,
-)
-from systems.allocation_qp import reference_allocation
+from systems.allocation_closed_form import pseudo_inverse_allocation
+from systems.allocation_feasible import AllocationKind, AllocationResult, feasible_allocation
+from systems.allocation_reference import reference_allocation
 
 MASS = 93.7
 G = 9.81

@@ -1,4 +1,5 @@
-"""The allocation problem of ``systems.allocation`` through a general solver.
+"""The feasible allocation's problem (``systems.allocation_feasible``) through a
+general solver.
 
 The same lexicographic problem, (V) then (H) per axis (docs/allocation.md),
 built with pydrake's MathematicalProgram and solved by Clarabel at tight
