@@ -13,6 +13,11 @@ weights and fixed points. Prints, per set, how many calls agree bit for bit
 and the largest difference (forces relative to ``|f_P|``, CoPs relative to
 the support's extent); exits with status 1 if any kind differs or any
 difference exceeds 1e-12. Invalid inputs must raise the same errors.
+
+With ``--time R`` it also times both versions per call, interleaved on the
+same problems (R passes, the order alternating), and prints the medians and
+their ratio: a before/after comparison that shares whatever load the
+machine has.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+import time
 import types
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -120,7 +126,7 @@ class Tally:
         self.max_force = 0.0
         self.max_cop = 0.0
         self.kind_mismatches = 0
-        self.worst: Problem | None = None
+        self.worst: Problem | None = None  # the first beyond TOLERANCE
 
     def add(self, old, new, problem: Problem) -> None:
         p, f_P = problem[0], problem[1]
@@ -132,18 +138,18 @@ class Tally:
         same = all(np.array_equal(a, b) and np.asarray(a).dtype == np.asarray(b).dtype
                    for a, b in zip(old_arrays, new_arrays, strict=True))
         self.identical += same
+        kind_differs = False
         if isinstance(old, tuple):
-            if int(old.kind) != int(new.kind):
-                self.kind_mismatches += 1
-                self.worst = problem
+            kind_differs = int(old.kind) != int(new.kind)
+            self.kind_mismatches += kind_differs
             force = max(np.abs(old.f_S - new.f_S).max(), np.abs(old.f_P - new.f_P).max(),
                         abs(old.min_closed_form_fz - new.min_closed_form_fz)) / force_scale
             cop = np.abs(old.r_P - new.r_P).max() / length
         else:
             force = np.abs(old - new).max() / force_scale
             cop = 0.0
-        if force > self.max_force or cop > self.max_cop:
-            self.worst = problem if max(force, cop) > TOLERANCE else self.worst
+        if self.worst is None and (kind_differs or max(force, cop) > TOLERANCE):
+            self.worst = problem
         self.max_force = max(self.max_force, force)
         self.max_cop = max(self.max_cop, cop)
 
@@ -167,6 +173,33 @@ def compare(problems: Iterator[Problem], old: types.ModuleType) -> dict[str, Tal
             old.feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed),
             feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed), problem)
     return tallies
+
+
+def paired_times(problems: list[Problem], old: types.ModuleType,
+                 repeats: int) -> dict[str, tuple[float, float]]:
+    """Median per-call microseconds (before, now) of both functions."""
+    pairs = {
+        "pseudo_inverse_allocation": (
+            lambda p, f, r, mu, w, fx: old.pseudo_inverse_allocation(p, f, r, w, fixed=fx),
+            lambda p, f, r, mu, w, fx: pseudo_inverse_allocation(p, f, r, w, fixed=fx)),
+        "feasible_allocation": (
+            lambda p, f, r, mu, w, fx: old.feasible_allocation(p, f, r, mu, w, fixed=fx),
+            lambda p, f, r, mu, w, fx: feasible_allocation(p, f, r, mu, w, fixed=fx)),
+    }
+    clock = time.perf_counter_ns
+    out = {}
+    for name, (before_fn, now_fn) in pairs.items():
+        before: list[int] = []
+        now: list[int] = []
+        for rep in range(repeats):
+            first, second = ((before_fn, before), (now_fn, now))[:: 1 if rep % 2 else -1]
+            for problem in problems:
+                for fn, store in (first, second):
+                    t0 = clock()
+                    fn(*problem)
+                    store.append(clock() - t0)
+        out[name] = (float(np.median(before)) * 1e-3, float(np.median(now)) * 1e-3)
+    return out
 
 
 def error_of(fn: Callable, *args, **kwargs) -> str:
@@ -206,21 +239,27 @@ def main() -> None:
     parser.add_argument("--mu", type=float, default=0.6, help="friction, recorded problems")
     parser.add_argument("-n", type=int, default=20000, help="random problems")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--time", type=int, default=0, metavar="R",
+                        help="also time both versions, R interleaved passes")
     args = parser.parse_args()
     old = load_module_at(args.against)
-    sets = {}
+    problem_sets = {}
     if args.problems:
-        sets[f"{args.problems}"] = compare(recorded_problems(args.problems, args.mu), old)
-    sets[f"{args.n} random problems (seed {args.seed})"] = compare(
-        random_problems(args.n, np.random.default_rng(args.seed)), old)
+        problem_sets[args.problems] = list(recorded_problems(args.problems, args.mu))
+    problem_sets[f"{args.n} random problems (seed {args.seed})"] = list(
+        random_problems(args.n, np.random.default_rng(args.seed)))
     ok = True
-    for name, tallies in sets.items():
+    for name, problems in problem_sets.items():
         print(name)
-        for fn, tally in tallies.items():
+        for fn, tally in compare(iter(problems), old).items():
             print("  " + tally.line(fn))
             ok &= tally.ok()
             if not tally.ok():
-                print(f"    first problem beyond {TOLERANCE:g}: {tally.worst}")
+                print(f"    a problem beyond {TOLERANCE:g}: {tally.worst}")
+        if args.time:
+            for fn, (before, now) in paired_times(problems, old, args.time).items():
+                print(f"  {fn:<40} median per call: {args.against[:10]} {before:.2f} us, "
+                      f"now {now:.2f} us, ratio {now / before:.3f}")
     errors = compare_errors(old)
     print(f"invalid inputs: {'same errors' if not errors else '; '.join(errors)}")
     ok &= not errors
