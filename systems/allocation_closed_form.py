@@ -37,10 +37,6 @@ _ABS_SPREAD = 1e-12
 # _LEN_TOL times the support's largest spread (plus rounding level).
 _LEN_TOL = 1e-9
 
-# Per-point forces as three lists: f_x, f_y, f_z.
-Forces = tuple[list[float], list[float], list[float]]
-
-
 # ---------------------------------------------------------------------------
 # Input checks
 # ---------------------------------------------------------------------------
@@ -194,6 +190,10 @@ class SupportGeometry(NamedTuple):
     length_tol: float  # length tolerance for CoP producibility
 
 
+# The closed form's per-point f_x, f_y, f_z and the geometry it was computed on.
+ClosedForm = tuple[list[float], list[float], list[float], SupportGeometry]
+
+
 def closed_form(
     xs: list[float],
     ys: list[float],
@@ -205,7 +205,7 @@ def closed_form(
     moment_y: float,
     centre_x: float | None,
     centre_y: float | None,
-) -> tuple[list[float], list[float], list[float], SupportGeometry]:
+) -> ClosedForm:
     """Eqs 22-24: weighted minimum-norm forces with ``sum f = (f_x, f_y,
     f_z)``, vertical moment ``sum_j (x_j, y_j) f_zj = (moment_x, moment_y)``
     and horizontal centre rows ``sum_j x_j f_xj = centre_x f_x``,
@@ -298,8 +298,7 @@ def closed_form(
     return f_xs, f_ys, f_zs, geometry
 
 
-def closed_form_of_request(
-        request: FreeRequest) -> tuple[list[float], list[float], list[float], SupportGeometry]:
+def closed_form_of_request(request: FreeRequest) -> ClosedForm:
     """:func:`closed_form` over the free points of a request."""
     centred = request.centre_rows_at_cop
     return closed_form(request.xs, request.ys, request.inv_weights, request.f_x, request.f_y,

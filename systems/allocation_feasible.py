@@ -166,8 +166,8 @@ def _horizontal_axis(coords: list[float], loads: list[float], inv_weights: list[
     total_load = sum(loads)
     capacity = mu * total_load
     if abs(F) >= capacity * (1.0 - 1e-12):
-        m = math.copysign(mu, F)
-        return [m * nj for nj in loads]
+        signed_mu = math.copysign(mu, F)
+        return [signed_mu * nj for nj in loads]
     if v is None:
         s1 = float(len(coords))
         mean = sum(coords) / s1
@@ -189,11 +189,11 @@ def _horizontal_axis(coords: list[float], loads: list[float], inv_weights: list[
         slope = 0.0
     # Equality-constrained minimum first (eq 23 or 24 on the loaded points);
     # usually inside the pyramids.
-    b = F / s1
+    mean_force = F / s1
     if v is None:
-        f = [b + slope * dj for dj in rel]
+        f = [mean_force + slope * dj for dj in rel]
     else:
-        f = [vj * (b + slope * dj) for vj, dj in zip(v, rel, strict=False)]
+        f = [vj * (mean_force + slope * dj) for vj, dj in zip(v, rel, strict=False)]
     tol = FORCE_TOL * (abs(F) + capacity)
     for fj, hj in zip(f, limits, strict=False):
         if fj > hj + tol or -fj > hj + tol:

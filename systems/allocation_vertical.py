@@ -37,39 +37,39 @@ def _share_at_one_location(points: list[int], inv_weights: list[float] | None, N
             loads[j] = N * inv_weights[j] / s
 
 
-def _load_segment(points: list[int], ss: list[float], inv_weights: list[float] | None,
+def _load_segment(points: list[int], along: list[float], inv_weights: list[float] | None,
                   N: float, cop_s: float, length_tol: float, loads: list[float]) -> None:
-    """Load N on ``points`` of a line, coordinates ``ss`` along it, with the
+    """Load N on ``points`` of a line, coordinates ``along`` it, with the
     CoP at ``cop_s`` within their extent; writes the loads into ``loads``."""
-    smin = min(ss)
-    smax = max(ss)
+    smin = min(along)
+    smax = max(along)
     if cop_s <= smin + length_tol:
-        _share_at_one_location([j for j, s in zip(points, ss, strict=False)
+        _share_at_one_location([j for j, s in zip(points, along, strict=False)
                                 if s <= smin + length_tol], inv_weights, N, loads)
         return
     if cop_s >= smax - length_tol:
-        _share_at_one_location([j for j, s in zip(points, ss, strict=False)
+        _share_at_one_location([j for j, s in zip(points, along, strict=False)
                                 if s >= smax - length_tol], inv_weights, N, loads)
         return
-    m = len(ss)
+    m = len(along)
     if m == 2:
         # Two points: the CoP alone fixes the split.
-        lam = (cop_s - ss[0]) / (ss[1] - ss[0])
+        lam = (cop_s - along[0]) / (along[1] - along[0])
         first, second = points
         loads[first] = (1.0 - lam) * N
         loads[second] = lam * N
         return
     v = None if inv_weights is None else [inv_weights[j] for j in points]
-    sbar = sum(ss) / m if v is None else sum(map(mul, v, ss)) / sum(v)
+    sbar = sum(along) / m if v is None else sum(map(mul, v, along)) / sum(v)
     try:
-        x = solve_box_qp([s - sbar for s in ss], None, v, (N, (cop_s - sbar) * N, 0.0),
+        x = solve_box_qp([s - sbar for s in along], None, v, (N, (cop_s - sbar) * N, 0.0),
                          [0.0] * m, [_INF] * m, FORCE_TOL * N)
     except InfeasibleError:
         # Not reached in exact arithmetic (cop_s is strictly inside); keep a
         # feasible answer: split N between the two extreme points.
         lam = (cop_s - smin) / (smax - smin)
-        loads[points[ss.index(smin)]] += (1.0 - lam) * N
-        loads[points[ss.index(smax)]] += lam * N
+        loads[points[along.index(smin)]] += (1.0 - lam) * N
+        loads[points[along.index(smax)]] += lam * N
         return
     for j, xj in zip(points, x, strict=False):
         loads[j] = xj
@@ -108,14 +108,14 @@ def _load_at_boundary(xs: list[float], ys: list[float], inv_weights: list[float]
     tx = ex / length
     ty = ey / length
     on_edge = []
-    ss = []
+    along = []
     for j in range(len(xs)):
         px = xs[j] - ax
         py = ys[j] - ay
         if abs(tx * py - ty * px) <= length_tol:
             on_edge.append(j)
-            ss.append(tx * px + ty * py)
-    _load_segment(on_edge, ss, inv_weights, N, tau * length, length_tol, loads)
+            along.append(tx * px + ty * py)
+    _load_segment(on_edge, along, inv_weights, N, tau * length, length_tol, loads)
 
 
 def _hull_and_inside_distance(geometry: SupportGeometry, ex: float,
@@ -219,12 +219,12 @@ def solve_vertical(geometry: SupportGeometry, inv_weights: list[float] | None, N
         return loads, math.hypot(ex, ey) > tol
     if geometry.rank == 1:
         ux, uy = geometry.axis_x, geometry.axis_y
-        ss = [ux * dx + uy * dy for dx, dy in zip(dxs, dys, strict=False)]
+        along = [ux * dx + uy * dy for dx, dy in zip(dxs, dys, strict=False)]
         cop_s = ux * ex + uy * ey
-        smin = min(ss)
-        smax = max(ss)
+        smin = min(along)
+        smax = max(along)
         clamped = abs(uy * ex - ux * ey) > tol or cop_s < smin - tol or cop_s > smax + tol
-        _load_segment(list(range(k)), ss, inv_weights, N, min(max(cop_s, smin), smax), tol,
+        _load_segment(list(range(k)), along, inv_weights, N, min(max(cop_s, smin), smax), tol,
                       loads)
         return loads, clamped
     # Every point satisfies v_j (1/s1 + d_j^T M^-1 d_j) <= 1 (its leverage), so
@@ -259,8 +259,8 @@ def project_cop_onto_hull(geometry: SupportGeometry, cop_x: float,
     dxs, dys = geometry.rel_xs, geometry.rel_ys
     if geometry.rank == 1:
         ux, uy = geometry.axis_x, geometry.axis_y
-        ss = [ux * dx + uy * dy for dx, dy in zip(dxs, dys, strict=False)]
-        s = min(max(ux * ex + uy * ey, min(ss)), max(ss))
+        along = [ux * dx + uy * dy for dx, dy in zip(dxs, dys, strict=False)]
+        s = min(max(ux * ex + uy * ey, min(along)), max(along))
         return geometry.centroid_x + ux * s, geometry.centroid_y + uy * s
     hull, dmin = _hull_and_inside_distance(geometry, ex, ey)
     if dmin >= 0.0:
