@@ -216,6 +216,8 @@ def closed_form(
     met in the least-squares sense (minimum-norm least squares). Returns the
     per-point f_x, f_y, f_z and the support geometry."""
     v = inv_weights
+    # The weighted centroid c and M = sum_j v_j d_j d_j^T: about c, A W^-1 A^T
+    # is diag(M, s1) for (22), diag(M_xx, s1) for (23), diag(M_yy, s1) for (24).
     if v is None:
         s1 = float(len(xs))
         cx = sum(xs) / s1
