@@ -3,20 +3,33 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.metadata
 import sys
 from pathlib import Path
 
+from hyon import __version__
 from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
 from hyon.logs import check_log_path, write_log
-from hyon.report import write_json
+from hyon.outputs import (
+    GRAPHVIZ_FORMATS,
+    HTML_FORMATS,
+    REPORT_FORMATS,
+    OutputError,
+    check_distinct,
+    check_output,
+    plot_formats,
+    scenario_inputs,
+    write_output,
+)
+from hyon.report import outcome_line, write_json
 
 
 def _summary(report: dict) -> str:
     lines = [
-        f"fell: {report['fell']}" + (f" at {report['fall_time_s']:.3f} s ({report['fall_reason']})"
-                                     if report["fell"] else ""),
+        outcome_line(report),
         f"simulated {report['sim_time_s']:.2f} s in {report['wall_time_s']:.1f} s wall",
     ]
     if "max_com_horizontal_error_m" in report:
@@ -29,50 +42,99 @@ def _summary(report: dict) -> str:
     return "\n".join(lines)
 
 
+def check_run_outputs(args: argparse.Namespace, inputs: list[Path]) -> dict:
+    """``hyon run``'s outputs by option, each checked (hyon.outputs) before
+    anything is built; None where nothing is to be written."""
+    outs = {
+        "report": check_output(args.report, "--report", REPORT_FORMATS, inputs, stdout=True),
+        "graphviz": check_output(args.graphviz, "--graphviz", GRAPHVIZ_FORMATS, inputs,
+                                 stdout=True),
+        "log": [check_log_path(target, inputs) for target in args.log or []],
+        "plot": check_output(args.plot, "--plot", plot_formats() if args.plot else (), inputs),
+        "html": check_output(args.html, "--html", HTML_FORMATS, inputs),
+    }
+    check_distinct([outs["report"], outs["graphviz"], *outs["log"], outs["plot"],
+                    outs["html"]])
+    return outs
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from hyon.run import run
 
     scenario = load_scenario(args.scenario, args.scenario_text)
     path = Path(args.scenario)
-    for option in ("report", "graphviz", "plot"):
-        target = getattr(args, option)
-        if target and not Path(target).resolve().parent.is_dir():
-            raise ScenarioError(f"--{option} {target}: the folder does not exist")
-    for target in args.log or []:
-        check_log_path(target)
+    outs = check_run_outputs(args, scenario_inputs(path, scenario))
+    if outs["html"] is None:
+        args.html = None  # --html '': no replay
+    # with an output on standard output, the messages for people go to stderr
+    say = sys.stderr if any(o is not None and o.stdout for o in
+                            [outs["report"], outs["graphviz"]]) else sys.stdout
     viewer = viewer_for(args)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
-    if args.graphviz:
-        Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=1))
-    if args.report:
-        write_json(args.report, result.report)
-    for target in args.log or []:
-        write_log(target, result.log)
-    if args.plot:
-        from hyon.plots import write_plot
-
-        write_plot(args.plot, result.log, title=path.name)
-    print(_summary(result.report))
+    writes = [
+        (outs["graphviz"], lambda o: write_output(
+            o.path, result.station.diagram.GetGraphvizString(max_depth=1), o.option)),
+        (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
+        *[(o, lambda o: write_log(o.path, result.log, o.option)) for o in outs["log"]],
+        (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
+    ]
+    failed = []
+    for out, write in writes:
+        if out is None:
+            continue
+        try:
+            write(out)
+        except OutputError as e:  # keep going: the other outputs are still written
+            failed.append(str(e))
+            continue
+        if not out.stdout:
+            print(f"wrote {out.path}", file=say, flush=True)
+    print(_summary(result.report), file=say, flush=True)
     if viewer is not None:
-        finish_viewer(viewer, args)
+        try:
+            with contextlib.redirect_stdout(say):
+                finish_viewer(viewer, args)
+        except OSError as e:
+            failed.append(f"--html {args.html}: cannot write: {e.strerror or e}")
+    if failed:
+        raise OutputError("; ".join(failed))
     return 0
+
+
+def write_figure(out, log, name: str, duration: float) -> None:
+    from hyon.plots import run_title, write_plot
+
+    write_plot(out.path, log, title=run_title(name, duration, log.pushes), option=out.option)
+
+
+def version() -> str:
+    """The installed distribution's version, else the package's own."""
+    try:
+        return importlib.metadata.version("hyon")
+    except importlib.metadata.PackageNotFoundError:
+        return __version__
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hyon", description="Balance a simulated humanoid with passivity-based "
         "optimal contact force control.")
+    parser.add_argument("--version", action="version", version=f"hyon {version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate a scenario file")
     run.add_argument("scenario", help="scenario YAML file, e.g. scenarios/stand.yaml")
     run.add_argument("--scenario-text", default="{}",
                      help="YAML layered over the scenario file, e.g. '{duration: 2}'")
-    run.add_argument("--report", metavar="FILE.json", help="write the run report as JSON")
-    run.add_argument("--graphviz", metavar="FILE.dot", help="write the systems diagram")
+    run.add_argument("--report", metavar="FILE.json",
+                     help="write the run report as JSON ('-': standard output)")
+    run.add_argument("--graphviz", metavar="FILE.dot",
+                     help="write the systems diagram ('-': standard output)")
     run.add_argument("--log", metavar="FILE.npz", action="append",
                      help="write every logged signal (.npz or .csv; may be repeated)")
-    run.add_argument("--plot", metavar="FILE.png", help="write the Fig. 6 style figure")
+    run.add_argument("--plot", metavar="FILE.png",
+                     help="write the Fig. 6 style figure (.png, .svg, .pdf, ...: any format "
+                     "matplotlib writes)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)

@@ -13,10 +13,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from hyon.errors import ScenarioError, choices
+from hyon import outputs
+from hyon.errors import ScenarioError
 from hyon.loading import load_scenario
 
-FORMATS = ("svg", "png", "pdf", "dot")
+FORMATS = outputs.DIAGRAM_FORMATS
 
 
 def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: int = 1,
@@ -38,39 +39,36 @@ def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: 
     return station.diagram.GetGraphvizString(max_depth=depth)
 
 
-def check_output(output: str | Path) -> str:
-    """The format that ``output``'s suffix names; raises ScenarioError."""
-    output = Path(output)
-    fmt = output.suffix.lower().lstrip(".")
-    if fmt not in FORMATS:
-        raise ScenarioError(f"-o {output}: unknown format {fmt!r}; valid choices: "
-                            f"{choices(FORMATS)}")
-    if not output.resolve().parent.is_dir():
-        raise ScenarioError(f"-o {output}: the folder does not exist")
-    return fmt
+def check_output(output: str | Path, inputs=(), option: str = "-o") -> str:
+    """The format that ``output``'s suffix names, once the path is checked
+    (hyon.outputs: folder, kind of file, not an input); raises ScenarioError."""
+    return outputs.check_output(output, option, FORMATS, inputs, allow_empty=False).format
 
 
-def render(source: str, output: str | Path) -> None:
-    """Writes ``source`` to ``output`` in the format its suffix names."""
+def render(source: str, output: str | Path, option: str = "-o") -> None:
+    """Writes ``source`` to ``output`` (atomically) in the format its suffix names."""
     output = Path(output)
-    fmt = check_output(output)
+    fmt = check_output(output, option=option)
     if fmt == "dot":
-        output.write_text(source)
+        outputs.write_output(output, source, option)
         return
     dot = shutil.which("dot")
     if dot is None:
-        raise ScenarioError(f"-o {output}: Graphviz's dot is not installed (apt-get install "
-                            "graphviz); -o FILE.dot writes the diagram's source instead")
-    done = subprocess.run([dot, f"-T{fmt}", "-o", str(output)], input=source, text=True,
-                          capture_output=True, check=False)
+        raise ScenarioError(f"{option} {output}: Graphviz's dot is not installed (apt-get "
+                            "install graphviz); -o FILE.dot writes the diagram's source instead")
+    done = subprocess.run([dot, f"-T{fmt}"], input=source.encode(), capture_output=True,
+                          check=False)
     if done.returncode != 0:
-        raise ScenarioError(f"-o {output}: dot failed: {' '.join(done.stderr.split())[:300]}")
+        message = " ".join(done.stderr.decode(errors="replace").split())[:300]
+        raise ScenarioError(f"{option} {output}: dot failed: {message}")
+    outputs.write_output(output, done.stdout, option)
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
     if args.depth < 1:
         raise ScenarioError(f"--depth {args.depth}: must be at least 1")
-    check_output(args.output)
+    scenario = load_scenario(args.scenario, args.scenario_text)
+    check_output(args.output, outputs.scenario_inputs(args.scenario, scenario))
     render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat),
            args.output)
     print(f"wrote {args.output}")

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hyon.errors import ScenarioError
 from hyon.monitor import Measurements
+from hyon.outputs import LOG_FORMATS, Output, check_output, write_output
 from hyon.scenario import Scenario
 
-LOG_SUFFIXES = (".npz", ".csv")
+LOG_SUFFIXES = tuple(f".{f}" for f in LOG_FORMATS)
 
 
 @dataclass
@@ -128,31 +128,29 @@ def collect_log(station, context, scenario: Scenario,
     return RunLog(t, cols, meta)
 
 
-def check_log_path(path: str) -> None:
-    """Raises ScenarioError unless ``path`` ends in .npz or .csv in an existing folder."""
-    p = Path(path)
-    if p.suffix.lower() not in LOG_SUFFIXES:
-        raise ScenarioError(f"--log {path}: unknown file type {p.suffix!r}; "
-                            f"valid choices: {', '.join(LOG_SUFFIXES)}")
-    if not p.resolve().parent.is_dir():
-        raise ScenarioError(f"--log {path}: the folder does not exist")
+def check_log_path(path: str, inputs=(), option: str = "--log") -> Output | None:
+    """The checked log output (hyon.outputs): ``.npz`` or ``.csv`` in a folder
+    that takes new files, not a device, FIFO or input; raises ScenarioError."""
+    return check_output(path, option, LOG_FORMATS, inputs)
 
 
-def write_log(path: str | Path, log: RunLog) -> None:
+def write_log(path: str | Path, log: RunLog, option: str = "--log") -> None:
     """Writes ``.npz`` (arrays by column name, plus ``t`` and ``meta`` as
-    JSON) or ``.csv`` (a header row, then one row per sample)."""
+    JSON) or ``.csv`` (a header row, then one row per sample), atomically."""
     path = Path(path)
     if path.suffix.lower() == ".npz":
-        with path.open("wb") as f:
+        def write(f):
             np.savez_compressed(f, t=log.t, meta=np.array(json.dumps(log.meta)),
                                 **log.columns)
     elif path.suffix.lower() == ".csv":
-        names = ["t", *log.columns]
-        table = np.column_stack([log.t, *log.columns.values()])
-        np.savetxt(path, table, delimiter=",", header=",".join(names), comments="",
-                   fmt="%.9g")
+        def write(f):
+            names = ["t", *log.columns]
+            table = np.column_stack([log.t, *log.columns.values()])
+            np.savetxt(f, table, delimiter=",", header=",".join(names), comments="",
+                       fmt="%.9g")
     else:
         raise ValueError(f"unknown log file type {path.suffix!r}; valid: {LOG_SUFFIXES}")
+    write_output(path, write, option)
 
 
 def read_log(path: str | Path) -> RunLog:

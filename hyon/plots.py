@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hyon.logs import RunLog  # noqa: E402
+from hyon.outputs import write_output  # noqa: E402
 
 PANEL_TITLES = ("CoP and CoM", "base and torso", "joints", "vertical ground reaction")
 
@@ -103,7 +104,21 @@ def fig6(log: RunLog, title: str = ""):
     return fig
 
 
-def write_plot(path: str | Path, log: RunLog, title: str = "") -> None:
+def run_title(name: str, duration: float, pushes: list[dict]) -> str:
+    """What was run: the scenario, its duration and its pushes (as in the
+    log's ``meta``)."""
+    def push(p: dict) -> str:
+        return (f"{p['body']} {np.linalg.norm(p['force']):.0f} N at {p['start']:g} s "
+                f"for {p['duration']:g} s")
+    pushes_text = "; ".join(push(p) for p in pushes) if pushes else "no push"
+    return f"{name}: {duration:g} s, {pushes_text}"
+
+
+def write_plot(path: str | Path, log: RunLog, title: str = "", option: str = "--plot") -> None:
+    """Writes the figure atomically in the format ``path``'s suffix names."""
     fig = fig6(log, title)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fmt = Path(path).suffix.lower().lstrip(".")
+    try:
+        write_output(path, lambda f: fig.savefig(f, format=fmt, dpi=110), option)
+    finally:
+        plt.close(fig)

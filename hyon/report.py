@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from hyon.monitor import MonitorLayout
+from hyon.outputs import write_output
 
 
 def fall_time(t: np.ndarray, data: np.ndarray, layout: MonitorLayout,
@@ -83,16 +83,30 @@ def allocation_report(status: np.ndarray) -> dict:
     }
 
 
-def write_json(path: str | Path, report: dict, indent: int = 2) -> None:
-    """Writes atomically: an existing file is replaced only by a complete one."""
-    write_atomically(Path(path), json.dumps(finite_or_none(report), indent=indent) + "\n")
+FALL_REASONS = {"CoM height": "CoM too low", "base tilt": "base tilted too far"}
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Replaces ``path`` only once the new text is completely written."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+def outcome_line(report: dict) -> str:
+    """The run's outcome for people: ``stood: 10.00 s, no fall`` or
+    ``fell at 0.713 s (CoM too low)``."""
+    if not report["fell"]:
+        return f"stood: {report['sim_time_s']:.2f} s, no fall"
+    why = FALL_REASONS.get(report["fall_reason"], report["fall_reason"])
+    if report.get("error"):
+        why += f": {report['error']}"
+    return f"fell at {report['fall_time_s']:.3f} s ({why})"
+
+
+def write_json(path: str | Path, report: dict, indent: int = 2, option: str = "") -> None:
+    """Writes atomically: an existing file is replaced only by a complete one
+    (``-``: standard output; hyon.outputs)."""
+    write_atomically(path, json.dumps(finite_or_none(report), indent=indent) + "\n", option)
+
+
+def write_atomically(path: str | Path, text: str, option: str = "") -> None:
+    """Replaces ``path`` (through a symbolic link) only once the new text is
+    completely written; raises OutputError naming ``option``."""
+    write_output(path, text, option)
 
 
 def finite_or_none(x):

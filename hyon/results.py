@@ -16,6 +16,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.outputs import (
+    REPORT_FORMATS,
+    OutputError,
+    check_output,
+    check_output_folder,
+    write_output,
+)
+from hyon.report import outcome_line
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 GRAVITY = 9.81
@@ -74,6 +82,10 @@ def _mm(x) -> str:
     return "-" if x is None else f"{1e3 * x:.1f}"
 
 
+def _fell(report: dict) -> str:
+    return f"at {report['fall_time_s']:.2f} s" if report["fell"] else "no"
+
+
 def summary_row(experiment: Experiment, report: dict) -> str:
     weight = report["mass_kg"] * GRAVITY
     feet = report.get("foot_force_z", {})
@@ -93,7 +105,7 @@ def summary_row(experiment: Experiment, report: dict) -> str:
         + f", moved {_mm(c['final_horizontal_displacement_m'])}"
         for foot, c in report.get("contact_bodies", {}).items())
     return (f"| {experiment.name} | {experiment.paper} | "
-            f"{report.get('allocation_method', '-')} | {report['fell']} | "
+            f"{report.get('allocation_method', '-')} | {_fell(report)} | "
             f"{_mm(report.get('cop_tracking_rms_error_m'))} | {fz} | "
             f"{'-' if closed is None else format(closed, '.0f')} | "
             f"{100 * pulls.get('pull_sample_fraction', 0.0):.1f} % / "
@@ -119,7 +131,7 @@ def write_summary(out: Path, reports: dict[str, dict]) -> None:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [summary_row(e, reports[e.name]) for e in EXPERIMENTS if e.name in reports]
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    write_output(out / "summary.md", "\n".join(lines) + "\n", "--out")
 
 
 def cmd_results(args: argparse.Namespace) -> int:
@@ -128,27 +140,40 @@ def cmd_results(args: argparse.Namespace) -> int:
         if name not in names:
             raise ScenarioError(f"--only {name}: unknown experiment; valid choices: "
                                 f"{', '.join(names)}")
-    out = Path(args.out)
-    if not out.is_dir():
-        raise ScenarioError(f"--out {out}: the folder does not exist")
+    out = check_output_folder(args.out, "--out", create=False)
     chosen = [e for e in EXPERIMENTS if not args.only or e.name in args.only]
+    for e in chosen:
+        check_output(out / f"{e.name}.png", "--out", ("png",))
+        check_output(out / f"{e.name}.json", "--out", REPORT_FORMATS)
+    check_output(out / "summary.md", "--out", ("md",))
     start = time.perf_counter()
     jobs = max(1, min(args.jobs, len(chosen)))
+    failed = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {e.name: pool.submit(run_experiment, e, out) for e in chosen}
         reports = {}
         for name, future in futures.items():
-            reports[name] = future.result()
-            print(f"{name}: fell {reports[name]['fell']}, "
+            try:
+                reports[name] = future.result()
+            except OutputError as e:  # the other experiments' files are still written
+                failed.append(str(e))
+                print(f"{name}: {e}", flush=True)
+                continue
+            print(f"{name}: {outcome_line(reports[name])}, "
                   f"{reports[name]['wall_time_s']:.0f} s wall", flush=True)
     previous = {}
     for e in EXPERIMENTS:  # keep the other experiments' rows from earlier runs
         file = out / f"{e.name}.json"
         if e.name not in reports and file.is_file():
             previous[e.name] = json.loads(file.read_text())
-    write_summary(out, {**previous, **reports})
-    print(f"wrote {len(chosen)} figures and {out / 'summary.md'} in "
+    try:
+        write_summary(out, {**previous, **reports})
+    except OutputError as e:
+        failed.append(str(e))
+    print(f"wrote {len(reports)} figures and {out / 'summary.md'} in "
           f"{time.perf_counter() - start:.0f} s")
+    if failed:
+        raise OutputError("; ".join(failed))
     return 0
 
 

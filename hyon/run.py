@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +13,7 @@ from hyon.experiments import experiment_report
 from hyon.live import Viewer
 from hyon.logs import RunLog, collect_log
 from hyon.monitor import Measurements
+from hyon.progress import Progress
 from hyon.report import allocation_report, balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
 from hyon.station import FAULT_STAGES, Station, make_station
@@ -47,7 +47,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     layout = measurements.layout
     r = scenario.report
 
-    show = progress and scenario.duration > PROGRESS_AFTER_S
+    bar = Progress(scenario.duration, show=progress and scenario.duration > PROGRESS_AFTER_S)
     chunk = max(0.25, scenario.duration / 40.0)
     wall_start = time.perf_counter()
     fell_at, why, error = None, "", ""
@@ -60,8 +60,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             fell_at, why = context.get_time(), "simulation failed"
             error = " ".join(str(e).split())[:300]
             break
-        if show:
-            _progress(t, scenario.duration, time.perf_counter() - wall_start)
+        bar.update(t, f"{t:6.2f}/{scenario.duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
         if stop_on_fall:  # the new samples only
             new = measurements.update(context)
             fell_at, why = fall_time(measurements.t, measurements.monitor, layout,
@@ -69,8 +68,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             if fell_at is not None:
                 break
     wall = time.perf_counter() - wall_start
-    if show:
-        sys.stderr.write("\n")
+    bar.close()
     measurements.update(context)
     times, data = measurements.t, measurements.monitor
     if fell_at is None:
@@ -97,10 +95,3 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     report.update(experiment_report(run_log))
     return RunResult(station, report, run_log)
 
-
-def _progress(t: float, duration: float, wall: float) -> None:
-    width = 30
-    done = int(width * t / duration)
-    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] {t:6.2f}/{duration:.2f} s "
-                     f"sim, {wall:6.1f} s wall")
-    sys.stderr.flush()

@@ -96,7 +96,7 @@ def test_run_writes_report_and_graphviz(tmp_path, capsys):
     for stage in ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping",
                   "torque_servo", "pushes"):
         assert stage in text
-    assert "fell: False" in out
+    assert "stood: 0.20 s, no fall" in out and f"wrote {report}" in out
 
 
 def test_subprocess_bad_input_has_no_traceback(tmp_path):
