@@ -1,0 +1,314 @@
+"""Output paths: checked before the run, written atomically, nothing at the
+path destroyed; and the terminal's progress lines, --version, the summary."""
+
+from __future__ import annotations
+
+import errno
+import importlib.metadata
+import io
+import json
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+import hyon.outputs
+import hyon.progress
+import hyon.run
+from hyon.cli import main
+from hyon.errors import ScenarioError
+from hyon.loading import load_scenario
+from hyon.outputs import check_output, scenario_inputs, write_output
+from hyon.progress import Progress
+from hyon.report import outcome_line
+from tests.conftest import SCENARIOS
+
+STAND = str(SCENARIOS / "stand.yaml")
+SHORT = "{duration: 0.05}"
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fails the test if anything is built or simulated."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("the run started although an output was refused")
+    monkeypatch.setattr(hyon.run, "run", refuse)
+    monkeypatch.setattr("hyon.station.make_station", refuse)
+    monkeypatch.setattr("hyon.cli.viewer_for", refuse)
+
+
+def assert_one_line_error(code, err, *words):
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hyon: error: "), err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_a_device_node_is_refused_and_unchanged(capsys, no_simulation):
+    before = os.stat("/dev/null")
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                           "--report", "/dev/null")
+    assert_one_line_error(code, err, "--report /dev/null", "device")
+    after = os.stat("/dev/null")
+    assert stat.S_ISCHR(after.st_mode) and after.st_rdev == before.st_rdev
+
+
+def test_a_fifo_is_refused_and_unchanged(tmp_path, capsys, no_simulation):
+    fifo = tmp_path / "r.json"
+    os.mkfifo(fifo)
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                           "--report", str(fifo))
+    assert_one_line_error(code, err, "FIFO")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
+
+
+def test_a_symlink_stays_a_link_and_its_target_holds_the_report(tmp_path, capsys):
+    target = tmp_path / "kept" / "report.json"
+    target.parent.mkdir()
+    target.write_text("old\n")
+    link = tmp_path / "r.json"
+    link.symlink_to(target)
+    code, out, _ = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                           "--report", str(link))
+    assert code == 0 and f"wrote {link}" in out
+    assert link.is_symlink() and Path(os.readlink(link)) == target
+    assert json.loads(target.read_text())["sim_time_s"] == pytest.approx(0.05)
+    leftovers = [p.name for p in target.parent.iterdir()] + [p.name for p in tmp_path.iterdir()]
+    assert not [n for n in leftovers if n.endswith(".tmp")]
+
+
+def test_a_symlink_to_a_fifo_is_refused(tmp_path, capsys, no_simulation):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    link = tmp_path / "r.json"
+    link.symlink_to(fifo)
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                           "--report", str(link))
+    assert_one_line_error(code, err, "FIFO")
+    assert link.is_symlink() and stat.S_ISFIFO(os.stat(link).st_mode)
+
+
+def unwritable_log_paths(tmp_path) -> list[tuple[str, str]]:
+    """Log paths no user can write, root included: (path, words of the error)."""
+    (tmp_path / "file").write_text("a regular file\n")
+    cases = [(str(tmp_path / "no" / "such" / "log.npz"), "does not exist"),
+             (str(tmp_path / "file" / "log.npz"), "is not a folder")]
+    if Path("/sys").is_dir():  # sysfs takes no new files, whoever asks
+        cases.append(("/sys/log.npz", "cannot write in /sys"))
+    return cases
+
+
+def test_an_unwritable_log_is_refused_before_the_run(tmp_path, capsys, no_simulation):
+    for path, words in unwritable_log_paths(tmp_path):
+        code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                               "--report", str(tmp_path / "r.json"), "--log", path)
+        assert_one_line_error(code, err, f"--log {path}", words)
+        assert not (tmp_path / "r.json").exists()
+
+
+def test_every_input_of_the_run_is_refused_as_an_output(tmp_path, capsys, no_simulation):
+    base = tmp_path / "base.yaml"
+    base.write_text(f"base_scenario: {STAND}\nduration: 0.05\n")
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: base.yaml\n")
+    model = load_scenario(top).robot.model
+    link = tmp_path / "link.json"
+    link.symlink_to(top)
+    texts = {p: p.read_bytes() for p in (base, top, Path(model), Path(STAND))}
+    for option, path in (("--report", top), ("--report", base), ("--log", STAND),
+                         ("--graphviz", model), ("--report", link)):
+        code, _, err = run_cli(capsys, "run", str(top), "--quiet", option, str(path))
+        assert_one_line_error(code, err, f"{option} {path}", "is an input of this run")
+    assert {p: p.read_bytes() for p in texts} == texts
+    assert link.is_symlink()
+
+
+def test_the_scenario_file_as_report_is_refused_and_unchanged(tmp_path, capsys,
+                                                               no_simulation):
+    scenario = tmp_path / "s.json"  # JSON is YAML: a scenario file may be named so
+    scenario.write_text(json.dumps({"base_scenario": STAND, "duration": 0.05}))
+    before = scenario.read_text()
+    code, _, err = run_cli(capsys, "run", str(scenario), "--quiet", "--report", str(scenario))
+    assert_one_line_error(code, err, "is an input of this run")
+    assert scenario.read_text() == before
+
+
+@pytest.mark.parametrize("option,path,words", [
+    ("--plot", "p.xyz", ["--plot", "p.xyz", ".png", ".svg"]),
+    ("--plot", "p.txt", [".txt", ".pdf"]),
+    ("--log", "l.json", [".npz", ".csv"]),
+    ("--graphviz", "d.svg", [".dot"]),
+    ("--report", "r", ["no suffix", ".json"]),
+    ("--html", "h.png", [".html"]),
+    ("--log", "-", ["standard output"]),
+])
+def test_a_format_the_writer_cannot_produce_is_refused(tmp_path, capsys, no_simulation,
+                                                        option, path, words):
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT, option,
+                           path if path == "-" else str(tmp_path / path))
+    assert_one_line_error(code, err, *words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_and_a_repeated_output_are_refused(tmp_path, capsys, no_simulation):
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--report", str(tmp_path))
+    assert_one_line_error(code, err, "is a folder")
+    log = str(tmp_path / "l.npz")
+    code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--log", log, "--log", log)
+    assert_one_line_error(code, err, "each output needs its own file")
+
+
+def test_dash_writes_the_report_to_stdout(capsys):
+    code, out, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                             "--report", "-")
+    assert code == 0
+    report = json.loads(out)  # nothing else on stdout: the summary went to stderr
+    assert report["fell"] is False and report["sim_time_s"] == pytest.approx(0.05)
+    assert "stood: 0.05 s, no fall" in err
+
+
+def test_an_empty_report_path_writes_nothing_and_says_nothing(tmp_path, capsys,
+                                                              monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                             "--report", "")
+    assert code == 0 and err == "" and "wrote" not in out
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_write_keeps_the_other_outputs(tmp_path, capsys, monkeypatch):
+    report, log, plot = tmp_path / "r.json", tmp_path / "l.npz", tmp_path / "p.png"
+    report.write_text('{"kept": true}\n')
+    replace = os.replace
+
+    def full_disk(src, dst):
+        if Path(dst).name == "r.json":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        replace(src, dst)
+    monkeypatch.setattr(hyon.outputs.os, "replace", full_disk)
+    code, out, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                             "--report", str(report), "--log", str(log), "--plot", str(plot))
+    assert_one_line_error(code, err, f"--report {report}", "No space left on device")
+    assert json.loads(report.read_text()) == {"kept": True}
+    assert log.stat().st_size > 0 and plot.read_bytes()[:4] == b"\x89PNG"
+    assert f"wrote {plot}" in out and f"wrote {report}" not in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["l.npz", "p.png", "r.json"]
+
+
+def test_the_atomic_writer(tmp_path):
+    path = tmp_path / "a.txt"
+    path.write_text("old")
+    path.chmod(0o640)
+
+    def broken(f):
+        f.write(b"half")
+        raise OSError(errno.EIO, "Input/output error")
+    with pytest.raises(ScenarioError, match="--x .*a.txt: cannot write: Input/output error"):
+        write_output(path, broken, "--x")
+    assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    write_output(path, "new")
+    assert path.read_text() == "new" and stat.S_IMODE(path.stat().st_mode) == 0o640
+    dangling = tmp_path / "link.txt"
+    dangling.symlink_to(tmp_path / "made.txt")
+    write_output(dangling, b"bytes")
+    assert dangling.is_symlink() and (tmp_path / "made.txt").read_bytes() == b"bytes"
+    with pytest.raises(ScenarioError, match="device node"):
+        write_output("/dev/null", "x")
+
+
+def test_check_output_names_the_choices(tmp_path):
+    assert check_output(None, "--x", ("json",)) is None
+    assert check_output("", "--x", ("json",)) is None
+    with pytest.raises(ScenarioError, match="the path is empty"):
+        check_output("", "-o", ("svg",), allow_empty=False)
+    out = check_output(str(tmp_path / "r.JSON"), "--report", ("json",))
+    assert out.format == "json" and not out.stdout
+    assert check_output("-", "--report", ("json",), stdout=True).stdout
+    assert list(tmp_path.iterdir()) == []  # checking leaves nothing behind
+
+
+def test_scenario_inputs_follow_the_base_chain(tmp_path):
+    base = tmp_path / "base.yaml"
+    base.write_text(f"base_scenario: {STAND}\n")
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: base.yaml\n")
+    files = scenario_inputs(top, load_scenario(top))
+    assert files[:3] == [top, base, Path(STAND)]
+    assert files[3].suffix == ".urdf" and files[3].is_file()
+
+
+def test_diagram_and_results_outputs_are_checked_first(tmp_path, capsys, no_simulation):
+    code, _, err = run_cli(capsys, "diagram", STAND, "-o", "/dev/null")
+    assert_one_line_error(code, err, "-o /dev/null", "device")
+    code, _, err = run_cli(capsys, "diagram", STAND, "-o", STAND)
+    assert_one_line_error(code, err, "is an input of this run")
+    (tmp_path / "file").write_text("")
+    code, _, err = run_cli(capsys, "results", "--out", str(tmp_path / "file"),
+                           "--only", "hip_push")
+    assert_one_line_error(code, err, "--out", "is not a folder")
+    os.mkfifo(tmp_path / "hip_push.json")
+    code, _, err = run_cli(capsys, "results", "--out", str(tmp_path), "--only", "hip_push")
+    assert_one_line_error(code, err, "hip_push.json", "FIFO")
+
+
+class Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_progress_off_a_terminal_is_a_plain_line_every_few_seconds(monkeypatch):
+    clock = Clock()
+    monkeypatch.setattr(hyon.progress.time, "perf_counter", clock)
+    stream = io.StringIO()
+    bar = Progress(12.0, stream=stream, every_s=5.0)
+    assert not bar.terminal  # a StringIO is no terminal
+    for second in range(13):
+        clock.now = float(second)
+        bar.update(second, f"{second} s")
+    bar.close()
+    text = stream.getvalue()
+    assert "\r" not in text
+    assert text.splitlines() == ["  0 s", "  5 s", "  10 s", "  12 s"]
+
+
+def test_progress_on_a_terminal_redraws_one_line():
+    stream = io.StringIO()
+    with Progress(4.0, stream=stream, terminal=True) as bar:
+        bar.update(1.0, "one")
+        bar.update(4.0, "four")
+    text = stream.getvalue()
+    assert text.count("\r") == 2 and text.endswith("\n") and text.count("\n") == 1
+    assert "[" + "#" * 30 + "] four" in text
+
+
+def test_a_run_logged_to_a_file_gets_plain_progress_lines(capsys, monkeypatch):
+    monkeypatch.setattr(hyon.run, "PROGRESS_AFTER_S", 0.0)
+    code, _, err = run_cli(capsys, "run", STAND, "--scenario-text", "{duration: 0.3}")
+    assert code == 0 and "\r" not in err
+    lines = [line for line in err.splitlines() if "s sim" in line]
+    assert len(lines) == 2 and lines[-1].split()[0] == "0.30/0.30", err
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"hyon {importlib.metadata.version('hyon')}"
+
+
+def test_the_summary_is_written_for_people():
+    assert outcome_line({"fell": False, "sim_time_s": 10.0}) == "stood: 10.00 s, no fall"
+    assert (outcome_line({"fell": True, "fall_time_s": 0.7131, "fall_reason": "CoM height",
+                          "sim_time_s": 0.72}) == "fell at 0.713 s (CoM too low)")
