@@ -34,6 +34,49 @@ def _mark_pushes(ax, log: RunLog) -> None:
                        zorder=0)
 
 
+def _label_pushes(ax, log: RunLog) -> None:
+    """A marker at each push's start on the panel's top edge and, above the
+    edge beside it (clear of the marker and the traces), the pushed body and
+    the force; raised over the panel's title where it would meet it."""
+    t0, t1 = log.t[0], log.t[-1]
+    for push in log.pushes:
+        if push["start"] > t1:
+            continue
+        at = (push["start"], 1.0)
+        ax.plot(*at, marker="v", color="k", ms=5, clip_on=False, zorder=5,
+                transform=ax.get_xaxis_transform())
+        near_title = (push["start"] - t0) < 0.15 * max(t1 - t0, 1e-9)
+        ax.annotate(f"{push['body']} {np.linalg.norm(push['force']):.0f} N", xy=at,
+                    xycoords=("data", "axes fraction"), xytext=(5, 13 if near_title else 2),
+                    textcoords="offset points", ha="left", va="bottom", fontsize=7)
+
+
+def _coincides(y: np.ndarray, other: np.ndarray, scale: float) -> bool:
+    """Whether two traces would be drawn as one line: they differ nowhere by
+    more than 1 % of the panel's range."""
+    both = np.isfinite(y) & np.isfinite(other)
+    return bool(both.any()) and float(np.max(np.abs(y[both] - other[both]))) <= 0.01 * scale
+
+
+def _plot_traces(ax, t: np.ndarray, traces: list[tuple[str, np.ndarray]],
+                 drawn: list[tuple[str, np.ndarray]] = ()) -> None:
+    """Draws labelled traces (after the ``drawn`` ones, already plotted); a
+    trace lying on top of an earlier one is dashed over it and says so in
+    the legend, so both stay visible."""
+    everything = [y for _, y in (*drawn, *traces)]
+    finite = np.concatenate(everything) if everything else np.zeros(0)
+    finite = finite[np.isfinite(finite)]
+    scale = float(np.ptp(finite)) if finite.size else 0.0
+    earlier = list(drawn)
+    for label, y in traces:
+        under = next((name for name, other in earlier if _coincides(y, other, scale)), None)
+        if under is None:
+            ax.plot(t, y, label=label)
+        else:
+            ax.plot(t, y, ls=(0, (4, 3)), lw=1.8, label=f"{label}\n(dashed: on {under})")
+        earlier.append((label, y))
+
+
 def _deg(x: np.ndarray) -> np.ndarray:
     return np.degrees(x - x[0])
 
@@ -63,23 +106,18 @@ def fig6(log: RunLog, title: str = ""):
     ax.plot(t, cop["desired_cop"], color="tab:orange", lw=0.8, ls="--", label=f"{a}_P,des")
     ax.plot(t, cop["com"], color="k", lw=1.2, label=f"{a}_C (CoM)")
     _fit_y(ax, [v[settled] for v in cop.values()])
-    for push in log.pushes:
-        if push["start"] <= t[-1]:
-            ax.annotate(push["body"], xy=(push["start"], 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(0, -2), textcoords="offset points", ha="center", va="top",
-                        fontsize=7, arrowprops={"arrowstyle": "-|>", "lw": 0.8})
+    _label_pushes(ax, log)
     ax.set_ylabel(f"{a} from support centre [mm]")
 
     ax = axes[1]
-    ax.plot(t, _deg(log[f"base_{plot['base_angle']}"]), color="tab:purple",
-            label=f"base {plot['base_angle']}")
-    for name in plot["torso_joints"]:
-        ax.plot(t, _deg(log[f"q.{name}"]), label=name)
+    base = (f"base {plot['base_angle']}", _deg(log[f"base_{plot['base_angle']}"]))
+    ax.plot(t, base[1], color="tab:purple", label=base[0])
+    _plot_traces(ax, t, [(name, _deg(log[f"q.{name}"])) for name in plot["torso_joints"]],
+                 drawn=[base])
     ax.set_ylabel("angle change [deg]")
 
     ax = axes[2]
-    for name in plot["hip_joints"]:
-        ax.plot(t, _deg(log[f"q.{name}"]), label=name)
+    _plot_traces(ax, t, [(name, _deg(log[f"q.{name}"])) for name in plot["hip_joints"]])
     ax.set_ylabel("angle change [deg]")
 
     ax = axes[3]
@@ -108,10 +146,11 @@ def run_title(name: str, duration: float, pushes: list[dict]) -> str:
     """What was run: the scenario, its duration and its pushes (as in the
     log's ``meta``)."""
     def push(p: dict) -> str:
-        return (f"{p['body']} {np.linalg.norm(p['force']):.0f} N at {p['start']:g} s "
-                f"for {p['duration']:g} s")
+        force = ", ".join(f"{f:g}" for f in p["force"])
+        return (f"push on {p['body']} ({force}) N from {p['start']:g} s "
+                f"to {p['start'] + p['duration']:g} s")
     pushes_text = "; ".join(push(p) for p in pushes) if pushes else "no push"
-    return f"{name}: {duration:g} s, {pushes_text}"
+    return f"{name}, {duration:g} s: {pushes_text}"
 
 
 def write_plot(path: str | Path, log: RunLog, title: str = "", option: str = "--plot") -> None:

@@ -11,11 +11,13 @@ import os
 import stat
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import hyon.outputs
 import hyon.progress
 import hyon.run
+from hyon import plots
 from hyon.cli import main
 from hyon.errors import ScenarioError
 from hyon.loading import load_scenario
@@ -312,3 +314,66 @@ def test_the_summary_is_written_for_people():
     assert outcome_line({"fell": False, "sim_time_s": 10.0}) == "stood: 10.00 s, no fall"
     assert (outcome_line({"fell": True, "fall_time_s": 0.7131, "fall_reason": "CoM height",
                           "sim_time_s": 0.72}) == "fell at 0.713 s (CoM too low)")
+
+
+def synthetic_log(push_start: float = 1.0):
+    """A log with two identical hip traces and one push, as a symmetric
+    lateral push gives."""
+    from hyon.logs import RunLog
+
+    t = np.linspace(0.0, 3.0, 301)
+    bump = np.exp(-((t - 1.3) / 0.2) ** 2)
+    cols = {"support_center_y": 0 * t, "cop_y": 0.08 * bump, "desired_cop_y": 0.07 * bump,
+            "com_y": 0.01 * bump, "base_roll": 0.004 * bump, "q.torso": 0.06 * bump,
+            "q.l_hip": -0.03 * bump, "q.r_hip": -0.03 * bump + 1e-5,
+            "fz_measured.left": 460 + 250 * bump, "fz_desired.left": 460 + 260 * bump,
+            "fz_measured.right": 460 - 250 * bump, "fz_desired.right": 460 - 260 * bump}
+    meta = {"feet": ["left", "right"], "settle_time": 0.0,
+            "plot": {"axis": "y", "base_angle": "roll", "torso_joints": ["torso"],
+                     "hip_joints": ["l_hip", "r_hip"]},
+            "pushes": [{"body": "pelvis", "force": [0.0, 60.0, 0.0], "start": push_start,
+                        "duration": 0.5, "p_BQ": [0, 0, 0]}]}
+    return RunLog(t, cols, meta)
+
+
+def test_plot_traces_on_top_of_each_other_both_show():
+    fig = plots.fig6(synthetic_log())
+    hips = fig.axes[2]
+    first, second = hips.get_lines()
+    assert first.get_linestyle() == "-" and second.get_linestyle() not in ("-", "None")
+    labels = hips.get_legend_handles_labels()[1]
+    assert labels[0] == "l_hip" and "r_hip" in labels[1] and "on l_hip" in labels[1]
+    torso = fig.axes[1]  # base roll and torso differ: both solid
+    assert [line.get_linestyle() for line in torso.get_lines()] == ["-", "-"]
+    plots.plt.close(fig)
+
+
+@pytest.mark.parametrize("start", [1.0, 0.05])
+def test_plot_push_label_clear_of_its_marker_and_the_traces(start):
+    import matplotlib.text
+
+    log = synthetic_log(start)
+    fig = plots.fig6(log, plots.run_title("hip_push.yaml", 3.0, log.pushes))
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    label = next(a for a in ax.texts if isinstance(a, matplotlib.text.Annotation))
+    assert label.get_text() == "pelvis 60 N"
+    box = label.get_window_extent(renderer)
+    marker = ax.get_lines()[-1]
+    assert marker.get_marker() == "v"
+    x, y = ax.get_xaxis_transform().transform((start, 1.0))
+    radius = marker.get_markersize() / 72 * fig.dpi / 2
+    assert box.x0 > x + radius or box.y0 > y + radius  # beside or above, not on it
+    assert box.y0 >= ax.get_window_extent(renderer).y1  # above the traces
+    assert not box.overlaps(ax.title.get_window_extent(renderer))
+    assert fig.get_suptitle() == (f"hip_push.yaml, 3 s: push on pelvis (0, 60, 0) N "
+                                        f"from {start:g} s to {start + 0.5:g} s")
+    plots.plt.close(fig)
+
+
+def test_plot_suffix_picks_the_format_and_the_path_is_printed(tmp_path, capsys):
+    plot = tmp_path / "p.svg"
+    code, out, _ = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                           "--plot", str(plot))
+    assert code == 0 and f"wrote {plot}" in out
+    assert "<svg" in plot.read_text()
