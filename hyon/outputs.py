@@ -316,8 +316,11 @@ def _write_stdout(data: str | bytes | Writer, label: str) -> None:
         else:
             _write_to(sys.stdout.buffer, data)
         sys.stdout.flush()
-    except BrokenPipeError:  # the reader went away: nothing left to tell it
-        pass
+    except BrokenPipeError:  # the reader went away (| head): nothing left to tell it
+        try:  # and no second failure when Python flushes stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
     except OSError as e:
         raise OutputError(f"{label}: cannot write: {e.strerror or e}") from None
 
