@@ -166,6 +166,8 @@ def check_output(path: str | Path | None, option: str, formats: Sequence[str],
         if kind is not None:
             raise OutputError(f"{label}: is {kind}, not a regular file; refusing to "
                               "write to it")
+        if not os.access(target, os.W_OK):
+            raise OutputError(f"{label}: the file is read-only")
         for source in inputs:
             if _same_file(target, source):
                 raise OutputError(f"{label}: is an input of this run ({source}); "
@@ -180,26 +182,32 @@ def check_output(path: str | Path | None, option: str, formats: Sequence[str],
 
 
 def check_output_folder(path: str | Path, option: str, inputs: Iterable[str | Path] = (),
-                        create: bool = True) -> Path:
+                        create: bool = True, files: Iterable[str] = ()) -> Path:
     """The folder ``path`` for a command's outputs: an existing folder that
-    takes new files, or (``create``) one that can be made in an existing
-    folder. Creates nothing; raises OutputError."""
+    takes new files or (``create``) one that can be made, with its missing
+    parents, in the nearest existing folder. ``files``: names the command
+    will write in it, each checked as ``check_output`` does (no device, FIFO,
+    folder or input at that name). Creates nothing; raises OutputError."""
     folder = Path(path)
     label = _label(option, str(path))
     if not str(path):
         raise OutputError(f"{label}: the path is empty")
-    if folder.exists():
-        if not folder.is_dir():
+    real = _target(folder, label)
+    if real.exists():
+        if not real.is_dir():
             raise OutputError(f"{label}: is not a folder")
-        _probe_folder(folder, label)
-    elif create:
-        parent = Path(os.path.realpath(folder)).parent
-        _probe_folder(parent, label)
-    else:
+        _probe_folder(real, label)
+    elif not create:
         raise OutputError(f"{label}: the folder does not exist")
-    for source in inputs:
-        if _same_file(folder, source):
-            raise OutputError(f"{label}: is an input of this run ({source})")
+    else:
+        existing = next(p for p in real.parents if p.exists())
+        if not existing.is_dir():
+            raise OutputError(f"{label}: {existing} is not a folder")
+        _probe_folder(existing, label)
+    inputs = list(inputs)
+    for name in files:
+        suffix = Path(name).suffix.lower().lstrip(".")
+        check_output(folder / name, option, (suffix,), inputs)
     return folder
 
 

@@ -17,9 +17,7 @@ from pathlib import Path
 
 from hyon.errors import ScenarioError
 from hyon.outputs import (
-    REPORT_FORMATS,
     OutputError,
-    check_output,
     check_output_folder,
     write_output,
 )
@@ -140,12 +138,9 @@ def cmd_results(args: argparse.Namespace) -> int:
         if name not in names:
             raise ScenarioError(f"--only {name}: unknown experiment; valid choices: "
                                 f"{', '.join(names)}")
-    out = check_output_folder(args.out, "--out", create=False)
     chosen = [e for e in EXPERIMENTS if not args.only or e.name in args.only]
-    for e in chosen:
-        check_output(out / f"{e.name}.png", "--out", ("png",))
-        check_output(out / f"{e.name}.json", "--out", REPORT_FORMATS)
-    check_output(out / "summary.md", "--out", ("md",))
+    names = [f"{e.name}.{suffix}" for e in chosen for suffix in ("png", "json")]
+    out = check_output_folder(args.out, "--out", create=False, files=[*names, "summary.md"])
     start = time.perf_counter()
     jobs = max(1, min(args.jobs, len(chosen)))
     failed = []

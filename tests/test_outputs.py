@@ -377,3 +377,32 @@ def test_plot_suffix_picks_the_format_and_the_path_is_printed(tmp_path, capsys):
                            "--plot", str(plot))
     assert code == 0 and f"wrote {plot}" in out
     assert "<svg" in plot.read_text()
+
+
+def test_an_output_folder_is_checked_with_the_files_it_will_hold(tmp_path):
+    from hyon.outputs import check_output_folder
+
+    nested = tmp_path / "a" / "b"
+    assert check_output_folder(nested, "--out") == nested
+    assert not (tmp_path / "a").exists()  # checking creates nothing
+    with pytest.raises(ScenarioError, match="--out .*does not exist"):
+        check_output_folder(nested, "--out", create=False)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ScenarioError, match="is not a folder"):
+        check_output_folder(tmp_path / "file" / "sub", "--out")
+    os.mkfifo(tmp_path / "results.csv")
+    with pytest.raises(ScenarioError, match="results.csv: is a FIFO"):
+        check_output_folder(tmp_path, "--out", files=["results.json", "results.csv"])
+    spec = tmp_path / "results.json"
+    spec.write_text("{}")
+    with pytest.raises(ScenarioError, match="is an input of this run"):
+        check_output_folder(tmp_path, "--out", inputs=[spec], files=["results.json"])
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write a read-only file")
+def test_a_read_only_file_is_refused(tmp_path):
+    path = tmp_path / "r.json"
+    path.write_text("kept")
+    path.chmod(0o444)
+    with pytest.raises(ScenarioError, match="read-only"):
+        check_output(path, "--report", ("json",))
