@@ -12,16 +12,18 @@ from hyon import __version__
 from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
-from hyon.logs import check_log_path, write_log
+from hyon.logs import RunLog, check_log_path, write_log
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,
     HTML_FORMATS,
     REPORT_FORMATS,
+    Output,
     OutputError,
     check_distinct,
     check_output,
     plot_formats,
     scenario_inputs,
+    write_all,
     write_output,
 )
 from hyon.report import outcome_line, write_json
@@ -79,17 +81,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         *[(o, lambda o: write_log(o.path, result.log, o.option)) for o in outs["log"]],
         (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
     ]
-    failed = []
-    for out, write in writes:
-        if out is None:
-            continue
-        try:
-            write(out)
-        except OutputError as e:  # keep going: the other outputs are still written
-            failed.append(str(e))
-            continue
-        if not out.stdout:
-            print(f"wrote {out.path}", file=say, flush=True)
+    failed = write_all(writes, say)  # a failure keeps the other outputs
     print(_summary(result.report), file=say, flush=True)
     if viewer is not None:
         try:
@@ -102,7 +94,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_figure(out, log, name: str, duration: float) -> None:
+def write_figure(out: Output, log: RunLog, name: str, duration: float) -> None:
     from hyon.plots import run_title, write_plot
 
     write_plot(out.path, log, title=run_title(name, duration, log.pushes), option=out.option)

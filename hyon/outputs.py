@@ -68,9 +68,6 @@ class Output:
     def stdout(self) -> bool:
         return self.path == STDOUT
 
-    def __str__(self) -> str:
-        return "standard output" if self.stdout else self.path
-
 
 def _label(option: str, path: str) -> str:
     return f"{option} {path!r}" if not path or path != path.strip() else f"{option} {path}"
@@ -95,8 +92,8 @@ def _target(path: Path, label: str) -> Path:
     """The file a write to ``path`` lands in (symbolic links followed)."""
     try:
         return Path(os.path.realpath(path, strict=False))
-    except (OSError, RuntimeError) as e:  # a link loop
-        raise OutputError(f"{label}: cannot follow the link: {e}") from None
+    except (OSError, RuntimeError, ValueError) as e:  # a link loop, a NUL byte
+        raise OutputError(f"{label}: {e}") from None
 
 
 def _same_file(a: Path, b: str | Path) -> bool:
@@ -288,7 +285,8 @@ def write_output(path: str | Path, data: str | bytes | Writer, option: str = "")
     permissions = stat.S_IMODE(mode) if mode is not None else 0o666 & ~_UMASK
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
+        # a short prefix: the temporary's name must fit where the target's does
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:64]}.",
                                    suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             _write_to(f, data)
@@ -333,15 +331,21 @@ def _write_stdout(data: str | bytes | Writer, label: str) -> None:
         raise OutputError(f"{label}: cannot write: {e.strerror or e}") from None
 
 
-def write_all(writes: Iterable[tuple[Output | None, Callable[[], None]]]) -> list[str]:
-    """Runs every write whose output is set, going on past failures; the
-    failures' one-line messages."""
+def write_all(writes: Iterable[tuple[Output | None, Callable[[Output], None]]],
+              say: IO[str] | None = None) -> list[str]:
+    """Runs each write whose output is set, going on past failures, so one
+    full disk or vanished folder loses only its own file; prints ``wrote
+    PATH`` to ``say`` after each file written. The failures' one-line
+    messages."""
     failed = []
     for out, write in writes:
         if out is None:
             continue
         try:
-            write()
+            write(out)
         except OutputError as e:
             failed.append(str(e))
+            continue
+        if say is not None and not out.stdout:
+            print(f"wrote {out.path}", file=say, flush=True)
     return failed
