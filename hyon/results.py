@@ -165,7 +165,8 @@ def cmd_results(args: argparse.Namespace) -> int:
         write_summary(out, {**previous, **reports})
     except OutputError as e:
         failed.append(str(e))
-    print(f"wrote {len(reports)} figures and {out / 'summary.md'} in "
+    print(f"wrote {len(reports)} figure{'' if len(reports) == 1 else 's'} and "
+          f"{out / 'summary.md'} in "
           f"{time.perf_counter() - start:.0f} s")
     if failed:
         raise OutputError("; ".join(failed))
