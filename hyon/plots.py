@@ -68,12 +68,15 @@ def _plot_traces(ax, t: np.ndarray, traces: list[tuple[str, np.ndarray]],
     finite = finite[np.isfinite(finite)]
     scale = float(np.ptp(finite)) if finite.size else 0.0
     earlier = list(drawn)
+    dashed = 0
     for label, y in traces:
         under = next((name for name, other in earlier if _coincides(y, other, scale)), None)
         if under is None:
             ax.plot(t, y, label=label)
-        else:
-            ax.plot(t, y, ls=(0, (4, 3)), lw=1.8, label=f"{label}\n(dashed: on {under})")
+        else:  # each further one's dashes shifted, to fall in the gaps of the last
+            ax.plot(t, y, ls=(3.5 * dashed, (4, 3)), lw=1.8,
+                    label=f"{label}\n(dashed: on {under})")
+            dashed += 1
         earlier.append((label, y))
 
 
