@@ -148,6 +148,8 @@ def check_output(path: str | Path | None, option: str, formats: Sequence[str],
             raise OutputError(f"{label}: cannot write to standard output; give a file "
                               f"name ending in {choices('.' + f for f in formats)}")
         return Output(option, path, formats[0])
+    if path.endswith(os.sep):
+        raise OutputError(f"{label}: names a folder (ends in {os.sep}); give a file name")
     p = Path(path)
     target = _target(p, label)
     try:

@@ -151,12 +151,13 @@ def test_the_scenario_file_as_report_is_refused_and_unchanged(tmp_path, capsys,
     ("--graphviz", "d.svg", [".dot"]),
     ("--report", "r", ["no suffix", ".json"]),
     ("--html", "h.png", [".html"]),
+    ("--report", "r.json/", ["names a folder"]),
     ("--log", "-", ["standard output"]),
 ])
 def test_a_format_the_writer_cannot_produce_is_refused(tmp_path, capsys, no_simulation,
                                                         option, path, words):
     code, _, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT, option,
-                           path if path == "-" else str(tmp_path / path))
+                           path if path == "-" else f"{tmp_path}/{path}")
     assert_one_line_error(code, err, *words)
     assert list(tmp_path.iterdir()) == []
 
