@@ -142,14 +142,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _error(message: str) -> None:
+    """One line, whatever the input held (control characters escaped)."""
+    message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+    print(f"hyon: error: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except ScenarioError as e:
-        # one line, whatever the input held (control characters escaped)
-        message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(e))
-        print(f"hyon: error: {message}", file=sys.stderr)
+        _error(str(e))
+        return 2
+    except OSError as e:  # the file system refused: one line, as for bad input
+        _error((f"{e.filename}: " if e.filename else "") + str(e.strerror or e))
         return 2
     except KeyboardInterrupt:
         print("hyon: interrupted", file=sys.stderr)

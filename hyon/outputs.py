@@ -103,6 +103,13 @@ def _same_file(a: Path, b: str | Path) -> bool:
         return False
 
 
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long, a link loop
+        return False
+
+
 def _first_non_folder(path: Path) -> Path:
     """The first ancestor of ``path`` that exists but is not a folder."""
     for parent in reversed(path.parents):
@@ -237,7 +244,7 @@ def scenario_inputs(scenario_file: str | Path, scenario=None) -> list[Path]:
 
     files: list[Path] = []
     path = Path(scenario_file)
-    while path.is_file() and not any(_same_file(path, f) for f in files):
+    while _is_file(path) and not any(_same_file(path, f) for f in files):
         files.append(path)
         try:
             data = yaml.safe_load(path.read_text())

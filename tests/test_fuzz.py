@@ -193,7 +193,7 @@ def test_fuzzed_scenarios_run_or_fail_in_one_line(case):
                                   description)
         check_outcome(code, out, err, description)
         if code == 0:
-            assert "fell:" in out, description
+            assert out.startswith(("stood: ", "fell at ")), description
 
 
 EXPRESSIONS = ["a + 1", "a * b", "sin(radians(a))", "a / 0", "a ** 1e308", "sqrt(-1)",

@@ -407,3 +407,10 @@ def test_a_read_only_file_is_refused(tmp_path):
     path.chmod(0o444)
     with pytest.raises(ScenarioError, match="read-only"):
         check_output(path, "--report", ("json",))
+
+
+def test_a_file_system_error_is_one_line(tmp_path, capsys):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(f"base_scenario: {'a' * 300}.yaml\n")  # longer than a name can be
+    code, _, err = run_cli(capsys, "run", str(scenario), "--quiet")
+    assert_one_line_error(code, err, "File name too long")
