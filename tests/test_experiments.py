@@ -157,7 +157,7 @@ def test_bad_experiment_settings_give_one_line_errors(tmp_path, capsys, text, wo
 def test_bad_log_suffix(capsys):
     code = main(["run", str(SCENARIOS / "stand.yaml"), "--log", "signals.txt"])
     err = capsys.readouterr().err
-    assert code == 2 and "--log signals.txt" in err and ".npz, .csv" in err
+    assert code == 2 and "--log signals.txt" in err and ".csv, .npz" in err
 
 
 def test_settling_time():
