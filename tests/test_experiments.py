@@ -62,7 +62,7 @@ def test_fig6_has_the_four_panels(session):
     assert any(lbl.startswith("y_P (actual") for lbl in labels[0])
     assert "y_P,des" in labels[0] and "y_C (CoM)" in labels[0]
     assert "base roll" in labels[1] and "torso_flexion" in labels[1]
-    assert labels[2] == ["l_hip_adduction", "r_hip_adduction"]
+    assert [lbl.split("\n")[0] for lbl in labels[2]] == ["l_hip_adduction", "r_hip_adduction"]
     assert {"left_foot measured", "left_foot desired", "right_foot measured",
             "right_foot desired"} <= set(labels[3])
     assert len(axes[0].patches) == 2  # both pushes marked
