@@ -16,6 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.outputs import (
+    OutputError,
+    check_output_folder,
+    write_output,
+)
+from hyon.report import outcome_line
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 GRAVITY = 9.81
@@ -54,15 +60,15 @@ def run_experiment(experiment: Experiment, out: Path) -> dict:
     """Simulates one experiment and writes its figure and report."""
     from hyon.experiments import plotted_ranges
     from hyon.loading import load_scenario
-    from hyon.plots import write_plot
+    from hyon.plots import run_title, write_plot
     from hyon.report import write_json
     from hyon.run import run
 
     path = SCENARIOS / experiment.scenario
     scenario = load_scenario(path, experiment.scenario_text)
     result = run(scenario=scenario, base_dir=path.parent, where=str(path), progress=False)
-    title = experiment.scenario + ("" if experiment.scenario_text == "{}"
-                                   else f"  {experiment.scenario_text}")
+    title = run_title(experiment.scenario, scenario.duration, result.log.pushes) + (
+        "" if experiment.scenario_text == "{}" else f"\n{experiment.scenario_text}")
     write_plot(out / f"{experiment.name}.png", result.log, title=title)
     report = {**result.report, "allocation_method": scenario.controller.allocation,
               "plotted_ranges": plotted_ranges(result.log)}
@@ -72,6 +78,10 @@ def run_experiment(experiment: Experiment, out: Path) -> dict:
 
 def _mm(x) -> str:
     return "-" if x is None else f"{1e3 * x:.1f}"
+
+
+def _fell(report: dict) -> str:
+    return f"at {report['fall_time_s']:.2f} s" if report["fell"] else "no"
 
 
 def summary_row(experiment: Experiment, report: dict) -> str:
@@ -93,7 +103,7 @@ def summary_row(experiment: Experiment, report: dict) -> str:
         + f", moved {_mm(c['final_horizontal_displacement_m'])}"
         for foot, c in report.get("contact_bodies", {}).items())
     return (f"| {experiment.name} | {experiment.paper} | "
-            f"{report.get('allocation_method', '-')} | {report['fell']} | "
+            f"{report.get('allocation_method', '-')} | {_fell(report)} | "
             f"{_mm(report.get('cop_tracking_rms_error_m'))} | {fz} | "
             f"{'-' if closed is None else format(closed, '.0f')} | "
             f"{100 * pulls.get('pull_sample_fraction', 0.0):.1f} % / "
@@ -119,7 +129,7 @@ def write_summary(out: Path, reports: dict[str, dict]) -> None:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [summary_row(e, reports[e.name]) for e in EXPERIMENTS if e.name in reports]
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    write_output(out / "summary.md", "\n".join(lines) + "\n", "--out")
 
 
 def cmd_results(args: argparse.Namespace) -> int:
@@ -128,27 +138,38 @@ def cmd_results(args: argparse.Namespace) -> int:
         if name not in names:
             raise ScenarioError(f"--only {name}: unknown experiment; valid choices: "
                                 f"{', '.join(names)}")
-    out = Path(args.out)
-    if not out.is_dir():
-        raise ScenarioError(f"--out {out}: the folder does not exist")
     chosen = [e for e in EXPERIMENTS if not args.only or e.name in args.only]
+    names = [f"{e.name}.{suffix}" for e in chosen for suffix in ("png", "json")]
+    out = check_output_folder(args.out, "--out", create=False, files=[*names, "summary.md"])
     start = time.perf_counter()
     jobs = max(1, min(args.jobs, len(chosen)))
+    failed = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {e.name: pool.submit(run_experiment, e, out) for e in chosen}
         reports = {}
         for name, future in futures.items():
-            reports[name] = future.result()
-            print(f"{name}: fell {reports[name]['fell']}, "
+            try:
+                reports[name] = future.result()
+            except OutputError as e:  # the other experiments' files are still written
+                failed.append(str(e))
+                print(f"{name}: {e}", flush=True)
+                continue
+            print(f"{name}: {outcome_line(reports[name])}, "
                   f"{reports[name]['wall_time_s']:.0f} s wall", flush=True)
     previous = {}
     for e in EXPERIMENTS:  # keep the other experiments' rows from earlier runs
         file = out / f"{e.name}.json"
         if e.name not in reports and file.is_file():
             previous[e.name] = json.loads(file.read_text())
-    write_summary(out, {**previous, **reports})
-    print(f"wrote {len(chosen)} figures and {out / 'summary.md'} in "
+    try:
+        write_summary(out, {**previous, **reports})
+    except OutputError as e:
+        failed.append(str(e))
+    print(f"wrote {len(reports)} figure{'' if len(reports) == 1 else 's'} and "
+          f"{out / 'summary.md'} in "
           f"{time.perf_counter() - start:.0f} s")
+    if failed:
+        raise OutputError("; ".join(failed))
     return 0
 
 

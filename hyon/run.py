@@ -14,6 +14,7 @@ from hyon.experiments import experiment_report
 from hyon.live import Viewer
 from hyon.logs import RunLog, collect_log
 from hyon.monitor import Measurements
+from hyon.progress import Progress
 from hyon.report import allocation_report, balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
 from hyon.station import FAULT_STAGES, Station, make_station
@@ -48,7 +49,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     layout = measurements.layout
     r = scenario.report
 
-    show = progress and scenario.duration > PROGRESS_AFTER_S
+    bar = Progress(scenario.duration, show=progress and scenario.duration > PROGRESS_AFTER_S)
     chunk = max(0.25, scenario.duration / 40.0)
     wall_start = time.perf_counter()
     fell_at, why, error = None, "", ""
@@ -63,8 +64,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             break
         if t == chunk and scenario.duration > LONG_RUN_S:
             _estimate(scenario.duration, (time.perf_counter() - wall_start) / t)
-        if show:
-            _progress(t, scenario.duration, time.perf_counter() - wall_start)
+        bar.update(t, f"{t:6.2f}/{scenario.duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
         if stop_on_fall:  # the new samples only
             new = measurements.update(context)
             fell_at, why = fall_time(measurements.t, measurements.monitor, layout,
@@ -72,8 +72,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             if fell_at is not None:
                 break
     wall = time.perf_counter() - wall_start
-    if show:
-        sys.stderr.write("\n")
+    bar.close()
     measurements.update(context)
     times, data = measurements.t, measurements.monitor
     if fell_at is None:
@@ -99,14 +98,6 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     run_log = collect_log(station, context, scenario, measurements)
     report.update(experiment_report(run_log))
     return RunResult(station, report, run_log)
-
-
-def _progress(t: float, duration: float, wall: float) -> None:
-    width = 30
-    done = int(width * t / duration)
-    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] {t:6.2f}/{duration:.2f} s "
-                     f"sim, {wall:6.1f} s wall")
-    sys.stderr.flush()
 
 
 def _estimate(duration: float, wall_per_sim_s: float) -> None:
