@@ -69,23 +69,6 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
     return [*layers, (data, where)]
 
 
-def scenario_files(filename: str | Path) -> list[Path]:
-    """The scenario file and every file of its ``base_scenario`` chain: the
-    run's inputs, which no output may replace."""
-    files, path = [], Path(filename)
-    while path.is_file() and path.resolve() not in files:
-        files.append(path.resolve())
-        try:
-            data = parse_checked(read_text(path, str(path)), Scenario, str(path))
-        except ScenarioError:
-            break
-        base = data.get("base_scenario")
-        if not base:
-            break
-        path = path.parent / base
-    return files
-
-
 def load_scenario(filename: str | Path, scenario_text: str = "{}",
                   text_where: str = "--scenario-text") -> Scenario:
     """The scenario in ``filename`` (after its ``base_scenario``, if any) with

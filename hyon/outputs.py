@@ -210,6 +210,8 @@ def check_output_folder(path: str | Path, option: str, inputs: Iterable[str | Pa
         if not existing.is_dir():
             raise OutputError(f"{label}: {existing} is not a folder")
         _probe_folder(existing, label)
+    if not real.exists():  # a new folder holds nothing to collide with
+        return folder
     inputs = list(inputs)
     for name in files:
         suffix = Path(name).suffix.lower().lstrip(".")

@@ -13,7 +13,6 @@ initial standing posture.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,9 +20,18 @@ from pathlib import Path
 import numpy as np
 
 from hyon.errors import ScenarioError
+from hyon.outputs import check_output, plot_formats, write_output
+from hyon.report import write_json
 from hyon.scenario import Scenario
 from hyon.sweep import load_task
-from hyon.sweep.cli import add_sweep_arguments, plan_text, prepare, run_sweep_for, summary_text
+from hyon.sweep.cli import (
+    add_sweep_arguments,
+    plan_text,
+    prepare,
+    run_sweep_for,
+    summary_text,
+    sweep_inputs,
+)
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
 DIRECTION_AXIS = "direction_deg"
@@ -159,13 +167,17 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
               frameon=False)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    fmt = Path(path).suffix.lower().lstrip(".") or "png"
+    try:
+        write_output(path, lambda f: fig.savefig(f, format=fmt), "--png")
+    finally:
+        plt.close(fig)
 
 
 def cmd_recovery_map(args) -> int:
 
-    sweep, out = prepare(args)
+    extra = ("recovery_map.json",) + (() if args.png else ("recovery_map.png",))
+    sweep, out = prepare(args, extra)
     axis = args.direction_axis
     if sweep.spec.search is None:
         raise ScenarioError(f"{sweep.path}: key 'search' is required for a recovery map")
@@ -176,8 +188,8 @@ def cmd_recovery_map(args) -> int:
         raise ScenarioError(f"{sweep.path}: key 'axes[0].values': directions must be numbers "
                             "[deg]")
     png = Path(args.png) if args.png else out / "recovery_map.png"
-    if not png.resolve().parent.is_dir() and png.parent != out:
-        raise ScenarioError(f"--png {png}: the folder does not exist")
+    if args.png:
+        check_output(args.png, "--png", plot_formats(), sweep_inputs(sweep), allow_empty=False)
     if args.dry_run:
         print(plan_text(sweep))
         return 0
@@ -193,7 +205,7 @@ def cmd_recovery_map(args) -> int:
         "omega_per_s": geometry.omega, "support_polygon": geometry.hull,
         "directions": [{**r.__dict__, "ratio": r.ratio} for r in rows],
     }
-    (out / "recovery_map.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_json(out / "recovery_map.json", summary, indent=1, option="--out")
     print(summary_text(outcome))
     print(markdown_table(rows, geometry))
     print(f"figure: {png}")

@@ -329,3 +329,28 @@ def test_recovers_80_percent_of_the_bound_in_every_direction(geometry):
     for task, row in zip(tasks, rows, strict=True):
         assert sw.recovered(row), (task.values, row)
 
+
+
+@pytest.mark.parametrize("make,option,words", [
+    (lambda d: (d / "o").write_text("x") and d / "o", "--out", "not a folder"),
+    (lambda d: os.mkfifo(d / "results.json") or d, "--out", "FIFO"),
+    (lambda d: d / "map.xyz", "--png", "unknown format"),
+    (lambda d: d / "missing" / "map.png", "--png", "does not exist"),
+])
+def test_recovery_map_outputs_are_checked_before_any_run(tmp_path, capsys, monkeypatch,
+                                                         make, option, words):
+    from hyon.sweep import cli as sweep_cli
+
+    def no_runs(*_, **__):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(sweep_cli, "run_sweep", no_runs)
+    target = make(tmp_path)
+    argv = ["recovery-map", RECOVERY_MAP, "--out", tmp_path / "out"]
+    if option == "--out":
+        argv[-1] = target
+    else:
+        argv += ["--png", target]
+    code, _, err = cli(capsys, *argv)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert option in err and words in err, err

@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.outputs import check_output_folder, scenario_inputs
 from hyon.sweep.executors import make_executor
 from hyon.sweep.search import SweepOutcome, expected_runs, run_sweep
 from hyon.sweep.spec import Sweep, describe
-from hyon.sweep.validation import load_sweep
+from hyon.sweep.table import TABLE_FILES
+from hyon.sweep.validation import load_sweep, load_task
 
 
 def default_out_dir(spec_path: Path) -> Path:
@@ -31,14 +33,22 @@ def add_sweep_arguments(parser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def prepare(args) -> tuple[Sweep, Path]:
+def prepare(args, extra: tuple[str, ...] = ()) -> tuple[Sweep, Path]:
+    """The loaded sweep and its checked output folder (``extra``: more files
+    the command writes there)."""
     if args.jobs is not None and args.jobs < 1:
         raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
     sweep = load_sweep(args.spec)
     out = Path(args.out) if args.out else default_out_dir(sweep.path)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: not a folder")
+    check_output_folder(out, "--out", inputs=sweep_inputs(sweep), files=[*TABLE_FILES, *extra])
     return sweep, out
+
+
+def sweep_inputs(sweep: Sweep) -> list[Path]:
+    """The files every run of the sweep reads: no output may replace them."""
+    return [sweep.path, *scenario_inputs(sweep.scenario_path, load_task(
+        sweep.task(sweep.grid()[0] if not sweep.spec.search else
+                   {**sweep.grid()[0], sweep.spec.search.name: sweep.spec.search.lo})))]
 
 
 def run_sweep_for(args, sweep: Sweep, out: Path):

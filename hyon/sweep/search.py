@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
-import sys
-import time
 from collections.abc import Generator
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.progress import Progress
 from hyon.sweep.executors import PROCESS_DIED, RESULT_FIELDS, recovered
 from hyon.sweep.spec import Sweep, Task
 from hyon.sweep.table import ResultsTable
@@ -78,7 +77,7 @@ def run_sweep(sweep: Sweep, out_dir: Path, executor, progress: bool = True,
         chains = [_single(sweep.task(p)) for p in sweep.grid()]
     else:
         chains = [_bisection(sweep, p) for p in sweep.grid()]
-    bar = _ProgressBar(expected_runs(sweep), progress)
+    bar = SweepProgress(expected_runs(sweep), progress)
     pending: dict = {}  # future -> (task, [(chain index, probe index)])
     inflight: dict[str, object] = {}  # task key -> future
     results: dict[int, dict] = {}
@@ -161,37 +160,25 @@ def _result(future, task: Task) -> dict | None:
         return None
 
 
-class _ProgressBar:
-    """One line on stderr: runs done, resumed, fallen, time left."""
+class SweepProgress:
+    """Runs done, resumed and fallen, and the time left, as a progress line."""
 
     def __init__(self, total: int, show: bool):
-        self.total = max(total, 1)
-        self.show = show
-        self.start = time.perf_counter()
-        self.shown = False
+        self.bar = Progress(max(total, 1), show)
 
     def update(self, outcome: SweepOutcome, resumed: bool = False) -> None:
-        if not self.show:
-            return
         done = outcome.ran + outcome.resumed
-        total = max(self.total, done)
-        elapsed = time.perf_counter() - self.start
+        self.bar.total = max(self.bar.total, done)
+        elapsed = self.bar.elapsed()
         left = ""
         if outcome.ran and not resumed:
             rate = elapsed / outcome.ran
-            left = f", ~{_minutes(rate * max(0, total - done))} left"
-        width = 30
-        filled = int(width * done / total)
-        sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs "
-                         f"({outcome.resumed} resumed, {outcome.fell} fell), "
-                         f"{_minutes(elapsed)}{left}   ")
-        sys.stderr.flush()
-        self.shown = True
+            left = f", ~{_minutes(rate * max(0, self.bar.total - done))} left"
+        self.bar.update(done, f"{done}/{self.bar.total} runs ({outcome.resumed} resumed, "
+                              f"{outcome.fell} fell), {_minutes(elapsed)}{left}")
 
     def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        self.bar.close()
 
 
 def _minutes(seconds: float) -> str:

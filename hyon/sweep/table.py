@@ -15,6 +15,7 @@ from hyon.sweep.spec import Sweep, Task
 
 # Report fields that depend on the machine (left out when comparing tables).
 TIMING_FIELDS = ("wall_time_s",)
+TABLE_FILES = ("results.json", "results.csv", "search.csv")
 
 
 class ResultsTable:

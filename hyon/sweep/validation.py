@@ -41,8 +41,13 @@ def load_sweep(filename: str | Path) -> Sweep:
 def _validate(spec: SweepSpec, path: Path) -> Sweep:
     where = str(path)
     require(bool(spec.scenario), where, "scenario", "is required (a scenario file)")
-    scenario_path = (path.parent / spec.scenario).resolve()
-    require(scenario_path.is_file(), where, "scenario", f"no such file {scenario_path}")
+    try:
+        scenario_path = (path.parent / spec.scenario).resolve()
+        is_file = scenario_path.is_file()
+    except (OSError, RuntimeError) as e:  # a name too long, a symlink loop
+        raise ScenarioError(f"{where}: key 'scenario': cannot open {spec.scenario!r}: "
+                            f"{e}") from None
+    require(is_file, where, "scenario", f"no such file {scenario_path}")
     require(0 <= spec.seed < 2 ** 31, where, "seed", f"must be in [0, 2^31), got {spec.seed}")
     if spec.duration is not None:
         require(math.isfinite(spec.duration) and spec.duration > 0.0, where, "duration",
