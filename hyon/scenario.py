@@ -36,6 +36,8 @@ class ContactBody:
     # Label used in reports (e.g. "left_foot"); defaults to the body name.
     name: str = ""
     body: str = ""
+    # Empty: the lowest points of the body's own box or sphere collision
+    # geometry (hyon.feet.sole_points); a mesh sole needs explicit points.
     points: list[ContactPoint] = dc.field(default_factory=list)
 
 
@@ -68,20 +70,36 @@ class JointGroup:
     # at 1 kHz already makes it chatter at the sampling rate.
     hold_stiffness: float = 300.0  # [N m/rad]
     hold_damping: float = 2.0  # [N m s/rad]
+    # Effort limit of these joints' actuators [N m], overriding the model's own
+    # (and the static-torque check); 0: the model's limit. A hydraulic
+    # ``actuator`` sets the limit to its stall torque instead.
+    effort_limit: float = 0.0
 
 
 @dc.dataclass
 class Robot:
-    # URDF or SDFormat file: a path relative to the scenario file, or a
-    # package:// URL resolved through the package.xml files found upstream of
-    # the scenario and in ``package_paths``.
+    # URDF, SDFormat or MJCF file: a path relative to the scenario file, or a
+    # package:// URL resolved through ``packages``, the package.xml files
+    # found upstream of the scenario and of the model, and ``package_paths``.
     model: str = ""
+    # Package name -> folder, for the package:// URLs inside the model: a
+    # folder relative to the scenario file, or an installed Python
+    # distribution's files as dist://DISTRIBUTION/PATH, PATH relative to where
+    # pip installed it, e.g. example-robot-data:
+    # dist://example-robot-data/cmeel.prefix/share/example-robot-data
+    packages: dict[str, str] = dc.field(default_factory=dict)
     # Extra folders searched for package.xml files (relative to the scenario).
     package_paths: list[str] = dc.field(default_factory=list)
+    # Joints replaced by welds at their initial posture before the plant is
+    # finalized: names or fnmatch patterns, e.g. ["*finger*", "*hand*"] (joints
+    # the controller does not use, or links Drake cannot simulate).
+    welds: list[str] = dc.field(default_factory=list)
     # The body that floats freely (the base).
     floating_base: str = ""
-    # "contact_points": drop the model's collision geometry and put a small
-    # sphere at every contact point. "model": keep the model's own geometry.
+    # "contact_points": drop the model's collision geometry (URDF, SDFormat
+    # or MJCF alike) and put a small sphere at every contact point. "model":
+    # keep the model's own geometry. Either way geometry the model puts on the
+    # world (an MJCF floor) is dropped: the ground is the scenario's.
     collision: str = "contact_points"
     contact_sphere_radius: float = 0.005
     contacts: list[ContactBody] = dc.field(default_factory=list)
@@ -92,7 +110,8 @@ class Robot:
     base_xy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
     base_yaw: float = 0.0
     joint_groups: dict[str, JointGroup] = dc.field(default_factory=dict)
-    # Effort limit [N m] of the actuators added when the model declares none.
+    # Effort limit [N m] of the actuators of joints whose model gives none
+    # (no limit, or effort="0").
     default_effort_limit: float = 200.0
 
 
