@@ -17,6 +17,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from hyon.errors import ScenarioError, choices
+from hyon.packages import resolve_model_path, validate_robot_keys
 from hyon.scenario import (
     BASE_ANGLES,
     COLLISION_MODES,
@@ -129,6 +130,10 @@ def _absolutize_paths(data: dict, folder: Path) -> dict:
         model = robot.get("model")
         if isinstance(model, str) and model and "://" not in model:
             robot["model"] = str((folder / model).resolve())
+        packages = robot.get("packages")
+        if isinstance(packages, dict):
+            robot["packages"] = {k: str((folder / v).resolve()) if isinstance(v, str) and v
+                                 and "://" not in v else v for k, v in packages.items()}
         paths = robot.get("package_paths")
         if isinstance(paths, list):
             robot["package_paths"] = [str((folder / p).resolve()) if isinstance(p, str) else p
@@ -176,6 +181,10 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
             raise ScenarioError(f"{where}: {' '.join(str(e).split())}") from None
     validate_settings(scenario, str(path))
     validate_drake_settings(scenario, str(path))
+    validate_robot_keys(scenario.robot, str(path))
+    model_where = next((w for d, w in reversed(layers)
+                        if isinstance(d.get("robot"), dict) and "model" in d["robot"]), str(path))
+    resolve_model_path(scenario.robot, path.parent, model_where)  # blames the right layer
     return scenario
 
 
@@ -218,7 +227,6 @@ def validate_settings(scenario: Scenario, where: str) -> None:
     for i, contact in enumerate(robot.contacts):
         key = f"robot.contacts[{i}]"
         _require(bool(contact.body), where, f"{key}.body", "is required")
-        _require(len(contact.points) > 0, where, f"{key}.points", "must not be empty")
         for j, point in enumerate(contact.points):
             _require(len(point.p_BS) == 3 and _finite(point.p_BS), where,
                      f"{key}.points[{j}].p_BS", f"must be 3 finite numbers, got {point.p_BS}")

@@ -1,32 +1,44 @@
 """Loading the user's robot into a MultibodyPlant from the scenario alone.
 
-Everything robot-specific (file, base, contact points, posture, joint
-groups) comes from the scenario. Models whose collision geometry Drake cannot
-load still work: in ``collision: contact_points`` mode the model's collision
-elements are dropped before parsing, and a small sphere is put at every preset
-contact point instead. Models that declare no actuators get one per joint.
+Everything robot-specific (file, packages, base, contact points, welds,
+posture, joint groups) comes from the scenario; the model file is used as
+its authors ship it (hyon.model_loading). In ``collision: contact_points``
+mode the model's collision geometry is dropped after parsing and a small
+sphere is put at every contact point instead. Every driven joint gets an
+actuator (hyon.joints); before the run the posture, the mass matrix and the
+effort limits are checked (hyon.standing_checks).
 """
 
 from __future__ import annotations
 
+import logging
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import AddContactMaterial, ProximityProperties, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (
-    CoulombFriction,
-    MultibodyPlant,
-)
-from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
+from pydrake.multibody.parsing import PackageMap, Parser
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from hyon.errors import ScenarioError, choices
-from hyon.scenario import Robot
+from hyon.feet import sole_points
+from hyon.joints import actuate_joints, group_effort_limits, weld_joints
+from hyon.model_loading import add_couplers, drop_collision_geometry, parse_model, report_parse
+from hyon.names import check_names, unknown_name
+from hyon.packages import populate_packages, resolve_model_path
+from hyon.scenario import ContactPoint, Controller, Robot
+from hyon.standing_checks import (
+    check_mass_matrix,
+    check_posture_limits,
+    check_static_torques,
+    first_tick_torques,
+)
 from systems.kinematics import ContactSet
+
+log = logging.getLogger("hyon.model")
 
 
 @dataclass
@@ -49,109 +61,54 @@ class RobotInfo:
     hold_damping: np.ndarray
 
 
-def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
-    if robot.model.startswith("package://"):
-        parser = Parser(MultibodyPlant(0.0))
-        _populate_packages(parser, robot, base_dir)
-        package, _, rest = robot.model[len("package://"):].partition("/")
-        if not parser.package_map().Contains(package):
-            raise ScenarioError(
-                f"{where}: key 'robot.model': unknown package {package!r}; known packages: "
-                f"{choices(parser.package_map().GetPackageNames())}")
-        path = Path(parser.package_map().GetPath(package)) / rest
-    else:
-        path = (base_dir / robot.model).resolve()
-    if not path.is_file():
-        raise ScenarioError(f"{where}: key 'robot.model': no such file {path}")
-    if path.suffix.lower() not in (".urdf", ".sdf", ".xml"):
-        raise ScenarioError(f"{where}: key 'robot.model': {path.name} is not a model file; "
-                            "valid choices: .urdf, .sdf")
-    return path
-
-
-def _populate_packages(parser: Parser, robot: Robot, base_dir: Path,
-                       model_path: Path | None = None) -> None:
-    """Packages from ``package_paths`` and every package.xml found in the
-    folders above the scenario and the model file."""
-    package_map = parser.package_map()
-    for folder in robot.package_paths:
-        package_map.PopulateFromFolder(str((base_dir / folder).resolve()))
-    starts = [base_dir.resolve()] + ([model_path.parent] if model_path else [])
-    for start in starts:
-        for folder in [start, *start.parents]:
-            xml = folder / "package.xml"
-            if xml.is_file():
-                name = _package_name(xml)
-                if name and not package_map.Contains(name):
-                    package_map.AddPackageXml(str(xml))
-
-
-def _package_name(package_xml: Path) -> str | None:
-    try:
-        return ET.parse(package_xml).getroot().findtext("name")
-    except ET.ParseError:
-        return None
-
-
-def model_text_without_collision(path: Path) -> str:
-    """The model file's XML with every <collision> element removed and
-    relative file references made absolute, so it can be parsed from a string."""
-    try:
-        tree = ET.parse(path)
-    except ET.ParseError as e:
-        raise ScenarioError(f"{path}: not valid XML: {e}") from None
-    for parent in tree.iter():
-        for child in list(parent):
-            if child.tag == "collision":
-                parent.remove(child)
-    for element in tree.iter():
-        if element.tag == "mesh" and "filename" in element.attrib:  # URDF
-            element.attrib["filename"] = _absolute(element.attrib["filename"], path)
-        if element.tag == "uri" and element.text:  # SDFormat
-            element.text = _absolute(element.text.strip(), path)
-    return ET.tostring(tree.getroot(), encoding="unicode")
-
-
-def _absolute(uri: str, model_path: Path) -> str:
-    if "://" in uri or uri.startswith("/"):
-        return uri
-    return str((model_path.parent / uri).resolve())
-
-
 def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
-              friction: float | None = None) -> ModelInstanceIndex:
-    """Parses the robot into ``plant`` (not yet finalized). With ``friction``
-    given and ``collision: contact_points``, registers the contact spheres."""
+              friction: float | None = None, notes: bool = True) -> ModelInstanceIndex:
+    """Parses the robot into ``plant`` (not yet finalized): drops what the
+    collision mode drops, welds ``robot.welds``, actuates every driven joint,
+    fills contact points taken from geometry into ``robot.contacts`` and,
+    with ``friction`` given and ``collision: contact_points``, registers the
+    contact spheres. ``notes``: log what was dropped or added (once per run)."""
     path = resolve_model_path(robot, base_dir, where)
-    parser = Parser(plant)
-    _populate_packages(parser, robot, base_dir, path)
-    try:
-        if robot.collision == "contact_points":
-            instances = parser.AddModelsFromString(
-                model_text_without_collision(path), path.suffix.lower().lstrip("."))
-        else:
-            instances = parser.AddModels(str(path))
-    except ScenarioError:
-        raise
-    except Exception as e:
-        raise ScenarioError(f"{where}: key 'robot.model': Drake cannot parse {path}: "
-                            f"{' '.join(str(e).split())[:300]}") from None
-    if len(instances) != 1:
-        raise ScenarioError(f"{where}: key 'robot.model': {path} holds {len(instances)} "
-                            "models; exactly one robot is expected")
-    instance = instances[0]
-    _check_names(plant, robot, instance, where)
-    actuated = {plant.get_joint_actuator(JointActuatorIndex(k)).joint().index()
-                for k in range(plant.num_actuators())}
-    if not any(plant.get_joint(j).index() in actuated
-               for j in plant.GetJointIndices(instance)):
-        for joint_index in plant.GetJointIndices(instance):
-            joint = plant.get_joint(joint_index)
-            if joint.num_velocities() == 1:
-                plant.AddJointActuator(f"{joint.name()}_actuator", joint,
-                                       robot.default_effort_limit)
+    package_map = PackageMap.MakeEmpty()
+    populate_packages(package_map, robot, base_dir, where, path)
+    parsed = parse_model(plant, package_map, path, where,
+                         drop_collision=robot.collision == "contact_points",
+                         welds=robot.welds)
+    if notes:
+        report_parse(parsed, path)
+    instance = parsed.instance
+    check_names(plant, robot, instance, where)
+    for i, contact in enumerate(robot.contacts):
+        if contact.points:
+            continue
+        scene_graph = Parser(plant).scene_graph()
+        if scene_graph is None:
+            raise ScenarioError(f"{where}: key 'robot.contacts[{i}].points': no points "
+                                "given and no geometry to take them from")
+        inspector = scene_graph.model_inspector()
+        p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
+        if p_BS is None:
+            raise ScenarioError(
+                f"{where}: key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
+                "or sphere collision geometry to take its sole from; give the points "
+                "(p_BS, body frame) of its sole's corners")
+        contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
+                          for k, p in enumerate(p_BS)]
+        if notes:
+            log.info(f"{contact.name or contact.body}: contact points from its collision "
+                     f"geometry: {np.array2string(p_BS, precision=4, separator=', ')}")
+    drop_collision_geometry(plant, parsed, world_only=robot.collision != "contact_points")
+    welded = weld_joints(plant, robot, instance, where)
+    add_couplers(plant, parsed)
+    added = actuate_joints(plant, robot, instance, parsed.efforts)
+    if notes and welded:
+        log.info(f"welded {len(welded)} joints: {', '.join(welded)}")
+    if notes and added:
+        log.info(f"added actuators to {len(added)} joints the model declares none for: "
+                 f"{', '.join(added)}")
     for name, angle in robot.initial_posture.items():
-        plant.GetJointByName(name, instance).set_default_positions([angle])
+        if name not in welded:
+            plant.GetJointByName(name, instance).set_default_positions([angle])
     if friction is not None and robot.collision == "contact_points":
         props = ProximityProperties()
         AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
@@ -165,44 +122,19 @@ def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     return instance
 
 
-def _check_names(plant: MultibodyPlant, robot: Robot, instance, where: str) -> None:
-    bodies = {plant.get_body(i).name() for i in plant.GetBodyIndices(instance)}
-    joints = {plant.get_joint(i).name() for i in plant.GetJointIndices(instance)}
-    movable = {plant.get_joint(i).name() for i in plant.GetJointIndices(instance)
-               if plant.get_joint(i).num_velocities() == 1}
-
-    def body(key: str, name: str) -> None:
-        if name not in bodies:
-            raise ScenarioError(f"{where}: key '{key}': unknown body {name!r}; "
-                                f"valid choices: {choices(bodies)}")
-
-    body("robot.floating_base", robot.floating_base)
-    for i, contact in enumerate(robot.contacts):
-        body(f"robot.contacts[{i}].body", contact.body)
-    for name in robot.initial_posture:
-        if name not in movable:
-            raise ScenarioError(f"{where}: key 'robot.initial_posture.{name}': unknown joint; "
-                                f"valid choices: {choices(movable)}")
-    for group_name, group in robot.joint_groups.items():
-        for name in group.joints:
-            if name not in joints:
-                raise ScenarioError(
-                    f"{where}: key 'robot.joint_groups.{group_name}.joints': unknown joint "
-                    f"{name!r}; valid choices: {choices(movable)}")
-
-
 def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> None:
-    bodies = {plant.get_body(i).name() for i in plant.GetBodyIndices(instance)}
+    bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
     for i, push in enumerate(pushes):
         if push.body not in bodies:
-            raise ScenarioError(f"{where}: key 'pushes[{i}].body': unknown body "
-                                f"{push.body!r}; valid choices: {choices(bodies)}")
+            raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
 
 
 def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
-                   supply_pressure: float = 21.0e6) -> RobotInfo:
-    """After Finalize: the floating base's default pose (feet on the ground)
-    and the robot's actuator-ordered tables."""
+                   controller: Controller | None = None) -> RobotInfo:
+    """After Finalize: the floating base's default pose (feet on the ground),
+    the robot's actuator-ordered tables and the checks before a run (the
+    static torques only with ``controller`` given)."""
+    supply_pressure = (controller or Controller()).torque_servo.supply_pressure
     base = plant.GetBodyByName(robot.floating_base, instance)
     if not base.is_floating_base_body():
         raise ScenarioError(f"{where}: key 'robot.floating_base': body {base.name()!r} is "
@@ -217,8 +149,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     n = len(actuators)
     damping, stiffness, friction = np.zeros(n), np.zeros(n), np.zeros(n)
     hold_kp, hold_kd = np.full(n, 300.0), np.full(n, 10.0)
-    tau_max = np.array([a.effort_limit() for a in actuators])
-    tau_max[~np.isfinite(tau_max)] = robot.default_effort_limit
+    tau_max = np.array([a.effort_limit() for a in actuators])  # hyon.joints set them
     qdot_max = np.full(n, np.inf)
     index = {name: i for i, name in enumerate(joint_names)}
     for group_name, group in robot.joint_groups.items():
@@ -249,6 +180,13 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     point_labels = [f"{label}/{p.name or i}" for label, c in zip(labels, robot.contacts,
                                                                  strict=True)
                     for i, p in enumerate(c.points)]
+    check_posture_limits(plant, robot, joint_names, instance, where)
+    context = plant.CreateDefaultContext()
+    check_mass_matrix(plant, context, instance, where)
+    if controller is not None:
+        tau = first_tick_torques(plant, context, instance, contact_sets, joint_names,
+                                 controller)
+        check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      hold_kp, hold_kd)

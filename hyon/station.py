@@ -231,13 +231,12 @@ def make_station(scenario: Scenario, base_dir: Path, where: str,
                                    scenario.ground.friction, floor)
     check_push_bodies(plant, instance, scenario.pushes, where)
     plant.Finalize()
-    robot = finalize_robot(plant, robot_cfg, instance, where,
-                           scenario.controller.torque_servo.supply_pressure)
+    robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
     check_plot_joints(robot, scenario.plot, where)
 
     # The controller believes in its own copy of the model.
     controller_plant = MultibodyPlant(0.0)
-    controller_instance = add_robot(controller_plant, robot_cfg, base_dir, where)
+    controller_instance = add_robot(controller_plant, robot_cfg, base_dir, where, notes=False)
     controller_plant.Finalize()
     finalize_robot(controller_plant, robot_cfg, controller_instance, where)
     gravity = controller_plant.gravity_field().gravity_vector()

@@ -1,0 +1,275 @@
+"""Parsing the user's model file into a plant, as its authors ship it.
+
+The model is parsed from its own file (relative meshes, MJCF includes and
+Drake's error labels stay right wherever it is installed). Only where Drake
+would refuse the file as written -- collision meshes it cannot load in
+``collision: contact_points`` mode (where they are dropped anyway), or
+``<mimic>`` tags on joints that cannot mimic -- is a corrected copy parsed,
+with every relative file reference made absolute so it resolves as from
+the original; one line says what was dropped. Drake's parser warnings are
+summarised in one line (all of them at the ``hyon`` logger's DEBUG level:
+``hyon run --verbose``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import logging
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.geometry import Role
+from pydrake.multibody.parsing import PackageMap, Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+
+from hyon.errors import ScenarioError
+from hyon.packages import resolve_uri
+
+log = logging.getLogger("hyon.model")
+
+# Mesh formats Drake can make a contact (convex hull) geometry of.
+CONTACT_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
+ONE_DOF_JOINTS = ("revolute", "continuous", "prismatic")
+
+
+@dataclass
+class ParsedModel:
+    instance: ModelInstanceIndex
+    warnings: list[str] = field(default_factory=list)
+    dropped: list[str] = field(default_factory=list)  # one phrase per correction
+    # Proximity geometries the parse registered (the robot's and the world's).
+    collision_ids: list = field(default_factory=list)
+    # Joint name -> <limit effort> as written in the model (URDF, SDFormat).
+    efforts: dict[str, float] = field(default_factory=dict)
+    # URDF mimics taken out of the parse to be re-added once joints are welded.
+    couplers: list[tuple[str, str, float, float]] = field(default_factory=list)
+
+
+class _Collect(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def drake_warnings() -> Iterator[list[str]]:
+    """Collects Drake's log messages instead of printing them."""
+    logger = logging.getLogger("drake")
+    handler, propagate = _Collect(), logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler.messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+
+
+def _format(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix == ".xml":
+        return "mjcf"
+    return suffix.lstrip(".")
+
+
+def _read_xml(path: Path, where: str) -> ET.ElementTree:
+    try:
+        return ET.parse(path)
+    except (ET.ParseError, OSError) as e:
+        raise ScenarioError(f"{where}: key 'robot.model': {path} is not valid XML: {e}") \
+            from None
+
+
+def joint_efforts(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
+    """Each joint's effort limit as the model writes it (0 or absent: none)."""
+    efforts = {}
+    for joint in tree.iter("joint"):
+        name = joint.get("name")
+        if fmt == "urdf":
+            limit = joint.find("limit")
+            text = limit.get("effort") if limit is not None else None
+        elif fmt == "sdf":
+            text = joint.findtext("axis/limit/effort")
+        else:
+            text = None
+        try:
+            value = abs(float(text)) if text is not None else 0.0
+        except ValueError:
+            value = 0.0
+        if name and value > 0.0:
+            efforts[name] = value
+    return efforts
+
+
+def _unloadable_collision_meshes(tree: ET.ElementTree, fmt: str, package_map: PackageMap,
+                                 model_path: Path) -> list[tuple[ET.Element, ET.Element]]:
+    """(parent, collision) pairs whose mesh Drake cannot load for contact."""
+    found = []
+    for parent in tree.iter():
+        for child in list(parent):
+            if child.tag != "collision":
+                continue
+            if fmt == "urdf":
+                uris = [m.get("filename", "") for m in child.iter("mesh")]
+            else:
+                uris = [(m.findtext("uri") or "").strip() for m in child.iter("mesh")]
+            for uri in uris:
+                target = resolve_uri(uri, package_map, model_path)
+                if target is None or not target.is_file() \
+                        or target.suffix.lower() not in CONTACT_MESH_SUFFIXES:
+                    found.append((parent, child))
+                    break
+    return found
+
+
+def _mimics(tree: ET.ElementTree, welds: list[str]) -> tuple[list, list]:
+    """URDF <mimic> tags Drake cannot take as written: on a joint, or of a
+    joint, that does not have one degree of freedom or that the scenario
+    welds. Returns (refused (joint, mimic) pairs, kept couplers (joint,
+    mimicked, multiplier, offset) to re-add after welding: Drake removes no
+    joint while couplers exist)."""
+    types = {j.get("name"): j.get("type") for j in tree.iter("joint")}
+    welded = {n for n, kind in types.items() if kind in ONE_DOF_JOINTS
+              and any(fnmatch.fnmatchcase(n, p) for p in welds)}
+    refused, kept = [], []
+    for joint in tree.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is None:
+            continue
+        name, other = joint.get("name"), mimic.get("joint")
+        if types.get(name) not in ONE_DOF_JOINTS or types.get(other) not in ONE_DOF_JOINTS \
+                or name in welded or other in welded:
+            refused.append((joint, mimic))
+        elif welded:
+            joint.remove(mimic)
+            kept.append((name, other, float(mimic.get("multiplier", 1.0)),
+                         float(mimic.get("offset", 0.0))))
+    return refused, kept
+
+
+def _absolute(uri: str, model_path: Path) -> str:
+    if "://" in uri or uri.startswith("/") or not uri:
+        return uri
+    return str((model_path.parent / uri).resolve())
+
+
+def _make_references_absolute(tree: ET.ElementTree, fmt: str, model_path: Path) -> None:
+    for element in tree.iter():
+        if fmt == "urdf" and element.tag == "mesh" and "filename" in element.attrib:
+            element.set("filename", _absolute(element.get("filename"), model_path))
+        if fmt == "sdf" and element.tag == "uri" and element.text:
+            element.text = _absolute(element.text.strip(), model_path)
+
+
+def _corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_path: Path,
+                 drop_collision: bool, welds: list[str]) -> tuple[list[str], list]:
+    """Edits ``tree`` where Drake would refuse it: one phrase per kind, and
+    the couplers to re-add."""
+    dropped, couplers = [], []
+    if drop_collision and fmt in ("urdf", "sdf"):
+        meshes = _unloadable_collision_meshes(tree, fmt, package_map, model_path)
+        for parent, collision in meshes:
+            parent.remove(collision)
+        if meshes:
+            dropped.append(f"{len(meshes)} collision meshes Drake cannot load for contact")
+    if fmt == "urdf":
+        mimics, couplers = _mimics(tree, welds)
+        for joint, mimic in mimics:
+            joint.remove(mimic)
+        if mimics:
+            names = ", ".join(j.get("name") for j, _ in mimics)
+            dropped.append(f"<mimic> on {len(mimics)} joints that cannot be coupled (not "
+                           f"one-dof, or welded): {names}")
+    return dropped, couplers
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    return " ".join(text.split())[:limit]
+
+
+def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path,
+                where: str, drop_collision: bool, welds: list[str]) -> ParsedModel:
+    """Parses the model into ``plant`` (with its scene graph). Raises
+    ScenarioError on a model Drake cannot take, or holding other than one
+    model."""
+    fmt = _format(model_path)
+    tree = _read_xml(model_path, where)
+    efforts = joint_efforts(tree, fmt)
+    dropped, couplers = _corrections(tree, fmt, package_map, model_path, drop_collision,
+                                     welds)
+    parser = Parser(plant)
+    has_geometry = parser.scene_graph() is not None
+    inspector = parser.scene_graph().model_inspector() if has_geometry else None
+    before = set(inspector.GetAllGeometryIds(Role.kProximity)) if has_geometry else set()
+    parser.package_map().AddMap(package_map)
+    with drake_warnings() as warnings, tempfile.TemporaryDirectory() as folder:
+        source = model_path
+        if dropped or couplers:  # a corrected copy, its references made absolute
+            _make_references_absolute(tree, fmt, model_path)
+            source = Path(folder) / model_path.name
+            tree.write(source, encoding="unicode", xml_declaration=True)
+        try:
+            instances = parser.AddModels(str(source))
+        except Exception as e:  # Drake's parser raises RuntimeError or ValueError
+            message = str(e).replace(str(source), str(model_path))
+            raise ScenarioError(f"{where}: key 'robot.model': Drake cannot parse "
+                                f"{model_path}: {_one_line(message)}") from None
+        warnings[:] = [m.replace(str(source), str(model_path)) for m in warnings]
+    if len(instances) != 1:
+        raise ScenarioError(f"{where}: key 'robot.model': {model_path} holds "
+                            f"{len(instances)} models; exactly one robot is expected")
+    new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
+        if has_geometry else []
+    return ParsedModel(instances[0], list(warnings), dropped, new, efforts, couplers)
+
+
+def add_couplers(plant: MultibodyPlant, parsed: ParsedModel) -> None:
+    """Re-adds the model's mimics (q = multiplier q_other + offset) where the
+    plant supports couplers, as Drake's parser would have."""
+    if plant.time_step() == 0.0:
+        return
+    for name, other, multiplier, offset in parsed.couplers:
+        plant.AddCouplerConstraint(plant.GetJointByName(name, parsed.instance),
+                                   plant.GetJointByName(other, parsed.instance),
+                                   multiplier, offset)
+
+
+def drop_collision_geometry(plant: MultibodyPlant, parsed: ParsedModel,
+                            world_only: bool) -> int:
+    """Removes the proximity role of the geometry the model brought (all of
+    it, or only what it put on the world, such as an MJCF floor), before the
+    plant is finalized. Returns how many were dropped."""
+    if not parsed.collision_ids:
+        return 0
+    scene_graph = Parser(plant).scene_graph()
+    inspector = scene_graph.model_inspector()
+    world = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+    count = 0
+    for geometry_id in parsed.collision_ids:
+        if world_only and inspector.GetFrameId(geometry_id) != world:
+            continue
+        scene_graph.RemoveRole(plant.get_source_id(), geometry_id, Role.kProximity)
+        if inspector.GetFrameId(geometry_id) == world:  # not drawn either
+            for role in (Role.kIllustration, Role.kPerception):
+                scene_graph.RemoveRole(plant.get_source_id(), geometry_id, role)
+        count += 1
+    return count
+
+
+def report_parse(parsed: ParsedModel, model_path: Path) -> None:
+    """One line per correction and one for Drake's warnings (each at DEBUG)."""
+    for phrase in parsed.dropped:
+        log.info(f"{model_path.name}: dropped {phrase}")
+    if parsed.warnings:
+        log.info(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
+                 "--verbose shows them")
+        for message in parsed.warnings:
+            log.debug(f"drake: {_one_line(message, 10_000)}")

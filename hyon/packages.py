@@ -1,0 +1,138 @@
+"""Package names of the model's package:// URLs, mapped to folders.
+
+From, in this order: the scenario's ``robot.packages`` (a folder, or an
+installed Python distribution's files as ``dist://DISTRIBUTION/PATH``), the
+package.xml files in the folders above the scenario and above the model
+file, and every package.xml under ``robot.package_paths``. Drake's own
+PackageMap does the resolving.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from pydrake.multibody.parsing import PackageMap
+
+from hyon.errors import ScenarioError, choices
+from hyon.scenario import Robot
+
+DIST_SCHEME = "dist://"
+# The pip command that installs the distributions the shipped scenarios use.
+INSTALL_HINTS = {"example-robot-data": "pip install 'hyon[robots]'"}
+MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")
+
+
+def distribution_folder(value: str, where: str, key: str) -> Path:
+    """The folder a ``dist://DISTRIBUTION/PATH`` value names."""
+    name, _, rest = value[len(DIST_SCHEME):].partition("/")
+    try:
+        distribution = importlib.metadata.distribution(name)
+    except importlib.metadata.PackageNotFoundError:
+        hint = INSTALL_HINTS.get(name, f"pip install {name}")
+        raise ScenarioError(f"{where}: key '{key}': the Python distribution {name!r} is not "
+                            f"installed; install it with: {hint}") from None
+    folder = Path(str(distribution.locate_file(rest)))
+    if not folder.is_dir():
+        raise ScenarioError(f"{where}: key '{key}': {name} {distribution.version} has no "
+                            f"folder {rest!r} (looked in {folder})")
+    return folder
+
+
+def package_folder(value: str, base_dir: Path, where: str, key: str) -> Path:
+    if value.startswith(DIST_SCHEME):
+        return distribution_folder(value, where, key)
+    if "://" in value:
+        raise ScenarioError(f"{where}: key '{key}': {value!r} is neither a folder nor "
+                            f"{DIST_SCHEME}DISTRIBUTION/PATH")
+    folder = (base_dir / value).resolve()
+    if not folder.is_dir():
+        raise ScenarioError(f"{where}: key '{key}': no such folder {folder}")
+    return folder
+
+
+def _package_name(package_xml: Path) -> str | None:
+    try:
+        return ET.parse(package_xml).getroot().findtext("name")
+    except (ET.ParseError, OSError):
+        return None
+
+
+def populate_packages(package_map: PackageMap, robot: Robot, base_dir: Path, where: str,
+                      model_path: Path | None = None) -> None:
+    """Fills ``package_map`` from the scenario and the package.xml files
+    found upstream of the scenario and of the model."""
+    for name, value in robot.packages.items():
+        folder = package_folder(value, base_dir, where, f"robot.packages.{name}")
+        if package_map.Contains(name):
+            package_map.Remove(name)  # the scenario's mapping wins
+        package_map.Add(name, str(folder))
+    starts = [base_dir.resolve()] + ([model_path.parent] if model_path else [])
+    for start in starts:
+        for folder in [start, *start.parents]:
+            xml = folder / "package.xml"
+            if xml.is_file():
+                name = _package_name(xml)
+                if name and not package_map.Contains(name):
+                    package_map.AddPackageXml(str(xml))
+    for folder in robot.package_paths:
+        path = (base_dir / folder).resolve()
+        if not path.is_dir():
+            raise ScenarioError(f"{where}: key 'robot.package_paths': no such folder {path}")
+        package_map.PopulateFromFolder(str(path))
+
+
+def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
+    """The model file ``robot.model`` names (a path or a package:// URL)."""
+    if robot.model.startswith("package://"):
+        package_map = PackageMap.MakeEmpty()
+        populate_packages(package_map, robot, base_dir, where)
+        package, _, rest = robot.model[len("package://"):].partition("/")
+        if not package_map.Contains(package):
+            raise ScenarioError(
+                f"{where}: key 'robot.model': unknown package {package!r}; map it in "
+                f"robot.packages; known packages: {choices(package_map.GetPackageNames())}")
+        path = Path(package_map.GetPath(package)) / rest
+    elif "://" in robot.model:
+        raise ScenarioError(f"{where}: key 'robot.model': {robot.model!r}: valid choices: "
+                            "a file path or a package:// URL")
+    else:
+        path = (base_dir / robot.model).resolve()
+    if not path.is_file():
+        raise ScenarioError(f"{where}: key 'robot.model': no such file {path}")
+    if path.suffix.lower() not in MODEL_SUFFIXES:
+        raise ScenarioError(f"{where}: key 'robot.model': {path.name} is not a model file; "
+                            f"valid choices: {choices(MODEL_SUFFIXES)}")
+    return path
+
+
+def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | None:
+    """The file a URI inside the model names, or None where it does not resolve."""
+    if uri.startswith("package://"):
+        package, _, rest = uri[len("package://"):].partition("/")
+        if not package_map.Contains(package):
+            return None
+        return Path(package_map.GetPath(package)) / rest
+    if uri.startswith("file://"):
+        return Path(uri[len("file://"):])
+    if "://" in uri:
+        return None
+    return (model_path.parent / uri).resolve()
+
+
+def validate_robot_keys(robot: Robot, where: str) -> None:
+    """The loading keys' own checks (the model-dependent ones come at load)."""
+    for name, value in robot.packages.items():
+        if not name or not value:
+            raise ScenarioError(f"{where}: key 'robot.packages.{name}': give a package name "
+                                f"and a folder or {DIST_SCHEME}DISTRIBUTION/PATH")
+    for i, pattern in enumerate(robot.welds):
+        if not pattern:
+            raise ScenarioError(f"{where}: key 'robot.welds[{i}]': must be a joint name or "
+                                "pattern, got an empty string")
+    for name, group in robot.joint_groups.items():
+        if not (math.isfinite(group.effort_limit) and group.effort_limit >= 0.0):
+            raise ScenarioError(f"{where}: key 'robot.joint_groups.{name}.effort_limit': must "
+                                f"be >= 0 [N m] (0: the model's), got {group.effort_limit}")
