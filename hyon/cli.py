@@ -10,6 +10,7 @@ from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
 from hyon.logs import check_log_path, write_log
+from hyon.model_loading import show_notes
 from hyon.report import write_json
 
 
@@ -74,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write every logged signal (.npz or .csv; may be repeated)")
     run.add_argument("--plot", metavar="FILE.png", help="write the Fig. 6 style figure")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
     add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)
     from hyon.sweep import register as register_sweep_commands
@@ -90,6 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    show_notes(getattr(args, "verbose", False))  # the model loader's one-line notes
     try:
         return args.func(args)
     except ScenarioError as e:

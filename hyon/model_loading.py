@@ -273,3 +273,15 @@ def report_parse(parsed: ParsedModel, model_path: Path) -> None:
                  "--verbose shows them")
         for message in parsed.warnings:
             log.debug(f"drake: {_one_line(message, 10_000)}")
+
+
+def show_notes(verbose: bool = False) -> None:
+    """The command line's handler: the loader's one-line notes on stderr
+    (``hyon: ...``), and with ``verbose`` every Drake parser warning too."""
+    logger = logging.getLogger("hyon")
+    if not any(getattr(h, "hyon_notes", False) for h in logger.handlers):
+        handler = logging.StreamHandler()
+        handler.hyon_notes = True
+        handler.setFormatter(logging.Formatter("hyon: %(message)s"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG if verbose else logging.INFO)
