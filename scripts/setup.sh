@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets up a virtual environment in .venv with hyon installed.
 #   scripts/setup.sh          the application
-#   scripts/setup.sh --test   plus the test tools, and (as root, through apt)
+#   scripts/setup.sh --test   plus the test tools, the robots extra and (as root, through apt)
 #                             Chromium and Graphviz for the browser and diagram tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
