@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hyon.results import add_parser as register_results_command
 
     register_results_command(sub)  # hyon results
+    from hyon.robot_command import register as register_robot_command
+
+    register_robot_command(sub)  # hyon robot
     return parser
 
 

@@ -4,10 +4,12 @@ posture whose CoM is over the centre of the feet (see hyon.robot_survey)."""
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 from pathlib import Path
 
+from hyon.packages import DIST_SCHEME
 from hyon.robot_survey import GROUP_SETTINGS
 
 DURATION = 5.0  # [s] the starter's run
@@ -23,6 +25,48 @@ def _relative_to(path: str, output: Path) -> str:
     if "://" in path:
         return path
     return os.path.relpath(Path(path).resolve(), output.resolve().parent)
+
+
+def distribution_uri(folder: Path, names: list[str]) -> str | None:
+    """``dist://DISTRIBUTION/PATH`` for a folder an installed Python
+    distribution holds (``names`` tried first), else None."""
+    folder = folder.resolve()
+    candidates = [*names, *(d.metadata["Name"] for d in importlib.metadata.distributions())]
+    for name in dict.fromkeys(candidates):
+        try:
+            dist = importlib.metadata.distribution(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        root = Path(str(dist.locate_file(""))).resolve()
+        if not folder.is_relative_to(root):
+            continue
+        rel = folder.relative_to(root).as_posix()
+        if any(str(f).startswith(rel + "/") for f in dist.files or []):
+            return f"{DIST_SCHEME}{name}/{rel}"
+    return None
+
+
+def model_and_packages(loaded, model: str, given: dict[str, str],
+                       output: Path) -> tuple[str, dict[str, str]]:
+    """``robot.model`` and ``robot.packages`` as the starter writes them: the
+    model as a package:// URL where it lies in a package it uses, each package
+    as given, else as an installed distribution's folder, else relative."""
+    hint = [model[len(DIST_SCHEME):].partition("/")[0]] if model.startswith(DIST_SCHEME) else []
+    used = [n for n in loaded.package_names if n in loaded.packages]
+    packages = {}
+    for name in used:
+        if name in given:
+            packages[name] = _relative_to(given[name], output)
+        else:
+            folder = Path(loaded.packages[name])
+            packages[name] = distribution_uri(folder, hint) or _relative_to(str(folder), output)
+    written = _relative_to(str(loaded.path), output)
+    for name in used:
+        folder = Path(loaded.packages[name]).resolve()
+        if loaded.path.resolve().is_relative_to(folder):
+            written = f"package://{name}/{loaded.path.resolve().relative_to(folder).as_posix()}"
+            break
+    return written, packages
 
 
 def _vector(values) -> str:
@@ -45,18 +89,19 @@ def _point_names(points) -> list[str]:
 def starter_text(analysis, model: str, packages: dict[str, str], output: Path) -> str:
     """The YAML text of the starter scenario (comments say what to check)."""
     survey, posture = analysis.survey, analysis.posture
+    written_model, written_packages = model_and_packages(analysis.loaded, model, packages,
+                                                         output)
     lines = [
         f"# Starter scenario for {Path(model.split('://')[-1]).name}, written by hyon robot.",
         f"# Mass {survey.mass:.2f} kg. Check the feet, the welds and the joint groups, then:",
         f"#   hyon run {output.name}",
         f"duration: {DURATION}",
         "robot:",
-        f"  model: {_q(_relative_to(model, output))}",
+        f"  model: {_q(written_model)}",
     ]
-    if packages:
+    if written_packages:
         lines.append("  packages:")
-        lines.extend(f"    {_q(name)}: {_q(_relative_to(folder, output))}"
-                     for name, folder in packages.items())
+        lines.extend(f"    {_q(name)}: {_q(value)}" for name, value in written_packages.items())
     lines.append(f"  floating_base: {_q(analysis.base or '')}")
     if not survey.floating_bases:
         lines.append("  # the model has no free root body: name the body that should float")

@@ -1,0 +1,293 @@
+"""``hyon robot MODEL``: what a user needs to write a scenario for a model,
+and with ``-o`` a starter scenario that stands.
+
+The model is loaded the way a scenario loads it (packages, mimic joints,
+actuators, sole geometry) and analysed on the finalized plant
+(``hyon.robot_survey``): mass, height, free root bodies, joints with their
+limits and effort limits, feet and their sole points, and a slightly bent
+standing posture whose CoM is over the centre of the feet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from pydrake.multibody.parsing import PackageMap
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import DiagramBuilder
+
+from hyon.errors import ScenarioError
+from hyon.feet import sole_points
+from hyon.joints import actuate_joints
+from hyon.model_loading import add_couplers, parse_model
+from hyon.packages import (
+    DIST_SCHEME,
+    distribution_folder,
+    populate_packages,
+    resolve_model_path,
+)
+from hyon.robot_survey import (
+    KNEE_BEND,
+    Foot,
+    find_feet,
+    find_leg,
+    joint_groups,
+    outside_limits,
+    posture_within_limits,
+    standing_posture,
+    survey,
+)
+from hyon.scenario import Robot
+
+GRAVITY = 9.81  # [m/s^2] for omega in the summary
+
+
+@dataclass
+class LoadedModel:
+    plant: MultibodyPlant  # finalized
+    instance: ModelInstanceIndex
+    path: Path
+    packages: dict[str, str]  # package name -> folder, as resolved
+    sole_points: dict[str, np.ndarray | None]  # body -> p_BS of its box/sphere soles
+    notes: list[str] = field(default_factory=list)  # what the loader changed
+    package_names: list[str] = field(default_factory=list)  # used by the model's URLs
+
+
+def _model_path(model: str, robot: Robot, base_dir: Path) -> Path:
+    """MODEL as a file: a path, package://NAME/PATH or dist://DISTRIBUTION/PATH."""
+    if model.startswith(DIST_SCHEME):
+        name, _, rest = model[len(DIST_SCHEME):].partition("/")
+        folder = distribution_folder(f"{DIST_SCHEME}{name}/{Path(rest).parent}", "MODEL", "model")
+        path = folder / Path(rest).name
+        if not path.is_file():
+            raise ScenarioError(f"{model}: no such file {path}")
+        return path
+    return resolve_model_path(replace(robot, model=model), base_dir, model)
+
+
+def _package_names(path: Path) -> list[str]:
+    """The package names the model's package:// URLs use, in order."""
+    text = path.read_text(errors="replace")
+    return list(dict.fromkeys(re.findall(r"package://([^/\s\"'<>]+)/", text)))
+
+
+def discover_packages(package_map: PackageMap, path: Path) -> dict[str, str]:
+    """Maps each unknown package the model uses to the nearest folder above
+    the model named like it (as example-robot-data installs itself)."""
+    found = {}
+    for name in _package_names(path):
+        if package_map.Contains(name):
+            continue
+        folder = next((f for f in path.parents if f.name == name), None)
+        if folder is not None:
+            package_map.Add(name, str(folder))
+            found[name] = str(folder)
+    return found
+
+
+def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedModel:
+    """Parses MODEL as a scenario would (collision meshes Drake cannot load
+    dropped, actuators added with the model's effort limits) and finalizes."""
+    robot = Robot(model=model, packages=dict(packages))
+    path = _model_path(model, robot, base_dir)
+    package_map = PackageMap.MakeEmpty()
+    populate_packages(package_map, robot, base_dir, "--package", path)
+    resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
+    discovered = discover_packages(package_map, path)
+    missing = [n for n in _package_names(path) if not package_map.Contains(n)]
+    if missing:
+        raise ScenarioError(f"{model}: unknown packages {', '.join(missing)}; give each as "
+                            "--package NAME=FOLDER (or NAME=dist://DISTRIBUTION/PATH)")
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.001), builder)
+    parsed = parse_model(plant, package_map, path, model, drop_collision=True, welds=[])
+    inspector = scene_graph.model_inspector()
+    soles = {plant.get_body(b).name(): sole_points(plant, plant.get_body(b), inspector)
+             for b in plant.GetBodyIndices(parsed.instance)}
+    add_couplers(plant, parsed)
+    added = actuate_joints(plant, robot, parsed.instance, parsed.efforts)
+    plant.Finalize()
+    notes = [f"dropped {phrase}" for phrase in parsed.dropped]
+    if parsed.warnings:
+        notes.append(f"Drake's parser gave {len(parsed.warnings)} warnings")
+    if added:
+        notes.append(f"added actuators to {len(added)} joints the model declares none for "
+                     f"(effort limit: the model's <limit effort>, else "
+                     f"{robot.default_effort_limit:g} N m)")
+    for name, folder in discovered.items():
+        notes.append(f"package {name}: the folder above the model named so ({folder})")
+    return LoadedModel(plant, parsed.instance, path, {**resolved, **discovered}, soles, notes,
+                       _package_names(path))
+
+
+def check_output(output: str, force: bool) -> Path:
+    """The starter's path: refused if it is a folder, if its folder does not
+    exist, or if it exists and ``force`` is not given; checked before any work."""
+    path = Path(output)
+    if path.is_dir():
+        raise ScenarioError(f"-o {output}: is a folder; give a file name, e.g. starter.yaml")
+    if not path.resolve().parent.is_dir():
+        raise ScenarioError(f"-o {output}: the folder does not exist")
+    if path.exists() and not force:
+        raise ScenarioError(f"-o {output}: the file exists; add --force to replace it")
+    return path
+
+
+def write_new(path: Path, text: str, force: bool) -> None:
+    """Writes atomically; without ``force`` never replaces a file that
+    appeared meanwhile (the complete file is linked into place)."""
+    fd, tmp = tempfile.mkstemp(dir=path.resolve().parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        if force:
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise ScenarioError(f"-o {path}: the file exists; add --force to replace "
+                                    "it") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _fmt_limit(value: float) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.3f}"
+
+
+def _fmt_effort(value: float | None) -> str:
+    if value is None:
+        return "none"
+    return "inf" if not math.isfinite(value) else f"{value:g}"
+
+
+class Analysis:
+    """The survey, the legs, the feet and the starter's posture of one model."""
+
+    def __init__(self, loaded: LoadedModel):
+        plant, instance = loaded.plant, loaded.instance
+        self.loaded = loaded
+        soles = {name: p for name, p in loaded.sole_points.items() if p is not None}
+        self.feet: list[Foot] = []
+        self.survey = survey(plant, instance, soles)
+        bases = self.survey.floating_bases
+        self.base = bases[0] if bases else None
+        self.legs = []
+        self.posture = None
+        self.points = {}
+        if self.base is None:
+            self.groups = joint_groups(plant, instance, [], self.survey.welds)
+            return
+        self.feet = find_feet(plant, instance, self.base, soles)
+        self.legs = [leg for leg in (find_leg(plant, instance, self.base, f.body)
+                                     for f in self.feet) if leg is not None]
+        self.groups = joint_groups(plant, instance, self.legs, self.survey.welds)
+        # Where a sole has no geometry, the posture is searched with the foot
+        # body's origin as its one point.
+        self.points = {f.body: f.points if f.points is not None else np.zeros((1, 3))
+                       for f in self.feet}
+        if len(self.legs) == len(self.feet) >= 2:
+            fixed = posture_within_limits(plant, instance, self.survey.welds)
+            self.posture = standing_posture(plant, instance, self.base, self.legs,
+                                            self.points, KNEE_BEND, fixed)
+
+    @property
+    def feet_without_points(self) -> list[Foot]:
+        return [f for f in self.feet if f.points is None]
+
+
+def summary(analysis: Analysis) -> str:
+    s, loaded = analysis.survey, analysis.loaded
+    lines = [f"model: {loaded.path}"]
+    for name, folder in loaded.packages.items():
+        lines.append(f"package {name}: {folder}")
+    lines.append(f"mass: {s.mass:.2f} kg; height: {s.height:.3f} m "
+                 "(highest body origin above the lowest sole point, zero posture)")
+    lines.append("floating base candidates (free root bodies): "
+                 + (", ".join(s.floating_bases) or "none: the model has no free root body"))
+    actuated = sum(j.effort_limit is not None for j in s.joints)
+    lines.append(f"joints: {len(s.joints)} with one degree of freedom, {actuated} actuated")
+    width = max((len(j.name) for j in s.joints), default=4)
+    lines.append(f"  {'name':<{width}}  {'type':<9} {'lower':>8} {'upper':>8} {'effort':>8}")
+    for j in s.joints:
+        lines.append(f"  {j.name:<{width}}  {j.type:<9} {_fmt_limit(j.lower):>8} "
+                     f"{_fmt_limit(j.upper):>8} {_fmt_effort(j.effort_limit):>8}")
+    if loaded.notes:
+        lines.extend(f"loader: {note}" for note in loaded.notes)
+    lines.append("weld candidates (hands, fingers, massless links): "
+                 + (", ".join(s.welds) or "none"))
+    geometry_bodies = sorted(n for n, p in loaded.sole_points.items() if p is not None)
+    lines.append("bodies with box or sphere collision geometry: "
+                 + (", ".join(geometry_bodies) or "none"))
+    for foot in analysis.feet:
+        if foot.points is None:
+            lines.append(f"{foot.label}: {foot.body} has no box or sphere collision geometry: "
+                         "give its sole's corner points (p_BS in its frame)")
+        else:
+            corners = ", ".join(f"[{x:.4f}, {y:.4f}, {z:.4f}]" for x, y, z in foot.points)
+            lines.append(f"{foot.label}: {foot.body}, sole points {corners}")
+    for leg in analysis.legs:
+        lines.append(f"leg to {leg.foot}: hip {leg.hip}, knee {leg.knee}, ankle {leg.ankle}")
+    p = analysis.posture
+    if p is None:
+        lines.append("standing posture: not found (needs a free root body and two legs with "
+                     "hip, knee and ankle pitch joints)")
+    else:
+        omega = math.sqrt(GRAVITY / p.com_height)
+        lines.append(f"standing posture: knees bent {KNEE_BEND:.2f} rad, CoM {p.com_height:.3f} m"
+                     f" above the soles (omega {omega:.2f} rad/s), CoM offset from the feet's "
+                     f"centre [{1e3 * p.com_offset[0]:.2f}, {1e3 * p.com_offset[1]:.2f}] mm"
+                     + ("" if p.converged else " (search did not converge)"))
+        for line in outside_limits(loaded.plant, loaded.instance, p.angles):
+            lines.append(f"standing posture: {line}")
+    for group, names in analysis.groups.items():
+        lines.append(f"group {group}: {len(names)} joints")
+    return "\n".join(lines)
+
+
+def register(sub) -> None:
+    parser = sub.add_parser("robot", help="summarise a robot model; -o writes a starter scenario")
+    parser.add_argument("model", help="URDF, SDFormat or MJCF file, package://NAME/PATH or "
+                        "dist://DISTRIBUTION/PATH (an installed Python distribution's file)")
+    parser.add_argument("--package", action="append", default=[], metavar="NAME=FOLDER",
+                        help="a package:// name and its folder (or dist://...); may be repeated")
+    parser.add_argument("-o", "--output", metavar="FILE.yaml", help="write a starter scenario")
+    parser.add_argument("--force", action="store_true", help="replace an existing -o file")
+    parser.set_defaults(func=cmd_robot)
+
+
+def _packages(items: list[str]) -> dict[str, str]:
+    packages = {}
+    for item in items:
+        name, sep, folder = item.partition("=")
+        if not sep or not name or not folder:
+            raise ScenarioError(f"--package {item}: expected NAME=FOLDER")
+        packages[name] = folder
+    return packages
+
+
+def cmd_robot(args: argparse.Namespace) -> int:
+    output = check_output(args.output, args.force) if args.output else None
+    packages = _packages(args.package)
+    analysis = Analysis(load_model(args.model, packages, Path.cwd()))
+    print(summary(analysis))
+    if output is not None:
+        from hyon.robot_starter import starter_text
+
+        text = starter_text(analysis, args.model, packages, output)
+        write_new(output, text, args.force)
+        print(f"wrote {output}")
+        for foot in analysis.feet_without_points:
+            print(f"{output}: add the sole's corner points of {foot.body} under "
+                  f"robot.contacts ({foot.label}): its collision is not a box or spheres")
+    return 0
