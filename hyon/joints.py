@@ -4,9 +4,9 @@ their effort limits.
 Every one-degree-of-freedom joint that is not welded is a joint the
 controller drives, so each gets an actuator if the model declares none for
 it. Its effort limit is, in this order: the scenario's joint group
-``effort_limit``, the model's own actuator limit (Drake's reading of a URDF
-transmission or an MJCF ``ctrlrange`` times ``gear``), the joint's
-``<limit effort>``, ``robot.default_effort_limit``. A zero limit in the model
+``effort_limit``, the model's own limit (a URDF or SDFormat joint's
+``<limit effort>``, an MJCF actuator's ``ctrlrange`` times ``gear`` or its
+``forcerange``), Drake's actuator limit, ``robot.default_effort_limit``. A zero limit in the model
 means "not given".
 """
 
@@ -32,6 +32,13 @@ from hyon.scenario import Robot
 
 def _joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
     return [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
+
+
+def _actuator_indices(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
+    """The instance's actuators (GetJointActuatorIndices is empty before Finalize)."""
+    return [JointActuatorIndex(k) for k in range(plant.num_actuators())
+            if plant.has_joint_actuator(JointActuatorIndex(k))
+            and plant.get_joint_actuator(JointActuatorIndex(k)).model_instance() == instance]
 
 
 def welded_joint_names(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceIndex,
@@ -64,7 +71,7 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
     angle (``robot.initial_posture``, else 0). Returns the welded names."""
     names = welded_joint_names(plant, robot, instance, where)
     actuators = {plant.get_joint_actuator(a).joint().name(): a
-                 for a in plant.GetJointActuatorIndices(instance)}
+                 for a in _actuator_indices(plant, instance)}
     for name in names:
         joint = plant.GetJointByName(name, instance)
         if not isinstance(joint, RevoluteJoint | PrismaticJoint):
@@ -83,7 +90,7 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
 def effort_limit(actuator_limit: float, model_effort: float, robot: Robot,
                  group_limit: float) -> float:
     """The effort limit by the order in the module doc (0 or inf: not given)."""
-    for value in (group_limit, actuator_limit, model_effort):
+    for value in (group_limit, model_effort, actuator_limit):
         if value > 0.0 and math.isfinite(value):
             return value
     return robot.default_effort_limit
@@ -108,15 +115,15 @@ def actuate_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceI
     """Adds an actuator to every movable one-dof joint without one and sets
     every actuator's effort limit. Returns the names of the joints that got
     an actuator."""
-    declared = {plant.get_joint_actuator(JointActuatorIndex(k)).joint().index()
-                for k in range(plant.num_actuators())}
+    declared = {plant.get_joint_actuator(a).joint().index()
+                for a in _actuator_indices(plant, instance)}
     added = []
     for joint in _joints(plant, instance):
         if joint.num_velocities() == 1 and joint.index() not in declared:
             plant.AddJointActuator(f"{joint.name()}_actuator", joint, math.inf)
             added.append(joint.name())
     overrides = group_effort_limits(robot)
-    for index in plant.GetJointActuatorIndices(instance):
+    for index in _actuator_indices(plant, instance):
         actuator = plant.get_mutable_joint_actuator(index)
         name = actuator.joint().name()
         override = overrides.get(name, 0.0)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import fnmatch
 import logging
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
@@ -99,13 +100,38 @@ def joint_efforts(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
         elif fmt == "sdf":
             text = joint.findtext("axis/limit/effort")
         else:
-            text = None
+            continue
         try:
             value = abs(float(text)) if text is not None else 0.0
         except ValueError:
             value = 0.0
         if name and value > 0.0:
             efforts[name] = value
+    if fmt == "mjcf":
+        efforts.update(_mjcf_actuator_efforts(tree))
+    return efforts
+
+
+def _numbers(text: str | None) -> list[float]:
+    try:
+        return [abs(float(v)) for v in (text or "").split()]
+    except ValueError:
+        return []
+
+
+def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
+    """Joint -> the torque an MJCF actuator can give: its forcerange, else
+    its ctrlrange times its gear (the control is scaled by the gear)."""
+    efforts = {}
+    for group in tree.iter("actuator"):
+        for actuator in group:
+            joint = actuator.get("joint")
+            force = _numbers(actuator.get("forcerange"))
+            ctrl = _numbers(actuator.get("ctrlrange"))
+            gear = (_numbers(actuator.get("gear")) or [1.0])[0]
+            value = max(force) if force else max(ctrl) * gear if ctrl else 0.0
+            if joint and value > 0.0:
+                efforts[joint] = value
     return efforts
 
 
@@ -275,12 +301,24 @@ def report_parse(parsed: ParsedModel, model_path: Path) -> None:
             log.debug(f"drake: {_one_line(message, 10_000)}")
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to the sys.stderr of the moment (tests replace it)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 def show_notes(verbose: bool = False) -> None:
     """The command line's handler: the loader's one-line notes on stderr
     (``hyon: ...``), and with ``verbose`` every Drake parser warning too."""
     logger = logging.getLogger("hyon")
     if not any(getattr(h, "hyon_notes", False) for h in logger.handlers):
-        handler = logging.StreamHandler()
+        handler = _StderrHandler()
         handler.hyon_notes = True
         handler.setFormatter(logging.Formatter("hyon: %(message)s"))
         logger.addHandler(handler)

@@ -12,9 +12,10 @@ CLOSEST = 5
 def unknown_name(where: str, key: str, kind: str, name: str, names) -> ScenarioError:
     """``where: key 'key': unknown body 'x'; closest of the model's N bodies: ...``"""
     names = sorted(set(names))
+    plural = "bodies" if kind == "body" else f"{kind}s"
     close = difflib.get_close_matches(name, names, n=CLOSEST, cutoff=0.0)
     return ScenarioError(f"{where}: key '{key}': unknown {kind} {name!r}; closest of the "
-                         f"model's {len(names)} {kind}s: {', '.join(close) or '(none)'}")
+                         f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}")
 
 
 def check_names(plant, robot, instance, where: str) -> None:

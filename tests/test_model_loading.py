@@ -1,0 +1,289 @@
+"""Loading models as their authors ship them (URDF and MJCF the tests write).
+
+Each test builds the whole station from a scenario file, so every check the
+loader makes before a run takes part.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import logging
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from pydrake.geometry import Role
+
+from hyon.cli import main
+from hyon.errors import ScenarioError
+from hyon.loading import load_scenario
+from hyon.station import make_station
+
+INERTIA = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
+SOLE = (0.2, 0.1, 0.02)  # the box sole [m]
+
+
+def _link(name: str, mass: float, inertia: float = 0.01, extra: str = "") -> str:
+    return (f'<link name="{name}"><inertial><mass value="{mass}"/>'
+            f'{INERTIA.format(i=inertia)}</inertial>{extra}</link>')
+
+
+def _joint(name: str, parent: str, child: str, xyz: str, effort: float = 300.0,
+           lower: float = -2.0, extra: str = "", kind: str = "revolute") -> str:
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
+            f'<limit lower="{lower}" upper="2" effort="{effort}" velocity="10"/>{extra}</joint>')
+
+
+def biped_urdf(knee_effort: float = 300.0, hand: str = "", transmission: bool = False,
+               mesh: str = "", knee_lower: float = -2.0, r_ankle_effort: float = 300.0) -> str:
+    """A 20 kg planar-jointed biped: trunk, per leg hip, knee and ankle pitch
+    and a box sole 0.6 m below the hip; ``hand`` is extra XML in the robot."""
+    sx, sy, sz = SOLE
+    foot = (f'<collision><origin xyz="0.03 0 -0.02"/><geometry><box size="{sx} {sy} {sz}"/>'
+            "</geometry></collision>")
+    visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' if mesh else ""
+    parts = [_link("trunk", 10.0, 0.2, visual)]
+    for side, y in (("l", 0.1), ("r", -0.1)):
+        parts += [_link(f"{side}_thigh", 2.0), _link(f"{side}_shin", 2.0),
+                  _link(f"{side}_foot", 1.0, 0.005, foot),
+                  _joint(f"{side}_hip", "trunk", f"{side}_thigh", f"0 {y} -0.1"),
+                  _joint(f"{side}_knee", f"{side}_thigh", f"{side}_shin", "0 0 -0.3",
+                         effort=knee_effort, lower=knee_lower),
+                  _joint(f"{side}_ankle", f"{side}_shin", f"{side}_foot", "0 0 -0.3",
+                         effort=r_ankle_effort if side == "r" else 300.0)]
+    if transmission:  # only the left hip declares its actuator
+        parts.append('<transmission name="t"><type>transmission_interface/SimpleTransmission'
+                     '</type><joint name="l_hip"><hardwareInterface>EffortJointInterface'
+                     '</hardwareInterface></joint><actuator name="l_hip_motor"/></transmission>')
+    return f'<?xml version="1.0"?>\n<robot name="biped">{"".join(parts)}{hand}</robot>\n'
+
+
+def write_scenario(tmp_path, model: str = "biped.urdf", points: bool = False, **robot) -> str:
+    corners = [{"p_BS": [x, y, -0.03]} for x in (0.13, -0.07) for y in (0.05, -0.05)]
+    contacts = [{"name": side, "body": f"{side}_foot", **({"points": corners} if points else {})}
+                for side in ("l", "r")]
+    data = {"duration": 0.5, "robot": {"model": model, "floating_base": "trunk",
+                                       "contacts": contacts,
+                                       "initial_posture": {"l_knee": 0.2, "r_knee": 0.2,
+                                                           "l_hip": -0.1, "r_hip": -0.1,
+                                                           "l_ankle": -0.1, "r_ankle": -0.1},
+                                       **robot}}
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def build(scenario_path: str, text: str = "{}"):
+    scenario = load_scenario(scenario_path, text)
+    return make_station(scenario, Path(scenario_path).parent, scenario_path)
+
+
+def proximity_count(station) -> int:
+    query = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    return len(query.GetAllGeometryIds(Role.kProximity))
+
+
+def test_contact_points_come_from_the_box_sole_and_the_model_collision_is_dropped(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    station = build(write_scenario(tmp_path))
+    p_BS = station.robot.contact_sets[0].p_BS
+    np.testing.assert_allclose(p_BS, [[0.13, 0.05, -0.03], [0.13, -0.05, -0.03],
+                                      [-0.07, 0.05, -0.03], [-0.07, -0.05, -0.03]], atol=1e-12)
+    # 8 contact spheres and the ground: the two box soles no longer collide
+    assert proximity_count(station) == 8 + 1
+
+
+def test_package_names_map_to_folders_without_package_xml(tmp_path, monkeypatch):
+    meshes = tmp_path / "vendor" / "meshes"
+    meshes.mkdir(parents=True)
+    (meshes / "trunk.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    model_dir = tmp_path / "vendor" / "urdf"
+    model_dir.mkdir()
+    (model_dir / "biped.urdf").write_text(biped_urdf(mesh="package://other-name/meshes/trunk.obj"))
+    path = write_scenario(tmp_path, model="package://other-name/urdf/biped.urdf",
+                          packages={"other-name": "vendor"})
+    monkeypatch.chdir(meshes)  # wherever hyon runs from
+    station = build(path)
+    assert station.plant.num_actuators() == 6
+
+
+def test_a_missing_distribution_says_how_to_install_it(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path, packages={"x": "dist://no-such-distribution-hyon/share"})
+    with pytest.raises(ScenarioError, match=r"robot.packages.x.*not installed.*"
+                       r"pip install no-such-distribution-hyon"):
+        build(path)
+
+
+@pytest.mark.skipif(not any(d.metadata["Name"] == "example-robot-data"
+                            for d in importlib.metadata.distributions()),
+                    reason="the robots extra is not installed")
+def test_an_installed_distribution_is_a_package_folder(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path, packages={
+        "erd": "dist://example-robot-data/cmeel.prefix/share/example-robot-data"})
+    assert build(path).plant.num_actuators() == 6
+
+
+def test_relative_meshes_resolve_from_the_model_file_not_the_working_folder(tmp_path,
+                                                                            monkeypatch):
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "trunk.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    # an unloadable collision mesh makes the loader parse a corrected copy
+    bad = '<collision><geometry><mesh filename="meshes/trunk.stl"/></geometry></collision>'
+    text = biped_urdf(mesh="meshes/trunk.obj").replace(
+        '<link name="l_thigh"><inertial>', f'<link name="l_thigh">{bad}<inertial>')
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "biped.urdf").write_text(text.replace("meshes/", "../meshes/"))
+    monkeypatch.chdir(tmp_path / "meshes")
+    station = build(write_scenario(tmp_path, model="models/biped.urdf"))
+    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    meshes = [g for g in inspector.GetAllGeometryIds(Role.kIllustration)
+              if "trunk.obj" in str(inspector.GetShape(g))]
+    assert meshes
+
+
+def test_mimic_on_a_fixed_joint_is_dropped_with_one_line(tmp_path, caplog):
+    hand = (_link("hand", 0.5) + _link("finger", 0.1) + _joint("wrist", "trunk", "hand",
+                                                                "0.2 0 0")
+            + _joint("finger_joint", "hand", "finger", "0.05 0 0", kind="fixed",
+                     extra='<mimic joint="wrist" multiplier="1"/>'))
+    (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
+    with caplog.at_level(logging.INFO, logger="hyon"):
+        station = build(write_scenario(tmp_path))
+    assert station.plant.num_actuators() == 7  # the wrist too
+    notes = [r.getMessage() for r in caplog.records if "mimic" in r.getMessage()]
+    assert len(notes) == 1 and "finger_joint" in notes[0]
+
+
+def test_joints_without_a_declared_actuator_get_one_and_effort_zero_is_not_given(tmp_path,
+                                                                                  caplog):
+    (tmp_path / "biped.urdf").write_text(biped_urdf(transmission=True, r_ankle_effort=0.0))
+    with caplog.at_level(logging.INFO, logger="hyon"):
+        station = build(write_scenario(tmp_path, default_effort_limit=150.0))
+    robot = station.robot
+    assert sorted(robot.joint_names) == sorted(["l_hip", "l_knee", "l_ankle", "r_hip",
+                                                "r_knee", "r_ankle"])
+    limits = dict(zip(robot.joint_names, robot.tau_max, strict=True))
+    assert limits["r_ankle"] == 150.0 and limits["l_knee"] == 300.0
+    added = [r.getMessage() for r in caplog.records if "added actuators" in r.getMessage()]
+    assert len(added) == 1 and "5 joints" in added[0] and "l_hip," not in added[0]
+
+
+def test_an_effort_limit_below_the_static_torque_is_an_error_unless_overridden(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf(knee_effort=0.5))
+    path = write_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match=r"joint '[lr]_knee' has an effort limit of 0.5 N m"
+                       r", below 1.2 x its static standing torque"):
+        build(path)
+    override = "{robot: {joint_groups: {knees: {joints: [l_knee, r_knee], effort_limit: 80}}}}"
+    station = build(path, override)
+    limits = dict(zip(station.robot.joint_names, station.robot.tau_max, strict=True))
+    assert limits["l_knee"] == 80.0
+    plant_limit = station.plant.GetJointActuatorByName("l_knee_actuator").effort_limit()
+    assert plant_limit == 80.0  # the plant does not clamp below the scenario's limit
+
+
+def test_a_posture_outside_the_limits_names_the_joint_and_the_limit(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf(knee_lower=0.26))
+    path = write_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match=r"initial_posture.l_knee': 0.2 rad is outside "
+                       r"the joint's limits \[0.26, 2\]"):
+        build(path)
+
+
+def test_zero_inertia_links_are_an_error_suggesting_welds_and_welds_fix_them(tmp_path):
+    hand = (_link("palm", 0.0, 0.0) + _link("finger", 0.0, 0.0)
+            + _joint("palm_joint", "trunk", "palm", "0.2 0 0")
+            + _joint("finger_joint", "palm", "finger", "0.05 0 0"))
+    (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
+    path = write_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match=r"robot.welds.*palm_joint, finger_joint"):
+        build(path)
+    station = build(path, "{robot: {welds: ['palm*', 'finger_joint']}}")
+    assert "palm_joint" not in station.robot.joint_names
+    assert station.plant.num_actuators() == 6
+
+
+def test_unknown_bodies_show_the_closest_names_and_the_count(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path, floating_base="trunc")
+    with pytest.raises(ScenarioError) as error:
+        build(path)
+    message = str(error.value)
+    assert "unknown body 'trunc'; closest of the model's 7 bodies: trunk" in message
+    assert len(message) < 300
+
+
+def test_a_bad_model_in_scenario_text_is_blamed_on_scenario_text(tmp_path, capsys):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path)
+    status = main(["run", path, "--scenario-text", "{robot: {model: nowhere.urdf}}"])
+    assert status == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("hyon: error: --scenario-text: key 'robot.model': no such file")
+
+
+MJCF = textwrap.dedent("""\
+    <mujoco model="mj_biped">
+      <include file="parts/defaults.xml"/>
+      <worldbody>
+        <geom name="floor" type="plane" size="5 5 0.1"/>
+        <body name="trunk" pos="0 0 0.75">
+          <freejoint/>
+          <geom type="box" size="0.1 0.15 0.15" mass="10"/>
+          {legs}
+        </body>
+      </worldbody>
+      <actuator>{motors}</actuator>
+    </mujoco>
+    """)
+LEG = """
+      <body name="{s}_thigh" pos="0 {y} -0.15">
+        <joint name="{s}_hip" axis="0 1 0" range="-2 2"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03" mass="2"/>
+        <body name="{s}_shin" pos="0 0 -0.3">
+          <joint name="{s}_knee" axis="0 1 0" range="-2 2"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.25" size="0.03" mass="2"/>
+          <body name="{s}_foot" pos="0 0 -0.28">
+            <joint name="{s}_ankle" axis="0 1 0" range="-2 2"/>
+            <geom type="box" pos="0.03 0 -0.01" size="0.1 0.05 0.01" mass="1"/>
+          </body>
+        </body>
+      </body>"""
+
+
+def mjcf_biped(tmp_path, gear: float) -> None:
+    legs = "".join(LEG.format(s=s, y=y) for s, y in (("l", 0.1), ("r", -0.1)))
+    motors = "".join(f'<motor joint="{s}_{j}" ctrlrange="-1 1" gear="{gear}"/>'
+                     for s in "lr" for j in ("hip", "knee", "ankle"))
+    (tmp_path / "parts").mkdir(exist_ok=True)
+    (tmp_path / "parts" / "defaults.xml").write_text(
+        '<mujoco><compiler angle="radian"/></mujoco>')
+    (tmp_path / "mj_biped.xml").write_text(MJCF.format(legs=legs, motors=motors))
+
+
+def test_mjcf_floor_and_capsules_leave_contact_and_ctrlrange_times_gear_is_the_limit(
+        tmp_path, monkeypatch):
+    mjcf_biped(tmp_path, gear=100.0)
+    monkeypatch.chdir(tmp_path / "parts")  # the include resolves from the model's folder
+    station = build(write_scenario(tmp_path, model="mj_biped.xml"))
+    assert proximity_count(station) == 8 + 1  # the spheres and hyon's ground
+    assert set(station.robot.tau_max) == {100.0}
+
+
+def test_a_one_newton_metre_mjcf_actuator_is_an_error_not_a_silent_fall(tmp_path):
+    mjcf_biped(tmp_path, gear=1.0)
+    with pytest.raises(ScenarioError, match=r"effort limit of 1 N m, below 1.2 x"):
+        build(write_scenario(tmp_path, model="mj_biped.xml"))
+
+
+def test_drake_parse_errors_name_the_mjcf_file(tmp_path):
+    (tmp_path / "broken.xml").write_text('<mujoco model="m"><worldbody><body name="b">'
+                                         '<joint type="nonsense"/></body></worldbody></mujoco>')
+    with pytest.raises(ScenarioError, match=r"Drake cannot parse .*broken.xml"):
+        build(write_scenario(tmp_path, model="broken.xml"))
