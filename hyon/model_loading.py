@@ -119,17 +119,41 @@ def _numbers(text: str | None) -> list[float]:
         return []
 
 
+def _mjcf_defaults(tree: ET.ElementTree) -> dict[str, dict[str, dict[str, str]]]:
+    """Default class -> element tag -> attributes, each class holding its
+    parents' defaults (the top <default> is class "main")."""
+    classes: dict[str, dict[str, dict[str, str]]] = {}
+
+    def visit(default: ET.Element, inherited: dict[str, dict[str, str]]) -> None:
+        own = {tag: dict(attrs) for tag, attrs in inherited.items()}
+        for child in default:
+            if child.tag != "default":
+                own[child.tag] = {**own.get(child.tag, {}), **child.attrib}
+        classes[default.get("class", "main")] = own
+        for child in default:
+            if child.tag == "default":
+                visit(child, own)
+
+    for top in tree.getroot().findall("default"):
+        visit(top, {})
+    return classes
+
+
 def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
     """Joint -> the torque an MJCF actuator can give: its forcerange, else
     its ctrlrange times its gear (the control is scaled by the gear)."""
+    classes = _mjcf_defaults(tree)
     efforts = {}
-    for group in tree.iter("actuator"):
+    for group in tree.getroot().iter("actuator"):
         for actuator in group:
-            joint = actuator.get("joint")
-            force = _numbers(actuator.get("forcerange"))
-            ctrl = _numbers(actuator.get("ctrlrange"))
-            gear = (_numbers(actuator.get("gear")) or [1.0])[0]
-            value = max(force) if force else max(ctrl) * gear if ctrl else 0.0
+            attrs = {**classes.get(actuator.get("class", "main"), {}).get(actuator.tag, {}),
+                     **actuator.attrib}
+            force = _numbers(attrs.get("forcerange"))
+            ctrl = _numbers(attrs.get("ctrlrange"))
+            gear = (_numbers(attrs.get("gear")) or [1.0])[0]
+            value = max(force) if force and attrs.get("forcelimited") != "false" \
+                else max(ctrl) * gear if ctrl and attrs.get("ctrllimited") != "false" else 0.0
+            joint = attrs.get("joint")
             if joint and value > 0.0:
                 efforts[joint] = value
     return efforts
@@ -323,3 +347,4 @@ def show_notes(verbose: bool = False) -> None:
         handler.setFormatter(logging.Formatter("hyon: %(message)s"))
         logger.addHandler(handler)
     logger.setLevel(logging.DEBUG if verbose else logging.INFO)
+    logger.propagate = False  # not again through a root handler
