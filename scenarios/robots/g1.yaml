@@ -1,0 +1,47 @@
+# The Unitree G1 (29 joints, 33.3 kg) exactly as example-robot-data 6.0.0
+# installs it (pip install 'hyon[robots]'), standing 5 s on both feet under
+# the controller's defaults. Its soles are four collision spheres each, so
+# the contact points come from the model. A sideways push: g1_push.yaml.
+duration: 5.0
+robot:
+  model: package://example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf
+  packages:
+    example-robot-data: dist://example-robot-data/cmeel.prefix/share/example-robot-data
+  floating_base: pelvis
+  contacts:
+    - {name: left_foot, body: left_ankle_roll_link}    # points: its collision spheres
+    - {name: right_foot, body: right_ankle_roll_link}
+  # Knees bent 0.3 rad, the hips and ankles chosen by `hyon robot` so the
+  # soles stay flat and the CoM is over the centre of the feet.
+  initial_posture:
+    left_hip_pitch_joint: -0.1309
+    left_knee_joint: 0.3
+    left_ankle_pitch_joint: -0.1691
+    right_hip_pitch_joint: -0.1309
+    right_knee_joint: 0.3
+    right_ankle_pitch_joint: -0.1691
+  joint_groups:
+    legs:
+      joints: [left_hip_pitch_joint, left_hip_roll_joint, left_hip_yaw_joint, left_knee_joint,
+               left_ankle_pitch_joint, left_ankle_roll_joint, right_hip_pitch_joint,
+               right_hip_roll_joint, right_hip_yaw_joint, right_knee_joint,
+               right_ankle_pitch_joint, right_ankle_roll_joint]
+      damping: 1.0
+      posture_stiffness: 30.0
+    torso:
+      joints: [waist_yaw_joint, waist_roll_joint, waist_pitch_joint]
+      damping: 2.0
+      posture_stiffness: 30.0
+    arms:
+      joints: [left_shoulder_pitch_joint, left_shoulder_roll_joint, left_shoulder_yaw_joint,
+               left_elbow_joint, left_wrist_roll_joint, left_wrist_pitch_joint,
+               left_wrist_yaw_joint, right_shoulder_pitch_joint, right_shoulder_roll_joint,
+               right_shoulder_yaw_joint, right_elbow_joint, right_wrist_roll_joint,
+               right_wrist_pitch_joint, right_wrist_yaw_joint]
+      damping: 0.2
+      posture_stiffness: 5.0
+plot:
+  axis: y
+  base_angle: roll
+  torso_joints: [waist_roll_joint]
+  hip_joints: [left_hip_roll_joint, right_hip_roll_joint]
