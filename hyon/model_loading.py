@@ -29,7 +29,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
 from hyon.errors import ScenarioError
-from hyon.packages import resolve_uri
+from hyon.packages import discover_by_folder_name, package_names, resolve_uri
 
 log = logging.getLogger("hyon.model")
 
@@ -42,7 +42,8 @@ ONE_DOF_JOINTS = ("revolute", "continuous", "prismatic")
 class ParsedModel:
     instance: ModelInstanceIndex
     warnings: list[str] = field(default_factory=list)
-    dropped: list[str] = field(default_factory=list)  # one phrase per correction
+    # One phrase per correction made to a copy before parsing ("dropped ...").
+    dropped: list[str] = field(default_factory=list)
     # Proximity geometries the parse registered (the robot's and the world's).
     collision_ids: list = field(default_factory=list)
     # Joint name -> <limit effort> as written in the model (URDF, SDFormat).
@@ -205,6 +206,70 @@ def _mimics(tree: ET.ElementTree, welds: list[str]) -> tuple[list, list]:
     return refused, kept
 
 
+def _file_references(tree: ET.ElementTree, fmt: str) -> list[tuple[ET.Element, str | None]]:
+    """(element, attribute) of every file reference (None: the element's text)."""
+    found = []
+    for element in tree.iter():
+        if fmt == "urdf" and element.tag == "mesh" and "filename" in element.attrib:
+            found.append((element, "filename"))
+        elif fmt == "sdf" and element.tag == "uri" and element.text:
+            found.append((element, None))
+        elif fmt == "mjcf" and "file" in element.attrib:
+            found.append((element, "file"))
+    return found
+
+
+def _get(element: ET.Element, attribute: str | None) -> str:
+    return (element.get(attribute, "") if attribute else element.text or "").strip()
+
+
+def _set(element: ET.Element, attribute: str | None, value: str) -> None:
+    if attribute:
+        element.set(attribute, value)
+    else:
+        element.text = value
+
+
+def _material_key(material: ET.Element) -> tuple:
+    color, texture = material.find("color"), material.find("texture")
+    return (color.get("rgba") if color is not None else None,
+            texture.get("filename") if texture is not None else None)
+
+
+def _rename_redefined_materials(tree: ET.ElementTree) -> int:
+    """A URDF visual's own material whose name an earlier, different
+    definition took keeps its colour under a new name (Drake refuses the
+    redefinition; a visual's own colour is local to it anyway)."""
+    first = {}
+    for material in tree.iter("material"):
+        if material.get("name") and _material_key(material) != (None, None):
+            first.setdefault(material.get("name"), material)
+    seen: set[str] = set()
+    for material in tree.iter("material"):  # a reference before the definition
+        name = material.get("name")
+        if _material_key(material) == (None, None) and name not in seen and name in first:
+            for child in first[name]:
+                material.append(child)
+        seen.add(name)
+    defined: dict[str, tuple] = {}
+    renamed = 0
+    for material in tree.iter("material"):
+        name = material.get("name")
+        if not name or (material.find("color") is None and material.find("texture") is None):
+            continue
+        key = _material_key(material)
+        if name in defined and defined[name] != key:
+            k = 2
+            while f"{name}_{k}" in defined:
+                k += 1
+            material.set("name", f"{name}_{k}")
+            defined[f"{name}_{k}"] = key
+            renamed += 1
+        else:
+            defined.setdefault(name, key)
+    return renamed
+
+
 def _absolute(uri: str, model_path: Path) -> str:
     if "://" in uri or uri.startswith("/") or not uri:
         return uri
@@ -212,11 +277,10 @@ def _absolute(uri: str, model_path: Path) -> str:
 
 
 def _make_references_absolute(tree: ET.ElementTree, fmt: str, model_path: Path) -> None:
-    for element in tree.iter():
-        if fmt == "urdf" and element.tag == "mesh" and "filename" in element.attrib:
-            element.set("filename", _absolute(element.get("filename"), model_path))
-        if fmt == "sdf" and element.tag == "uri" and element.text:
-            element.text = _absolute(element.text.strip(), model_path)
+    """URDF and SDFormat only (an MJCF model is never copied: its files are
+    relative to its compiler's folders)."""
+    for element, attribute in _file_references(tree, fmt):
+        _set(element, attribute, _absolute(_get(element, attribute), model_path))
 
 
 def _corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_path: Path,
@@ -224,20 +288,30 @@ def _corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_
     """Edits ``tree`` where Drake would refuse it: one phrase per kind, and
     the couplers to re-add."""
     dropped, couplers = [], []
+    malformed = [(e, a) for e, a in _file_references(tree, fmt)
+                 if fmt != "mjcf" and _get(e, a).startswith("package:///")]
+    for element, attribute in malformed:  # package:///name/... names no package
+        _set(element, attribute, "package://" + _get(element, attribute)[len("package:///"):])
+    if malformed:
+        dropped.append(f"filled the empty host of {len(malformed)} package:/// URIs")
+    if fmt == "urdf" and (renamed := _rename_redefined_materials(tree)):
+        dropped.append(f"renamed {renamed} visual materials redefined with another colour "
+                       "(each keeps its colour)")
     if drop_collision and fmt in ("urdf", "sdf"):
         meshes = _unloadable_collision_meshes(tree, fmt, package_map, model_path)
         for parent, collision in meshes:
             parent.remove(collision)
         if meshes:
-            dropped.append(f"{len(meshes)} collision meshes Drake cannot load for contact")
+            dropped.append(f"dropped {len(meshes)} collision meshes Drake cannot load for "
+                           "contact")
     if fmt == "urdf":
         mimics, couplers = _mimics(tree, welds)
         for joint, mimic in mimics:
             joint.remove(mimic)
         if mimics:
             names = ", ".join(j.get("name") for j, _ in mimics)
-            dropped.append(f"<mimic> on {len(mimics)} joints that cannot be coupled (not "
-                           f"one-dof, or welded): {names}")
+            dropped.append(f"dropped <mimic> on {len(mimics)} joints that cannot be coupled "
+                           f"(not one-dof, or welded): {names}")
     return dropped, couplers
 
 
@@ -253,6 +327,10 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
     fmt = _format(model_path)
     tree = _read_xml(model_path, where)
     efforts = joint_efforts(tree, fmt)
+    uris = [_get(e, a) for e, a in _file_references(tree, fmt)]
+    discover_by_folder_name(package_map, package_names(
+        "package://" + u[len("package:///"):] if u.startswith("package:///") else u
+        for u in uris), model_path)
     dropped, couplers = _corrections(tree, fmt, package_map, model_path, drop_collision,
                                      welds)
     parser = Parser(plant)
@@ -269,9 +347,11 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
         try:
             instances = parser.AddModels(str(source))
         except Exception as e:  # Drake's parser raises RuntimeError or ValueError
-            message = str(e).replace(str(source), str(model_path))
+            message = str(e).replace(str(source), model_path.name) \
+                .replace(str(model_path), model_path.name)
+            hint = "; map the package in robot.packages" if "unknown package" in message else ""
             raise ScenarioError(f"{where}: key 'robot.model': Drake cannot parse "
-                                f"{model_path}: {_one_line(message)}") from None
+                                f"{model_path}: {_one_line(message)}{hint}") from None
         warnings[:] = [m.replace(str(source), str(model_path)) for m in warnings]
     if len(instances) != 1:
         raise ScenarioError(f"{where}: key 'robot.model': {model_path} holds "
@@ -317,7 +397,7 @@ def drop_collision_geometry(plant: MultibodyPlant, parsed: ParsedModel,
 def report_parse(parsed: ParsedModel, model_path: Path) -> None:
     """One line per correction and one for Drake's warnings (each at DEBUG)."""
     for phrase in parsed.dropped:
-        log.info(f"{model_path.name}: dropped {phrase}")
+        log.info(f"{model_path.name}: {phrase}")
     if parsed.warnings:
         log.info(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
                  "--verbose shows them")

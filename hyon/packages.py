@@ -95,6 +95,11 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
                 f"{where}: key 'robot.model': unknown package {package!r}; map it in "
                 f"robot.packages; known packages: {choices(package_map.GetPackageNames())}")
         path = Path(package_map.GetPath(package)) / rest
+    elif robot.model.startswith(DIST_SCHEME):
+        distribution, _, rest = robot.model[len(DIST_SCHEME):].partition("/")
+        folder = distribution_folder(f"{DIST_SCHEME}{distribution}/{Path(rest).parent}",
+                                     where, "robot.model")
+        path = folder / Path(rest).name
     elif "://" in robot.model:
         raise ScenarioError(f"{where}: key 'robot.model': {robot.model!r}: valid choices: "
                             "a file path or a package:// URL")
@@ -106,6 +111,22 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         raise ScenarioError(f"{where}: key 'robot.model': {path.name} is not a model file; "
                             f"valid choices: {choices(MODEL_SUFFIXES)}")
     return path
+
+
+def package_names(uris) -> set[str]:
+    """The package names the package:// URIs in ``uris`` use."""
+    return {u[len("package://"):].partition("/")[0] for u in uris if u.startswith("package://")}
+
+
+def discover_by_folder_name(package_map: PackageMap, names: set[str], model_path: Path) -> None:
+    """Maps each unknown package name to the nearest folder above the model
+    of that name (a package installed without a package.xml of that name)."""
+    for name in sorted(names):
+        if not name or package_map.Contains(name):
+            continue
+        folder = next((f for f in model_path.parents if f.name == name), None)
+        if folder is not None:
+            package_map.Add(name, str(folder))
 
 
 def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | None:
