@@ -68,7 +68,8 @@ def test_shipped_robot_recovers_half_its_capture_point_bound(robot):
     direction = 90.0 if push.force[1] > 0 else -90.0
     impulse = abs(push.force[1]) * push.duration
     assert impulse >= 0.5 * geometry.bound(direction)
-    report = run_file(path)
+    # 2 s: the push ends at 0.6 s and the CoM settles within 0.6 s of it.
+    report = run_file(path, "{duration: 2.0}")
     assert not report["fell"], report["fall_reason"]
     (result,) = report["pushes"]
     assert result["applied"]
