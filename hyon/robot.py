@@ -96,7 +96,7 @@ def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
                           for k, p in enumerate(p_BS)]
         if notes:
             log.info(f"{contact.name or contact.body}: contact points from its collision "
-                     f"geometry: {[[round(float(x), 4) for x in p] for p in p_BS]}")
+                     f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
     drop_collision_geometry(plant, parsed, world_only=robot.collision != "contact_points")
     welded = weld_joints(plant, robot, instance, where)
     add_couplers(plant, parsed)

@@ -287,3 +287,63 @@ def test_drake_parse_errors_name_the_mjcf_file(tmp_path):
                                          '<joint type="nonsense"/></body></worldbody></mujoco>')
     with pytest.raises(ScenarioError, match=r"Drake cannot parse .*broken.xml"):
         build(write_scenario(tmp_path, model="broken.xml"))
+
+
+def test_parser_warnings_are_one_line_and_all_of_them_with_verbose(tmp_path, capsys):
+    mjcf_biped(tmp_path, gear=100.0)
+    text = (tmp_path / "mj_biped.xml").read_text()
+    # attributes Drake ignores, with a warning each
+    (tmp_path / "mj_biped.xml").write_text(text.replace(
+        '<mujoco model="mj_biped">', '<mujoco model="mj_biped"><option timestep="0.002"/>')
+        .replace('mass="2"/>', 'mass="2" friction="1 0.1 0.1"/>'))
+    path = write_scenario(tmp_path, model="mj_biped.xml")
+    assert main(["run", path, "--quiet", "--scenario-text", "{duration: 0.01}"]) == 0
+    err = capsys.readouterr().err
+    summary = [line for line in err.splitlines() if "parser warnings" in line]
+    assert summary == ["hyon: mj_biped.xml: 5 parser warnings; --verbose shows them"]
+    assert "warning:" not in err
+    assert main(["run", path, "--quiet", "--verbose", "--scenario-text",
+                 "{duration: 0.01}"]) == 0
+    err = capsys.readouterr().err
+    shown = [line for line in err.splitlines() if line.startswith("hyon: drake: ")]
+    assert len(shown) == 5 and all("mj_biped.xml" in line for line in shown)
+
+
+def test_malformed_package_uris_and_redefined_materials_are_corrected(tmp_path, caplog):
+    (tmp_path / "pkg" / "meshes").mkdir(parents=True)
+    (tmp_path / "pkg" / "meshes" / "trunk.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    text = biped_urdf(mesh="package:///pkg/meshes/trunk.obj")
+    grey = '<material name="grey"><color rgba="{} {} {} 1"/></material>'
+    text = text.replace("</geometry></visual>", "</geometry>" + grey.format(.5, .5, .5)
+                        + "</visual>", 1)
+    # the thighs use "grey" before it is defined and then define it otherwise
+    thigh = '<link name="{s}_thigh"><visual><geometry><box size="0.1 0.1 0.1"/></geometry>{m}' \
+            "</visual><inertial>"
+    text = text.replace('<link name="l_thigh"><inertial>',
+                        thigh.format(s="l", m='<material name="grey"/>'))
+    text = text.replace('<link name="r_thigh"><inertial>',
+                        thigh.format(s="r", m=grey.format(.2, .2, .2)))
+    (tmp_path / "biped.urdf").write_text(text)
+    path = write_scenario(tmp_path, packages={"pkg": "pkg"})
+    with caplog.at_level(logging.INFO, logger="hyon"):
+        station = build(path)
+    notes = " | ".join(r.getMessage() for r in caplog.records)
+    assert "filled the empty host of 1 package:/// URIs" in notes
+    assert "renamed 1 visual materials" in notes
+    assert station.plant.num_actuators() == 6
+
+
+def test_a_model_named_by_its_installed_distribution_finds_its_package_by_folder(tmp_path):
+    if not any(d.metadata["Name"] == "example-robot-data"
+               for d in importlib.metadata.distributions()):
+        pytest.skip("the robots extra is not installed")
+    model = ("dist://example-robot-data/cmeel.prefix/share/example-robot-data/robots/"
+             "g1_description/urdf/g1_29dof_rev_1_0.urdf")
+    data = {"duration": 0.5, "robot": {
+        "model": model, "floating_base": "pelvis",
+        "contacts": [{"body": "left_ankle_roll_link"}, {"body": "right_ankle_roll_link"}]}}
+    (tmp_path / "g1.yaml").write_text(yaml.safe_dump(data))
+    station = build(str(tmp_path / "g1.yaml"))
+    # the mesh URIs' package "example-robot-data" is the folder above the model
+    np.testing.assert_allclose(station.robot.contact_sets[0].p_BS[:, 2], -0.035, atol=1e-9)
+    assert len(station.robot.joint_names) == 29
