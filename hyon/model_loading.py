@@ -405,26 +405,50 @@ def report_parse(parsed: ParsedModel, model_path: Path) -> None:
             log.debug(f"drake: {_one_line(message, 10_000)}")
 
 
-class _StderrHandler(logging.StreamHandler):
-    """Writes to the sys.stderr of the moment (tests replace it)."""
+class _NotesHandler(logging.Handler):
+    """Writes ``hyon: ...`` lines to the sys.stderr of the moment; while
+    held, keeps them, so a load that ends in an error prints that one line."""
 
-    @property
-    def stream(self):
-        return sys.stderr
+    def __init__(self) -> None:
+        super().__init__()
+        self.held: list[logging.LogRecord] | None = None
 
-    @stream.setter
-    def stream(self, value) -> None:
-        pass
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.held is not None:
+            self.held.append(record)
+        else:
+            sys.stderr.write(f"hyon: {record.getMessage()}\n")
+
+
+def _notes_handler() -> _NotesHandler | None:
+    return next((h for h in logging.getLogger("hyon").handlers
+                 if isinstance(h, _NotesHandler)), None)
+
+
+def hold_notes() -> None:
+    """From now on the notes wait for release_notes (a new load starts)."""
+    handler = _notes_handler()
+    if handler is not None:
+        handler.held = []
+
+
+def release_notes() -> None:
+    """Prints the held notes (the load went through its checks)."""
+    handler = _notes_handler()
+    if handler is not None and handler.held is not None:
+        held, handler.held = handler.held, None
+        for record in held:
+            handler.emit(record)
 
 
 def show_notes(verbose: bool = False) -> None:
-    """The command line's handler: the loader's one-line notes on stderr
-    (``hyon: ...``), and with ``verbose`` every Drake parser warning too."""
+    """The command line's handler: the loader's one-line notes on stderr,
+    and with ``verbose`` every Drake parser warning too."""
     logger = logging.getLogger("hyon")
-    if not any(getattr(h, "hyon_notes", False) for h in logger.handlers):
-        handler = _StderrHandler()
-        handler.hyon_notes = True
-        handler.setFormatter(logging.Formatter("hyon: %(message)s"))
+    handler = _notes_handler()
+    if handler is None:
+        handler = _NotesHandler()
         logger.addHandler(handler)
+    handler.held = None
     logger.setLevel(logging.DEBUG if verbose else logging.INFO)
-    logger.propagate = False  # not again through a root handler
+    logger.propagate = False  # not again through a root handler (pydrake adds one)

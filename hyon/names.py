@@ -9,13 +9,14 @@ from hyon.errors import ScenarioError
 CLOSEST = 5
 
 
-def unknown_name(where: str, key: str, kind: str, name: str, names) -> ScenarioError:
+def unknown_name(where: str, key: str, kind: str, name: str, names,
+                 also: str = "") -> ScenarioError:
     """``where: key 'key': unknown body 'x'; closest of the model's N bodies: ...``"""
     names = sorted(set(names))
     plural = "bodies" if kind == "body" else f"{kind}s"
     close = difflib.get_close_matches(name, names, n=CLOSEST, cutoff=0.0)
     return ScenarioError(f"{where}: key '{key}': unknown {kind} {name!r}; closest of the "
-                         f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}")
+                         f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}{also}")
 
 
 def check_names(plant, robot, instance, where: str) -> None:
@@ -25,7 +26,10 @@ def check_names(plant, robot, instance, where: str) -> None:
     movable = [plant.get_joint(i).name() for i in plant.GetJointIndices(instance)
                if plant.get_joint(i).num_velocities() == 1]
     if robot.floating_base not in bodies:
-        raise unknown_name(where, "robot.floating_base", "body", robot.floating_base, bodies)
+        children = {plant.get_joint(i).child_body().name() for i in plant.GetJointIndices(instance)}
+        roots = [b for b in bodies if b not in children]
+        raise unknown_name(where, "robot.floating_base", "body", robot.floating_base, bodies,
+                           f"; root bodies (not moved by a joint): {', '.join(roots)}")
     for i, contact in enumerate(robot.contacts):
         if contact.body not in bodies:
             raise unknown_name(where, f"robot.contacts[{i}].body", "body", contact.body, bodies)

@@ -26,7 +26,14 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from hyon.errors import ScenarioError, choices
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints, group_effort_limits, weld_joints
-from hyon.model_loading import add_couplers, drop_collision_geometry, parse_model, report_parse
+from hyon.model_loading import (
+    add_couplers,
+    drop_collision_geometry,
+    hold_notes,
+    parse_model,
+    release_notes,
+    report_parse,
+)
 from hyon.names import check_names, unknown_name
 from hyon.packages import populate_packages, resolve_model_path
 from hyon.scenario import ContactPoint, Controller, Robot
@@ -68,6 +75,8 @@ def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     fills contact points taken from geometry into ``robot.contacts`` and,
     with ``friction`` given and ``collision: contact_points``, registers the
     contact spheres. ``notes``: log what was dropped or added (once per run)."""
+    if notes:
+        hold_notes()  # printed once the checks before the run have passed
     path = resolve_model_path(robot, base_dir, where)
     package_map = PackageMap.MakeEmpty()
     populate_packages(package_map, robot, base_dir, where, path)
@@ -187,6 +196,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
         tau = first_tick_torques(plant, context, instance, contact_sets, joint_names,
                                  controller)
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
+        release_notes()
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      hold_kp, hold_kd)

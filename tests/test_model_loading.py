@@ -76,6 +76,27 @@ def write_scenario(tmp_path, model: str = "biped.urdf", points: bool = False, **
     return str(path)
 
 
+class _Notes(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@pytest.fixture
+def notes():
+    """The loader's notes (logger hyon.model), whatever the CLI configured."""
+    logger = logging.getLogger("hyon.model")
+    handler, level = _Notes(), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    yield handler.messages
+    logger.removeHandler(handler)
+    logger.setLevel(level)
+
+
 def build(scenario_path: str, text: str = "{}"):
     scenario = load_scenario(scenario_path, text)
     return make_station(scenario, Path(scenario_path).parent, scenario_path)
@@ -146,30 +167,28 @@ def test_relative_meshes_resolve_from_the_model_file_not_the_working_folder(tmp_
     assert meshes
 
 
-def test_mimic_on_a_fixed_joint_is_dropped_with_one_line(tmp_path, caplog):
+def test_mimic_on_a_fixed_joint_is_dropped_with_one_line(tmp_path, notes):
     hand = (_link("hand", 0.5) + _link("finger", 0.1) + _joint("wrist", "trunk", "hand",
                                                                 "0.2 0 0")
             + _joint("finger_joint", "hand", "finger", "0.05 0 0", kind="fixed",
                      extra='<mimic joint="wrist" multiplier="1"/>'))
     (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
-    with caplog.at_level(logging.INFO, logger="hyon"):
-        station = build(write_scenario(tmp_path))
+    station = build(write_scenario(tmp_path))
     assert station.plant.num_actuators() == 7  # the wrist too
-    notes = [r.getMessage() for r in caplog.records if "mimic" in r.getMessage()]
-    assert len(notes) == 1 and "finger_joint" in notes[0]
+    mimic = [m for m in notes if "mimic" in m]
+    assert len(mimic) == 1 and "finger_joint" in mimic[0]
 
 
 def test_joints_without_a_declared_actuator_get_one_and_effort_zero_is_not_given(tmp_path,
-                                                                                  caplog):
+                                                                                  notes):
     (tmp_path / "biped.urdf").write_text(biped_urdf(transmission=True, r_ankle_effort=0.0))
-    with caplog.at_level(logging.INFO, logger="hyon"):
-        station = build(write_scenario(tmp_path, default_effort_limit=150.0))
+    station = build(write_scenario(tmp_path, default_effort_limit=150.0))
     robot = station.robot
     assert sorted(robot.joint_names) == sorted(["l_hip", "l_knee", "l_ankle", "r_hip",
                                                 "r_knee", "r_ankle"])
     limits = dict(zip(robot.joint_names, robot.tau_max, strict=True))
     assert limits["r_ankle"] == 150.0 and limits["l_knee"] == 300.0
-    added = [r.getMessage() for r in caplog.records if "added actuators" in r.getMessage()]
+    added = [m for m in notes if "added actuators" in m]
     assert len(added) == 1 and "5 joints" in added[0] and "l_hip," not in added[0]
 
 
@@ -309,7 +328,7 @@ def test_parser_warnings_are_one_line_and_all_of_them_with_verbose(tmp_path, cap
     assert len(shown) == 5 and all("mj_biped.xml" in line for line in shown)
 
 
-def test_malformed_package_uris_and_redefined_materials_are_corrected(tmp_path, caplog):
+def test_malformed_package_uris_and_redefined_materials_are_corrected(tmp_path, notes):
     (tmp_path / "pkg" / "meshes").mkdir(parents=True)
     (tmp_path / "pkg" / "meshes" / "trunk.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     text = biped_urdf(mesh="package:///pkg/meshes/trunk.obj")
@@ -325,11 +344,9 @@ def test_malformed_package_uris_and_redefined_materials_are_corrected(tmp_path, 
                         thigh.format(s="r", m=grey.format(.2, .2, .2)))
     (tmp_path / "biped.urdf").write_text(text)
     path = write_scenario(tmp_path, packages={"pkg": "pkg"})
-    with caplog.at_level(logging.INFO, logger="hyon"):
-        station = build(path)
-    notes = " | ".join(r.getMessage() for r in caplog.records)
-    assert "filled the empty host of 1 package:/// URIs" in notes
-    assert "renamed 1 visual materials" in notes
+    station = build(path)
+    assert "biped.urdf: filled the empty host of 1 package:/// URIs" in notes
+    assert any(m.startswith("biped.urdf: renamed 1 visual materials") for m in notes)
     assert station.plant.num_actuators() == 6
 
 
@@ -347,3 +364,12 @@ def test_a_model_named_by_its_installed_distribution_finds_its_package_by_folder
     # the mesh URIs' package "example-robot-data" is the folder above the model
     np.testing.assert_allclose(station.robot.contact_sets[0].p_BS[:, 2], -0.035, atol=1e-9)
     assert len(station.robot.joint_names) == 29
+
+
+def test_an_error_after_notes_is_still_the_only_line(tmp_path, capsys):
+    hand = _link("hand", 0.5) + _joint("wrist", "trunk", "hand", "0.2 0 0")
+    (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand, knee_effort=0.5))
+    path = write_scenario(tmp_path)  # the wrist gets an actuator: a note, then an error
+    assert main(["run", path, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "static standing torque" in err[0]
