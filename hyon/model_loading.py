@@ -406,18 +406,23 @@ def report_parse(parsed: ParsedModel, model_path: Path) -> None:
 
 
 class _NotesHandler(logging.Handler):
-    """Writes ``hyon: ...`` lines to the sys.stderr of the moment; while
-    held, keeps them, so a load that ends in an error prints that one line."""
+    """Writes ``hyon: ...`` lines to the sys.stderr of the moment, each line
+    once (a sweep loads the same robot many times); while held, keeps them,
+    so a load that ends in an error prints that one line."""
 
     def __init__(self) -> None:
         super().__init__()
         self.held: list[logging.LogRecord] | None = None
+        self.printed: set[str] = set()
 
     def emit(self, record: logging.LogRecord) -> None:
         if self.held is not None:
             self.held.append(record)
-        else:
-            sys.stderr.write(f"hyon: {record.getMessage()}\n")
+            return
+        line = f"hyon: {record.getMessage()}"
+        if line not in self.printed:
+            self.printed.add(line)
+            sys.stderr.write(line + "\n")
 
 
 def _notes_handler() -> _NotesHandler | None:
@@ -449,6 +454,6 @@ def show_notes(verbose: bool = False) -> None:
     if handler is None:
         handler = _NotesHandler()
         logger.addHandler(handler)
-    handler.held = None
+    handler.held, handler.printed = None, set()
     logger.setLevel(logging.DEBUG if verbose else logging.INFO)
     logger.propagate = False  # not again through a root handler (pydrake adds one)
