@@ -11,6 +11,7 @@ standing posture whose CoM is over the centre of the feet.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import math
 import os
 import re
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import PackageMap
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex
@@ -27,6 +29,7 @@ from pydrake.systems.framework import DiagramBuilder
 from hyon.errors import ScenarioError
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints
+from hyon.loading import load_scenario
 from hyon.model_loading import add_couplers, parse_model
 from hyon.packages import (
     DIST_SCHEME,
@@ -37,6 +40,7 @@ from hyon.packages import (
 from hyon.robot_survey import (
     KNEE_BEND,
     Foot,
+    com_offset,
     find_feet,
     find_leg,
     joint_groups,
@@ -45,9 +49,12 @@ from hyon.robot_survey import (
     standing_posture,
     survey,
 )
-from hyon.scenario import Robot
+from hyon.scenario import ContactBody, Controller, Robot
+from hyon.standing_checks import STATIC_TORQUE_MARGIN, first_tick_torques
+from systems.kinematics import ContactSet
 
 GRAVITY = 9.81  # [m/s^2] for omega in the summary
+SCENARIO_SUFFIXES = (".yaml", ".yml")
 
 
 @dataclass
@@ -93,9 +100,30 @@ def discover_packages(package_map: PackageMap, path: Path) -> dict[str, str]:
     return found
 
 
+def distribution_package(name: str, rest: str) -> str | None:
+    """``dist://NAME/PATH`` for the shallowest folder called ``name`` holding
+    the file ``rest`` that an installed Python distribution of the same name
+    installed, else None."""
+    try:
+        files = importlib.metadata.distribution(name).files or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    paths = {f.as_posix() for f in files}
+    folders = [Path(*f.parts[:i + 1]) for f in files for i, part in enumerate(f.parts[:-1])
+               if part == name and f"{Path(*f.parts[:i + 1]).as_posix()}/{rest}" in paths]
+    if not folders:
+        return None
+    return f"{DIST_SCHEME}{name}/{min(folders, key=lambda f: len(f.parts)).as_posix()}"
+
+
 def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedModel:
     """Parses MODEL as a scenario would (collision meshes Drake cannot load
-    dropped, actuators added with the model's effort limits) and finalizes."""
+    dropped, actuators added with the model's effort limits) and finalizes.
+    ``packages`` gains the package of a package:// MODEL found installed."""
+    if model.startswith("package://"):
+        name, _, rest = model[len("package://"):].partition("/")
+        if name not in packages and (found := distribution_package(name, rest)) is not None:
+            packages[name] = found
     robot = Robot(model=model, packages=dict(packages))
     path = _model_path(model, robot, base_dir)
     package_map = PackageMap.MakeEmpty()
@@ -174,21 +202,32 @@ def _fmt_effort(value: float | None) -> str:
 class Analysis:
     """The survey, the legs, the feet and the starter's posture of one model."""
 
-    def __init__(self, loaded: LoadedModel):
+    def __init__(self, loaded: LoadedModel, contacts: list[ContactBody] | None = None,
+                 scenario_posture: dict[str, float] | None = None):
+        """``contacts``: a scenario's feet (points given or from geometry)
+        instead of the lowest bodies; ``scenario_posture``: its
+        initial_posture, whose CoM offset is reported beside the one found."""
         plant, instance = loaded.plant, loaded.instance
         self.loaded = loaded
         soles = {name: p for name, p in loaded.sole_points.items() if p is not None}
         self.feet: list[Foot] = []
+        self.scenario_offset = None
         self.survey = survey(plant, instance, soles)
         bases = self.survey.floating_bases
         self.base = bases[0] if bases else None
         self.legs = []
         self.posture = None
         self.points = {}
+        self.torques: dict[str, tuple[float, float]] = {}
         if self.base is None:
             self.groups = joint_groups(plant, instance, [], self.survey.welds)
             return
-        self.feet = find_feet(plant, instance, self.base, soles)
+        if contacts is None:
+            self.feet = find_feet(plant, instance, self.base, soles)
+        else:
+            self.feet = [Foot(c.name or c.body, c.body,
+                              np.array([p.p_BS for p in c.points], dtype=float) if c.points
+                              else soles.get(c.body)) for c in contacts]
         self.legs = [leg for leg in (find_leg(plant, instance, self.base, f.body)
                                      for f in self.feet) if leg is not None]
         self.groups = joint_groups(plant, instance, self.legs, self.survey.welds)
@@ -200,6 +239,27 @@ class Analysis:
             fixed = posture_within_limits(plant, instance, self.survey.welds)
             self.posture = standing_posture(plant, instance, self.base, self.legs,
                                             self.points, KNEE_BEND, fixed)
+            if not self.feet_without_points:
+                self.torques = self._static_torques()
+                if scenario_posture:
+                    self.scenario_offset = com_offset(plant, instance, self.base,
+                                                      scenario_posture, self.points)
+
+    def _static_torques(self) -> dict[str, tuple[float, float]]:
+        """Joint -> (|tau|, effort limit) of the controller's first tick in
+        the standing posture (hyon.standing_checks, eq 25)."""
+        plant, instance = self.loaded.plant, self.loaded.instance
+        context = plant.CreateDefaultContext()
+        plant.SetFreeBodyPose(context, plant.GetBodyByName(self.base, instance),
+                              RigidTransform())
+        for name, angle in self.posture.angles.items():
+            plant.GetJointByName(name, instance).set_angle(context, angle)
+        limits = {j.name: j.effort_limit for j in self.survey.joints}
+        driven = [n for n, limit in limits.items()
+                  if limit is not None and n not in self.survey.welds]
+        contact_sets = [ContactSet(f.body, f.points) for f in self.feet]
+        tau = first_tick_torques(plant, context, instance, contact_sets, driven, Controller())
+        return {n: (abs(float(x)), limits[n]) for n, x in zip(driven, tau, strict=True)}
 
     @property
     def feet_without_points(self) -> list[Foot]:
@@ -250,6 +310,20 @@ def summary(analysis: Analysis) -> str:
                      + ("" if p.converged else " (search did not converge)"))
         for line in outside_limits(loaded.plant, loaded.instance, p.angles):
             lines.append(f"standing posture: {line}")
+    if analysis.scenario_offset is not None:
+        dx, dy = 1e3 * analysis.scenario_offset
+        lines.append(f"the scenario's initial_posture: CoM offset from the feet's centre "
+                     f"[{dx:.2f}, {dy:.2f}] mm")
+    if analysis.torques:
+        share = sorted(analysis.torques.items(), key=lambda kv: -kv[1][0] / kv[1][1])
+        lines.append("static torques standing (first tick, eq 25), largest shares of the "
+                     "effort limit: " + ", ".join(f"{n} {tau:.1f}/{limit:g} N m"
+                                                  for n, (tau, limit) in share[:3]))
+        for name, (tau, limit) in share:
+            if limit < STATIC_TORQUE_MARGIN * tau:
+                lines.append(f"static torque: {name} needs {STATIC_TORQUE_MARGIN} x {tau:.1f} "
+                             f"N m, above its effort limit {limit:g} N m: set its joint "
+                             "group's effort_limit")
     for group, names in analysis.groups.items():
         lines.append(f"group {group}: {len(names)} joints")
     return "\n".join(lines)
@@ -257,8 +331,9 @@ def summary(analysis: Analysis) -> str:
 
 def register(sub) -> None:
     parser = sub.add_parser("robot", help="summarise a robot model; -o writes a starter scenario")
-    parser.add_argument("model", help="URDF, SDFormat or MJCF file, package://NAME/PATH or "
-                        "dist://DISTRIBUTION/PATH (an installed Python distribution's file)")
+    parser.add_argument("model", help="URDF, SDFormat or MJCF file, package://NAME/PATH, "
+                        "dist://DISTRIBUTION/PATH (an installed Python distribution's file), "
+                        "or a scenario .yaml: its model, packages and feet")
     parser.add_argument("--package", action="append", default=[], metavar="NAME=FOLDER",
                         help="a package:// name and its folder (or dist://...); may be repeated")
     parser.add_argument("-o", "--output", metavar="FILE.yaml", help="write a starter scenario")
@@ -279,12 +354,20 @@ def _packages(items: list[str]) -> dict[str, str]:
 def cmd_robot(args: argparse.Namespace) -> int:
     output = check_output(args.output, args.force) if args.output else None
     packages = _packages(args.package)
-    analysis = Analysis(load_model(args.model, packages, Path.cwd()))
+    model = args.model
+    if Path(model).suffix.lower() in SCENARIO_SUFFIXES:
+        # A scenario: its model and packages, and its feet with their points.
+        robot = load_scenario(model).robot
+        model, packages = robot.model, {**robot.packages, **packages}
+        loaded = load_model(model, packages, Path(args.model).resolve().parent)
+        analysis = Analysis(loaded, robot.contacts, robot.initial_posture)
+    else:
+        analysis = Analysis(load_model(model, packages, Path.cwd()))
     print(summary(analysis))
     if output is not None:
         from hyon.robot_starter import starter_text
 
-        text = starter_text(analysis, args.model, packages, output)
+        text = starter_text(analysis, model, packages, output)
         write_new(output, text, args.force)
         print(f"wrote {output}")
         for foot in analysis.feet_without_points:

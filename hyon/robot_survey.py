@@ -357,3 +357,19 @@ def posture_within_limits(plant: MultibodyPlant, instance, welds: list[str]) -> 
         margin = min(0.05, 0.5 * (upper - lower))
         angles[joint.name()] = lower + margin if lower > 0.0 else upper - margin
     return angles
+
+
+def com_offset(plant: MultibodyPlant, instance, base: str, angles: dict[str, float],
+               foot_points: dict[str, np.ndarray]) -> np.ndarray:
+    """The CoM's ground projection minus the centre of the sole points [m]
+    in posture ``angles`` (other joints at 0, base upright)."""
+    context = plant.CreateDefaultContext()
+    plant.SetFreeBodyPose(context, plant.GetBodyByName(base, instance), RigidTransform())
+    for name, angle in angles.items():
+        plant.GetJointByName(name, instance).set_angle(context, angle)
+    W = plant.world_frame()
+    soles = np.vstack([plant.CalcPointsPositions(
+        context, plant.GetBodyByName(body, instance).body_frame(), p.T, W).T
+        for body, p in foot_points.items()])
+    p_WCm = plant.CalcCenterOfMassPositionInWorld(context, [instance])
+    return p_WCm[:2] - soles.mean(axis=0)[:2]

@@ -100,6 +100,9 @@ def test_hyon_robot_summarises_the_g1(capsys):
     assert "right_foot: right_ankle_roll_link" in out
     offset = re.search(r"CoM offset from the feet's centre \[(\S+), (\S+)\] mm", out)
     assert math.hypot(float(offset.group(1)), float(offset.group(2))) < 1.0
+    shares = re.search(r"^static torques standing .*: (\w+) ([\d.]+)/([\d.]+) N m", out, re.M)
+    assert 0.0 < float(shares.group(2)) < float(shares.group(3))  # within its limit
+    assert "needs 1.2 x" not in out
 
 
 def test_hyon_robot_summarises_romeo(capsys):
@@ -139,11 +142,16 @@ def test_romeo_starter_asks_for_its_foot_points_then_stands_5_s(tmp_path, capsys
     for contact in data["robot"]["contacts"]:
         contact["points"] = shipped[contact["body"]]
     starter.write_text(yaml.safe_dump(data))
-    report = run_file(starter)
-    # Its posture put the CoM over the sole bodies' origins, which the
-    # balancer then moves to the centre of the added points.
-    assert_stands(report, 5.0, max_com_error=0.03)
-    assert report["final_com_horizontal_error_m"] < 0.005
+    # The posture was found for the sole bodies' origins; hyon robot on the
+    # scenario measures its offset from the points' centre and, with -o,
+    # writes the starter again with a posture for the points.
+    code, out, _ = robot_command(capsys, str(starter))
+    offset = re.search(r"the scenario's initial_posture: CoM offset from the feet's centre "
+                       r"\[(\S+), (\S+)\] mm", out)
+    assert math.hypot(float(offset.group(1)), float(offset.group(2))) > 10.0
+    code, out, _ = robot_command(capsys, str(starter), "-o", str(starter), "--force")
+    assert code == 0 and "add the sole's corner points" not in out
+    assert_stands(run_file(starter), 5.0)
 
 
 def test_starter_output_rules(tmp_path, capsys):
