@@ -29,6 +29,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
 from hyon.errors import ScenarioError
+from hyon.mjcf_meshes import convert_stl_meshes, has_stl_meshes
 from hyon.packages import discover_by_folder_name, package_names, resolve_uri
 
 log = logging.getLogger("hyon.model")
@@ -284,7 +285,7 @@ def _make_references_absolute(tree: ET.ElementTree, fmt: str, model_path: Path) 
 
 
 def _corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_path: Path,
-                 drop_collision: bool, welds: list[str]) -> tuple[list[str], list]:
+                 drop_collision: bool, welds: list[str], where: str) -> tuple[list[str], list]:
     """Edits ``tree`` where Drake would refuse it: one phrase per kind, and
     the couplers to re-add."""
     dropped, couplers = [], []
@@ -304,6 +305,10 @@ def _corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_
         if meshes:
             dropped.append(f"dropped {len(meshes)} collision meshes Drake cannot load for "
                            "contact")
+    if fmt == "mjcf" and has_stl_meshes(tree, model_path.parent):
+        converted = convert_stl_meshes(tree, model_path, where)
+        dropped.append(f"read {converted} .stl meshes as .obj (Drake's MJCF parser reads "
+                       ".obj only)")
     if fmt == "urdf":
         mimics, couplers = _mimics(tree, welds)
         for joint, mimic in mimics:
@@ -332,7 +337,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
         "package://" + u[len("package:///"):] if u.startswith("package:///") else u
         for u in uris), model_path)
     dropped, couplers = _corrections(tree, fmt, package_map, model_path, drop_collision,
-                                     welds)
+                                     welds, where)
     parser = Parser(plant)
     has_geometry = parser.scene_graph() is not None
     inspector = parser.scene_graph().model_inspector() if has_geometry else None

@@ -373,3 +373,65 @@ def test_an_error_after_notes_is_still_the_only_line(tmp_path, capsys):
     assert main(["run", path, "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "static standing torque" in err[0]
+
+
+def box_stl(path, size, binary: bool = True) -> None:
+    """A closed, outward-facing box mesh as STL."""
+    import itertools
+    import struct
+
+    half = np.array(size) / 2
+    corners = {c: half * np.array(c) for c in itertools.product((-1, 1), repeat=3)}
+    triangles = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            face = [c for c in corners if c[axis] == sign]
+            a, b, c, d = sorted(face, key=lambda c: np.arctan2(
+                *np.delete(np.array(c, float), axis)[::-1]))
+            for tri in ((a, b, c), (a, c, d)):
+                p = [corners[v] for v in tri]
+                if np.dot(np.cross(p[1] - p[0], p[2] - p[0]), np.eye(3)[axis] * sign) < 0:
+                    p = p[::-1]
+                triangles.append(p)
+    if binary:
+        data = b"\0" * 80 + struct.pack("<I", len(triangles))
+        for tri in triangles:
+            data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v) for v in tri)
+            data += b"\0\0"
+        path.write_bytes(data)
+    else:
+        facets = "".join("facet normal 0 0 0\nouter loop\n" + "".join(
+            f"vertex {x} {y} {z}\n" for x, y, z in tri) + "endloop\nendfacet\n"
+            for tri in triangles)
+        path.write_text(f"solid box\n{facets}endsolid box\n")
+
+
+def test_mjcf_stl_meshes_load_with_their_mass_and_names(tmp_path, monkeypatch, notes):
+    mjcf_biped(tmp_path, gear=100.0)
+    (tmp_path / "assets").mkdir()
+    box_stl(tmp_path / "assets" / "Trunk.STL", (0.2, 0.3, 0.3))
+    box_stl(tmp_path / "assets" / "foot.stl", (0.2, 0.1, 0.02), binary=False)
+    text = (tmp_path / "mj_biped.xml").read_text()
+    text = text.replace('<geom type="box" size="0.1 0.15 0.15" mass="10"/>',
+                        '<geom type="mesh" mesh="Trunk"/>')
+    text = text.replace("<worldbody>", '<asset><mesh file="Trunk.STL"/>'
+                        '<mesh name="foot_mesh" file="foot.stl"/></asset><worldbody>', 1)
+    text = text.replace('<geom type="box" pos="0.03 0 -0.01" size="0.1 0.05 0.01" mass="1"/>',
+                        '<geom type="mesh" mesh="foot_mesh" pos="0.03 0 -0.01" mass="1"/>')
+    (tmp_path / "mj_biped.xml").write_text(text)
+    (tmp_path / "parts" / "defaults.xml").write_text(
+        '<mujoco><compiler angle="radian" meshdir="assets"/></mujoco>')
+    for path in [*tmp_path.rglob("*.xml"), *tmp_path.rglob("*.STL"), *tmp_path.rglob("*.stl")]:
+        path.chmod(0o444)  # installed read-only
+    monkeypatch.chdir(tmp_path / "assets")
+    corners = [{"p_BS": [x, y, -0.02]} for x in (0.13, -0.07) for y in (0.05, -0.05)]
+    data = {"duration": 0.5, "robot": {
+        "model": "mj_biped.xml", "floating_base": "trunk",
+        "contacts": [{"body": f"{s}_foot", "points": corners} for s in "lr"],
+        "initial_posture": {"l_knee": 0.2, "r_knee": 0.2}}}
+    (tmp_path / "mesh.yaml").write_text(yaml.safe_dump(data))
+    station = build(str(tmp_path / "mesh.yaml"))
+    trunk = station.plant.GetBodyByName("trunk")
+    assert trunk.default_mass() == pytest.approx(1000.0 * 0.2 * 0.3 * 0.3, rel=1e-6)
+    assert station.plant.GetBodyByName("l_foot").default_mass() == pytest.approx(1.0)
+    assert any("read 2 .stl meshes as .obj" in m for m in notes)
