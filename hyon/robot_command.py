@@ -16,7 +16,7 @@ import math
 import os
 import re
 import tempfile
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +33,7 @@ from hyon.loading import load_scenario
 from hyon.model_loading import add_couplers, parse_model
 from hyon.packages import (
     DIST_SCHEME,
-    distribution_folder,
+    discover_by_folder_name,
     populate_packages,
     resolve_model_path,
 )
@@ -68,36 +68,10 @@ class LoadedModel:
     package_names: list[str] = field(default_factory=list)  # used by the model's URLs
 
 
-def _model_path(model: str, robot: Robot, base_dir: Path) -> Path:
-    """MODEL as a file: a path, package://NAME/PATH or dist://DISTRIBUTION/PATH."""
-    if model.startswith(DIST_SCHEME):
-        name, _, rest = model[len(DIST_SCHEME):].partition("/")
-        folder = distribution_folder(f"{DIST_SCHEME}{name}/{Path(rest).parent}", "MODEL", "model")
-        path = folder / Path(rest).name
-        if not path.is_file():
-            raise ScenarioError(f"{model}: no such file {path}")
-        return path
-    return resolve_model_path(replace(robot, model=model), base_dir, model)
-
-
 def _package_names(path: Path) -> list[str]:
     """The package names the model's package:// URLs use, in order."""
     text = path.read_text(errors="replace")
     return list(dict.fromkeys(re.findall(r"package://([^/\s\"'<>]+)/", text)))
-
-
-def discover_packages(package_map: PackageMap, path: Path) -> dict[str, str]:
-    """Maps each unknown package the model uses to the nearest folder above
-    the model named like it (as example-robot-data installs itself)."""
-    found = {}
-    for name in _package_names(path):
-        if package_map.Contains(name):
-            continue
-        folder = next((f for f in path.parents if f.name == name), None)
-        if folder is not None:
-            package_map.Add(name, str(folder))
-            found[name] = str(folder)
-    return found
 
 
 def distribution_package(name: str, rest: str) -> str | None:
@@ -125,11 +99,13 @@ def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedMo
         if name not in packages and (found := distribution_package(name, rest)) is not None:
             packages[name] = found
     robot = Robot(model=model, packages=dict(packages))
-    path = _model_path(model, robot, base_dir)
+    path = resolve_model_path(robot, base_dir, model)
     package_map = PackageMap.MakeEmpty()
     populate_packages(package_map, robot, base_dir, "--package", path)
     resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
-    discovered = discover_packages(package_map, path)
+    discover_by_folder_name(package_map, set(_package_names(path)), path)
+    discovered = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()
+                  if name not in resolved}
     missing = [n for n in _package_names(path) if not package_map.Contains(n)]
     if missing:
         raise ScenarioError(f"{model}: unknown packages {', '.join(missing)}; give each as "
