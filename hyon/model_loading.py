@@ -354,7 +354,9 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
         except Exception as e:  # Drake's parser raises RuntimeError or ValueError
             message = str(e).replace(str(source), model_path.name) \
                 .replace(str(model_path), model_path.name)
-            hint = "; map the package in robot.packages" if "unknown package" in message else ""
+            hint = "; map the package in robot.packages" if "unknown package" in message \
+                else "; or use robot.collision: contact_points" if "MakeConvexHull" in message \
+                else ""
             raise ScenarioError(f"{where}: key 'robot.model': Drake cannot parse "
                                 f"{model_path}: {_one_line(message)}{hint}") from None
         warnings[:] = [m.replace(str(source), str(model_path)) for m in warnings]

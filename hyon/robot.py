@@ -23,7 +23,7 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model_loading import (
@@ -163,10 +163,10 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     index = {name: i for i, name in enumerate(joint_names)}
     for group_name, group in robot.joint_groups.items():
         for name in group.joints:
-            if name not in index:
-                raise ScenarioError(
-                    f"{where}: key 'robot.joint_groups.{group_name}.joints': joint {name!r} "
-                    f"has no actuator; valid choices: {choices(joint_names)}")
+            if name not in index:  # welded, or not a one-dof joint
+                key = f"robot.joint_groups.{group_name}.joints"
+                error = unknown_name(where, key, "actuated joint", name, joint_names)
+                raise ScenarioError(f"{error} (welds and fixed joints have no actuator)")
             i = index[name]
             damping[i] = group.damping
             stiffness[i] = group.posture_stiffness

@@ -62,6 +62,13 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
         if joint.num_velocities() == 1 \
                 and M[joint.velocity_start(), joint.velocity_start()] <= ZERO_INERTIA * scale:
             singular.append(joint.name())
+    if not singular and not diagonal_ok:  # the joints spanning M's null space
+        values, vectors = np.linalg.eigh(M)
+        null = vectors[:, values <= ZERO_INERTIA * scale]
+        weight = np.abs(null).max(axis=1) if null.size else np.zeros(len(M))
+        singular = [plant.get_joint(j).name() for j in plant.GetJointIndices(instance)
+                    if plant.get_joint(j).num_velocities() == 1
+                    and weight[plant.get_joint(j).velocity_start()] > 0.1]
     if singular or not diagonal_ok:
         names = singular or ["(a combination of joints)"]
         raise ScenarioError(

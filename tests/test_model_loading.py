@@ -435,3 +435,33 @@ def test_mjcf_stl_meshes_load_with_their_mass_and_names(tmp_path, monkeypatch, n
     assert trunk.default_mass() == pytest.approx(1000.0 * 0.2 * 0.3 * 0.3, rel=1e-6)
     assert station.plant.GetBodyByName("l_foot").default_mass() == pytest.approx(1.0)
     assert any("read 2 .stl meshes as .obj" in m for m in notes)
+
+
+def test_a_hydraulic_actuator_lifts_the_model_limit(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf(knee_effort=0.5))
+    cylinder = {"piston_area": 5.0e-4, "moment_arm": 0.04}
+    text = yaml.safe_dump({"robot": {"joint_groups": {"knees": {
+        "joints": ["l_knee", "r_knee"], "actuator": cylinder}}}})
+    station = build(write_scenario(tmp_path), text)
+    limits = dict(zip(station.robot.joint_names, station.robot.tau_max, strict=True))
+    assert limits["l_knee"] == pytest.approx(21.0e6 * 5.0e-4 * 0.04)  # stall torque
+    assert station.plant.GetJointActuatorByName("l_knee_actuator").effort_limit() == np.inf
+
+
+def test_collision_model_with_meshes_drake_cannot_load_suggests_contact_points(tmp_path):
+    bad = '<collision><geometry><mesh filename="trunk.stl"/></geometry></collision>'
+    text = biped_urdf().replace('<link name="l_thigh"><inertial>',
+                                f'<link name="l_thigh">{bad}<inertial>')
+    (tmp_path / "trunk.stl").write_bytes(b"\0" * 84)
+    (tmp_path / "biped.urdf").write_text(text)
+    with pytest.raises(ScenarioError, match=r"unsupported extension '.stl'.*or use "
+                       r"robot.collision: contact_points$"):
+        build(write_scenario(tmp_path, points=True, collision="model"))
+
+
+def test_a_joint_group_naming_a_welded_joint_says_so(tmp_path):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    text = "{robot: {welds: [l_ankle], joint_groups: {legs: {joints: [l_ankle]}}}}"
+    with pytest.raises(ScenarioError, match=r"legs.joints': unknown actuated joint 'l_ankle'"
+                       r"; closest .* l_knee.*welds and fixed joints have no actuator"):
+        build(write_scenario(tmp_path, points=True), text)
