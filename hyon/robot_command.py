@@ -119,7 +119,7 @@ def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedMo
     add_couplers(plant, parsed)
     added = actuate_joints(plant, robot, parsed.instance, parsed.efforts)
     plant.Finalize()
-    notes = [f"dropped {phrase}" for phrase in parsed.dropped]
+    notes = list(parsed.dropped)  # one phrase per correction the loader made
     if parsed.warnings:
         notes.append(f"Drake's parser gave {len(parsed.warnings)} warnings")
     if added:
