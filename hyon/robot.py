@@ -68,25 +68,10 @@ class RobotInfo:
     hold_damping: np.ndarray
 
 
-def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
-              friction: float | None = None, notes: bool = True) -> ModelInstanceIndex:
-    """Parses the robot into ``plant`` (not yet finalized): drops what the
-    collision mode drops, welds ``robot.welds``, actuates every driven joint,
-    fills contact points taken from geometry into ``robot.contacts`` and,
-    with ``friction`` given and ``collision: contact_points``, registers the
-    contact spheres. ``notes``: log what was dropped or added (once per run)."""
-    if notes:
-        hold_notes()  # printed once the checks before the run have passed
-    path = resolve_model_path(robot, base_dir, where)
-    package_map = PackageMap.MakeEmpty()
-    populate_packages(package_map, robot, base_dir, where, path)
-    parsed = parse_model(plant, package_map, path, where,
-                         drop_collision=robot.collision == "contact_points",
-                         welds=robot.welds)
-    if notes:
-        report_parse(parsed, path)
-    instance = parsed.instance
-    check_names(plant, robot, instance, where)
+def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
+                      notes: bool) -> None:
+    """Contacts given without points get their body's sole (hyon.feet),
+    read before the collision geometry is dropped."""
     for i, contact in enumerate(robot.contacts):
         if contact.points:
             continue
@@ -106,6 +91,28 @@ def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
         if notes:
             log.info(f"{contact.name or contact.body}: contact points from its collision "
                      f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
+
+
+def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
+              friction: float | None = None, notes: bool = True) -> ModelInstanceIndex:
+    """Parses the robot into ``plant`` (not yet finalized): drops what the
+    collision mode drops, welds ``robot.welds``, actuates every driven joint,
+    fills contact points taken from geometry into ``robot.contacts`` and,
+    with ``friction`` given and ``collision: contact_points``, registers the
+    contact spheres. ``notes``: log what was dropped or added (once per run)."""
+    if notes:
+        hold_notes()  # printed once the checks before the run have passed
+    path = resolve_model_path(robot, base_dir, where)
+    package_map = PackageMap.MakeEmpty()
+    populate_packages(package_map, robot, base_dir, where, path)
+    parsed = parse_model(plant, package_map, path, where,
+                         drop_collision=robot.collision == "contact_points",
+                         welds=robot.welds)
+    if notes:
+        report_parse(parsed, path)
+    instance = parsed.instance
+    check_names(plant, robot, instance, where)
+    _fill_sole_points(plant, robot, instance, where, notes)
     drop_collision_geometry(plant, parsed, world_only=robot.collision != "contact_points")
     welded = weld_joints(plant, robot, instance, where)
     add_couplers(plant, parsed)

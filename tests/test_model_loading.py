@@ -465,3 +465,22 @@ def test_a_joint_group_naming_a_welded_joint_says_so(tmp_path):
     with pytest.raises(ScenarioError, match=r"legs.joints': unknown actuated joint 'l_ankle'"
                        r"; closest .* l_knee.*welds and fixed joints have no actuator"):
         build(write_scenario(tmp_path, points=True), text)
+
+
+def test_without_the_robots_extra_the_error_says_how_to_install_it(tmp_path, monkeypatch,
+                                                                   capsys):
+    real = importlib.metadata.distribution
+
+    def missing(name):
+        if name == "example-robot-data":
+            raise importlib.metadata.PackageNotFoundError(name)
+        return real(name)
+
+    monkeypatch.setattr(importlib.metadata, "distribution", missing)
+    model = "dist://example-robot-data/cmeel.prefix/share/example-robot-data/robots/x.urdf"
+    path = write_scenario(tmp_path, model=model, points=True)
+    assert main(["run", path, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"hyon: error: {path}: key 'robot.model': the Python distribution "
+                   "'example-robot-data' is not installed; install it with: "
+                   "pip install 'hyon[robots]'"]
