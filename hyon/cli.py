@@ -10,7 +10,7 @@ from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
 from hyon.logs import check_log_path, write_log
-from hyon.model_loading import show_notes
+from hyon.notes import show_notes
 from hyon.report import write_json
 
 

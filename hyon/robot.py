@@ -26,15 +26,9 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from hyon.errors import ScenarioError
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints, group_effort_limits, weld_joints
-from hyon.model_loading import (
-    add_couplers,
-    drop_collision_geometry,
-    hold_notes,
-    parse_model,
-    release_notes,
-    report_parse,
-)
+from hyon.model_loading import add_couplers, drop_collision_geometry, parse_model, report_parse
 from hyon.names import check_names, unknown_name
+from hyon.notes import hold_notes, release_notes
 from hyon.packages import populate_packages, resolve_model_path
 from hyon.scenario import ContactPoint, Controller, Robot
 from hyon.standing_checks import (
