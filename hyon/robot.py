@@ -35,7 +35,7 @@ from hyon.standing_checks import (
     check_mass_matrix,
     check_posture_limits,
     check_static_torques,
-    first_tick_torques,
+    static_torques,
 )
 from systems.kinematics import ContactSet
 
@@ -194,8 +194,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     context = plant.CreateDefaultContext()
     check_mass_matrix(plant, context, instance, where)
     if controller is not None:
-        tau = first_tick_torques(plant, context, instance, contact_sets, joint_names,
-                                 controller)
+        tau = static_torques(plant, context, instance, contact_sets, joint_names, controller)
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
         release_notes()
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,

@@ -4,9 +4,9 @@
 - the mass matrix is positive definite (Drake cannot step a body of zero
   inertia on a revolute joint): the joints whose own inertia is zero are
   named, with ``robot.welds`` as the remedy;
-- each actuator's effort limit covers 1.2 times the torque the controller
-  itself commands in the first tick (eq 25 with the first tick's contact
-  forces, computed by the stages' own laws), unless the scenario sets it.
+- each actuator's effort limit covers 1.2 times its static standing torque
+  (eq 25 with the contact forces that carry the weight, computed by the
+  stages' own laws), unless the scenario sets it.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from hyon.errors import ScenarioError
 from hyon.scenario import Controller, Robot
 from systems.allocator import allocate
-from systems.balancer import balancer_user_force, support_center
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import ContactSet, multi_contact_jacobian
 from systems.torque_mapping import contact_torques
@@ -77,11 +76,13 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
             f"e.g. robot.welds: {names[:8] if singular else ['*finger*', '*hand*']}")
 
 
-def first_tick_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
-                       contact_sets: list[ContactSet], actuated_joints: list[str],
-                       controller: Controller) -> np.ndarray:
-    """tau = J_S^T f_S (25) of the controller's first tick: the robot at rest
-    in its initial posture, f_S from the balancer, CoP clamp and allocator."""
+def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
+                   contact_sets: list[ContactSet], actuated_joints: list[str],
+                   controller: Controller) -> np.ndarray:
+    """tau = J_S^T f_S (25) at rest in the initial posture, with the contact
+    forces the CoP clamp and the allocator give the robot's weight: the
+    torques that hold it statically on those forces (what the controller
+    commands once the CoM has settled over its target)."""
     W = plant.world_frame()
     p_WS, J_WS = [], []
     for contact in contact_sets:
@@ -98,8 +99,9 @@ def first_tick_torques(plant: MultibodyPlant, context, instance: ModelInstanceIn
     p_WCm = plant.CalcCenterOfMassPositionInWorld(context, [instance])
     mass = plant.CalcTotalMass(context, [instance]) * controller.model_error.mass_scale
     gravity = plant.gravity_field().gravity_vector()
-    f_u = balancer_user_force(p_WCm, np.zeros(3), support_center(p_WS), mass,
-                              controller.balancer.kp, controller.balancer.kd)
+    # At rest with no CoM error the balancer's force is zero (D.7-D.8): the
+    # GAF is the weight and the CoP the CoM's projection (P3, D.6).
+    f_u = np.zeros(3)
     f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, mass, gravity, controller.cop_margin)
     f_S = allocate(controller.allocation, p_WS, f_P, r_P, controller.friction_coefficient)[0]
     n = len(actuated_joints)
@@ -118,3 +120,7 @@ def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list
                 f"{limit:.3g} N m, below {STATIC_TORQUE_MARGIN} x its static standing torque "
                 f"{abs(torque):.3g} N m; set the limit of its joint group "
                 "(robot.joint_groups.NAME.effort_limit or a hydraulic actuator)")
+
+
+# The controller's first tick once the CoM is over its target is the same.
+first_tick_torques = static_torques

@@ -484,3 +484,40 @@ def test_without_the_robots_extra_the_error_says_how_to_install_it(tmp_path, mon
     assert err == [f"hyon: error: {path}: key 'robot.model': the Python distribution "
                    "'example-robot-data' is not installed; install it with: "
                    "pip install 'hyon[robots]'"]
+
+
+def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_path,
+                                                                         monkeypatch):
+    """M vdot = 0: gravity, the joint torques and the ground's forces (minus
+    the forces f_S the robot puts on it) balance in every row, base included."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from hyon import standing_checks
+    from hyon.scenario import Controller
+
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    station = build(write_scenario(tmp_path))
+    plant, robot = station.plant, station.robot
+    context = plant.CreateDefaultContext()
+    forces = {}
+    law = standing_checks.contact_torques
+
+    def keep_forces(J_S, f_S, *args):
+        forces["f_S"] = f_S
+        return law(J_S, f_S, *args)
+
+    monkeypatch.setattr(standing_checks, "contact_torques", keep_forces)
+    tau = standing_checks.static_torques(plant, context, robot.instance, robot.contact_sets,
+                                         robot.joint_names, Controller())
+    W = plant.world_frame()
+    J_WS = np.vstack([plant.CalcJacobianTranslationalVelocity(
+        context, JacobianWrtVariable.kV, plant.GetBodyByName(c.body).body_frame(), c.p_BS.T,
+        W, W) for c in robot.contact_sets])
+    u = np.zeros(plant.num_actuators())
+    for name, value in zip(robot.joint_names, tau, strict=True):
+        u[plant.GetJointActuatorByName(f"{name}_actuator").input_start()] = value
+    residual = (plant.MakeActuationMatrix() @ u + plant.CalcGravityGeneralizedForces(context)
+                - J_WS.T @ forces["f_S"])
+    weight = plant.CalcTotalMass(context) * 9.81
+    assert np.abs(residual).max() < 1e-9 * weight
+    assert np.abs(tau).max() > 1.0  # the knees do carry the robot
