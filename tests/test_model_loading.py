@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import logging
+import re
 import textwrap
 from pathlib import Path
 
@@ -521,3 +522,23 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     weight = plant.CalcTotalMass(context) * 9.81
     assert np.abs(residual).max() < 1e-9 * weight
     assert np.abs(tau).max() > 1.0  # the knees do carry the robot
+
+
+@pytest.mark.parametrize("robot,message", [
+    ({"welds": ["*thumb*"]}, r"robot.welds\[0\]': '\*thumb\*' matches no movable joint"),
+    ({"welds": [""]}, r"robot.welds\[0\]': must be a joint name or pattern"),
+    ({"packages": {"p": ""}}, r"robot.packages.p': give a package name and a folder"),
+    ({"packages": {"p": "no/such/folder"}}, r"robot.packages.p': no such folder"),
+    ({"packages": {"p": "http://example.com/x"}}, r"robot.packages.p': .* is neither a folder"),
+    ({"joint_groups": {"g": {"joints": ["l_knee"], "effort_limit": -1.0}}},
+     r"robot.joint_groups.g.effort_limit': must be >= 0"),
+    ({"model": "package://nowhere/biped.urdf"}, r"robot.model': unknown package 'nowhere'"),
+])
+def test_bad_loading_keys_are_one_line_errors(tmp_path, capsys, robot, message):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path, points=True)
+    assert main(["run", path, "--quiet", "--scenario-text",
+                 yaml.safe_dump({"robot": robot}, default_flow_style=True)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hyon: error: "), err
+    assert re.search(message, err[0]), err[0]
