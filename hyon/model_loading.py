@@ -22,7 +22,7 @@ from pathlib import Path
 
 from pydrake.geometry import Role
 from pydrake.multibody.parsing import PackageMap, Parser
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
 from hyon.errors import ScenarioError
@@ -141,7 +141,8 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
 def add_couplers(plant: MultibodyPlant, parsed: ParsedModel) -> None:
     """Re-adds the model's mimics (q = multiplier q_other + offset) where the
     plant supports couplers, as Drake's parser would have."""
-    if plant.time_step() == 0.0:
+    if plant.time_step() == 0.0 or plant.get_discrete_contact_solver() != \
+            DiscreteContactSolver.kSap:
         return
     for name, other, multiplier, offset in parsed.couplers:
         plant.AddCouplerConstraint(plant.GetJointByName(name, parsed.instance),

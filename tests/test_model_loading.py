@@ -542,3 +542,19 @@ def test_bad_loading_keys_are_one_line_errors(tmp_path, capsys, robot, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hyon: error: "), err
     assert re.search(message, err[0]), err[0]
+
+
+def test_mimics_of_joints_left_moving_survive_welding_others(tmp_path, notes):
+    hand = (_link("palm", 0.2) + _link("jaw_a", 0.1) + _link("jaw_b", 0.1)
+            + _joint("palm_joint", "trunk", "palm", "0.2 0 0")
+            + _joint("jaw_a_joint", "palm", "jaw_a", "0.05 0 0")
+            + _joint("jaw_b_joint", "palm", "jaw_b", "0.05 0 0",
+                     extra='<mimic joint="jaw_a_joint" multiplier="-1" offset="0"/>'))
+    (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
+    path = write_scenario(tmp_path, points=True)
+    station = build(path)
+    assert station.plant.num_constraints() == 1  # Drake's own coupler from the file
+    station = build(path, "{robot: {welds: [palm_joint]}}")
+    assert station.plant.num_constraints() == 1  # re-added after the weld
+    assert "palm_joint" not in station.robot.joint_names
+    assert "jaw_b_joint" in station.robot.joint_names
