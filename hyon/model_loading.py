@@ -46,7 +46,7 @@ class ParsedModel:
     dropped: list[str] = field(default_factory=list)
     # Proximity geometries the parse registered (the robot's and the world's).
     collision_ids: list = field(default_factory=list)
-    # Joint name -> <limit effort> as written in the model (URDF, SDFormat).
+    # Joint name -> the effort limit the model writes (hyon.model_efforts).
     efforts: dict[str, float] = field(default_factory=dict)
     # URDF mimics taken out of the parse to be re-added once joints are welded.
     couplers: list[tuple[str, str, float, float]] = field(default_factory=list)

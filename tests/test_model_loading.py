@@ -558,3 +558,17 @@ def test_mimics_of_joints_left_moving_survive_welding_others(tmp_path, notes):
     assert station.plant.num_constraints() == 1  # re-added after the weld
     assert "palm_joint" not in station.robot.joint_names
     assert "jaw_b_joint" in station.robot.joint_names
+
+
+def test_collision_model_keeps_the_robot_geometry_but_not_the_mjcf_floor(tmp_path):
+    mjcf_biped(tmp_path, gear=100.0)
+    station = build(write_scenario(tmp_path, model="mj_biped.xml", points=True,
+                                   collision="model"))
+    plant = station.plant
+    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    world = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+    on_world = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kProximity)
+                if inspector.GetFrameId(g) == world]
+    assert on_world == ["ground"]  # hyon's ground, not the model's plane
+    # the trunk's box and per leg two capsules and a box, all the model's own
+    assert len(inspector.GetAllGeometryIds(Role.kProximity)) == 1 + 1 + 2 * 3
