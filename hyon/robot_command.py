@@ -50,7 +50,7 @@ from hyon.robot_survey import (
     survey,
 )
 from hyon.scenario import ContactBody, Controller, Robot
-from hyon.standing_checks import STATIC_TORQUE_MARGIN, first_tick_torques
+from hyon.standing_checks import STATIC_TORQUE_MARGIN, static_torques
 from systems.kinematics import ContactSet
 
 GRAVITY = 9.81  # [m/s^2] for omega in the summary
@@ -222,8 +222,8 @@ class Analysis:
                                                       scenario_posture, self.points)
 
     def _static_torques(self) -> dict[str, tuple[float, float]]:
-        """Joint -> (|tau|, effort limit) of the controller's first tick in
-        the standing posture (hyon.standing_checks, eq 25)."""
+        """Joint -> (|tau|, effort limit) holding the standing posture on the
+        contact forces that carry the weight (hyon.standing_checks, eq 25)."""
         plant, instance = self.loaded.plant, self.loaded.instance
         context = plant.CreateDefaultContext()
         plant.SetFreeBodyPose(context, plant.GetBodyByName(self.base, instance),
@@ -234,7 +234,7 @@ class Analysis:
         driven = [n for n, limit in limits.items()
                   if limit is not None and n not in self.survey.welds]
         contact_sets = [ContactSet(f.body, f.points) for f in self.feet]
-        tau = first_tick_torques(plant, context, instance, contact_sets, driven, Controller())
+        tau = static_torques(plant, context, instance, contact_sets, driven, Controller())
         return {n: (abs(float(x)), limits[n]) for n, x in zip(driven, tau, strict=True)}
 
     @property
@@ -292,7 +292,7 @@ def summary(analysis: Analysis) -> str:
                      f"[{dx:.2f}, {dy:.2f}] mm")
     if analysis.torques:
         share = sorted(analysis.torques.items(), key=lambda kv: -kv[1][0] / kv[1][1])
-        lines.append("static torques standing (first tick, eq 25), largest shares of the "
+        lines.append("static torques standing (eq 25), largest shares of the "
                      "effort limit: " + ", ".join(f"{n} {tau:.1f}/{limit:g} N m"
                                                   for n, (tau, limit) in share[:3]))
         for name, (tau, limit) in share:
