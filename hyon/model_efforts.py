@@ -1,6 +1,7 @@
 """Effort limits as a model writes them, before Drake reads it.
 
-URDF and SDFormat joints' ``<limit effort>`` (0: not given), and MJCF
+URDF and SDFormat joints' ``<limit effort>`` (0, or SDFormat's -1: not
+given), and MJCF
 actuators' ``forcerange`` or ``ctrlrange`` times ``gear`` (through the
 model's default classes): Drake's actuators keep only the control range.
 """
@@ -23,7 +24,8 @@ def joint_efforts(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
         else:
             continue
         try:
-            value = abs(float(text)) if text is not None else 0.0
+            # 0 or absent: not given; SDFormat writes -1 for "no limit"
+            value = float(text) if text is not None else 0.0
         except ValueError:
             value = 0.0
         if name and value > 0.0:
@@ -61,20 +63,24 @@ def _mjcf_defaults(tree: ET.ElementTree) -> dict[str, dict[str, dict[str, str]]]
 
 
 def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
-    """Joint -> the torque an MJCF actuator can give: its forcerange, else
-    its ctrlrange times its gear (the control is scaled by the gear)."""
+    """Joint -> the torque an MJCF actuator can give: the joint torque is
+    gear x actuator force, the force limited by ``forcerange`` and, for a
+    ``motor`` (force = control), by ``ctrlrange``."""
     classes = _mjcf_defaults(tree)
     efforts = {}
     for group in tree.getroot().iter("actuator"):
         for actuator in group:
             attrs = {**classes.get(actuator.get("class", "main"), {}).get(actuator.tag, {}),
                      **actuator.attrib}
+            limits = []
             force = _numbers(attrs.get("forcerange"))
+            if force and attrs.get("forcelimited") != "false":
+                limits.append(max(force))
             ctrl = _numbers(attrs.get("ctrlrange"))
+            if actuator.tag == "motor" and ctrl and attrs.get("ctrllimited") != "false":
+                limits.append(max(ctrl))
             gear = (_numbers(attrs.get("gear")) or [1.0])[0]
-            value = max(force) if force and attrs.get("forcelimited") != "false" \
-                else max(ctrl) * gear if ctrl and attrs.get("ctrllimited") != "false" else 0.0
             joint = attrs.get("joint")
-            if joint and value > 0.0:
-                efforts[joint] = value
+            if joint and limits and min(limits) * gear > 0.0:
+                efforts[joint] = min(limits) * gear
     return efforts

@@ -572,3 +572,31 @@ def test_collision_model_keeps_the_robot_geometry_but_not_the_mjcf_floor(tmp_pat
     assert on_world == ["ground"]  # hyon's ground, not the model's plane
     # the trunk's box and per leg two capsules and a box, all the model's own
     assert len(inspector.GetAllGeometryIds(Role.kProximity)) == 1 + 1 + 2 * 3
+
+
+def test_the_effort_limits_each_format_writes():
+    import xml.etree.ElementTree as ET
+
+    from hyon.model_efforts import joint_efforts
+
+    sdf = ET.ElementTree(ET.fromstring(
+        "<sdf><model name='m'>"
+        "<joint name='a'><axis><limit><effort>-1</effort></limit></axis></joint>"
+        "<joint name='b'><axis><limit><effort>42</effort></limit></axis></joint>"
+        "</model></sdf>"))
+    assert joint_efforts(sdf, "sdf") == {"b": 42.0}  # -1: no limit given
+    urdf = ET.ElementTree(ET.fromstring(
+        "<robot name='r'><joint name='a'><limit effort='0'/></joint>"
+        "<joint name='b'><limit effort='7.5'/></joint><joint name='c'/></robot>"))
+    assert joint_efforts(urdf, "urdf") == {"b": 7.5}
+    mjcf = ET.ElementTree(ET.fromstring(
+        "<mujoco><default><motor ctrlrange='-1 1'/><default class='strong'>"
+        "<motor gear='150'/></default></default><actuator>"
+        "<motor joint='a' gear='40'/><motor joint='b' class='strong'/>"
+        "<motor joint='c' forcerange='-0.5 0.5' gear='40'/>"
+        "<motor joint='d' ctrllimited='false' gear='40'/>"
+        "<position joint='e' ctrlrange='-3 3' forcerange='-2 2' gear='10'/></actuator>"
+        "</mujoco>"))
+    # torque = gear x force; a motor's force is its control, a position
+    # actuator's control is an angle
+    assert joint_efforts(mjcf, "mjcf") == {"a": 40.0, "b": 150.0, "c": 20.0, "e": 20.0}
