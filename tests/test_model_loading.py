@@ -1,4 +1,4 @@
-"""Loading models as their authors ship them (URDF and MJCF the tests write).
+"""Loading models as their authors ship them (URDF models the tests write).
 
 Each test builds the whole station from a scenario file, so every check the
 loader makes before a run takes part.
@@ -7,10 +7,7 @@ loader makes before a run takes part.
 from __future__ import annotations
 
 import importlib.metadata
-import logging
 import re
-import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,93 +16,21 @@ from pydrake.geometry import Role
 
 from hyon.cli import main
 from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
-from hyon.station import make_station
-
-INERTIA = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
-SOLE = (0.2, 0.1, 0.02)  # the box sole [m]
-
-
-def _link(name: str, mass: float, inertia: float = 0.01, extra: str = "") -> str:
-    return (f'<link name="{name}"><inertial><mass value="{mass}"/>'
-            f'{INERTIA.format(i=inertia)}</inertial>{extra}</link>')
-
-
-def _joint(name: str, parent: str, child: str, xyz: str, effort: float = 300.0,
-           lower: float = -2.0, extra: str = "", kind: str = "revolute") -> str:
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
-            f'<limit lower="{lower}" upper="2" effort="{effort}" velocity="10"/>{extra}</joint>')
-
-
-def biped_urdf(knee_effort: float = 300.0, hand: str = "", transmission: bool = False,
-               mesh: str = "", knee_lower: float = -2.0, r_ankle_effort: float = 300.0) -> str:
-    """A 20 kg planar-jointed biped: trunk, per leg hip, knee and ankle pitch
-    and a box sole 0.6 m below the hip; ``hand`` is extra XML in the robot."""
-    sx, sy, sz = SOLE
-    foot = (f'<collision><origin xyz="0.03 0 -0.02"/><geometry><box size="{sx} {sy} {sz}"/>'
-            "</geometry></collision>")
-    visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' if mesh else ""
-    parts = [_link("trunk", 10.0, 0.2, visual)]
-    for side, y in (("l", 0.1), ("r", -0.1)):
-        parts += [_link(f"{side}_thigh", 2.0), _link(f"{side}_shin", 2.0),
-                  _link(f"{side}_foot", 1.0, 0.005, foot),
-                  _joint(f"{side}_hip", "trunk", f"{side}_thigh", f"0 {y} -0.1"),
-                  _joint(f"{side}_knee", f"{side}_thigh", f"{side}_shin", "0 0 -0.3",
-                         effort=knee_effort, lower=knee_lower),
-                  _joint(f"{side}_ankle", f"{side}_shin", f"{side}_foot", "0 0 -0.3",
-                         effort=r_ankle_effort if side == "r" else 300.0)]
-    if transmission:  # only the left hip declares its actuator
-        parts.append('<transmission name="t"><type>transmission_interface/SimpleTransmission'
-                     '</type><joint name="l_hip"><hardwareInterface>EffortJointInterface'
-                     '</hardwareInterface></joint><actuator name="l_hip_motor"/></transmission>')
-    return f'<?xml version="1.0"?>\n<robot name="biped">{"".join(parts)}{hand}</robot>\n'
-
-
-def write_scenario(tmp_path, model: str = "biped.urdf", points: bool = False, **robot) -> str:
-    corners = [{"p_BS": [x, y, -0.03]} for x in (0.13, -0.07) for y in (0.05, -0.05)]
-    contacts = [{"name": side, "body": f"{side}_foot", **({"points": corners} if points else {})}
-                for side in ("l", "r")]
-    data = {"duration": 0.5, "robot": {"model": model, "floating_base": "trunk",
-                                       "contacts": contacts,
-                                       "initial_posture": {"l_knee": 0.2, "r_knee": 0.2,
-                                                           "l_hip": -0.1, "r_hip": -0.1,
-                                                           "l_ankle": -0.1, "r_ankle": -0.1},
-                                       **robot}}
-    path = tmp_path / "scenario.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return str(path)
-
-
-class _Notes(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__(logging.INFO)
-        self.messages: list[str] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.messages.append(record.getMessage())
+from tests.robot_models import (
+    biped_urdf,
+    build,
+    collected_notes,
+    joint_xml,
+    link_xml,
+    proximity_count,
+    write_scenario,
+)
 
 
 @pytest.fixture
 def notes():
-    """The loader's notes (logger hyon.model), whatever the CLI configured."""
-    logger = logging.getLogger("hyon.model")
-    handler, level = _Notes(), logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
-    yield handler.messages
-    logger.removeHandler(handler)
-    logger.setLevel(level)
-
-
-def build(scenario_path: str, text: str = "{}"):
-    scenario = load_scenario(scenario_path, text)
-    return make_station(scenario, Path(scenario_path).parent, scenario_path)
-
-
-def proximity_count(station) -> int:
-    query = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
-    return len(query.GetAllGeometryIds(Role.kProximity))
+    with collected_notes() as messages:
+        yield messages
 
 
 def test_contact_points_come_from_the_box_sole_and_the_model_collision_is_dropped(tmp_path):
@@ -169,9 +94,9 @@ def test_relative_meshes_resolve_from_the_model_file_not_the_working_folder(tmp_
 
 
 def test_mimic_on_a_fixed_joint_is_dropped_with_one_line(tmp_path, notes):
-    hand = (_link("hand", 0.5) + _link("finger", 0.1) + _joint("wrist", "trunk", "hand",
+    hand = (link_xml("hand", 0.5) + link_xml("finger", 0.1) + joint_xml("wrist", "trunk", "hand",
                                                                 "0.2 0 0")
-            + _joint("finger_joint", "hand", "finger", "0.05 0 0", kind="fixed",
+            + joint_xml("finger_joint", "hand", "finger", "0.05 0 0", kind="fixed",
                      extra='<mimic joint="wrist" multiplier="1"/>'))
     (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
     station = build(write_scenario(tmp_path))
@@ -216,9 +141,9 @@ def test_a_posture_outside_the_limits_names_the_joint_and_the_limit(tmp_path):
 
 
 def test_zero_inertia_links_are_an_error_suggesting_welds_and_welds_fix_them(tmp_path):
-    hand = (_link("palm", 0.0, 0.0) + _link("finger", 0.0, 0.0)
-            + _joint("palm_joint", "trunk", "palm", "0.2 0 0")
-            + _joint("finger_joint", "palm", "finger", "0.05 0 0"))
+    hand = (link_xml("palm", 0.0, 0.0) + link_xml("finger", 0.0, 0.0)
+            + joint_xml("palm_joint", "trunk", "palm", "0.2 0 0")
+            + joint_xml("finger_joint", "palm", "finger", "0.05 0 0"))
     (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
     path = write_scenario(tmp_path)
     with pytest.raises(ScenarioError, match=r"robot.welds.*palm_joint, finger_joint"):
@@ -246,87 +171,6 @@ def test_a_bad_model_in_scenario_text_is_blamed_on_scenario_text(tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert err[0].startswith("hyon: error: --scenario-text: key 'robot.model': no such file")
-
-
-MJCF = textwrap.dedent("""\
-    <mujoco model="mj_biped">
-      <include file="parts/defaults.xml"/>
-      <worldbody>
-        <geom name="floor" type="plane" size="5 5 0.1"/>
-        <body name="trunk" pos="0 0 0.75">
-          <freejoint/>
-          <geom type="box" size="0.1 0.15 0.15" mass="10"/>
-          {legs}
-        </body>
-      </worldbody>
-      <actuator>{motors}</actuator>
-    </mujoco>
-    """)
-LEG = """
-      <body name="{s}_thigh" pos="0 {y} -0.15">
-        <joint name="{s}_hip" axis="0 1 0" range="-2 2"/>
-        <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03" mass="2"/>
-        <body name="{s}_shin" pos="0 0 -0.3">
-          <joint name="{s}_knee" axis="0 1 0" range="-2 2"/>
-          <geom type="capsule" fromto="0 0 0 0 0 -0.25" size="0.03" mass="2"/>
-          <body name="{s}_foot" pos="0 0 -0.28">
-            <joint name="{s}_ankle" axis="0 1 0" range="-2 2"/>
-            <geom type="box" pos="0.03 0 -0.01" size="0.1 0.05 0.01" mass="1"/>
-          </body>
-        </body>
-      </body>"""
-
-
-def mjcf_biped(tmp_path, gear: float) -> None:
-    legs = "".join(LEG.format(s=s, y=y) for s, y in (("l", 0.1), ("r", -0.1)))
-    motors = "".join(f'<motor joint="{s}_{j}" ctrlrange="-1 1" gear="{gear}"/>'
-                     for s in "lr" for j in ("hip", "knee", "ankle"))
-    (tmp_path / "parts").mkdir(exist_ok=True)
-    (tmp_path / "parts" / "defaults.xml").write_text(
-        '<mujoco><compiler angle="radian"/></mujoco>')
-    (tmp_path / "mj_biped.xml").write_text(MJCF.format(legs=legs, motors=motors))
-
-
-def test_mjcf_floor_and_capsules_leave_contact_and_ctrlrange_times_gear_is_the_limit(
-        tmp_path, monkeypatch):
-    mjcf_biped(tmp_path, gear=100.0)
-    monkeypatch.chdir(tmp_path / "parts")  # the include resolves from the model's folder
-    station = build(write_scenario(tmp_path, model="mj_biped.xml"))
-    assert proximity_count(station) == 8 + 1  # the spheres and hyon's ground
-    assert set(station.robot.tau_max) == {100.0}
-
-
-def test_a_one_newton_metre_mjcf_actuator_is_an_error_not_a_silent_fall(tmp_path):
-    mjcf_biped(tmp_path, gear=1.0)
-    with pytest.raises(ScenarioError, match=r"effort limit of 1 N m, below 1.2 x"):
-        build(write_scenario(tmp_path, model="mj_biped.xml"))
-
-
-def test_drake_parse_errors_name_the_mjcf_file(tmp_path):
-    (tmp_path / "broken.xml").write_text('<mujoco model="m"><worldbody><body name="b">'
-                                         '<joint type="nonsense"/></body></worldbody></mujoco>')
-    with pytest.raises(ScenarioError, match=r"Drake cannot parse .*broken.xml"):
-        build(write_scenario(tmp_path, model="broken.xml"))
-
-
-def test_parser_warnings_are_one_line_and_all_of_them_with_verbose(tmp_path, capsys):
-    mjcf_biped(tmp_path, gear=100.0)
-    text = (tmp_path / "mj_biped.xml").read_text()
-    # attributes Drake ignores, with a warning each
-    (tmp_path / "mj_biped.xml").write_text(text.replace(
-        '<mujoco model="mj_biped">', '<mujoco model="mj_biped"><option timestep="0.002"/>')
-        .replace('mass="2"/>', 'mass="2" friction="1 0.1 0.1"/>'))
-    path = write_scenario(tmp_path, model="mj_biped.xml")
-    assert main(["run", path, "--quiet", "--scenario-text", "{duration: 0.01}"]) == 0
-    err = capsys.readouterr().err
-    summary = [line for line in err.splitlines() if "parser warnings" in line]
-    assert summary == ["hyon: mj_biped.xml: 5 parser warnings; --verbose shows them"]
-    assert "warning:" not in err
-    assert main(["run", path, "--quiet", "--verbose", "--scenario-text",
-                 "{duration: 0.01}"]) == 0
-    err = capsys.readouterr().err
-    shown = [line for line in err.splitlines() if line.startswith("hyon: drake: ")]
-    assert len(shown) == 5 and all("mj_biped.xml" in line for line in shown)
 
 
 def test_malformed_package_uris_and_redefined_materials_are_corrected(tmp_path, notes):
@@ -368,74 +212,12 @@ def test_a_model_named_by_its_installed_distribution_finds_its_package_by_folder
 
 
 def test_an_error_after_notes_is_still_the_only_line(tmp_path, capsys):
-    hand = _link("hand", 0.5) + _joint("wrist", "trunk", "hand", "0.2 0 0")
+    hand = link_xml("hand", 0.5) + joint_xml("wrist", "trunk", "hand", "0.2 0 0")
     (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand, knee_effort=0.5))
     path = write_scenario(tmp_path)  # the wrist gets an actuator: a note, then an error
     assert main(["run", path, "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "static standing torque" in err[0]
-
-
-def box_stl(path, size, binary: bool = True) -> None:
-    """A closed, outward-facing box mesh as STL."""
-    import itertools
-    import struct
-
-    half = np.array(size) / 2
-    corners = {c: half * np.array(c) for c in itertools.product((-1, 1), repeat=3)}
-    triangles = []
-    for axis in range(3):
-        for sign in (-1, 1):
-            face = [c for c in corners if c[axis] == sign]
-            a, b, c, d = sorted(face, key=lambda c: np.arctan2(
-                *np.delete(np.array(c, float), axis)[::-1]))
-            for tri in ((a, b, c), (a, c, d)):
-                p = [corners[v] for v in tri]
-                if np.dot(np.cross(p[1] - p[0], p[2] - p[0]), np.eye(3)[axis] * sign) < 0:
-                    p = p[::-1]
-                triangles.append(p)
-    if binary:
-        data = b"\0" * 80 + struct.pack("<I", len(triangles))
-        for tri in triangles:
-            data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v) for v in tri)
-            data += b"\0\0"
-        path.write_bytes(data)
-    else:
-        facets = "".join("facet normal 0 0 0\nouter loop\n" + "".join(
-            f"vertex {x} {y} {z}\n" for x, y, z in tri) + "endloop\nendfacet\n"
-            for tri in triangles)
-        path.write_text(f"solid box\n{facets}endsolid box\n")
-
-
-def test_mjcf_stl_meshes_load_with_their_mass_and_names(tmp_path, monkeypatch, notes):
-    mjcf_biped(tmp_path, gear=100.0)
-    (tmp_path / "assets").mkdir()
-    box_stl(tmp_path / "assets" / "Trunk.STL", (0.2, 0.3, 0.3))
-    box_stl(tmp_path / "assets" / "foot.stl", (0.2, 0.1, 0.02), binary=False)
-    text = (tmp_path / "mj_biped.xml").read_text()
-    text = text.replace('<geom type="box" size="0.1 0.15 0.15" mass="10"/>',
-                        '<geom type="mesh" mesh="Trunk"/>')
-    text = text.replace("<worldbody>", '<asset><mesh file="Trunk.STL"/>'
-                        '<mesh name="foot_mesh" file="foot.stl"/></asset><worldbody>', 1)
-    text = text.replace('<geom type="box" pos="0.03 0 -0.01" size="0.1 0.05 0.01" mass="1"/>',
-                        '<geom type="mesh" mesh="foot_mesh" pos="0.03 0 -0.01" mass="1"/>')
-    (tmp_path / "mj_biped.xml").write_text(text)
-    (tmp_path / "parts" / "defaults.xml").write_text(
-        '<mujoco><compiler angle="radian" meshdir="assets"/></mujoco>')
-    for path in [*tmp_path.rglob("*.xml"), *tmp_path.rglob("*.STL"), *tmp_path.rglob("*.stl")]:
-        path.chmod(0o444)  # installed read-only
-    monkeypatch.chdir(tmp_path / "assets")
-    corners = [{"p_BS": [x, y, -0.02]} for x in (0.13, -0.07) for y in (0.05, -0.05)]
-    data = {"duration": 0.5, "robot": {
-        "model": "mj_biped.xml", "floating_base": "trunk",
-        "contacts": [{"body": f"{s}_foot", "points": corners} for s in "lr"],
-        "initial_posture": {"l_knee": 0.2, "r_knee": 0.2}}}
-    (tmp_path / "mesh.yaml").write_text(yaml.safe_dump(data))
-    station = build(str(tmp_path / "mesh.yaml"))
-    trunk = station.plant.GetBodyByName("trunk")
-    assert trunk.default_mass() == pytest.approx(1000.0 * 0.2 * 0.3 * 0.3, rel=1e-6)
-    assert station.plant.GetBodyByName("l_foot").default_mass() == pytest.approx(1.0)
-    assert any("read 2 .stl meshes as .obj" in m for m in notes)
 
 
 def test_a_hydraulic_actuator_lifts_the_model_limit(tmp_path):
@@ -545,10 +327,10 @@ def test_bad_loading_keys_are_one_line_errors(tmp_path, capsys, robot, message):
 
 
 def test_mimics_of_joints_left_moving_survive_welding_others(tmp_path, notes):
-    hand = (_link("palm", 0.2) + _link("jaw_a", 0.1) + _link("jaw_b", 0.1)
-            + _joint("palm_joint", "trunk", "palm", "0.2 0 0")
-            + _joint("jaw_a_joint", "palm", "jaw_a", "0.05 0 0")
-            + _joint("jaw_b_joint", "palm", "jaw_b", "0.05 0 0",
+    hand = (link_xml("palm", 0.2) + link_xml("jaw_a", 0.1) + link_xml("jaw_b", 0.1)
+            + joint_xml("palm_joint", "trunk", "palm", "0.2 0 0")
+            + joint_xml("jaw_a_joint", "palm", "jaw_a", "0.05 0 0")
+            + joint_xml("jaw_b_joint", "palm", "jaw_b", "0.05 0 0",
                      extra='<mimic joint="jaw_a_joint" multiplier="-1" offset="0"/>'))
     (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
     path = write_scenario(tmp_path, points=True)
@@ -558,45 +340,3 @@ def test_mimics_of_joints_left_moving_survive_welding_others(tmp_path, notes):
     assert station.plant.num_constraints() == 1  # re-added after the weld
     assert "palm_joint" not in station.robot.joint_names
     assert "jaw_b_joint" in station.robot.joint_names
-
-
-def test_collision_model_keeps_the_robot_geometry_but_not_the_mjcf_floor(tmp_path):
-    mjcf_biped(tmp_path, gear=100.0)
-    station = build(write_scenario(tmp_path, model="mj_biped.xml", points=True,
-                                   collision="model"))
-    plant = station.plant
-    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
-    world = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
-    on_world = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kProximity)
-                if inspector.GetFrameId(g) == world]
-    assert on_world == ["ground"]  # hyon's ground, not the model's plane
-    # the trunk's box and per leg two capsules and a box, all the model's own
-    assert len(inspector.GetAllGeometryIds(Role.kProximity)) == 1 + 1 + 2 * 3
-
-
-def test_the_effort_limits_each_format_writes():
-    import xml.etree.ElementTree as ET
-
-    from hyon.model_efforts import joint_efforts
-
-    sdf = ET.ElementTree(ET.fromstring(
-        "<sdf><model name='m'>"
-        "<joint name='a'><axis><limit><effort>-1</effort></limit></axis></joint>"
-        "<joint name='b'><axis><limit><effort>42</effort></limit></axis></joint>"
-        "</model></sdf>"))
-    assert joint_efforts(sdf, "sdf") == {"b": 42.0}  # -1: no limit given
-    urdf = ET.ElementTree(ET.fromstring(
-        "<robot name='r'><joint name='a'><limit effort='0'/></joint>"
-        "<joint name='b'><limit effort='7.5'/></joint><joint name='c'/></robot>"))
-    assert joint_efforts(urdf, "urdf") == {"b": 7.5}
-    mjcf = ET.ElementTree(ET.fromstring(
-        "<mujoco><default><motor ctrlrange='-1 1'/><default class='strong'>"
-        "<motor gear='150'/></default></default><actuator>"
-        "<motor joint='a' gear='40'/><motor joint='b' class='strong'/>"
-        "<motor joint='c' forcerange='-0.5 0.5' gear='40'/>"
-        "<motor joint='d' ctrllimited='false' gear='40'/>"
-        "<position joint='e' ctrlrange='-3 3' forcerange='-2 2' gear='10'/></actuator>"
-        "</mujoco>"))
-    # torque = gear x force; a motor's force is its control, a position
-    # actuator's control is an angle
-    assert joint_efforts(mjcf, "mjcf") == {"a": 40.0, "b": 150.0, "c": 20.0, "e": 20.0}
