@@ -278,6 +278,9 @@ def summary(analysis: Analysis) -> str:
     if p is None:
         lines.append("standing posture: not found (needs a free root body and two legs with "
                      "hip, knee and ankle pitch joints)")
+    elif p.com_height <= 0.0:
+        lines.append(f"standing posture: not found (the CoM ends {-p.com_height:.3f} m below "
+                     "the soles: check the feet and the floating base)")
     else:
         omega = math.sqrt(GRAVITY / p.com_height)
         lines.append(f"standing posture: knees bent {KNEE_BEND:.2f} rad, CoM {p.com_height:.3f} m"

@@ -52,13 +52,15 @@ class JointInfo:
 
 @dataclass
 class Leg:
-    """The pitch joints of the chain from the floating base to one foot."""
+    """The pitch (and roll) joints of the chain from the floating base to one foot."""
 
     foot: str
     hip: str
     knee: str
     ankle: str
     chain: list[str]  # every one-dof joint from the base to the foot
+    hip_roll: str | None = None
+    ankle_roll: str | None = None
 
 
 @dataclass
@@ -169,15 +171,18 @@ def find_leg(plant: MultibodyPlant, instance, base: str, foot: str) -> Leg | Non
     the model's zero posture; the knee is the one named so, or the middle one."""
     context = plant.CreateDefaultContext()
     chain = chain_joints(plant, base, foot, instance)
-    pitch = []
+    pitch, roll = [], []
     for joint in chain:
         axis = _axis_in_world(plant, context, joint)
         if axis is not None and abs(axis[1]) > 0.9:
             pitch.append(joint.name())
+        if axis is not None and abs(axis[0]) > 0.9:
+            roll.append(joint.name())
     if len(pitch) < 3:
         return None
     knee = next((n for n in pitch[1:-1] if "knee" in n.lower()), pitch[len(pitch) // 2])
-    return Leg(foot, pitch[0], knee, pitch[-1], [j.name() for j in chain])
+    hip_roll, ankle_roll = (roll[0], roll[-1]) if len(roll) >= 2 else (None, None)
+    return Leg(foot, pitch[0], knee, pitch[-1], [j.name() for j in chain], hip_roll, ankle_roll)
 
 
 def joint_groups(plant: MultibodyPlant, instance, legs: list[Leg],
@@ -198,11 +203,22 @@ def joint_groups(plant: MultibodyPlant, instance, legs: list[Leg],
     return groups
 
 
-def _bend_sign(plant: MultibodyPlant, instance, name: str) -> float:
-    """The knee bends the way its range reaches farther."""
-    joint = plant.GetJointByName(name, instance)
+def _bend_sign(plant: MultibodyPlant, context, instance, leg: Leg, bend: float) -> float:
+    """The sign that bends the knee forward: the foot swings back (-x, the
+    model's forward being +x), within the knee's range where it allows."""
+    joint = plant.GetJointByName(leg.knee, instance)
+    foot = plant.GetBodyByName(leg.foot, instance)
     lower, upper = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
-    return 1.0 if abs(upper) >= abs(lower) else -1.0
+    start = joint.get_angle(context)
+    x = {}
+    for sign in (1.0, -1.0):
+        joint.set_angle(context, sign * bend)
+        x[sign] = foot.EvalPoseInWorld(context).translation()[0]
+    joint.set_angle(context, start)
+    sign = 1.0 if x[1.0] <= x[-1.0] else -1.0
+    if not lower <= sign * bend <= upper and lower <= -sign * bend <= upper:
+        sign = -sign
+    return sign
 
 
 def standing_posture(plant: MultibodyPlant, instance, base: str, legs: list[Leg],
@@ -219,12 +235,13 @@ def standing_posture(plant: MultibodyPlant, instance, base: str, legs: list[Leg]
         plant.GetJointByName(name, instance).set_angle(context, angle)
     feet = [plant.GetBodyByName(leg.foot, instance) for leg in legs]
     R_WF0 = [f.EvalPoseInWorld(context).rotation() for f in feet]
-    angles = {}
-    for leg in legs:
-        angles[leg.knee] = _bend_sign(plant, instance, leg.knee) * knee_bend
-        angles[leg.hip] = 0.0
-        angles[leg.ankle] = 0.0
-    unknowns = [n for leg in legs for n in (leg.hip, leg.ankle)]
+    angles = {leg.knee: _bend_sign(plant, context, instance, leg, knee_bend) * knee_bend
+              for leg in legs}
+    # Pitch joints move the CoM forward, roll joints (where the leg has a
+    # hip and an ankle roll) sideways, both keeping the soles flat.
+    unknowns = [n for leg in legs for n in (leg.hip, leg.ankle, leg.hip_roll, leg.ankle_roll)
+                if n is not None]
+    rolls = all(leg.hip_roll is not None for leg in legs)
     W = plant.world_frame()
 
     def apply(values: dict[str, float]) -> None:
@@ -244,7 +261,8 @@ def standing_posture(plant: MultibodyPlant, instance, base: str, legs: list[Leg]
         soles = sole_positions()
         centre = np.vstack(soles).mean(axis=0)
         p_WCm = plant.CalcCenterOfMassPositionInWorld(context, [instance])
-        r.extend(p_WCm[:1] - centre[:1])  # CoM over the centre (x; y follows by symmetry)
+        # CoM over the centre; weighted so 0.1 mm counts as 1 mrad of tilt
+        r.extend(10.0 * (p_WCm - centre)[:2 if rolls else 1])
         r.extend(s[:, 2].min() - soles[0][:, 2].min() for s in soles[1:])  # soles level
         return np.array(r)
 
@@ -252,17 +270,18 @@ def standing_posture(plant: MultibodyPlant, instance, base: str, legs: list[Leg]
     converged = False
     for _ in range(50):
         r = residual(x)
-        if np.linalg.norm(r) < 1e-9:
-            converged = True
-            break
         J = np.empty((len(r), len(x)))
         for k in range(len(x)):
             dx = np.zeros(len(x))
             dx[k] = 1e-6
             J[:, k] = (residual(x + dx) - r) / 1e-6
-        x = x - np.linalg.lstsq(J, r, rcond=None)[0]
-    r = residual(x)
-    converged = converged or bool(np.linalg.norm(r) < 1e-6)
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        x = x - step
+        if np.linalg.norm(step) < 1e-7:  # least squares: what cannot be zeroed stays
+            converged = True
+            break
+    # A bent stance keeps its joints well inside a turn.
+    converged = converged and bool(np.all(np.abs(x) < 1.5))
     for name, value in zip(unknowns, x, strict=True):
         angles[name] = float(math.remainder(value, 2 * math.pi))
     apply(angles)
@@ -305,6 +324,15 @@ def _limb_root(plant: MultibodyPlant, instance, body, base_index) -> str | None:
     return first
 
 
+def _side(name: str) -> str | None:
+    """"left" or "right" where a body name says so (left_foot, l_sole, LFoot)."""
+    if re.search(r"left|^l_|_l$|_l_|^L[A-Z_]", name) and not re.search(r"right", name, re.I):
+        return "left"
+    if re.search(r"right|^r_|_r$|_r_|^R[A-Z_]", name) and not re.search(r"left", name, re.I):
+        return "right"
+    return None
+
+
 def find_feet(plant: MultibodyPlant, instance, base: str,
               sole_points: dict[str, np.ndarray]) -> list[Foot]:
     """The lowest body of each limb in the zero posture (base upright at the
@@ -340,7 +368,9 @@ def find_feet(plant: MultibodyPlant, instance, base: str,
 
     chosen = [min(names, key=preference) for names in limbs.values()]
     chosen = [n for n in chosen if lows[n][2] <= z_min + 0.05]
-    chosen.sort(key=lambda n: -lows[n][1])
+    chosen.sort(key=lambda n: -lows[n][1])  # +y first, unless the names say otherwise
+    if len(chosen) == 2 and [_side(n) for n in chosen] == ["right", "left"]:
+        chosen.reverse()
     labels = (["left_foot", "right_foot"] if len(chosen) == 2
               else [f"foot_{i}" for i in range(len(chosen))])
     return [Foot(label, name, sole_points.get(name)) for label, name in zip(labels, chosen,
