@@ -41,7 +41,7 @@ def _joint(name: str, parent: str, child: str, xyz, axis: str, lower=-2.0, upper
             'velocity="8"/></joint>')
 
 
-def biped_urdf(mesh_soles: bool = False) -> str:
+def biped_urdf(mesh_soles: bool = False, knee_axis: str = "0 1 0") -> str:
     """Trunk; per side a leg (hip, knee and ankle pitch, ankle roll) ending in
     a foot with a box sole (or a mesh), and an arm whose elbow range excludes
     0 and whose finger link has no mass."""
@@ -56,7 +56,7 @@ def biped_urdf(mesh_soles: bool = False) -> str:
             _link(f"{side}_thigh", 4.0, (0.08, 0.08, 0.35), (0.0, 0.0, -0.175)),
             _joint(f"{side}_hip_pitch", "trunk", f"{side}_thigh", (0, y, -0.25), "0 1 0"),
             _link(f"{side}_shin", 2.5, (0.07, 0.07, 0.35), (0.0, 0.0, -0.175)),
-            _joint(f"{side}_knee", f"{side}_thigh", f"{side}_shin", (0, 0, -0.35), "0 1 0"),
+            _joint(f"{side}_knee", f"{side}_thigh", f"{side}_shin", (0, 0, -0.35), knee_axis),
             _link(f"{side}_ankle", 0.2, (0.04, 0.04, 0.04)),
             _joint(f"{side}_ankle_pitch", f"{side}_shin", f"{side}_ankle", (0, 0, -0.35),
                    "0 1 0"),
@@ -162,3 +162,25 @@ def test_mesh_soles_are_named_with_the_points_to_add(tmp_path, capsys):
     contacts = yaml.safe_load(text)["robot"]["contacts"]
     assert [c["body"] for c in contacts] == ["l_foot", "r_foot"]
     assert all("points" not in c for c in contacts)
+
+
+def test_knees_bend_forward_whichever_way_their_axis_points(tmp_path, capsys):
+    model = tmp_path / "biped.urdf"
+    model.write_text(biped_urdf(knee_axis="0 -1 0"))  # range -2..2: the sign is free
+    starter = tmp_path / "starter.yaml"
+    code, _, _ = robot_command(capsys, str(model), "-o", str(starter))
+    assert code == 0
+    posture = yaml.safe_load(starter.read_text())["robot"]["initial_posture"]
+    assert posture["l_knee"] == pytest.approx(-0.3)
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(model))
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    for name, angle in posture.items():
+        plant.GetJointByName(name).set_angle(context, angle)
+
+    def x(body: str) -> float:
+        return plant.GetBodyByName(body).EvalPoseInWorld(context).translation()[0]
+
+    # the knee ahead of both the hip and the ankle, as a human's bends
+    assert x("l_shin") > x("l_thigh") + 0.02 and x("l_shin") > x("l_ankle") + 0.02
