@@ -47,33 +47,33 @@ def check_posture_limits(plant: MultibodyPlant, robot: Robot, joint_names: list[
 
 def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
                       where: str) -> None:
-    """A one-line error naming the joints that move no inertia."""
+    """A one-line error naming the joints that move no inertia: those whose
+    own mass-matrix diagonal is zero, else those spanning its null space."""
     M = plant.CalcMassMatrix(context)
     try:
         np.linalg.cholesky(M)
-        diagonal_ok = True
+        return
     except np.linalg.LinAlgError:
-        diagonal_ok = False
+        pass
     scale = float(np.max(np.diag(M)))
-    singular = []
-    for j in plant.GetJointIndices(instance):
-        joint = plant.get_joint(j)
-        if joint.num_velocities() == 1 \
-                and M[joint.velocity_start(), joint.velocity_start()] <= ZERO_INERTIA * scale:
-            singular.append(joint.name())
-    if not singular and not diagonal_ok:  # the joints spanning M's null space
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+              if plant.get_joint(j).num_velocities() > 0]
+
+    def rows(joint) -> range:
+        return range(joint.velocity_start(), joint.velocity_start() + joint.num_velocities())
+
+    singular = [j for j in joints if any(M[v, v] <= ZERO_INERTIA * scale for v in rows(j))]
+    if not singular:
         values, vectors = np.linalg.eigh(M)
-        null = vectors[:, values <= ZERO_INERTIA * scale]
-        weight = np.abs(null).max(axis=1) if null.size else np.zeros(len(M))
-        singular = [plant.get_joint(j).name() for j in plant.GetJointIndices(instance)
-                    if plant.get_joint(j).num_velocities() == 1
-                    and weight[plant.get_joint(j).velocity_start()] > 0.1]
-    if singular or not diagonal_ok:
-        names = singular or ["(a combination of joints)"]
-        raise ScenarioError(
-            f"{where}: key 'robot.welds': the mass matrix is not positive definite in the "
-            f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
-            f"e.g. robot.welds: {names[:8] if singular else ['*finger*', '*hand*']}")
+        weight = np.abs(vectors[:, values <= ZERO_INERTIA * scale]).max(axis=1, initial=0.0)
+        singular = [j for j in joints if any(weight[v] > 0.1 for v in rows(j))]
+    names = [j.name() for j in singular] or ["(a combination of joints)"]
+    weldable = [j.name() for j in singular if j.num_velocities() == 1][:8] \
+        or ["*finger*", "*hand*"]
+    raise ScenarioError(
+        f"{where}: key 'robot.welds': the mass matrix is not positive definite in the "
+        f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
+        f"e.g. robot.welds: {weldable}")
 
 
 def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,

@@ -340,3 +340,18 @@ def test_mimics_of_joints_left_moving_survive_welding_others(tmp_path, notes):
     assert station.plant.num_constraints() == 1  # re-added after the weld
     assert "palm_joint" not in station.robot.joint_names
     assert "jaw_b_joint" in station.robot.joint_names
+
+
+def test_two_joints_turning_one_inertia_about_one_axis_are_both_named(tmp_path):
+    """The massless palm's joint and the finger's coincide: no diagonal entry
+    is zero, but the mass matrix is singular; its null space names both."""
+    hand = (link_xml("palm", 0.0, 0.0) + link_xml("finger", 0.2, 0.001)
+            + joint_xml("palm_joint", "trunk", "palm", "0.2 0 0")
+            + joint_xml("finger_joint", "palm", "finger", "0 0 0"))
+    (tmp_path / "biped.urdf").write_text(biped_urdf(hand=hand))
+    path = write_scenario(tmp_path, points=True)
+    with pytest.raises(ScenarioError, match=r"joints moving no inertia: palm_joint, "
+                       r"finger_joint; weld them, e.g. robot.welds: \['palm_joint', "
+                       r"'finger_joint'\]"):
+        build(path)
+    assert build(path, "{robot: {welds: [palm_joint]}}").plant.num_actuators() == 7
