@@ -263,7 +263,7 @@ def summary(analysis: Analysis) -> str:
     lines.append("weld candidates (hands, fingers, massless links): "
                  + (", ".join(s.welds) or "none"))
     geometry_bodies = sorted(n for n, p in loaded.sole_points.items() if p is not None)
-    lines.append("bodies with box or sphere collision geometry: "
+    lines.append("bodies with box, sphere, capsule or cylinder collision geometry: "
                  + (", ".join(geometry_bodies) or "none"))
     for foot in analysis.feet:
         if foot.points is None:
