@@ -77,7 +77,6 @@ class Survey:
     height: float  # highest body origin above the lowest foot point at zero posture [m]
     floating_bases: list[str]
     joints: list[JointInfo]
-    groups: dict[str, list[str]] = field(default_factory=dict)
     welds: list[str] = field(default_factory=list)
 
 
@@ -87,7 +86,7 @@ def one_dof_joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
 
 
 def free_root_bodies(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:
-    """Bodies that float freely after Finalize, heaviest subtree first."""
+    """Bodies that float freely after Finalize (the roots of the model's trees)."""
     roots = [plant.get_body(b) for b in plant.GetBodyIndices(instance)
              if plant.get_body(b).is_floating_base_body()]
     return [b.name() for b in roots]
