@@ -49,9 +49,10 @@ def _unloadable_collision_meshes(tree: ET.ElementTree, fmt: str, package_map: Pa
 def _mimics(tree: ET.ElementTree, welds: list[str]) -> tuple[list, list]:
     """URDF <mimic> tags Drake cannot take as written: on a joint, or of a
     joint, that does not have one degree of freedom or that the scenario
-    welds. Returns (refused (joint, mimic) pairs, kept couplers (joint,
-    mimicked, multiplier, offset) to re-add after welding: Drake removes no
-    joint while couplers exist)."""
+    welds, or whose multiplier or offset is not a number. Returns (refused
+    (joint, mimic) pairs, kept couplers (joint, mimicked, multiplier,
+    offset) to re-add after welding: Drake removes no joint while couplers
+    exist)."""
     types = {j.get("name"): j.get("type") for j in tree.iter("joint")}
     welded = {n for n, kind in types.items() if kind in ONE_DOF_JOINTS
               and any(fnmatch.fnmatchcase(n, p) for p in welds)}
@@ -61,13 +62,16 @@ def _mimics(tree: ET.ElementTree, welds: list[str]) -> tuple[list, list]:
         if mimic is None:
             continue
         name, other = joint.get("name"), mimic.get("joint")
+        try:
+            gear = (float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
+        except ValueError:
+            gear = None
         if types.get(name) not in ONE_DOF_JOINTS or types.get(other) not in ONE_DOF_JOINTS \
-                or name in welded or other in welded:
+                or name in welded or other in welded or gear is None:
             refused.append((joint, mimic))
         elif welded:
             joint.remove(mimic)
-            kept.append((name, other, float(mimic.get("multiplier", 1.0)),
-                         float(mimic.get("offset", 0.0))))
+            kept.append((name, other, *gear))
     return refused, kept
 
 
@@ -101,20 +105,24 @@ def _material_key(material: ET.Element) -> tuple:
             texture.get("filename") if texture is not None else None)
 
 
-def _rename_redefined_materials(tree: ET.ElementTree) -> int:
-    """A URDF visual's own material whose name an earlier, different
-    definition took keeps its colour under a new name (Drake refuses the
-    redefinition; a visual's own colour is local to it anyway)."""
+def _fix_materials(tree: ET.ElementTree) -> tuple[int, int]:
+    """URDF materials as Drake takes them: a material used by name before
+    its definition gets that definition's colour; a visual's own material
+    whose name an earlier, different definition took keeps its colour under
+    a new name (a visual's own colour is local to it anyway). Returns how
+    many were filled in and renamed."""
     first = {}
     for material in tree.iter("material"):
         if material.get("name") and _material_key(material) != (None, None):
             first.setdefault(material.get("name"), material)
     seen: set[str] = set()
+    filled = 0
     for material in tree.iter("material"):  # a reference before the definition
         name = material.get("name")
         if _material_key(material) == (None, None) and name not in seen and name in first:
             for child in first[name]:
                 material.append(child)
+            filled += 1
         seen.add(name)
     defined: dict[str, tuple] = {}
     renamed = 0
@@ -132,7 +140,7 @@ def _rename_redefined_materials(tree: ET.ElementTree) -> int:
             renamed += 1
         else:
             defined.setdefault(name, key)
-    return renamed
+    return filled, renamed
 
 
 def _absolute(uri: str, model_path: Path) -> str:
@@ -142,8 +150,8 @@ def _absolute(uri: str, model_path: Path) -> str:
 
 
 def make_references_absolute(tree: ET.ElementTree, fmt: str, model_path: Path) -> None:
-    """URDF and SDFormat only (an MJCF model is never copied: its files are
-    relative to its compiler's folders)."""
+    """URDF and SDFormat (an MJCF copy is made self-contained by
+    hyon.mjcf_meshes: its files are relative to its compiler's folders)."""
     for element, attribute in file_references(tree, fmt):
         _set(element, attribute, _absolute(reference(element, attribute), model_path))
 
@@ -152,27 +160,31 @@ def corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_p
                  drop_collision: bool, welds: list[str], where: str) -> tuple[list[str], list]:
     """Edits ``tree`` where Drake would refuse it: one phrase per kind, and
     the couplers to re-add."""
-    dropped, couplers = [], []
+    phrases, couplers = [], []
     malformed = [(e, a) for e, a in file_references(tree, fmt)
                  if fmt != "mjcf" and reference(e, a).startswith("package:///")]
     for element, attribute in malformed:  # package:///name/... names no package
         uri = reference(element, attribute)
         _set(element, attribute, "package://" + uri[len("package:///"):])
     if malformed:
-        dropped.append(f"filled the empty host of {len(malformed)} package:/// URIs")
-    if fmt == "urdf" and (renamed := _rename_redefined_materials(tree)):
-        dropped.append(f"renamed {renamed} visual materials redefined with another colour "
+        phrases.append(f"filled the empty host of {len(malformed)} package:/// URIs")
+    filled, renamed = _fix_materials(tree) if fmt == "urdf" else (0, 0)
+    if filled:
+        phrases.append(f"filled in the colour of {filled} materials used before their "
+                       "definition")
+    if renamed:
+        phrases.append(f"renamed {renamed} visual materials redefined with another colour "
                        "(each keeps its colour)")
     if drop_collision and fmt in ("urdf", "sdf"):
         meshes = _unloadable_collision_meshes(tree, fmt, package_map, model_path)
         for parent, collision in meshes:
             parent.remove(collision)
         if meshes:
-            dropped.append(f"dropped {len(meshes)} collision meshes Drake cannot load for "
+            phrases.append(f"dropped {len(meshes)} collision meshes Drake cannot load for "
                            "contact")
     if fmt == "mjcf" and has_stl_meshes(tree, model_path.parent):
         converted = convert_stl_meshes(tree, model_path, where)
-        dropped.append(f"read {converted} .stl meshes as .obj (Drake's MJCF parser reads "
+        phrases.append(f"read {converted} .stl meshes as .obj (Drake's MJCF parser reads "
                        ".obj only)")
     if fmt == "urdf":
         mimics, couplers = _mimics(tree, welds)
@@ -180,6 +192,6 @@ def corrections(tree: ET.ElementTree, fmt: str, package_map: PackageMap, model_p
             joint.remove(mimic)
         if mimics:
             names = ", ".join(j.get("name") for j, _ in mimics)
-            dropped.append(f"dropped <mimic> on {len(mimics)} joints that cannot be coupled "
+            phrases.append(f"dropped <mimic> on {len(mimics)} joints that cannot be coupled "
                            f"(not one-dof, or welded): {names}")
-    return dropped, couplers
+    return phrases, couplers

@@ -355,3 +355,16 @@ def test_two_joints_turning_one_inertia_about_one_axis_are_both_named(tmp_path):
                        r"'finger_joint'\]"):
         build(path)
     assert build(path, "{robot: {welds: [palm_joint]}}").plant.num_actuators() == 7
+
+
+def test_a_material_used_before_its_definition_gets_its_colour(tmp_path, notes):
+    visual = '<visual><geometry><box size="0.1 0.1 0.1"/></geometry>{}</visual><inertial>'
+    text = biped_urdf().replace('<link name="trunk"><inertial>', '<link name="trunk">'
+                                + visual.format('<material name="blue"/>'))
+    text = text.replace('<link name="l_thigh"><inertial>', '<link name="l_thigh">' + visual.format(
+        '<material name="blue"><color rgba="0 0 1 1"/></material>'))
+    (tmp_path / "biped.urdf").write_text(text)
+    station = build(write_scenario(tmp_path, points=True))
+    assert "biped.urdf: filled in the colour of 1 materials used before their definition" \
+        in notes
+    assert station.plant.num_actuators() == 6
