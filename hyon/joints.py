@@ -47,7 +47,7 @@ def welded_joint_names(plant: MultibodyPlant, robot: Robot, instance: ModelInsta
     movable = [j.name() for j in _joints(plant, instance) if j.num_velocities() > 0]
     names = []
     for i, pattern in enumerate(robot.welds):
-        matched = fnmatch.filter(movable, pattern)
+        matched = [n for n in movable if fnmatch.fnmatchcase(n, pattern)]
         if not matched:
             raise ScenarioError(f"{where}: key 'robot.welds[{i}]': {pattern!r} matches no "
                                 f"movable joint of the model ({len(movable)} joints)")
@@ -68,7 +68,8 @@ def _mobilizer_pose(joint, angle: float) -> RigidTransform:
 def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceIndex,
                 where: str) -> list[str]:
     """Replaces each joint ``robot.welds`` names by a weld at its initial
-    angle (``robot.initial_posture``, else 0). Returns the welded names."""
+    angle (``robot.initial_posture``, else 0 brought within the joint's
+    limits). Returns the welded names."""
     names = welded_joint_names(plant, robot, instance, where)
     actuators = {plant.get_joint_actuator(a).joint().name(): a
                  for a in _actuator_indices(plant, instance)}
@@ -78,7 +79,8 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
             raise ScenarioError(f"{where}: key 'robot.welds': joint {name!r} is a "
                                 f"{joint.type_name()} joint; only revolute and prismatic "
                                 "joints can be welded")
-        angle = robot.initial_posture.get(name, 0.0)
+        low, high = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+        angle = robot.initial_posture.get(name, float(np.clip(0.0, low, high)))
         parent, child = joint.frame_on_parent(), joint.frame_on_child()
         if name in actuators:
             plant.RemoveJointActuator(plant.get_joint_actuator(actuators[name]))

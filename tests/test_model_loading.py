@@ -368,3 +368,24 @@ def test_a_material_used_before_its_definition_gets_its_colour(tmp_path, notes):
     assert "biped.urdf: filled in the colour of 1 materials used before their definition" \
         in notes
     assert station.plant.num_actuators() == 6
+
+
+def test_a_welded_joint_holds_its_child_where_the_joint_would_at_that_angle(tmp_path):
+    paths = []
+    for name, posture, welds in (("free", {"l_knee": 0.5, "r_knee": 0.3}, []),
+                                 ("welded", {"l_knee": 0.5}, ["?_knee"])):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "biped.urdf").write_text(biped_urdf(knee_lower=0.3))
+        paths.append(write_scenario(folder, points=True, initial_posture=posture, welds=welds))
+    free, welded = build(paths[0]), build(paths[1])
+    assert "l_knee" in free.robot.joint_names and "l_knee" not in welded.robot.joint_names
+    for foot in ("l_foot", "r_foot"):  # r_knee, not given, is welded at 0.3, its limit
+        poses = []
+        for station in (free, welded):
+            plant = station.plant
+            context = plant.CreateDefaultContext()
+            X_WT = plant.GetBodyByName("trunk").EvalPoseInWorld(context)
+            X_WF = plant.GetBodyByName(foot).EvalPoseInWorld(context)
+            poses.append(X_WT.InvertAndCompose(X_WF).GetAsMatrix4())
+        np.testing.assert_allclose(poses[1], poses[0], atol=1e-12)
