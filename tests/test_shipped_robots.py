@@ -57,22 +57,25 @@ def test_shipped_robot_stands_5_s(robot):
     assert_stands(report, 5.0)
 
 
+@pytest.mark.parametrize("side", [1.0, -1.0], ids=["as_shipped", "mirrored"])
 @pytest.mark.parametrize("robot", ["g1", "romeo"])
-def test_shipped_robot_recovers_half_its_capture_point_bound(robot):
+def test_shipped_robot_recovers_half_its_capture_point_bound(robot, side):
     path = ROBOTS / f"{robot}_push.yaml"
     scenario = load_scenario(path)
     (push,) = scenario.pushes
     assert push.duration == pytest.approx(0.1)
     assert push.force[0] == 0.0 and push.force[2] == 0.0  # sideways
+    force_y = side * push.force[1]
     geometry = standing_geometry(scenario, path.parent, str(path))
-    direction = 90.0 if push.force[1] > 0 else -90.0
-    impulse = abs(push.force[1]) * push.duration
-    assert impulse >= 0.5 * geometry.bound(direction)
+    impulse = abs(force_y) * push.duration
+    assert impulse >= 0.5 * geometry.bound(90.0 if force_y > 0 else -90.0)
     # 2 s: the push ends at 0.6 s and the CoM settles within 0.6 s of it.
-    report = run_file(path, "{duration: 2.0}")
+    pushes = [{"body": push.body, "p_BQ": push.p_BQ, "force": [0.0, force_y, 0.0],
+               "start": push.start, "duration": push.duration}]
+    report = run_file(path, yaml.safe_dump({"duration": 2.0, "pushes": pushes}))
     assert not report["fell"], report["fall_reason"]
     (result,) = report["pushes"]
-    assert result["applied"]
+    assert result["applied"] and result["force_N"][1] == force_y
     assert result["peak_com_deviation_m"] > 0.01  # it was a real push
     assert result["settling_time_s"] is not None
     assert report["final_com_horizontal_error_m"] < scenario.report.settle_tolerance
