@@ -17,7 +17,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from hyon.errors import ScenarioError, choices
-from hyon.packages import resolve_model_path, validate_robot_keys
+from hyon.packages import check_model_sources, validate_robot_keys
 from hyon.scenario import (
     BASE_ANGLES,
     COLLISION_MODES,
@@ -182,9 +182,10 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
     validate_settings(scenario, str(path))
     validate_drake_settings(scenario, str(path))
     validate_robot_keys(scenario.robot, str(path))
-    model_where = next((w for d, w in reversed(layers)
-                        if isinstance(d.get("robot"), dict) and "model" in d["robot"]), str(path))
-    resolve_model_path(scenario.robot, path.parent, model_where)  # blames the right layer
+    model_where, packages_where = (next(
+        (w for d, w in reversed(layers) if key in (d.get("robot") or {})), str(path))
+        for key in ("model", "packages"))
+    check_model_sources(scenario.robot, path.parent, model_where, packages_where)
     return scenario
 
 

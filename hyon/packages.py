@@ -143,6 +143,15 @@ def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | N
     return (model_path.parent / uri).resolve()
 
 
+def check_model_sources(robot: Robot, base_dir: Path, model_where: str,
+                        packages_where: str) -> None:
+    """Before any parsing: each ``robot.packages`` folder and the model file
+    exist; errors name the layer (file or --scenario-text) that set the key."""
+    for name, value in robot.packages.items():
+        package_folder(value, base_dir, packages_where, f"robot.packages.{name}")
+    resolve_model_path(robot, base_dir, model_where)
+
+
 def validate_robot_keys(robot: Robot, where: str) -> None:
     """The loading keys' own checks (the model-dependent ones come at load)."""
     for name, value in robot.packages.items():

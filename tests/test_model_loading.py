@@ -389,3 +389,14 @@ def test_a_welded_joint_holds_its_child_where_the_joint_would_at_that_angle(tmp_
             X_WF = plant.GetBodyByName(foot).EvalPoseInWorld(context)
             poses.append(X_WT.InvertAndCompose(X_WF).GetAsMatrix4())
         np.testing.assert_allclose(poses[1], poses[0], atol=1e-12)
+
+
+def test_a_bad_package_folder_in_scenario_text_is_blamed_on_scenario_text(tmp_path, capsys):
+    (tmp_path / "biped.urdf").write_text(biped_urdf())
+    path = write_scenario(tmp_path, points=True)
+    assert main(["run", path, "--quiet", "--scenario-text",
+                 "{robot: {packages: {p: no/such/folder}}}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith("hyon: error: --scenario-text: key 'robot.packages.p': no such "
+                             "folder")
