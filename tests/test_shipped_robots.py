@@ -126,7 +126,7 @@ def test_g1_starter_scenario_stands_5_s(tmp_path, capsys):
     code, out, _ = robot_command(capsys, MODELS["g1"], "-o", str(starter))
     assert code == 0 and f"wrote {starter}" in out
     text = starter.read_text()
-    assert "/work" not in text and "site-packages" not in text  # no machine path
+    assert not re.search(r'"/|site-packages', text)  # no machine path
     assert_stands(run_file(starter), 5.0)
 
 
