@@ -13,6 +13,7 @@ from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
 from hyon.logs import RunLog, check_log_path, write_log
+from hyon.notes import show_notes
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,
     HTML_FORMATS,
@@ -128,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write the Fig. 6 style figure (.png, .svg, .pdf, ...: any format "
                      "matplotlib writes)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
     add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)
     from hyon.recovery_map import register as register_recovery_map_command
@@ -141,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hyon.results import add_parser as register_results_command
 
     register_results_command(sub)  # hyon results
+    from hyon.robot_command import register as register_robot_command
+
+    register_robot_command(sub)  # hyon robot
     return parser
 
 
@@ -152,6 +157,7 @@ def _error(message: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    show_notes(getattr(args, "verbose", False))  # the model loader's one-line notes
     try:
         return args.func(args)
     except ScenarioError as e:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.packages import check_model_sources, validate_robot_keys
 from hyon.scenario import Scenario
 from hyon.yaml_schema import load_typed, parse_checked, require
 
@@ -32,6 +33,10 @@ def absolutize_paths(data: dict, folder: Path) -> dict:
         model = robot.get("model")
         if isinstance(model, str) and model and "://" not in model:
             robot["model"] = _absolute(folder, model)
+        packages = robot.get("packages")
+        if isinstance(packages, dict):
+            robot["packages"] = {k: _absolute(folder, v) if isinstance(v, str) and v
+                                 and "://" not in v else v for k, v in packages.items()}
         paths = robot.get("package_paths")
         if isinstance(paths, list):
             robot["package_paths"] = [_absolute(folder, p) if isinstance(p, str) else p
@@ -81,33 +86,30 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
     text_data.pop("base_scenario", None)
     layers.append((text_data, text_where))
     scenario = Scenario()
-    model_where = str(path)
     for data, where in layers:
         scenario = load_typed(Scenario, data, where, defaults=scenario)
-        if "model" in data.get("robot", {}):
-            model_where = where
-    validate_settings(scenario, str(path), model_where)
+    validate_settings(scenario, str(path))
+    validate_robot_keys(scenario.robot, str(path))
+    model_where, packages_where = (next(
+        (w for d, w in reversed(layers) if key in (d.get("robot") or {})), str(path))
+        for key in ("model", "packages"))
+    check_model_sources(scenario.robot, path.parent, model_where, packages_where)
     return scenario
 
 
-def validate_settings(scenario: Scenario, where: str, model_where: str | None = None) -> None:
+def validate_settings(scenario: Scenario, where: str) -> None:
     """The checks that relate several keys or need a value given; each key's
-    own range was checked as its layer was read. ``model_where`` names the
-    layer that set ``robot.model``."""
+    own range was checked as its layer was read."""
     robot = scenario.robot
-    model_where = model_where or where
-    require(bool(robot.model), where, "robot.model", "is required (a URDF or SDFormat file)")
-    if "://" not in robot.model:
-        require(Path(robot.model).is_file(), model_where, "robot.model",
-                f"no such file {robot.model}")
+    require(bool(robot.model), where, "robot.model",
+            "is required (a URDF, SDFormat or MJCF file)")
     require(bool(robot.floating_base), where, "robot.floating_base",
             "is required (the name of the base body)")
     require(len(robot.contacts) > 0, where, "robot.contacts",
-            "must list at least one contact body with its points")
+            "must list at least one contact body")
     for i, contact in enumerate(robot.contacts):
         key = f"robot.contacts[{i}]"
         require(bool(contact.body), where, f"{key}.body", "is required")
-        require(len(contact.points) > 0, where, f"{key}.points", "must not be empty")
     labels = [c.name or c.body for c in robot.contacts]
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     require(not duplicates, where, "robot.contacts",
