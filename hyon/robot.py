@@ -30,7 +30,7 @@ from hyon.model_loading import add_couplers, drop_collision_geometry, parse_mode
 from hyon.names import check_names, unknown_name
 from hyon.notes import hold_notes, release_notes
 from hyon.packages import populate_packages, resolve_model_path
-from hyon.scenario import ContactPoint, Controller, Robot
+from hyon.scenario import ContactPoint, Controller, JointGroup, Robot
 from hyon.standing_checks import (
     check_mass_matrix,
     check_posture_limits,
@@ -158,7 +158,9 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     joint_names = [a.joint().name() for a in actuators]
     n = len(actuators)
     damping, stiffness, friction = np.zeros(n), np.zeros(n), np.zeros(n)
-    hold_kp, hold_kd = np.full(n, 300.0), np.full(n, 10.0)
+    ungrouped = JointGroup()  # joints in no group: the group defaults
+    hold_kp = np.full(n, ungrouped.hold_stiffness)
+    hold_kd = np.full(n, ungrouped.hold_damping)
     tau_max = np.array([a.effort_limit() for a in actuators])  # hyon.joints set them
     qdot_max = np.full(n, np.inf)
     index = {name: i for i, name in enumerate(joint_names)}
