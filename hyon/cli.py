@@ -40,7 +40,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise ScenarioError(f"--{option} {target}: the folder does not exist")
     for target in args.log or []:
         check_log_path(target)
-    viewer = viewer_for(args)  # --meshcat, --html (hyon.live)
+    viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
     if args.graphviz:

@@ -2,21 +2,23 @@
 
 ``Viewer`` is what ``hyon run --meshcat`` and ``--html`` hand to the station:
 it adds the robot and the balance markers (hyon.visualization) and, live,
-the Meshcat buttons (and keys) that push the robot's base and the sliders
-that retune the running controller.
+the Meshcat buttons (and keys) that push the robot's base, the sliders
+that retune the running controller, the reset control and the inspector's
+page of the controller's port values (hyon.live_session, hyon.inspector).
 
 Button pushes come from ``LivePushes``, a source whose click counts and
 active push are discrete state; its forces join the scheduled ``pushes``
 before the plant's one ``applied_spatial_force`` input. The sliders are read
-after every simulator step and written, when they change, into the
-balancer's and torque mapping's numeric parameters in the diagram context.
+after every simulator step (by the live session's monitor) and written, when
+they change, into the balancer's and torque mapping's numeric parameters in
+the diagram context.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,14 +37,15 @@ from pydrake.systems.framework import (
     BasicVector,
     Context,
     DiagramBuilder,
-    EventStatus,
     LeafSystem,
     OutputPort,
 )
 
 from hyon.errors import ScenarioError
+from hyon.inspector import Inspector
+from hyon.live_session import FallCriterion, LiveSession
 from hyon.robot import RobotInfo
-from hyon.scenario import Robot
+from hyon.scenario import Robot, Scenario
 from hyon.visualization import (
     VisualizationParams,
     add_balance_visualization,
@@ -69,6 +72,8 @@ class LiveOptions:
     push_force: float = 150.0  # [N], the buttons' initial force
     push_duration: float = 0.2  # [s]
     poll_period: float = 0.01  # [s] between reads of the buttons
+    duration: float = math.inf  # [s] of a run, the scenario's
+    fall: FallCriterion = field(default_factory=FallCriterion)  # the scenario's report's
 
 
 class LivePushes(LeafSystem):
@@ -175,15 +180,12 @@ class LiveControls:
         if not np.array_equal(self.torque_mapping.get_damping(context), damping):
             self.torque_mapping.set_damping(context, damping)
 
-    def monitor(self, root_context: Context) -> EventStatus:
-        self.apply(root_context)
-        return EventStatus.Succeeded()
-
 
 @dataclass
 class Viewer:
     """Meshcat for one run. ``live``: buttons, sliders and real time;
-    ``record``: keep an animation for ``write_html``."""
+    ``record``: keep an animation for ``write_html``; ``inspector``: live,
+    the page of the controller's port values."""
 
     meshcat: Meshcat
     live: bool = False
@@ -191,10 +193,17 @@ class Viewer:
     options: LiveOptions = field(default_factory=LiveOptions)
     params: VisualizationParams = field(default_factory=VisualizationParams)
     controls: LiveControls | None = None
+    inspector: Inspector | None = None
+    session: LiveSession | None = None
 
     @property
     def url(self) -> str:
         return self.meshcat.web_url()
+
+    @property
+    def stopped(self) -> bool:
+        """Live, whether the run stopped early (a fall, or the reset control)."""
+        return self.session is not None and bool(self.session.stopped)
 
     def add_pushes(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: Robot,
                    instance, scheduled: OutputPort) -> OutputPort:
@@ -236,8 +245,13 @@ class Viewer:
                                          station.robot.damping.copy())
             self.controls.add_sliders(*balancer.get_gains(
                 balancer.GetMyContextFromRoot(simulator.get_context())))
-            simulator.set_monitor(self.controls.monitor)
-            simulator.set_target_realtime_rate(self.options.realtime_rate)
+            o = self.options
+            self.session = LiveSession(self.meshcat, simulator, station, self.controls,
+                                       o.duration, o.fall, o.poll_period, self.inspector)
+            if self.inspector is not None:
+                self.inspector.attach(station.diagram)
+            simulator.set_monitor(self.session.monitor)
+            simulator.set_target_realtime_rate(o.realtime_rate)
 
     def write_html(self, path: str | Path) -> int:
         """Publishes the recording and writes the standalone replay; returns its size."""
@@ -249,13 +263,27 @@ class Viewer:
         return len(html)
 
     def serve_forever(self) -> None:
-        """Keeps the page up until Ctrl+C."""
+        """Says why the run stopped, then keeps the pages up (and runs again
+        on every reset) until Ctrl+C."""
+        self.session.after_run()
+        print("serving until Ctrl+C (the reset control runs the scenario again)", flush=True)
         try:
-            print(f"serving {self.url} until Ctrl+C", flush=True)
-            while True:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            pass
+            self.session.serve()
+        finally:
+            if self.inspector is not None:
+                self.inspector.close()
+
+
+def quiet_meshcat() -> Meshcat:
+    """Meshcat, without Drake's "Meshcat listening for connections" line
+    (hyon prints the URL where it serves, and nothing where it does not)."""
+    logger = logging.getLogger("drake")
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        return Meshcat()
+    finally:
+        logger.setLevel(level)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -277,9 +305,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         f"{o.push_duration:g}; a slider in the page)")
 
 
-def viewer_for(args: argparse.Namespace) -> Viewer | None:
+def viewer_for(args: argparse.Namespace, scenario: Scenario | None = None) -> Viewer | None:
     """The Viewer that ``hyon run``'s options ask for (None for neither
-    --meshcat nor --html); checks the options and prints the live URL."""
+    --meshcat nor --html); checks the options and, live, starts the inspector
+    and prints the two URLs. ``scenario`` gives a live run its duration and
+    fall criterion."""
     if not (args.meshcat or args.html):
         return None
     if args.html and not Path(args.html).resolve().parent.is_dir():
@@ -292,10 +322,17 @@ def viewer_for(args: argparse.Namespace) -> Viewer | None:
             raise ScenarioError(f"--{name} {value:g}: {message}")
     options = LiveOptions(realtime_rate=args.realtime_rate, push_force=args.push_force,
                           push_duration=args.push_duration)
-    viewer = Viewer(Meshcat(), live=args.meshcat, record=bool(args.html), options=options)
+    if scenario is not None:
+        r = scenario.report
+        options.duration = scenario.duration
+        options.fall = FallCriterion(r.fall_height_fraction, r.fall_tilt)
+    viewer = Viewer(quiet_meshcat(), live=args.meshcat, record=bool(args.html),
+                    options=options, inspector=Inspector() if args.meshcat else None)
     if viewer.live:
         print(f"Meshcat: {viewer.url}  (push the robot with the arrow keys or the buttons "
               "under Open Controls)", flush=True)
+        print(f"diagram: {viewer.inspector.url}  (click a stage to see its port values, "
+              "live)", flush=True)
     return viewer
 
 

@@ -60,6 +60,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             fell_at, why = context.get_time(), "simulation failed"
             error = " ".join(str(e).split())[:300]
             break
+        if viewer is not None and viewer.stopped:  # live: a fall, or the reset control
+            break
         if show:
             _progress(t, scenario.duration, time.perf_counter() - wall_start)
         if stop_on_fall:  # the new samples only

@@ -1,0 +1,235 @@
+"""The controller's stages live, beside Meshcat: a small page of hyon's.
+
+Drake's Meshcat serves no pages of its own, so ``hyon run --meshcat`` also
+starts an ``Inspector``: a tiny HTTP server on 127.0.0.1 (a free port) whose
+page shows the controller's diagram (Graphviz's SVG of the stages) where
+clicking a stage shows the values of its input and output ports.
+
+The values are read on the simulation thread only: ``publish`` is called by
+the live run's simulator monitor, reads the ports from the Context at most
+every ``period`` of wall time and stores a JSON snapshot, which the HTTP
+thread serves as it is. The HTTP thread never touches a Context.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+import numpy as np
+from pydrake.systems.framework import Context, Diagram, PortDataType, System
+
+from hyon.inspector_page import page_html
+
+# The controller's stages, found by name wherever they sit in the diagram tree.
+STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping",
+               "torque_servo")
+CONTROLLER_NAME = "controller"  # a Diagram of the stages, where there is one
+PUBLISH_PERIOD_S = 0.1  # wall time between snapshots
+ABSTRACT_TEXT_CHARS = 300  # an abstract value is shown as the start of its repr
+
+
+def walk(diagram: Diagram, prefix: str = "") -> Iterator[tuple[str, System]]:
+    """Every system under ``diagram``, breadth first, with its path of names."""
+    level = [(prefix, diagram)]
+    while level:
+        below = []
+        for path, parent in level:
+            for system in parent.GetSystems():
+                name = f"{path}{system.get_name()}"
+                yield name, system
+                if isinstance(system, Diagram):
+                    below.append((f"{name}/", system))
+        level = below
+
+
+def inspected_systems(root: Diagram) -> tuple[Diagram | None, dict[str, System]]:
+    """The controller Diagram (None where the stages sit in ``root`` itself)
+    and the systems to inspect by path: the controller's own subsystems, and
+    every stage of STAGE_NAMES found in the tree."""
+    found = dict(walk(root))
+    controller = next((s for p, s in found.items()
+                       if isinstance(s, Diagram) and s.get_name() == CONTROLLER_NAME), None)
+    systems: dict[str, System] = {}
+    if controller is not None:
+        path = next(p for p, s in found.items() if s is controller)
+        systems.update({f"{path}/{s.get_name()}": s for s in controller.GetSystems()})
+    for name in STAGE_NAMES:
+        match = next(((p, s) for p, s in found.items() if s.get_name() == name), None)
+        if match is not None and match[1] not in systems.values():
+            systems[match[0]] = match[1]
+    return controller, systems
+
+
+def node_id(system: System) -> str:
+    """The Graphviz node of a system drawn as one box, as Drake names it."""
+    return system.GetGraphvizFragment(max_depth=0).fragments[0].split(" ", 1)[0]
+
+
+def stages_graphviz(root: Diagram, systems: dict[str, System]) -> str:
+    """Graphviz source of ``systems`` alone (Drake's box for each, diagrams
+    unexpanded) with the wires between them, and a grey box for each system
+    outside that feeds them or reads them."""
+    fragments = {id(s): s.GetGraphvizFragment(max_depth=0) for s in systems.values()}
+    lines = ["digraph controller {", "rankdir=LR", "labelloc=t",
+             f'label=<<B>the controller\'s stages</B> (of diagram {root.get_name()})>']
+    for fragment in fragments.values():
+        lines.extend(fragment.fragments)
+    outside: dict[str, str] = {}
+
+    def box(kind: str, system: System) -> str:
+        key = f"{kind}:{system.get_name()}"
+        if key not in outside:
+            outside[key] = f"x{len(outside)}"
+            lines.append(f'{outside[key]} [shape=box, style=rounded, color=grey, '
+                         f'fontcolor=grey40, label="{system.get_name()}"];')
+        return outside[key]
+
+    for (sink, i), (source, j) in root.connection_map().items():
+        into, out_of = fragments.get(id(sink)), fragments.get(id(source))
+        if into is None and out_of is None:
+            continue
+        head = f"{into.input_ports[int(i)]}:w" if into else box("to", sink)
+        tail = f"{out_of.output_ports[int(j)]}:e" if out_of else box("from", source)
+        lines.append(f"{tail} -> {head};")
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def render_svg(source: str) -> str | None:
+    """The SVG that Graphviz's ``dot`` draws (None where dot is missing or fails)."""
+    dot = shutil.which("dot")
+    if dot is None:
+        return None
+    done = subprocess.run([dot, "-Tsvg"], input=source, text=True, capture_output=True,
+                          check=False, timeout=60)
+    if done.returncode != 0:
+        return None
+    svg = done.stdout
+    return svg[svg.find("<svg"):]  # inline: no XML prolog or doctype
+
+
+def _numbers(value: np.ndarray) -> list:
+    """JSON numbers (non-finite ones as the strings "nan", "inf", "-inf")."""
+    flat = np.asarray(value, dtype=float).ravel()
+    if np.isfinite(flat).all():
+        return flat.tolist()
+    return [x if math.isfinite(x) else str(x) for x in flat.tolist()]
+
+
+def port_value(port, context: Context) -> dict:
+    """A port's name, size and value (numbers, or the text of an abstract value)."""
+    entry = {"name": port.get_name(), "size": port.size()}
+    if hasattr(port, "HasValue") and not port.HasValue(context):
+        entry["text"] = "(not connected)"
+    elif port.get_data_type() == PortDataType.kVectorValued:
+        entry["value"] = _numbers(port.Eval(context))
+    else:
+        entry["text"] = repr(port.EvalAbstract(context).get_value())[:ABSTRACT_TEXT_CHARS]
+    return entry
+
+
+class Inspector:
+    """The page's HTTP server (started at once, on its own daemon thread) and
+    the snapshot that the simulation thread publishes."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0,
+                 period: float = PUBLISH_PERIOD_S):
+        self.period = period
+        self._lock = threading.Lock()
+        self._page = page_html(None, {}, []).encode()
+        self._snapshot = json.dumps({"status": "starting", "message": "starting"}).encode()
+        self._systems: dict[str, System] = {}
+        self._last_publish = -math.inf
+        self.publications = 0
+        inspector = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
+                path = self.path.split("?", 1)[0]
+                if path in ("/", "/index.html"):
+                    inspector._send(self, inspector._page, "text/html; charset=utf-8")
+                elif path == "/snapshot.json":
+                    with inspector._lock:
+                        body = inspector._snapshot
+                    inspector._send(self, body, "application/json")
+                else:
+                    self.send_error(404)
+
+            def log_message(self, *args) -> None:  # no line per request
+                pass
+
+        self._server = ThreadingHTTPServer((host, port), Handler)
+        self._server.daemon_threads = True
+        self._thread = threading.Thread(target=self._server.serve_forever,
+                                        name="hyon-inspector", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _send(handler: BaseHTTPRequestHandler, body: bytes, content_type: str) -> None:
+        handler.send_response(200)
+        handler.send_header("Content-Type", content_type)
+        handler.send_header("Content-Length", str(len(body)))
+        handler.send_header("Cache-Control", "no-store")
+        handler.end_headers()
+        handler.wfile.write(body)
+
+    @property
+    def url(self) -> str:
+        host, port = self._server.server_address[:2]
+        return f"http://{host}:{port}/"
+
+    def attach(self, root: Diagram) -> None:
+        """Draws the controller of ``root`` and chooses the systems to read."""
+        controller, systems = inspected_systems(root)
+        if controller is not None:
+            source = controller.GetGraphvizString(max_depth=1)
+        else:
+            source = stages_graphviz(root, systems)
+        svg = render_svg(source)
+        nodes = {node_id(s): path for path, s in systems.items()} if svg else {}
+        listing = [{"path": path,
+                    "inputs": [s.get_input_port(i).get_name()
+                               for i in range(s.num_input_ports())],
+                    "outputs": [s.get_output_port(i).get_name()
+                                for i in range(s.num_output_ports())]}
+                   for path, s in systems.items()]
+        with self._lock:
+            self._systems = systems
+            self._page = page_html(svg, nodes, listing).encode()
+        self._last_publish = -math.inf
+
+    def publish(self, root_context: Context, status: str, message: str,
+                force: bool = False) -> bool:
+        """Reads every inspected port (on the simulation thread), at most every
+        ``period`` of wall time unless ``force``; returns whether it did."""
+        now = time.monotonic()
+        if not force and now - self._last_publish < self.period:
+            return False
+        self._last_publish = now
+        systems = {}
+        for path, system in self._systems.items():
+            context = system.GetMyContextFromRoot(root_context)
+            systems[path] = {
+                "inputs": [port_value(system.get_input_port(i), context)
+                           for i in range(system.num_input_ports())],
+                "outputs": [port_value(system.get_output_port(i), context)
+                            for i in range(system.num_output_ports())],
+            }
+        self.publications += 1
+        body = json.dumps({"time": root_context.get_time(), "status": status,
+                           "message": message, "publication": self.publications,
+                           "systems": systems}).encode()
+        with self._lock:
+            self._snapshot = body
+        return True
+
+    def close(self) -> None:
+        self._server.shutdown()
+        self._server.server_close()
