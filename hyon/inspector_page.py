@@ -17,6 +17,7 @@ h1 { font-size: 17px; margin: 0 0 6px; }
 #diagram { overflow: auto; max-height: 55vh; border: 1px solid #ddd; }
 #diagram svg { max-width: none; }
 #diagram g.node.stage { cursor: pointer; }
+#diagram g.node.stage polygon { pointer-events: all; }
 #diagram g.node.chosen polygon, #diagram g.node.chosen path { stroke: #d60; stroke-width: 3; }
 #stages button { margin: 2px; }
 #stages button.chosen { background: #fc8; }
@@ -59,8 +60,9 @@ function show() {
   const ports = document.getElementById('ports');
   const stage = snapshot && snapshot.systems && snapshot.systems[chosen];
   if (!chosen) { ports.innerHTML = '<p>Click a stage to see its port values.</p>'; return; }
-  if (!stage) { ports.innerHTML = `<p>${chosen}: waiting for values</p>`; return; }
-  ports.innerHTML = `<h2 id="chosen">${chosen}</h2><table><tr><th></th><th>port</th>` +
+  const title = `<h2 id="chosen">${chosen}</h2>`;
+  if (!stage) { ports.innerHTML = `${title}<p>waiting for values</p>`; return; }
+  ports.innerHTML = `${title}<table><tr><th></th><th>port</th>` +
     `<th>size</th><th>values</th></tr>${rows('inputs', stage.inputs)}` +
     `${rows('outputs', stage.outputs)}</table>`;
 }

@@ -120,7 +120,7 @@ class LiveSession:
         if status != "running":
             self._status_button = f"{message} \N{EM DASH} click to reset"
             self.meshcat.AddButton(self._status_button)
-            self._resets_seen = self._reset_clicks()
+        self._resets_seen = self._reset_clicks()
         if self.inspector is not None:
             self.inspector.publish(self.simulator.get_context(), status, message, force=True)
 
@@ -159,13 +159,18 @@ class LiveSession:
             pass  # said on the page: the simulation failed at its time
         self.after_run()
 
+    def serve_step(self) -> bool:
+        """Runs again if the reset control was used; returns whether it did."""
+        if self.stopped == "reset" or self.reset_requested():
+            self.run_again()
+            return True
+        return False
+
     def serve(self) -> None:
-        """Until Ctrl+C: restarts the run on every reset."""
+        """Until Ctrl+C: runs again on every reset."""
         try:
             while True:
-                if self.stopped == "reset" or self.reset_requested():
-                    self.run_again()
-                else:
+                if not self.serve_step():
                     time.sleep(IDLE_POLL_S)
         except KeyboardInterrupt:
             pass

@@ -2,7 +2,8 @@
 
 ``BalanceVisualizer`` draws, each on its own Meshcat path (see
 ``MARKER_PATHS`` and docs/visualization.md) so it can be toggled in the
-browser: the CoM and its ground projection, the desired and the measured CoP,
+browser: the CoM (drawn on top of the robot, which holds it) and its ground
+projection and plumb line, the desired and the measured CoP,
 the support polygon, at every preset contact point the desired ground
 reaction -f_S (the allocator's) and the measured force on the foot (Drake's
 contact results), and every applied push as an arrow ending at its point of
@@ -199,7 +200,10 @@ class BalanceVisualizer(LeafSystem):
         # Drake's cylinders stand along z: the discs below lie on the ground.
         m.SetObject(f"{PREFIX}/com", Sphere(0.03), p.com_color)
         m.SetObject(f"{PREFIX}/com_projection/disc", Cylinder(0.03, 0.004), p.com_color)
-        s.create(f"{PREFIX}/com_projection/plumb_line", 0.003, p.com_color, head=False)
+        s.create(f"{PREFIX}/com_projection/plumb_line", 0.004, p.com_color, head=False)
+        # The CoM sits inside the pelvis: it and its plumb line are drawn on top.
+        for path in (f"{PREFIX}/com", f"{PREFIX}/com_projection/plumb_line/shaft/cylinder"):
+            draw_on_top(m, path)
         m.SetObject(f"{PREFIX}/desired_cop", Sphere(0.018), p.desired_color)
         m.SetObject(f"{PREFIX}/measured_cop", Cylinder(0.03, 0.006), p.measured_color)
         s.hide_until_drawn(f"{PREFIX}/measured_cop")  # shown while the feet touch
@@ -277,6 +281,19 @@ class BalanceVisualizer(LeafSystem):
         while s.exists(f"{PREFIX}/pushes/{k}"):
             s.set_visible(f"{PREFIX}/pushes/{k}", False, t)
             k += 1
+
+
+ON_TOP_RENDER_ORDER = 10.0  # drawn after the robot's (translucent) geometry
+
+
+def draw_on_top(meshcat: Meshcat, path: str) -> None:
+    """The object at ``path`` stays visible inside or behind other geometry:
+    three.js draws it last (with the translucent objects, after them) and
+    without the depth test."""
+    mesh = f"{path}/<object>"  # where Meshcat's page keeps the object set at path
+    meshcat.SetProperty(mesh, "material.transparent", True)
+    meshcat.SetProperty(mesh, "material.depthTest", False)
+    meshcat.SetProperty(mesh, "renderOrder", ON_TOP_RENDER_ORDER)
 
 
 def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:

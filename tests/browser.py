@@ -132,6 +132,28 @@ class Page:
         self.wait_for(lambda: set(ready) <= self.scene_paths(), timeout_s,
                       f"{url}: scene paths {ready}")
 
+    def open_document(self, url: str, selector: str, timeout_s: float = 60.0) -> None:
+        """Loads ``url`` (a page that is not Meshcat's) and waits until an
+        element matches ``selector``."""
+        self.call("Page.navigate", url=url)
+        self.wait_for(lambda: self._matches(selector), timeout_s, f"{url}: {selector}")
+
+    def _matches(self, selector: str) -> bool:
+        try:
+            return bool(self.eval(f"!!document.querySelector({json.dumps(selector)})"))
+        except RuntimeError:  # the page is still loading
+            return False
+
+    def click_element(self, element_js: str) -> None:
+        """A mouse click (press and release) at the middle of the element that
+        the JavaScript expression ``element_js`` gives, scrolled into view."""
+        x, y = self.eval(f"(() => {{ const e = {element_js}; e.scrollIntoView({{block: "
+                         "'center', inline: 'center'}); const r = e.getBoundingClientRect(); "
+                         "return [r.left + r.width / 2, r.top + r.height / 2]; })()")
+        for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
+            self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
+                      clickCount=1)
+
     def wait_for(self, condition, timeout_s: float = 20.0, what: str = "") -> None:
         deadline = time.monotonic() + timeout_s
         while not condition():
@@ -205,14 +227,19 @@ def _above_4(fd: int) -> int:
 
 
 # Keys as the browser's events name them: (code, legacy key code).
-KEY_CODES = {"ArrowLeft": 37, "ArrowUp": 38, "ArrowRight": 39, "ArrowDown": 40}
+KEY_CODES = {"ArrowLeft": 37, "ArrowUp": 38, "ArrowRight": 39, "ArrowDown": 40, "KeyR": 82}
 
 
-def changed_share(png_a: Path, png_b: Path, tolerance: int = 24) -> float:
-    """The share of pixels whose colour differs between two screenshots."""
+def changed_pixels(png_a: Path, png_b: Path, tolerance: int = 24) -> np.ndarray:
+    """Which pixels' colour differs between two screenshots (a boolean image)."""
     from PIL import Image
 
     a = np.asarray(Image.open(png_a).convert("RGB"), dtype=int)
     b = np.asarray(Image.open(png_b).convert("RGB"), dtype=int)
     assert a.shape == b.shape
-    return float(np.mean(np.abs(a - b).max(axis=2) > tolerance))
+    return np.abs(a - b).max(axis=2) > tolerance
+
+
+def changed_share(png_a: Path, png_b: Path, tolerance: int = 24) -> float:
+    """The share of pixels whose colour differs between two screenshots."""
+    return float(np.mean(changed_pixels(png_a, png_b, tolerance)))

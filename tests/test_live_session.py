@@ -1,0 +1,277 @@
+"""The live run beside Meshcat: the inspector's page of the controller's port
+values, the reset control, the run-over message and the stop at a fall, in
+headless Chromium where the page is involved."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import time
+import urllib.request
+
+import msgpack
+import numpy as np
+import pytest
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from hyon.inspector import STAGE_NAMES
+from hyon.live import LiveOptions, viewer_for
+from hyon.live_session import RESET_BUTTON, RESET_KEY
+from hyon.monitor import Measurements
+from hyon.report import fall_time
+from hyon.run import run
+from hyon.station import make_station
+from tests.browser import KEY_CODES, Page, chromium_or_skip
+from tests.conftest import SCENARIOS, scenario
+
+
+def live_args(**changes) -> argparse.Namespace:
+    """``hyon run --meshcat`` at full speed, as the command line gives it."""
+    o = LiveOptions()
+    values = dict(meshcat=True, html=None, realtime_rate=0.0, push_force=o.push_force,
+                  push_duration=o.push_duration)
+    values.update(changes)
+    return argparse.Namespace(**values)
+
+
+def start(text: str = "{}", **changes):
+    """A live stand scenario, built and initialized as ``hyon run`` does."""
+    sc = scenario("stand.yaml", text)
+    viewer = viewer_for(live_args(**changes), sc)
+    return (viewer, *initialized(sc, viewer))
+
+
+def initialized(sc, viewer=None):
+    """The station and its simulator, initialized as hyon.run.run does."""
+    station = make_station(sc, SCENARIOS, "stand.yaml", viewer=viewer)
+    simulator = Simulator(station.diagram)
+    ApplySimulatorConfig(sc.simulator_config, simulator)
+    station.diagram.SetRandomContext(simulator.get_mutable_context(),
+                                     RandomGenerator(sc.random_seed))
+    station.latch_holds(simulator.get_mutable_context())
+    if viewer is not None:
+        viewer.prepare(simulator, station)
+    simulator.Initialize()
+    return station, simulator
+
+
+def _wait(condition, what: str, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+_ROWS_JS = """[...document.querySelectorAll('#ports tr[data-port]')].map(r =>
+  [r.dataset.port, Number(r.querySelector('.size').textContent),
+   r.querySelector('.values').textContent])"""
+_NODE_JS = """[...document.querySelectorAll('#diagram g.node.stage')].find(
+  g => NODES[g.querySelector('title').textContent] === %r)"""
+
+
+def shown(page: Page) -> dict:
+    """What the inspector page shows: the time, the status, the chosen stage
+    and each port's size and numbers."""
+    status = page.eval("document.getElementById('status').textContent")
+    match = re.match(r"t = ([0-9.]+) s: (.*)", status)
+    rows = {port: (size, np.array([float(x) for x in text.split()]))
+            for port, size, text in page.eval(_ROWS_JS)}
+    return {"time": float(match.group(1)) if match else None,
+            "message": match.group(2) if match else status,
+            "chosen": page.eval("document.getElementById('chosen')?.textContent ?? ''"),
+            "rows": rows}
+
+
+def port_values(system, root) -> dict:
+    context = system.GetMyContextFromRoot(root)
+    values = {}
+    for kind, count, get in (("inputs", system.num_input_ports(), system.get_input_port),
+                             ("outputs", system.num_output_ports(), system.get_output_port)):
+        for i in range(count):
+            port = get(i)
+            values[f"{kind}/{port.get_name()}"] = (port.size(), port.Eval(context).copy())
+    return values
+
+
+def assert_shows(page_rows: dict, expected: dict) -> None:
+    assert list(page_rows) == list(expected)
+    for port, (size, value) in expected.items():
+        assert page_rows[port][0] == size, port
+        # The page writes six significant digits.
+        np.testing.assert_allclose(page_rows[port][1], value, rtol=1e-5, atol=1e-300,
+                                   err_msg=port)
+
+
+def test_inspector_page_shows_the_chosen_stage_s_ports_as_they_change():
+    viewer, station, simulator = start("{duration: 1.0}")
+    root = simulator.get_context()
+    with Page(chromium_or_skip(), size=(1280, 800)) as page:
+        page.open_document(viewer.inspector.url, "#diagram svg g.node.stage")
+        stages = page.eval("[...document.querySelectorAll('#diagram g.node.stage')].map("
+                           "g => NODES[g.querySelector('title').textContent])")
+        assert sorted(stages) == sorted(STAGE_NAMES)
+        page.click_element(_NODE_JS % "balancer")  # a click on its box in the SVG
+        _wait(lambda: shown(page)["chosen"] == "balancer", "the balancer chosen")
+        push = next(name for name in viewer.meshcat.GetButtonNames() if "left" in name)
+        seen = []
+        t = 0.0
+        while t < 0.8:
+            t += 0.04
+            simulator.AdvanceTo(t)
+            if abs(t - 0.2) < 1e-9:  # a push: the CoM moves, and so do the numbers
+                viewer.meshcat._InjectWebsocketMessage(
+                    msgpack.packb({"type": "button", "name": push}))
+            now = shown(page)
+            if now["time"] is not None and (not seen or now["time"] != seen[-1]["time"]):
+                seen.append(now)
+        times = [s["time"] for s in seen]
+        print(f"inspector: {len(seen)} distinct snapshots shown over 0.8 s simulated")
+        assert len(seen) >= 3 and times == sorted(times), times
+        velocity = [s["rows"]["inputs/com_velocity"][1] for s in seen]
+        assert np.abs(velocity[-1] - velocity[0]).max() > 1e-3  # m/s, after the push
+        for s in seen:  # the chosen stage's every port, named, sized, every number
+            assert s["rows"].keys() == port_values(station.stage("balancer"), root).keys()
+
+        # The run's end: the last values, and the page says the run is over.
+        simulator.AdvanceTo(1.0)
+        viewer.session.after_run()
+        _wait(lambda: shown(page)["message"].startswith("run over at 1.00 s"), "run over")
+        assert_shows(shown(page)["rows"], port_values(station.stage("balancer"), root))
+        # The stage list chooses too (it is the page where Graphviz is missing).
+        page.eval("document.querySelector('#stages button[data-system=torque_servo]')"
+                  ".click()")
+        _wait(lambda: shown(page)["chosen"] == "torque_servo", "the servo chosen")
+        assert_shows(shown(page)["rows"], port_values(station.stage("torque_servo"), root))
+    viewer.inspector.close()
+
+
+def test_snapshot_is_read_on_the_simulation_thread_at_most_every_period():
+    viewer, station, simulator = start()
+    inspector = viewer.inspector
+    wall = time.monotonic()
+    simulator.AdvanceTo(0.3)
+    wall = time.monotonic() - wall
+    assert 1 <= inspector.publications <= wall / inspector.period + 2
+
+    def fetch() -> bytes:
+        with urllib.request.urlopen(inspector.url + "snapshot.json", timeout=10) as reply:
+            return reply.read()
+
+    first = fetch()
+    time.sleep(3 * inspector.period)
+    assert fetch() == first  # served as published: the HTTP thread reads no port
+    inspector.publish(simulator.get_context(), "running", "running", force=True)
+    snapshot = json.loads(fetch())
+    assert snapshot["time"] == simulator.get_context().get_time()
+    expected = port_values(station.stage("allocator"), simulator.get_context())
+    got = {f"{kind}/{p['name']}": p for kind in ("inputs", "outputs")
+           for p in snapshot["systems"]["allocator"][kind]}
+    for port, (size, value) in expected.items():
+        assert got[port]["size"] == size
+        np.testing.assert_array_equal(got[port]["value"], value)
+    inspector.close()
+
+
+def test_nothing_is_added_when_not_live(tmp_path):
+    sc = scenario("stand.yaml")
+    replay = viewer_for(live_args(meshcat=False, html=str(tmp_path / "r.html")), sc)
+    assert replay.inspector is None
+    station = make_station(sc, SCENARIOS, "stand.yaml", viewer=replay)
+    simulator = Simulator(station.diagram)
+    replay.prepare(simulator, station)
+    assert simulator.get_monitor() is None and replay.session is None
+    live, live_station, _ = start()
+    names = {s.get_name() for s in station.diagram.GetSystems()}
+    live_names = {s.get_name() for s in live_station.diagram.GetSystems()}
+    # Live adds the buttons' pushes, and the inspector no system.
+    assert live_names - names == {"live_pushes", "applied_forces"}
+    live.inspector.close()
+
+
+def final_state(station, simulator) -> np.ndarray:
+    plant = station.plant
+    return plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(
+        simulator.get_context())).copy()
+
+
+def test_reset_control_restarts_the_whole_run_and_the_page_says_when_it_is_over():
+    duration = 0.4
+    viewer, station, simulator = start(f"{{duration: {duration}}}")
+    meshcat, session = viewer.meshcat, viewer.session
+    with Page(chromium_or_skip()) as page:
+        page.open(meshcat.web_url(), ["/hyon/com"])
+        page.open_controls()
+        simulator.AdvanceTo(0.1)
+        push = next(name for name in meshcat.GetButtonNames() if "right" in name)
+        page.click_button(push)
+        _wait(lambda: meshcat.GetButtonClicks(push) >= 1, "the push's click")
+        simulator.AdvanceTo(duration)
+        pushed = final_state(station, simulator)
+        session.after_run()
+        over = f"run over at {duration:.2f} s"
+        _wait(lambda: any(n.startswith(over) for n in page.control_names()),
+              "the run-over line in the page")
+        runs = []
+        for how in ("button", "key", "status line"):
+            clicks = meshcat.GetButtonClicks(RESET_BUTTON)
+            if how == "button":
+                page.click_button(RESET_BUTTON)
+            elif how == "key":
+                page.press_key(RESET_KEY, KEY_CODES[RESET_KEY])
+            else:
+                line = next(n for n in page.control_names() if n.startswith(over))
+                clicks = meshcat.GetButtonClicks(line)
+                page.click_button(line)
+            target = RESET_BUTTON if how != "status line" else line
+            _wait(lambda target=target, clicks=clicks: meshcat.GetButtonClicks(target) > clicks,
+                  f"reset by {how}")
+            assert session.serve_step(), how  # the run starts again, to its end
+            assert simulator.get_context().get_time() == pytest.approx(duration)
+            log = station.measurement_logs.sinks()[0].FindLog(simulator.get_context())
+            assert log.sample_times()[0] == 0.0  # the logs restart too
+            assert log.sample_times().size == pytest.approx(duration / 0.002 + 1, abs=1)
+            runs.append(final_state(station, simulator))
+            _wait(lambda: any(n.startswith(over) for n in page.control_names()),
+                  f"run over again after the reset by {how}")
+        assert not session.serve_step()  # no click, no run
+    # Every restart is the same run, and the push of the first is gone.
+    for again in runs[1:]:
+        np.testing.assert_allclose(again, runs[0], rtol=0, atol=1e-12)
+    assert np.abs(pushed - runs[0]).max() > 1e-3
+    # The same as a run from a new Context, without the live view.
+    fresh, fresh_simulator = initialized(scenario("stand.yaml", f"{{duration: {duration}}}"))
+    fresh_simulator.AdvanceTo(duration)
+    np.testing.assert_allclose(final_state(fresh, fresh_simulator), runs[0], rtol=0,
+                               atol=1e-9)
+    viewer.inspector.close()
+
+
+def test_a_fall_stops_the_live_run_above_the_floor(capsys):
+    push = "{body: pelvis, force: [0, 900, 0], start: 0.2, duration: 0.3}"
+    sc = scenario("stand.yaml", f"{{duration: 4, pushes: [{push}]}}")
+    viewer = viewer_for(live_args(), sc)
+    result = run(scenario=sc, base_dir=SCENARIOS, where="stand.yaml", progress=False,
+                 stop_on_fall=False, viewer=viewer)
+    session, report = viewer.session, result.report
+    context = session.simulator.get_context()
+    assert session.stopped == "fell" and report["fell"]
+    # Stopped within one poll (10 ms) of the report's fall time, long before the end.
+    measurements = Measurements(result.station)
+    measurements.update(context)
+    fell_at, why = fall_time(measurements.t, measurements.monitor, measurements.layout,
+                             sc.report.fall_height_fraction, sc.report.fall_tilt)
+    assert report["sim_time_s"] == pytest.approx(fell_at, abs=0.012)
+    assert report["sim_time_s"] < 2.0
+    # Nothing has gone through the floor: every body's origin is above it.
+    plant = result.station.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    z = [plant.EvalBodyPoseInWorld(plant_context, plant.get_body(i)).translation()[2]
+         for i in plant.GetBodyIndices(result.station.robot.instance)]
+    assert min(z) > 0.0, min(z)
+    session.after_run()
+    line = f"fell at {report['sim_time_s']:.2f} s ({why}): stopped"
+    assert any(n.startswith(line) for n in viewer.meshcat.GetButtonNames())
+    assert f"live run 1: {line}" in capsys.readouterr().out
+    viewer.inspector.close()
