@@ -8,6 +8,8 @@ docs/live_view.png, the documentation's screenshot, with the same code.
 from __future__ import annotations
 
 import base64
+import json
+import logging
 import re
 import signal
 import subprocess
@@ -35,10 +37,23 @@ from hyon.live import (
     LiveOptions,
     Viewer,
 )
+from hyon.live_session import RESET_BUTTON
 from hyon.station import Station, make_station
-from hyon.visualization import MARKER_PATHS, ROBOT_PATH, contact_point_forces
+from hyon.visualization import (
+    MARKER_PATHS,
+    ROBOT_PATH,
+    VisualizationParams,
+    contact_point_forces,
+)
 from systems.balancer import balancer_user_force, support_center
-from tests.browser import KEY_CODES, Page, changed_share, chromium_or_skip, find_chromium
+from tests.browser import (
+    KEY_CODES,
+    Page,
+    changed_pixels,
+    changed_share,
+    chromium_or_skip,
+    find_chromium,
+)
 from tests.conftest import ROOT, SCENARIOS, scenario
 
 STAND = str(SCENARIOS / "stand.yaml")
@@ -46,6 +61,9 @@ DOCS_SCREENSHOT = ROOT / "docs" / "live_view.png"
 ROBOT = f"{ROBOT_PATH}/hyon_humanoid"  # the shipped model's instance
 # Share of the screenshot's pixels that must change when the robot is hidden.
 ROBOT_SHARE = 0.01
+ROBOT_ALPHA_SLIDER = "visualizer \N{GREEK SMALL LETTER ALPHA}"  # MeshcatVisualizer's
+# The CoM sphere (3 cm) seen from the default camera covers some 200 pixels.
+COM_PIXELS = 50
 
 
 class Injected:
@@ -94,6 +112,9 @@ class LiveSession:
     paths: set = field(default_factory=set)  # the page's scene paths
     controls: set = field(default_factory=set)  # the page's control names
     robot_share: float = 0.0  # of the screenshot's pixels, from hiding the robot
+    # Pixels of the CoM sphere inside the opaque robot: drawn on top, and
+    # with three.js's depth test as any other object.
+    com_pixels: dict = field(default_factory=dict)
 
 
 def run_live_session(meshcat: Meshcat, page: Page | None, screenshot: Path | None = None
@@ -186,7 +207,27 @@ def run_live_session(meshcat: Meshcat, page: Page | None, screenshot: Path | Non
             page.screenshot(hidden)
             page.set_visible(ROBOT, True)
             session.robot_share = changed_share(png, hidden)
+            session.com_pixels = com_pixels_inside_the_robot(page, Path(folder))
     return session
+
+
+def com_pixels_inside_the_robot(page: Page, folder: Path) -> dict:
+    """The pixels that hiding the CoM sphere changes, with the robot opaque:
+    as drawn, and with the depth test switched back on."""
+    page.set_slider(ROBOT_ALPHA_SLIDER, 1.0)
+    mesh = json.dumps(["hyon", "com", "<object>"])
+    pixels = {}
+    for how, depth_test in (("on top", False), ("depth tested", True)):
+        page.eval(f"viewer.set_property({mesh}, 'material.depthTest', {json.dumps(depth_test)})")
+        page.set_visible("/hyon/com", True)
+        page.screenshot(folder / "com.png")
+        page.set_visible("/hyon/com", False)
+        page.screenshot(folder / "no_com.png")
+        pixels[how] = int(changed_pixels(folder / "com.png", folder / "no_com.png").sum())
+    page.eval(f"viewer.set_property({mesh}, 'material.depthTest', false)")
+    page.set_visible("/hyon/com", True)
+    page.set_slider(ROBOT_ALPHA_SLIDER, VisualizationParams().robot_alpha)
+    return pixels
 
 
 def button(direction: str) -> str:
@@ -259,8 +300,16 @@ def test_live_page_in_the_browser(live):
                  "/hyon/measured_force/right_foot/back_inner"]:
         assert path in live.paths, path
     for name in [*PUSH_BUTTONS, KP_SLIDER, KD_SLIDER, DAMPING_SLIDER, PUSH_FORCE_SLIDER,
-                 PUSH_DURATION_SLIDER]:
+                 PUSH_DURATION_SLIDER, RESET_BUTTON]:
         assert name in live.controls, name
+
+
+def test_com_marker_is_seen_through_the_robot(live):
+    chromium_or_skip()
+    pixels = live.com_pixels
+    print(f"CoM sphere inside the opaque robot: {pixels} pixels")
+    assert pixels["on top"] > COM_PIXELS
+    assert pixels["depth tested"] < 0.2 * pixels["on top"]  # it is inside the pelvis
 
 
 def embedded_commands(html: str) -> list[dict]:
@@ -269,13 +318,18 @@ def embedded_commands(html: str) -> list[dict]:
             re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)]
 
 
-def test_html_replay_in_the_browser(tmp_path, capsys):
+def test_html_replay_in_the_browser(tmp_path, capsys, caplog):
     html = tmp_path / "stand.html"
     push = "{body: pelvis, force: [0, 100, 0], start: 0.2, duration: 0.15}"
-    code = main(["run", STAND, "--scenario-text", f"{{duration: 0.5, pushes: [{push}]}}",
-                 "--html", str(html), "--quiet"])
+    with caplog.at_level(logging.INFO, logger="drake"):
+        code = main(["run", STAND, "--scenario-text", f"{{duration: 0.5, pushes: [{push}]}}",
+                     "--html", str(html), "--quiet"])
     assert code == 0
-    assert f"wrote {html}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"wrote {html}" in out
+    # Nothing is served: no URL, and not Drake's "Meshcat listening" line either.
+    assert "http://" not in out
+    assert not [r for r in caplog.records if "listening" in r.getMessage()], caplog.text
     text = html.read_text()
     print(f"replay: {len(text) / 1e6:.2f} MB")
     commands = embedded_commands(text)
@@ -291,6 +345,10 @@ def test_html_replay_in_the_browser(tmp_path, capsys):
     shown = [(k["time"] / fps, k["value"]) for k in tracks[("/hyon/pushes/0", ".visible")]]
     assert shown == [(0.0, False), (pytest.approx(0.2, abs=1.5 / fps), True),
                      (pytest.approx(0.35, abs=1.5 / fps), False)], shown
+    # The CoM is drawn on top of the robot in the replay too.
+    on_top = {(c["path"], c["property"]): c["value"] for c in commands
+              if c["type"] == "set_property" and c["path"].startswith("/hyon/com")}
+    assert on_top[("/hyon/com/<object>", "material.depthTest")] is False
 
     with Page(chromium_or_skip()) as page:
         page.open(html.as_uri(), [*MARKER_PATHS, ROBOT])
@@ -316,11 +374,21 @@ def test_cli_meshcat_serves_until_interrupted():
         text = "".join(lines)
         url = re.search(r"Meshcat: (http://\S+)", text)
         assert url and "simulated 0.20 s" in text, text
+        assert "live run 1: run over at 0.20 s" in text, text
         with urllib.request.urlopen(url.group(1), timeout=10) as page:
             assert b"meshcat" in page.read().lower()
+        inspector = re.search(r"diagram: (http://127\.0\.0\.1:\d+/)", text)
+        assert inspector, text
+        with urllib.request.urlopen(inspector.group(1), timeout=10) as page:
+            body = page.read()
+        assert b"hyon: the controller, live" in body and b"<svg" in body
         assert process.poll() is None  # still serving
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=20) == 0
+        # Meshcat's URL once, and not Drake's own line beside it.
+        everything = text + process.stdout.read() + process.stderr.read()
+        assert everything.count(url.group(1)) == 1, everything
+        assert "listening" not in everything, everything
     finally:
         if process.poll() is None:
             process.kill()
