@@ -29,11 +29,9 @@ def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: 
     scenario = load_scenario(path, scenario_text)
     viewer = None
     if live:
-        from pydrake.geometry import Meshcat
+        from hyon.live import Viewer, quiet_meshcat
 
-        from hyon.live import Viewer
-
-        viewer = Viewer(Meshcat(), live=True)
+        viewer = Viewer(quiet_meshcat(), live=True)
     station = make_station(scenario, path.resolve().parent, str(path), viewer=viewer)
     return station.diagram.GetGraphvizString(max_depth=depth)
 

@@ -14,8 +14,8 @@ body { font: 14px system-ui, sans-serif; margin: 12px; color: #222; }
 h1 { font-size: 17px; margin: 0 0 6px; }
 #status { margin: 4px 0 8px; font-weight: 600; }
 #status.fell, #status.over, #status.failed { color: #b00; }
-#diagram { overflow: auto; max-height: 55vh; border: 1px solid #ddd; }
-#diagram svg { max-width: none; }
+#diagram { border: 1px solid #ddd; }
+#diagram svg { width: 100%; height: auto; }  /* the whole controller in view */
 #diagram g.node.stage { cursor: pointer; }
 #diagram g.node.stage polygon { pointer-events: all; }
 #diagram g.node.chosen polygon, #diagram g.node.chosen path { stroke: #d60; stroke-width: 3; }

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import threading
 import time
 import urllib.request
 
@@ -275,3 +276,53 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
     assert any(n.startswith(line) for n in viewer.meshcat.GetButtonNames())
     assert f"live run 1: {line}" in capsys.readouterr().out
     viewer.inspector.close()
+
+
+def test_a_reset_during_the_first_run_ends_it_there_and_runs_again():
+    sc = scenario("stand.yaml", "{duration: 3}")
+    viewer = viewer_for(live_args(), sc)
+    with Page(chromium_or_skip()) as page:
+        page.open(viewer.url, [])
+
+        def click_reset() -> None:  # in the browser only: Meshcat wants its own thread
+            page.wait_for(lambda: RESET_BUTTON in page.control_names(), 120.0, "the reset")
+            page.open_controls()
+            time.sleep(2.0)  # some of the run's 3 s simulated
+            page.click_button(RESET_BUTTON)
+
+        clicker = threading.Thread(target=click_reset)
+        clicker.start()
+        try:
+            result = run(scenario=sc, base_dir=SCENARIOS, where="stand.yaml",
+                         progress=False, stop_on_fall=False, viewer=viewer)
+        finally:
+            clicker.join(timeout=120.0)
+    stopped_at = result.report["sim_time_s"]
+    print(f"reset during the first run: stopped at {stopped_at:.3f} s")
+    assert viewer.stopped and viewer.session.stopped == "reset"
+    assert 0.0 < stopped_at < 3.0 and not result.report["fell"]
+    assert viewer.session.serve_step()  # runs again, now to the end
+    assert viewer.session.simulator.get_context().get_time() == pytest.approx(3.0)
+    assert viewer.session.status == "over"
+    viewer.inspector.close()
+
+
+def write_inspector_screenshot(png) -> None:
+    """docs/inspector_view.png: the page with the balancer chosen, mid-run."""
+    viewer, station, simulator = start("{duration: 1.0}")
+    with Page(chromium_or_skip(), size=(1280, 900)) as page:
+        page.open_document(viewer.inspector.url, "#diagram svg g.node.stage")
+        page.click_element(_NODE_JS % "balancer")
+        simulator.AdvanceTo(0.5)
+        viewer.inspector.publish(simulator.get_context(), "running", "running", force=True)
+        _wait(lambda: shown(page)["time"] == 0.5, "the values at 0.5 s")
+        page.eval("window.scrollTo(0, 0)")
+        page.screenshot(png)
+    viewer.inspector.close()
+
+
+if __name__ == "__main__":
+    from tests.conftest import ROOT
+
+    write_inspector_screenshot(ROOT / "docs" / "inspector_view.png")
+    print("wrote docs/inspector_view.png")

@@ -36,6 +36,7 @@ from hyon.live import (
     PUSH_FORCE_SLIDER,
     LiveOptions,
     Viewer,
+    quiet_meshcat,
 )
 from hyon.live_session import RESET_BUTTON
 from hyon.station import Station, make_station
@@ -247,7 +248,7 @@ def _wait(condition, what: str, timeout_s: float = 20.0) -> None:
 
 @pytest.fixture(scope="module")
 def live():
-    meshcat = Meshcat()
+    meshcat = quiet_meshcat()
     exe = find_chromium()
     if exe is None:
         yield run_live_session(meshcat, None)
@@ -404,5 +405,5 @@ def test_bad_live_options_give_one_line_errors(capsys):
 
 if __name__ == "__main__":
     with Page(chromium_or_skip(), size=(1280, 800)) as browser:
-        run_live_session(Meshcat(), browser, DOCS_SCREENSHOT)
+        run_live_session(quiet_meshcat(), browser, DOCS_SCREENSHOT)
     print(f"wrote {DOCS_SCREENSHOT}")
