@@ -8,19 +8,23 @@ clicking a stage shows the values of its input and output ports.
 The values are read on the simulation thread only: ``publish`` is called by
 the live run's simulator monitor, reads the ports from the Context at most
 every ``period`` of wall time and stores a JSON snapshot, which the HTTP
-thread serves as it is. The HTTP thread never touches a Context.
+thread serves as it is. The HTTP thread never touches a Context: it only
+notes which stages the page has asked for lately (``snapshot.json?system=``),
+so that the monitor reads those alone.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import reprlib
 import shutil
 import subprocess
 import threading
 import time
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from urllib.parse import parse_qs
 
 import numpy as np
 from pydrake.systems.framework import Context, Diagram, PortDataType, System
@@ -32,6 +36,7 @@ STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mappi
                "torque_servo")
 CONTROLLER_NAME = "controller"  # a Diagram of the stages, where there is one
 PUBLISH_PERIOD_S = 0.1  # wall time between snapshots
+WANTED_FOR_S = 2.0  # wall time a stage is read for after the page asked for it
 ABSTRACT_TEXT_CHARS = 300  # an abstract value is shown as the start of its repr
 
 
@@ -124,14 +129,20 @@ def _numbers(value: np.ndarray) -> list:
 
 
 def port_value(port, context: Context) -> dict:
-    """A port's name, size and value (numbers, or the text of an abstract value)."""
+    """A port's name, size and value: numbers (an abstract value that is an
+    array too, with its shape), or the start of an abstract value's text."""
     entry = {"name": port.get_name(), "size": port.size()}
     if hasattr(port, "HasValue") and not port.HasValue(context):
         entry["text"] = "(not connected)"
     elif port.get_data_type() == PortDataType.kVectorValued:
         entry["value"] = _numbers(port.Eval(context))
     else:
-        entry["text"] = repr(port.EvalAbstract(context).get_value())[:ABSTRACT_TEXT_CHARS]
+        value = port.EvalAbstract(context).get_value()
+        if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+            entry.update(size=int(value.size), shape=list(value.shape),
+                         value=_numbers(value))
+        else:
+            entry["text"] = reprlib.repr(value)[:ABSTRACT_TEXT_CHARS]
     return entry
 
 
@@ -146,17 +157,22 @@ class Inspector:
         self._page = page_html(None, {}, []).encode()
         self._snapshot = json.dumps({"status": "starting", "message": "starting"}).encode()
         self._systems: dict[str, System] = {}
+        self._wanted: dict[str, float] = {}  # system path -> when the page last asked
         self._last_publish = -math.inf
         self.publications = 0
         inspector = self
 
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self) -> None:  # noqa: N802 (the standard library's name)
-                path = self.path.split("?", 1)[0]
+                path, _, query = self.path.partition("?")
                 if path in ("/", "/index.html"):
                     inspector._send(self, inspector._page, "text/html; charset=utf-8")
                 elif path == "/snapshot.json":
+                    wanted = parse_qs(query).get("system", [])
                     with inspector._lock:
+                        now = time.monotonic()
+                        inspector._wanted.update({s: now for s in wanted
+                                                  if s in inspector._systems})
                         body = inspector._snapshot
                     inspector._send(self, body, "application/json")
                 else:
@@ -207,14 +223,18 @@ class Inspector:
 
     def publish(self, root_context: Context, status: str, message: str,
                 force: bool = False) -> bool:
-        """Reads every inspected port (on the simulation thread), at most every
-        ``period`` of wall time unless ``force``; returns whether it did."""
+        """Reads the ports of the stages the page asked for lately (on the
+        simulation thread), at most every ``period`` of wall time unless
+        ``force``; returns whether it did."""
         now = time.monotonic()
         if not force and now - self._last_publish < self.period:
             return False
         self._last_publish = now
+        with self._lock:
+            wanted = [p for p, asked in self._wanted.items() if now - asked < WANTED_FOR_S]
         systems = {}
-        for path, system in self._systems.items():
+        for path in wanted:
+            system = self._systems[path]
             context = system.GetMyContextFromRoot(root_context)
             systems[path] = {
                 "inputs": [port_value(system.get_input_port(i), context)

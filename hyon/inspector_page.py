@@ -47,6 +47,7 @@ function rows(kind, ports) {
     const values = 'value' in p ? p.value.map(format).join(' ') : p.text;
     return `<tr data-port="${kind}/${p.name}"><td>${kind === 'inputs' ? 'in' : 'out'}</td>` +
       `<td class="name">${p.name}</td><td class="size">${p.size}</td>` +
+      `<td class="shape">${'shape' in p ? p.shape.join(' \u00d7 ') : ''}</td>` +
       `<td class="values">${values}</td></tr>`;
   }).join('');
 }
@@ -63,12 +64,13 @@ function show() {
   const title = `<h2 id="chosen">${chosen}</h2>`;
   if (!stage) { ports.innerHTML = `${title}<p>waiting for values</p>`; return; }
   ports.innerHTML = `${title}<table><tr><th></th><th>port</th>` +
-    `<th>size</th><th>values</th></tr>${rows('inputs', stage.inputs)}` +
+    `<th>size</th><th>shape</th><th>values</th></tr>${rows('inputs', stage.inputs)}` +
     `${rows('outputs', stage.outputs)}</table>`;
 }
 async function refresh() {
   try {
-    const reply = await fetch('snapshot.json', {cache: 'no-store'});
+    const query = chosen ? `?system=${encodeURIComponent(chosen)}` : '';
+    const reply = await fetch(`snapshot.json${query}`, {cache: 'no-store'});
     snapshot = await reply.json();
     show();
   } catch (e) {

@@ -160,10 +160,14 @@ class LiveSession:
         self.after_run()
 
     def serve_step(self) -> bool:
-        """Runs again if the reset control was used; returns whether it did."""
+        """Runs again if the reset control was used; returns whether it did.
+        Otherwise the stopped run's values stay readable (the page may ask
+        for another stage)."""
         if self.stopped == "reset" or self.reset_requested():
             self.run_again()
             return True
+        if self.inspector is not None:
+            self.inspector.publish(self.simulator.get_context(), self.status, self.message)
         return False
 
     def serve(self) -> None:

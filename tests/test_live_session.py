@@ -125,7 +125,7 @@ def test_inspector_page_shows_the_chosen_stage_s_ports_as_they_change():
                 viewer.meshcat._InjectWebsocketMessage(
                     msgpack.packb({"type": "button", "name": push}))
             now = shown(page)
-            if now["time"] is not None and (not seen or now["time"] != seen[-1]["time"]):
+            if now["rows"] and (not seen or now["time"] != seen[-1]["time"]):
                 seen.append(now)
         times = [s["time"] for s in seen]
         print(f"inspector: {len(seen)} distinct snapshots shown over 0.8 s simulated")
@@ -143,8 +143,11 @@ def test_inspector_page_shows_the_chosen_stage_s_ports_as_they_change():
         # The stage list chooses too (it is the page where Graphviz is missing).
         page.eval("document.querySelector('#stages button[data-system=torque_servo]')"
                   ".click()")
-        _wait(lambda: shown(page)["chosen"] == "torque_servo", "the servo chosen")
-        assert_shows(shown(page)["rows"], port_values(station.stage("torque_servo"), root))
+        servo = port_values(station.stage("torque_servo"), root)
+        # Stopped, the serving loop publishes what the page asks for.
+        _wait(lambda: not viewer.session.serve_step() and shown(page)["rows"].keys()
+              == servo.keys(), "the servo's ports")
+        assert_shows(shown(page)["rows"], servo)
     viewer.inspector.close()
 
 
@@ -156,15 +159,18 @@ def test_snapshot_is_read_on_the_simulation_thread_at_most_every_period():
     wall = time.monotonic() - wall
     assert 1 <= inspector.publications <= wall / inspector.period + 2
 
-    def fetch() -> bytes:
-        with urllib.request.urlopen(inspector.url + "snapshot.json", timeout=10) as reply:
+    def fetch(query: str = "") -> bytes:
+        with urllib.request.urlopen(f"{inspector.url}snapshot.json{query}",
+                                    timeout=10) as reply:
             return reply.read()
 
     first = fetch()
+    assert json.loads(first)["systems"] == {}  # no stage asked for: none read
     time.sleep(3 * inspector.period)
-    assert fetch() == first  # served as published: the HTTP thread reads no port
+    assert fetch("?system=allocator") == first  # served as published: no port read
     inspector.publish(simulator.get_context(), "running", "running", force=True)
     snapshot = json.loads(fetch())
+    assert list(snapshot["systems"]) == ["allocator"]  # what the page asked for
     assert snapshot["time"] == simulator.get_context().get_time()
     expected = port_values(station.stage("allocator"), simulator.get_context())
     got = {f"{kind}/{p['name']}": p for kind in ("inputs", "outputs")
