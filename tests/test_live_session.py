@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shutil
 import threading
 import time
 import urllib.request
@@ -16,8 +17,11 @@ import numpy as np
 import pytest
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Gain
 
-from hyon.inspector import STAGE_NAMES
+import hyon.inspector as inspector_module
+from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems
 from hyon.live import LiveOptions, viewer_for
 from hyon.live_session import RESET_BUTTON, RESET_KEY
 from hyon.monitor import Measurements
@@ -332,3 +336,67 @@ if __name__ == "__main__":
 
     write_inspector_screenshot(ROOT / "docs" / "inspector_view.png")
     print("wrote docs/inspector_view.png")
+
+
+def nested_controller_diagram():
+    """A root with a Diagram named "controller" holding two stages, and a
+    third stage beside it: the layout the inspector must find either way."""
+    inner = DiagramBuilder()
+    balancer = inner.AddNamedSystem("balancer", Gain(2.0, 3))
+    allocator = inner.AddNamedSystem("allocator", Gain(-1.0, 3))
+    inner.Connect(balancer.get_output_port(), allocator.get_input_port())
+    inner.ExportInput(balancer.get_input_port(), "state")
+    inner.ExportOutput(allocator.get_output_port(), "desired_torque")
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("state", ConstantVectorSource([1.0, 2.0, 3.0]))
+    controller = builder.AddNamedSystem("controller", inner.Build())
+    servo = builder.AddNamedSystem("torque_servo", Gain(0.5, 3))
+    builder.Connect(source.get_output_port(), controller.get_input_port())
+    builder.Connect(controller.get_output_port(), servo.get_input_port())
+    root = builder.Build()
+    root.set_name("hyon")
+    return root
+
+
+def test_inspector_finds_the_stages_inside_a_controller_diagram():
+    root = nested_controller_diagram()
+    controller, systems = inspected_systems(root)
+    assert controller is not None and controller.get_name() == "controller"
+    assert list(systems) == ["controller/balancer", "controller/allocator", "torque_servo"]
+    inspector = Inspector()
+    try:
+        inspector.attach(root)
+        with urllib.request.urlopen(inspector.url, timeout=10) as reply:
+            page = reply.read().decode()
+        if shutil.which("dot"):  # the controller's own Graphviz, its stages clickable
+            nodes = json.loads(re.search(r"id='nodes'>(.*?)</script>", page).group(1))
+            assert sorted(nodes.values()) == ["controller/allocator", "controller/balancer",
+                                              "torque_servo"]
+            drawn = set(re.findall(r"<title>(s\d+)</title>", page))
+            assert {n for n, p in nodes.items() if p.startswith("controller/")} <= drawn
+        context = root.CreateDefaultContext()
+        urllib.request.urlopen(f"{inspector.url}snapshot.json?system=controller/allocator"
+                               "&system=torque_servo", timeout=10).read()
+        inspector.publish(context, "running", "running", force=True)
+        with urllib.request.urlopen(f"{inspector.url}snapshot.json", timeout=10) as reply:
+            snapshot = json.loads(reply.read())
+        allocator = snapshot["systems"]["controller/allocator"]
+        assert allocator["inputs"][0]["value"] == [2.0, 4.0, 6.0]
+        assert allocator["outputs"][0]["value"] == [-2.0, -4.0, -6.0]
+        assert snapshot["systems"]["torque_servo"]["outputs"][0]["value"] == [-1.0, -2.0, -3.0]
+    finally:
+        inspector.close()
+
+
+def test_inspector_page_without_graphviz_lists_the_stages(monkeypatch):
+    monkeypatch.setattr(inspector_module.shutil, "which", lambda name: None)
+    inspector = Inspector()
+    try:
+        inspector.attach(nested_controller_diagram())
+        with urllib.request.urlopen(inspector.url, timeout=10) as reply:
+            page = reply.read().decode()
+        assert "<svg" not in page and "dot is not installed" in page
+        for path in ("controller/balancer", "controller/allocator", "torque_servo"):
+            assert f'data-system="{path}"' in page
+    finally:
+        inspector.close()
