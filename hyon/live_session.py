@@ -29,6 +29,8 @@ from pydrake.systems.framework import Context, Diagram, EventStatus
 from pydrake.systems.primitives import VectorLogSink
 
 from hyon.inspector import Inspector, walk
+from hyon.live_controls import LiveControls
+from hyon.scenario import Report
 
 RESET_BUTTON = "reset \N{ANTICLOCKWISE OPEN CIRCLE ARROW}"
 RESET_KEY = "KeyR"
@@ -40,14 +42,14 @@ class FallCriterion:
     """Fallen: CoM below ``height_fraction`` of its initial height, or the
     floating base tilted more than ``tilt`` [rad] (hyon.report.fall_time)."""
 
-    height_fraction: float = 0.8
-    tilt: float = 0.785
+    height_fraction: float = Report.fall_height_fraction
+    tilt: float = Report.fall_tilt
 
 
 class LiveSession:
     """The live run: its monitor, its status on the page, its restarts."""
 
-    def __init__(self, meshcat: Meshcat, simulator: Simulator, station, controls,
+    def __init__(self, meshcat: Meshcat, simulator: Simulator, station, controls: LiveControls,
                  duration: float, fall: FallCriterion, poll_period: float,
                  inspector: Inspector | None = None):
         self.meshcat, self.simulator, self.controls = meshcat, simulator, controls

@@ -27,16 +27,14 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
 from hyon.cli import main
-from hyon.live import (
+from hyon.live import LiveOptions, Viewer, quiet_meshcat
+from hyon.live_controls import (
     DAMPING_SLIDER,
     KD_SLIDER,
     KP_SLIDER,
     PUSH_BUTTONS,
     PUSH_DURATION_SLIDER,
     PUSH_FORCE_SLIDER,
-    LiveOptions,
-    Viewer,
-    quiet_meshcat,
 )
 from hyon.live_session import RESET_BUTTON
 from hyon.station import Station, make_station
