@@ -55,8 +55,9 @@ function show() {
   const status = document.getElementById('status');
   if (snapshot) {
     status.className = snapshot.status;
+    const stopped = ['over', 'fell', 'failed'].includes(snapshot.status);
     status.textContent = ('time' in snapshot ? `t = ${snapshot.time.toFixed(3)} s: ` : '') +
-      snapshot.message;
+      snapshot.message + (stopped ? ' (the reset control in Meshcat runs it again)' : '');
   }
   const ports = document.getElementById('ports');
   const stage = snapshot && snapshot.systems && snapshot.systems[chosen];

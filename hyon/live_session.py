@@ -105,7 +105,7 @@ class LiveSession:
                 self.stopped = "reset"
             elif why := self.fell(root):
                 self.stopped = "fell"
-                self._show("fell", f"fell at {t:.2f} s ({why}): stopped; reset to run again")
+                self._show("fell", f"fell at {t:.2f} s ({why}): stopped")
         if self.inspector is not None:
             self.inspector.publish(root, self.status, self.message, force=bool(self.stopped))
         if self.stopped:
@@ -134,10 +134,11 @@ class LiveSession:
             return
         if self.stopped != "fell":
             if t >= self.duration - 1e-9:
-                self._show("over", f"run over at {t:.2f} s: reset to run again")
+                self._show("over", f"run over at {t:.2f} s")
             else:
-                self._show("failed", f"the simulation failed at {t:.3f} s: reset to run again")
-        print(f"live run {self.runs}: {self.message}", flush=True)
+                self._show("failed", f"the simulation failed at {t:.3f} s")
+        print(f"live run {self.runs}: {self.message} (the reset control runs it again)",
+              flush=True)
 
     def reset(self) -> None:
         """The whole Context back to the run's start, then Initialize."""
