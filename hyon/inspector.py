@@ -157,6 +157,7 @@ class Inspector:
         self._page = page_html(None, {}, []).encode()
         self._snapshot = json.dumps({"status": "starting", "message": "starting"}).encode()
         self._systems: dict[str, System] = {}
+        self.listing: list[dict] = []  # each inspected system's path and port names
         self._wanted: dict[str, float] = {}  # system path -> when the page last asked
         self._last_publish = -math.inf
         self.publications = 0
@@ -219,7 +220,19 @@ class Inspector:
         with self._lock:
             self._systems = systems
             self._page = page_html(svg, nodes, listing).encode()
+        self.listing = listing
         self._last_publish = -math.inf
+
+    @property
+    def snapshot(self) -> bytes:
+        """The latest JSON snapshot, as served."""
+        with self._lock:
+            return self._snapshot
+
+    def forget_requests(self) -> None:
+        """As if the page had asked for no stage yet."""
+        with self._lock:
+            self._wanted.clear()
 
     def publish(self, root_context: Context, status: str, message: str,
                 force: bool = False) -> bool:
