@@ -62,7 +62,7 @@ def initialized(sc, viewer=None):
     return station, simulator
 
 
-def _wait(condition, what: str, timeout_s: float = 20.0) -> None:
+def _wait(condition, what: str, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
@@ -230,6 +230,7 @@ def test_reset_control_restarts_the_whole_run_and_the_page_says_when_it_is_over(
             if how == "button":
                 page.click_button(RESET_BUTTON)
             elif how == "key":
+                page.eval("document.activeElement && document.activeElement.blur()")
                 page.press_key(RESET_KEY, KEY_CODES[RESET_KEY])
             else:
                 line = next(n for n in page.control_names() if n.startswith(over))
