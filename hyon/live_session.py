@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, EventStatus
@@ -31,6 +31,7 @@ from pydrake.systems.primitives import VectorLogSink
 from hyon.inspector import Inspector, walk
 from hyon.live_controls import LiveControls
 from hyon.scenario import Report
+from hyon.visualization import BalanceVisualizer
 
 RESET_BUTTON = "reset \N{ANTICLOCKWISE OPEN CIRCLE ARROW}"
 RESET_KEY = "KeyR"
@@ -57,6 +58,9 @@ class LiveSession:
         self.inspector = inspector
         self.diagram: Diagram = station.diagram
         self.plant, self.instance = station.plant, station.robot.instance
+        # What draws the robot and its markers: drawn once more where a run stops.
+        self.drawers = [system for _, system in walk(self.diagram)
+                        if isinstance(system, (MeshcatVisualizer, BalanceVisualizer))]
         self.base = next(self.plant.get_body(i) for i in self.plant.GetFloatingBaseBodies()
                          if self.plant.get_body(i).model_instance() == self.instance)
         # The Context the run starts from (before Initialize), for the reset.
@@ -129,9 +133,12 @@ class LiveSession:
     def after_run(self) -> None:
         """Says what stopped the run that just returned, on the page and the
         terminal (nothing for a reset: the run starts again)."""
-        t = self.simulator.get_context().get_time()
+        root = self.simulator.get_context()
+        t = root.get_time()
         if self.stopped == "reset":
             return
+        for drawer in self.drawers:  # the pose it stopped in, not the last frame's
+            drawer.ForcedPublish(drawer.GetMyContextFromRoot(root))
         if self.stopped != "fell":
             if t >= self.duration - 1e-9:
                 self._show("over", f"run over at {t:.2f} s")

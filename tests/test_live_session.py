@@ -283,6 +283,12 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
          for i in plant.GetBodyIndices(result.station.robot.instance)]
     assert min(z) > 0.0, min(z)
     session.after_run()
+    # Drawn as it stopped: the CoM marker where the CoM is, not a frame before.
+    packed = msgpack.unpackb(viewer.meshcat._GetPackedTransform("/hyon/com"))
+    p_WCm = plant.CalcCenterOfMassPositionInWorld(plant_context,
+                                                  [result.station.robot.instance])
+    np.testing.assert_allclose(np.array(packed["matrix"]).reshape(4, 4).T[:3, 3], p_WCm,
+                               atol=1e-6)
     line = f"fell at {report['sim_time_s']:.2f} s ({why}): stopped"
     assert any(n.startswith(line) for n in viewer.meshcat.GetButtonNames())
     assert f"live run 1: {line}" in capsys.readouterr().out
