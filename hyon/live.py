@@ -107,8 +107,10 @@ class Viewer:
                                   desired_cop, spatial_forces, self.params)
 
     def prepare(self, simulator: Simulator, station) -> None:
-        """Before Initialize: camera, recording, and live the controls and
-        real-time rate."""
+        """Before Initialize: camera, recording and, live, the sliders, the
+        live session (the simulator's monitor: sliders, reset, fall, the
+        inspector's snapshots; it keeps a copy of this Context for the reset),
+        the inspector's diagram and the real-time rate."""
         plant = station.plant
         set_default_camera(self.meshcat, plant.CalcCenterOfMassPositionInWorld(
             plant.GetMyContextFromRoot(simulator.get_context()), [station.robot.instance]))
