@@ -72,7 +72,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     # with an output on standard output, the messages for people go to stderr
     say = sys.stderr if any(o is not None and o.stdout for o in
                             [outs["report"], outs["graphviz"]]) else sys.stdout
-    viewer = viewer_for(args)  # --meshcat, --html (hyon.live)
+    viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
     writes = [

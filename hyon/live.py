@@ -2,65 +2,49 @@
 
 ``Viewer`` is what ``hyon run --meshcat`` and ``--html`` hand to the station:
 it adds the robot and the balance markers (hyon.visualization) and, live,
-the Meshcat buttons (and keys) that push the robot's base and the sliders
-that retune the running controller.
+the Meshcat buttons (and keys) that push the robot's base, the sliders
+that retune the running controller, the reset control and the inspector's
+page of the controller's port values (hyon.live_session, hyon.inspector).
 
-Button pushes come from ``LivePushes``, a source whose click counts and
-active push are discrete state; its forces join the scheduled ``pushes``
-before the plant's one ``applied_spatial_force`` input. The sliders are read
-after every simulator step and written, when they change, into the
-balancer's and torque mapping's numeric parameters in the diagram context.
+The buttons and sliders are hyon.live_controls; the monitor of a live run,
+its reset and its status are hyon.live_session; the page of the
+controller's port values is hyon.inspector.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat
-from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import (
-    ExternallyAppliedSpatialForce,
     ExternallyAppliedSpatialForceMultiplexer,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import (
-    BasicVector,
-    Context,
-    DiagramBuilder,
-    EventStatus,
-    LeafSystem,
-    OutputPort,
-)
+from pydrake.systems.framework import DiagramBuilder, OutputPort
 
 from hyon.errors import ScenarioError
+from hyon.inspector import Inspector
+from hyon.live_controls import (
+    PUSH_BUTTONS,
+    PUSH_DURATION_SLIDER,
+    PUSH_FORCE_SLIDER,
+    LiveControls,
+    LivePushes,
+)
+from hyon.live_session import FallCriterion, LiveSession
+from hyon.outputs import write_output
 from hyon.robot import RobotInfo
-from hyon.scenario import Robot
+from hyon.scenario import Robot, Scenario
 from hyon.visualization import (
     VisualizationParams,
     add_balance_visualization,
     set_default_camera,
 )
-
-# Button -> (key, direction in the robot's initial heading frame: forward, left).
-PUSH_BUTTONS = {
-    "push forward \N{UPWARDS ARROW}": ("ArrowUp", (1.0, 0.0)),
-    "push backward \N{DOWNWARDS ARROW}": ("ArrowDown", (-1.0, 0.0)),
-    "push left \N{LEFTWARDS ARROW}": ("ArrowLeft", (0.0, 1.0)),
-    "push right \N{RIGHTWARDS ARROW}": ("ArrowRight", (0.0, -1.0)),
-}
-PUSH_FORCE_SLIDER = "push force [N]"
-PUSH_DURATION_SLIDER = "push duration [s]"
-KP_SLIDER = "balancer kp"  # [1/s^2]
-KD_SLIDER = "balancer kd"  # [1/s]
-DAMPING_SLIDER = "joint damping \N{MULTIPLICATION SIGN}"  # times the scenario's
 
 
 @dataclass
@@ -69,121 +53,15 @@ class LiveOptions:
     push_force: float = 150.0  # [N], the buttons' initial force
     push_duration: float = 0.2  # [s]
     poll_period: float = 0.01  # [s] between reads of the buttons
-
-
-class LivePushes(LeafSystem):
-    """Pushes started from Meshcat's buttons: a force of the ``push force``
-    slider's magnitude on one body's origin, for ``push duration`` seconds.
-
-    Discrete state: [clicks seen per button (4), push end time, f_W (3)].
-    Outputs ``spatial_forces`` (list of ExternallyAppliedSpatialForce) and
-    ``push_force`` (3, the current world force)."""
-
-    def __init__(self, meshcat: Meshcat, body_index: BodyIndex, heading_yaw: float,
-                 poll_period: float):
-        super().__init__()
-        self._meshcat = meshcat
-        self._body_index = body_index
-        c, s = math.cos(heading_yaw), math.sin(heading_yaw)
-        self._directions = np.array([[c * fx - s * fy, s * fx + c * fy, 0.0]
-                                     for _, (fx, fy) in PUSH_BUTTONS.values()])
-        n = len(PUSH_BUTTONS)
-        self._clicks = slice(0, n)
-        self._until = n
-        self._force = slice(n + 1, n + 4)
-        self._state = self.DeclareDiscreteState(BasicVector(np.r_[np.zeros(n), -np.inf,
-                                                                  np.zeros(3)]))
-        self.DeclareInitializationDiscreteUpdateEvent(self._start)
-        self.DeclarePeriodicDiscreteUpdateEvent(poll_period, 0.0, self._poll)
-        deps = {self.time_ticket(), self.xd_ticket()}
-        self._spatial_forces = self.DeclareAbstractOutputPort(
-            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc_spatial_forces, prerequisites_of_calc=deps)
-        self._push_force = self.DeclareVectorOutputPort(
-            "push_force", 3, self._calc_push_force, prerequisites_of_calc=deps)
-
-    def _counts(self) -> np.ndarray:
-        return np.array([self._meshcat.GetButtonClicks(name) for name in PUSH_BUTTONS],
-                        dtype=float)
-
-    def _start(self, context, discrete_state) -> None:
-        # Clicks made before this run started do not push.
-        x = discrete_state.get_mutable_vector(self._state)
-        x.SetAtIndex(self._until, -np.inf)
-        x.get_mutable_value()[self._clicks] = self._counts()
-
-    def _poll(self, context, discrete_state) -> None:
-        x = context.get_discrete_state(self._state).value().copy()
-        counts = self._counts()
-        pressed = np.flatnonzero(counts > x[self._clicks])
-        if pressed.size:
-            m = self._meshcat
-            x[self._force] = m.GetSliderValue(PUSH_FORCE_SLIDER) * self._directions[pressed[-1]]
-            x[self._until] = context.get_time() + m.GetSliderValue(PUSH_DURATION_SLIDER)
-        x[self._clicks] = counts
-        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
-
-    def _current_force(self, context) -> np.ndarray:
-        x = context.get_discrete_state(self._state).value()
-        return x[self._force] if context.get_time() < x[self._until] else np.zeros(3)
-
-    def _calc_spatial_forces(self, context, output) -> None:
-        f_W = self._current_force(context)
-        forces = []
-        if f_W.any():
-            applied = ExternallyAppliedSpatialForce()
-            applied.body_index = self._body_index
-            applied.p_BoBq_B = np.zeros(3)
-            applied.F_Bq_W = SpatialForce(np.zeros(3), f_W)
-            forces.append(applied)
-        output.set_value(forces)
-
-    def _calc_push_force(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._current_force(context))
-
-    def get_spatial_forces_output_port(self) -> OutputPort:
-        return self._spatial_forces
-
-    def get_push_force_output_port(self) -> OutputPort:
-        return self._push_force
-
-
-@dataclass
-class LiveControls:
-    """Writes the gain and damping sliders into the controller's parameters."""
-
-    meshcat: Meshcat
-    balancer: LeafSystem
-    torque_mapping: LeafSystem
-    damping: np.ndarray  # the scenario's per-joint damping, scaled by the slider
-
-    def add_sliders(self, kp: float, kd: float) -> None:
-        m = self.meshcat
-        m.AddSlider(KP_SLIDER, 0.0, max(200.0, 2.0 * kp), 1.0, kp)
-        m.AddSlider(KD_SLIDER, 0.0, max(40.0, 2.0 * kd), 0.5, kd)
-        m.AddSlider(DAMPING_SLIDER, 0.0, 5.0, 0.05, 1.0)
-
-    def apply(self, root_context: Context) -> None:
-        """Sets the parameters that differ from the sliders."""
-        m = self.meshcat
-        context = self.balancer.GetMyMutableContextFromRoot(root_context)
-        gains = np.array([m.GetSliderValue(KP_SLIDER), m.GetSliderValue(KD_SLIDER)])
-        if not np.array_equal(self.balancer.get_gains(context), gains):
-            self.balancer.set_gains(context, *gains)
-        context = self.torque_mapping.GetMyMutableContextFromRoot(root_context)
-        damping = m.GetSliderValue(DAMPING_SLIDER) * self.damping
-        if not np.array_equal(self.torque_mapping.get_damping(context), damping):
-            self.torque_mapping.set_damping(context, damping)
-
-    def monitor(self, root_context: Context) -> EventStatus:
-        self.apply(root_context)
-        return EventStatus.Succeeded()
+    duration: float = math.inf  # [s] of a run, the scenario's
+    fall: FallCriterion = field(default_factory=FallCriterion)  # the scenario's report's
 
 
 @dataclass
 class Viewer:
     """Meshcat for one run. ``live``: buttons, sliders and real time;
-    ``record``: keep an animation for ``write_html``."""
+    ``record``: keep an animation for ``write_html``; ``inspector``: live,
+    the page of the controller's port values."""
 
     meshcat: Meshcat
     live: bool = False
@@ -191,10 +69,17 @@ class Viewer:
     options: LiveOptions = field(default_factory=LiveOptions)
     params: VisualizationParams = field(default_factory=VisualizationParams)
     controls: LiveControls | None = None
+    inspector: Inspector | None = None
+    session: LiveSession | None = None
 
     @property
     def url(self) -> str:
         return self.meshcat.web_url()
+
+    @property
+    def stopped(self) -> bool:
+        """Live, whether the run stopped early (a fall, or the reset control)."""
+        return self.session is not None and bool(self.session.stopped)
 
     def add_pushes(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: Robot,
                    instance, scheduled: OutputPort) -> OutputPort:
@@ -223,8 +108,10 @@ class Viewer:
                                   desired_cop, spatial_forces, self.params)
 
     def prepare(self, simulator: Simulator, station) -> None:
-        """Before Initialize: camera, recording, and live the controls and
-        real-time rate."""
+        """Before Initialize: camera, recording and, live, the sliders, the
+        live session (the simulator's monitor: sliders, reset, fall, the
+        inspector's snapshots; it keeps a copy of this Context for the reset),
+        the inspector's diagram and the real-time rate."""
         plant = station.plant
         set_default_camera(self.meshcat, plant.CalcCenterOfMassPositionInWorld(
             plant.GetMyContextFromRoot(simulator.get_context()), [station.robot.instance]))
@@ -236,8 +123,13 @@ class Viewer:
                                          station.robot.damping.copy())
             self.controls.add_sliders(*balancer.get_gains(
                 balancer.GetMyContextFromRoot(simulator.get_context())))
-            simulator.set_monitor(self.controls.monitor)
-            simulator.set_target_realtime_rate(self.options.realtime_rate)
+            o = self.options
+            self.session = LiveSession(self.meshcat, simulator, station, self.controls,
+                                       o.duration, o.fall, o.poll_period, self.inspector)
+            if self.inspector is not None:
+                self.inspector.attach(station.diagram)
+            simulator.set_monitor(self.session.monitor)
+            simulator.set_target_realtime_rate(o.realtime_rate)
 
     def write_html(self, path: str | Path) -> int:
         """Publishes the recording and writes the standalone replay; returns its size."""
@@ -245,17 +137,31 @@ class Viewer:
             self.meshcat.StopRecording()
             self.meshcat.PublishRecording()
         html = self.meshcat.StaticHtml()
-        Path(path).write_text(html)
+        write_output(path, html, "--html")
         return len(html)
 
     def serve_forever(self) -> None:
-        """Keeps the page up until Ctrl+C."""
+        """Says why the run stopped, then keeps the pages up (and runs again
+        on every reset) until Ctrl+C."""
+        self.session.after_run()
+        print("serving until Ctrl+C (the reset control runs the scenario again)", flush=True)
         try:
-            print(f"serving {self.url} until Ctrl+C", flush=True)
-            while True:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            pass
+            self.session.serve()
+        finally:
+            if self.inspector is not None:
+                self.inspector.close()
+
+
+def quiet_meshcat() -> Meshcat:
+    """Meshcat, without Drake's "Meshcat listening for connections" line
+    (hyon prints the URL where it serves, and nothing where it does not)."""
+    logger = logging.getLogger("drake")
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        return Meshcat()
+    finally:
+        logger.setLevel(level)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -277,9 +183,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         f"{o.push_duration:g}; a slider in the page)")
 
 
-def viewer_for(args: argparse.Namespace) -> Viewer | None:
+def viewer_for(args: argparse.Namespace, scenario: Scenario | None = None) -> Viewer | None:
     """The Viewer that ``hyon run``'s options ask for (None for neither
-    --meshcat nor --html); checks the options and prints the live URL."""
+    --meshcat nor --html); checks the options and, live, starts the inspector
+    and prints the two URLs. ``scenario`` gives a live run its duration and
+    fall criterion."""
     if not (args.meshcat or args.html):
         return None
     if args.html and not Path(args.html).resolve().parent.is_dir():
@@ -292,10 +200,17 @@ def viewer_for(args: argparse.Namespace) -> Viewer | None:
             raise ScenarioError(f"--{name} {value:g}: {message}")
     options = LiveOptions(realtime_rate=args.realtime_rate, push_force=args.push_force,
                           push_duration=args.push_duration)
-    viewer = Viewer(Meshcat(), live=args.meshcat, record=bool(args.html), options=options)
+    if scenario is not None:
+        r = scenario.report
+        options.duration = scenario.duration
+        options.fall = FallCriterion(r.fall_height_fraction, r.fall_tilt)
+    viewer = Viewer(quiet_meshcat(), live=args.meshcat, record=bool(args.html),
+                    options=options, inspector=Inspector() if args.meshcat else None)
     if viewer.live:
         print(f"Meshcat: {viewer.url}  (push the robot with the arrow keys or the buttons "
               "under Open Controls)", flush=True)
+        print(f"diagram: {viewer.inspector.url}  (click a stage to see its port values, "
+              "live)", flush=True)
     return viewer
 
 

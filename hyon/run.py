@@ -62,6 +62,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             fell_at, why = context.get_time(), "simulation failed"
             error = " ".join(str(e).split())[:300]
             break
+        if viewer is not None and viewer.stopped:  # live: a fall, or the reset control
+            break
         if t == chunk and scenario.duration > LONG_RUN_S:
             _estimate(scenario.duration, (time.perf_counter() - wall_start) / t)
         bar.update(t, f"{t:6.2f}/{scenario.duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
