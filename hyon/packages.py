@@ -104,8 +104,13 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         raise ScenarioError(f"{where}: key 'robot.model': {robot.model!r}: valid choices: "
                             "a file path or a package:// URL")
     else:
-        path = (base_dir / robot.model).resolve()
-    if not path.is_file():
+        path = base_dir / robot.model
+    try:
+        path = path.resolve()
+        is_file = path.is_file()
+    except (OSError, RuntimeError) as e:  # a symlink loop, a name too long
+        raise ScenarioError(f"{where}: key 'robot.model': cannot open {path}: {e}") from None
+    if not is_file:
         raise ScenarioError(f"{where}: key 'robot.model': no such file {path}")
     if path.suffix.lower() not in MODEL_SUFFIXES:
         raise ScenarioError(f"{where}: key 'robot.model': {path.name} is not a model file; "
