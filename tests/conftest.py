@@ -30,3 +30,12 @@ def stand_station():
     """The stand scenario's diagram and a default (standing) context."""
     station = make_station(scenario("stand.yaml"), SCENARIOS, "stand.yaml")
     return station
+
+
+@pytest.fixture
+def notes():
+    """The model loader's one-line notes printed while the test runs."""
+    from tests.robot_models import collected_notes
+
+    with collected_notes() as messages:
+        yield messages

@@ -12,17 +12,10 @@ from hyon.errors import ScenarioError
 from tests.robot_models import (
     box_stl,
     build,
-    collected_notes,
     mjcf_biped,
     proximity_count,
     write_scenario,
 )
-
-
-@pytest.fixture
-def notes():
-    with collected_notes() as messages:
-        yield messages
 
 
 def test_mjcf_floor_and_capsules_leave_contact_and_ctrlrange_times_gear_is_the_limit(

@@ -19,18 +19,11 @@ from hyon.errors import ScenarioError
 from tests.robot_models import (
     biped_urdf,
     build,
-    collected_notes,
     joint_xml,
     link_xml,
     proximity_count,
     write_scenario,
 )
-
-
-@pytest.fixture
-def notes():
-    with collected_notes() as messages:
-        yield messages
 
 
 def test_contact_points_come_from_the_box_sole_and_the_model_collision_is_dropped(tmp_path):
