@@ -306,7 +306,7 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     ({"packages": {"p": "no/such/folder"}}, r"robot.packages.p': no such folder"),
     ({"packages": {"p": "http://example.com/x"}}, r"robot.packages.p': .* is neither a folder"),
     ({"joint_groups": {"g": {"joints": ["l_knee"], "effort_limit": -1.0}}},
-     r"robot.joint_groups.g.effort_limit': must be >= 0"),
+     r"robot.joint_groups.g.effort_limit' must be >= 0"),
     ({"model": "package://nowhere/biped.urdf"}, r"robot.model': unknown package 'nowhere'"),
 ])
 def test_bad_loading_keys_are_one_line_errors(tmp_path, capsys, robot, message):
