@@ -1,14 +1,18 @@
 """Time the contact-force allocation per call.
 
     python benchmarks/allocation_benchmark.py [--problems FILE.npz] [--mu MU]
+        [--yaw-samples N]
 
-Compares ``feasible_allocation``, ``pseudo_inverse_allocation`` and the same
-lexicographic problem, (V) then (H), built with pydrake's MathematicalProgram
-and solved by Clarabel, on (a) problems where the closed form is feasible and
-(b) problems where it is not. Without ``--problems`` the problems are random
-desired CoPs and GAFs for two feet of 0.22 x 0.10 m with centres 0.2 m apart
-carrying m = 93.7 kg; with it, ``FILE.npz`` holds ``p_xy (N, k, 2)``,
-``f_P (N, 3)`` and ``r_P (N, 2)`` recorded from a simulation.
+Compares ``feasible_allocation`` (with the yaw row, its default, and without
+it), ``pseudo_inverse_allocation`` and the same lexicographic problem, (V)
+then (H) with the yaw row, built with pydrake's MathematicalProgram and solved
+by Clarabel, on (a) problems where the paper's closed form is feasible and
+(b) problems where it is not. Then the yaw moment each leaves about the
+vertical through the CoP, on ``--yaw-samples`` random problems. Without
+``--problems`` the problems are random desired CoPs and GAFs for two feet of
+0.22 x 0.10 m with centres 0.2 m apart carrying m = 93.7 kg; with it,
+``FILE.npz`` holds ``p_xy (N, k, 2)``, ``f_P (N, 3)`` and ``r_P (N, 2)``
+recorded from a simulation.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 from systems.allocation_closed_form import pseudo_inverse_allocation
 from systems.allocation_feasible import AllocationKind, feasible_allocation
 from systems.allocation_reference import reference_allocation
+from systems.allocation_yaw import yaw_moment
 
 MASS = 93.7
 G = 9.81
@@ -45,7 +50,7 @@ def random_problems(n: int, mu: float, closed_form_feasible: bool,
     while len(fs) < n:
         r_P = rng.uniform(lo, hi)
         f_P = np.array([*rng.uniform(-0.15, 0.15, 2) * MASS * G, -MASS * G * rng.uniform(0.8, 1.2)])
-        kind = feasible_allocation(p, f_P, r_P, mu).kind
+        kind = feasible_allocation(p, f_P, r_P, mu, yaw_row=False).kind
         if (kind == AllocationKind.CLOSED_FORM) == closed_form_feasible:
             ps.append(p)
             fs.append(f_P)
@@ -54,9 +59,38 @@ def random_problems(n: int, mu: float, closed_form_feasible: bool,
 
 
 def qp_allocation(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, mu: float) -> np.ndarray:
-    """(V) then (H) per axis as three QPs built with MathematicalProgram and
-    solved by Clarabel (r_P must be producible)."""
-    return reference_allocation(p_xy, f_P, r_P, mu)
+    """(V) then (H) with the yaw row (zero yaw) as two QPs built with
+    MathematicalProgram and solved by Clarabel (r_P must be producible)."""
+    return reference_allocation(p_xy, f_P, r_P, mu, yaw=0.0)
+
+
+def feasible_without_yaw_row(p_xy: np.ndarray, f_P: np.ndarray, r_P: np.ndarray,
+                             mu: float) -> object:
+    return feasible_allocation(p_xy, f_P, r_P, mu, yaw_row=False)
+
+
+def yaw_left(n: int, mu: float, rng: np.random.Generator) -> None:
+    """Prints the yaw moment about the vertical through the CoP each method
+    leaves on n random problems: CoP uniform in the two feet's rectangle,
+    |f_x|, |f_y| <= 0.15 m g uniform, f_z = -m g."""
+    p = two_feet()
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    methods = {
+        "feasible_allocation": lambda f, r: feasible_allocation(p, f, r, mu).f_S,
+        "feasible_allocation, yaw_row=False": lambda f, r: feasible_without_yaw_row(
+            p, f, r, mu).f_S,
+        "pseudo_inverse_allocation": lambda f, r: pseudo_inverse_allocation(p, f, r),
+    }
+    left: dict[str, list[float]] = {name: [] for name in methods}
+    for _ in range(n):
+        r_P = rng.uniform(lo, hi)
+        f_P = np.array([*rng.uniform(-0.15, 0.15, 2) * MASS * G, -MASS * G])
+        for name, method in methods.items():
+            left[name].append(abs(yaw_moment(p, method(f_P, r_P), r_P)))
+    print(f"\nyaw moment about the vertical through the CoP, {n} random problems "
+          f"(f_z = -m g, mu = {mu}), |M_z| in N m:")
+    for name, values in left.items():
+        print(f"  {name:<36} median {np.median(values):.3g}   max {np.max(values):.3g}")
 
 
 def per_call_us(fn, problems: list[tuple], repeats: int) -> np.ndarray:
@@ -77,6 +111,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=10, help="timing passes (fast methods)")
     parser.add_argument("--qp-problems", type=int, default=100,
                         help="problems per group timed through MathematicalProgram")
+    parser.add_argument("--yaw-samples", type=int, default=5000,
+                        help="random problems for the yaw moment left (0: skip)")
     args = parser.parse_args()
     mu = args.mu
     rng = np.random.default_rng(0)
@@ -84,7 +120,7 @@ def main() -> None:
     if args.problems:
         data = np.load(args.problems)
         p_all, f_all, r_all = data["p_xy"], data["f_P"], data["r_P"]
-        kinds = np.array([feasible_allocation(p, f, r, mu).kind
+        kinds = np.array([feasible_allocation(p, f, r, mu, yaw_row=False).kind
                           for p, f, r in zip(p_all, f_all, r_all, strict=True)])
         groups = {
             "closed form feasible": np.flatnonzero(kinds == AllocationKind.CLOSED_FORM),
@@ -116,6 +152,8 @@ def main() -> None:
                    for p, f, r, _ in feasible_args[: args.qp_problems]]
         results = {
             "feasible_allocation": per_call_us(feasible_allocation, feasible_args, args.repeats),
+            "feasible_allocation, yaw_row=False": per_call_us(feasible_without_yaw_row,
+                                                              feasible_args, args.repeats),
             "pseudo_inverse_allocation": per_call_us(pseudo_inverse_allocation, pinv_args,
                                                      args.repeats),
             "MathematicalProgram + Clarabel": per_call_us(qp_allocation, qp_args, 1),
@@ -144,6 +182,8 @@ def main() -> None:
     print()
     for n in names:
         print(f"{n}: {notes[n]}")
+    if args.yaw_samples:
+        yaw_left(args.yaw_samples, mu, rng)
 
 
 if __name__ == "__main__":

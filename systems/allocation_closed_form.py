@@ -102,6 +102,9 @@ class FreeRequest(NamedTuple):
     num_points: int  # free and fixed
     fixed_moment_x: float  # sum_j x_j f_zj over the fixed points
     fixed_moment_y: float
+    fixed_yaw: float  # sum_j x_j f_yj - y_j f_xj over the fixed points (about the origin)
+    fixed_f_x: float  # sum_j f_xj over the fixed points
+    fixed_f_y: float
 
 
 def take_out_fixed(
@@ -125,13 +128,16 @@ def take_out_fixed(
         raise ValueError("at least one contact point must be left to allocate")
     f_x, f_y, f_z = f_P
     cop_x, cop_y = r_P
-    fixed_mx = fixed_my = 0.0
+    fixed_mx = fixed_my = fixed_yaw = fixed_fx = fixed_fy = 0.0
     for j, (gx, gy, gz) in given.items():
         f_x -= gx
         f_y -= gy
         f_z -= gz
         fixed_mx += xs[j] * gz
         fixed_my += ys[j] * gz
+        fixed_yaw += xs[j] * gy - ys[j] * gx
+        fixed_fx += gx
+        fixed_fy += gy
     moment_x = cop_x * f_P[2] - fixed_mx
     moment_y = cop_y * f_P[2] - fixed_my
     centred = f_z != 0.0
@@ -143,7 +149,7 @@ def take_out_fixed(
         [ys[j] for j in free],
         None if inv_weights is None else [inv_weights[j] for j in free],
         f_x, f_y, f_z, moment_x, moment_y, cop_x, cop_y, centred, free, given, k,
-        fixed_mx, fixed_my,
+        fixed_mx, fixed_my, fixed_yaw, fixed_fx, fixed_fy,
     )
 
 

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from systems.allocation_closed_form import pseudo_inverse_allocation
 from systems.allocation_feasible import AllocationKind, AllocationResult, feasible_allocation
 from systems.allocation_reference import reference_allocation
+from systems.allocation_yaw import yaw_moment
 
 MASS = 93.7
 G = 9.81
@@ -175,20 +176,29 @@ def test_feasible_allocation_constraints(problem) -> None:
     else:
         assert np.linalg.norm(result.r_P - r_P) <= 1e-9 * L
 
-    # The closed form is returned exactly whenever it is feasible.
+    # No yaw moment about the vertical through the CoP (the yaw row's default).
+    assert abs(yaw_moment(p, f, result.r_P)) <= 1e-9 * scale * 1.0
+
+    # Without the yaw row the closed form is returned exactly whenever it is
+    # feasible; with it, its vertical forces are, and (V) never depends on
+    # the horizontal request.
     closed = pseudo_inverse_allocation(p, f_P, r_P, weights)
-    assert result.min_closed_form_fz == closed[:, 2].max()
+    paper = feasible_allocation(p, f_P, r_P, mu, weights, yaw_row=False)
+    assert result.min_closed_form_fz == paper.min_closed_form_fz == closed[:, 2].max()
     if closed_form_is_feasible(p, f_P, r_P, mu, closed):
-        assert result.kind == AllocationKind.CLOSED_FORM
+        assert paper.kind == AllocationKind.CLOSED_FORM
+    if paper.kind == AllocationKind.CLOSED_FORM:
+        assert np.array_equal(paper.f_S, closed)
     if result.kind == AllocationKind.CLOSED_FORM:
-        assert np.array_equal(f, closed)
+        assert np.array_equal(f[:, 2], closed[:, 2])
+    assert np.array_equal(f[:, 2], paper.f_S[:, 2])
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(problems())
 def test_feasible_allocation_matches_general_qp(problem) -> None:
     p, f_P, r_P, mu, weights, _ = problem
-    result = feasible_allocation(p, f_P, r_P, mu, weights)
+    result = feasible_allocation(p, f_P, r_P, mu, weights, yaw_row=False)
     expected = reference_for(result, p, f_P, r_P, mu, weights)
     np.testing.assert_allclose(result.f_S, expected, rtol=0, atol=1e-6 * np.linalg.norm(f_P))
 
@@ -248,8 +258,14 @@ def test_explicit_points(problem, data) -> None:
     r_rest = (r_P * f_P[2] - p_fixed.T @ f_fixed[:, 2]) / f_rest[2]
     w_rest = None if weights is None else weights[rest]
 
+    # The yaw row holds for all points about the total CoP: the rest's target
+    # about their own CoP is what the fixed forces leave.
+    fixed_yaw = yaw_moment(p_fixed, f_fixed, r_P)
+    d = r_P - r_rest
+    rest_yaw = -fixed_yaw + d[0] * f_rest[1] - d[1] * f_rest[0]
     result = feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed)
-    alone = feasible_allocation(p[rest], f_rest, r_rest, mu, w_rest)
+    alone = feasible_allocation(p[rest], f_rest, r_rest, mu, w_rest,
+                                moment=np.array([0.0, 0.0, rest_yaw]))
     closed = pseudo_inverse_allocation(p, f_P, r_P, weights, fixed=fixed)
     closed_alone = pseudo_inverse_allocation(p[rest], f_rest, r_rest, w_rest)
     for j, f in fixed.items():
