@@ -93,12 +93,14 @@ def _horizontal_with_yaw(w: np.ndarray, e: np.ndarray, load: np.ndarray, f_P: np
             out[:, axis] = np.copysign(mu, f_P[axis]) * load
         else:
             free.append(axis)
+    fixed_yaw = float(e[:, 0] @ out[:, 1] - e[:, 1] @ out[:, 0])
     if not free:
+        if abs(yaw - fixed_yaw) > 1e-9 * N:
+            raise ReferenceInfeasibleError("both axes saturated: the yaw moment is fixed")
         return out
     n = k * len(free)
     rows, rhs = [], []
     yaw_row = np.zeros(n)
-    fixed_yaw = float(e[:, 0] @ out[:, 1] - e[:, 1] @ out[:, 0])
     for i, axis in enumerate(free):
         block = slice(i * k, (i + 1) * k)
         for coefficients, target in ((np.ones(k), f_P[axis]), (e[:, axis], 0.0)):

@@ -258,12 +258,14 @@ def test_explicit_points(problem, data) -> None:
     r_rest = (r_P * f_P[2] - p_fixed.T @ f_fixed[:, 2]) / f_rest[2]
     w_rest = None if weights is None else weights[rest]
 
-    # The yaw row holds for all points about the total CoP: the rest's target
-    # about their own CoP is what the fixed forces leave.
-    fixed_yaw = yaw_moment(p_fixed, f_fixed, r_P)
-    d = r_P - r_rest
-    rest_yaw = -fixed_yaw + d[0] * f_rest[1] - d[1] * f_rest[0]
+    # The yaw row holds for all points about the total CoP produced: the
+    # rest's target about their own CoP is what the fixed forces leave (with
+    # the force and CoP the rest produce, which the yaw does not change).
     result = feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed)
+    produced = feasible_allocation(p[rest], f_rest, r_rest, mu, w_rest, yaw_row=False)
+    d = result.r_P - produced.r_P
+    rest_yaw = (-yaw_moment(p_fixed, f_fixed, result.r_P)
+                + d[0] * produced.f_P[1] - d[1] * produced.f_P[0])
     alone = feasible_allocation(p[rest], f_rest, r_rest, mu, w_rest,
                                 moment=np.array([0.0, 0.0, rest_yaw]))
     closed = pseudo_inverse_allocation(p, f_P, r_P, weights, fixed=fixed)
