@@ -355,7 +355,8 @@ def solve_box_qp_rows(
         return x
 
     def multipliers_of_bounds(state: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        beta = np.where(state < 0, lower, upper)
+        # Zero for free points (whose bound may be infinite).
+        beta = np.where(state < 0, lower, np.where(state > 0, upper, 0.0))
         return -state * (beta / v - R.T @ lam)
 
     # Primal-dual active-set sweeps from the unconstrained minimum's violations.

@@ -96,3 +96,34 @@ def test_cholesky3_solves_and_rejects_singular_systems() -> None:
                                    atol=1e-12)
     with pytest.raises(InfeasibleError):
         cholesky3(1.0, 1.0, 0.0, 1.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("sweeps", [box_qp.ACTIVE_SET_SWEEPS, 0])
+@pytest.mark.parametrize("num_rows", [1, 3, 5])
+def test_general_rows_match_a_general_qp_solver(num_rows: int, sweeps: int,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """``solve_box_qp_rows`` with rows of any shape (here random, as many as
+    the yaw row's horizontal problem has), two-sided and one-sided bounds."""
+    monkeypatch.setattr(box_qp, "ACTIVE_SET_SWEEPS", sweeps)
+    rng = np.random.default_rng(10 + num_rows)
+    for _ in range(40):
+        k = int(rng.integers(num_rows + 1, 17))
+        v = rng.uniform(0.2, 5.0, k)
+        lower = np.where(rng.random(k) < 0.5, 0.0, -rng.uniform(0.0, 50.0, k))
+        upper = np.where(rng.random(k) < 0.3, np.inf, lower + rng.uniform(1.0, 100.0, k))
+        inside = lower + rng.uniform(0.05, 0.95, k) * np.minimum(upper - lower, 100.0)
+        A = rng.uniform(-1.0, 1.0, (num_rows, k))
+        c = A @ inside
+        x = box_qp.solve_box_qp_rows(A, v, c, lower, upper, 1e-12 * np.abs(c).max())
+        scale = np.abs(c).max() + np.abs(x).max()
+        assert np.all(x >= lower) and np.all(x <= upper)
+        np.testing.assert_allclose(A @ x, c, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(x, general_qp(v, A, c, lower, upper), rtol=0,
+                                   atol=1e-6 * scale)
+
+
+def test_general_rows_inconsistent_with_bounds_raise() -> None:
+    A = np.array([[1.0, 1.0, 1.0], [-1.0, 0.0, 1.0]])
+    with pytest.raises(InfeasibleError):
+        box_qp.solve_box_qp_rows(A, np.ones(3), np.array([1.0, 1.0]), np.zeros(3),
+                                 np.array([1.0, 1.0, 0.5]), 1e-12)
