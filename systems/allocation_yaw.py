@@ -22,7 +22,7 @@ from operator import mul
 import numpy as np
 
 from systems.allocation_vertical import FORCE_TOL
-from systems.box_qp import InfeasibleError, solve_box_qp_rows
+from systems.box_qp import ACTIVE_SET_SWEEPS, InfeasibleError, solve_box_qp_rows
 
 # The yaw row counts as dependent on the force and centre rows (collinear
 # points, one location) when its gain is below this fraction of the
@@ -172,8 +172,128 @@ def horizontal_with_yaw(xs: list[float], ys: list[float], loads: list[float],
     if all(-h - tol <= a <= h + tol and -h - tol <= b <= h + tol
            for a, b, h in zip(f_xs, f_ys, limits, strict=False)):
         return f_xs, f_ys
+    ex = [x - x_c for x in xs]
+    ey = [y - y_c for y in ys]
+    out = _active_set_with_yaw(ex, ey, vs, (F_x, F_y), (x_free, y_free), (x_row, y_row),
+                               direction is not None, tau_c, limits, (f_xs, f_ys), tol)
+    if out is not None:
+        return out
     return _horizontal_qp(xs, ys, loads, vs, (F_x, F_y), (x_free, y_free), (x_row, y_row),
                           direction is not None, (x_c, y_c), limits, tau_c, tol)
+
+
+def _active_set_with_yaw(ex: list[float], ey: list[float], vs: list[float],
+                         F: tuple[float, float], free: tuple[bool, bool],
+                         centre: tuple[bool, bool], yaw_row: bool, tau_c: float,
+                         limits: list[float], start: tuple[list[float], list[float]],
+                         tol: float) -> tuple[list[float], list[float]] | None:
+    """(H') by primal-dual active-set steps on Python floats: on the points
+    not at a bound, ``f_aj = v_j (alpha_a + beta_a e_aj + t c_aj)`` for each
+    free axis a (``e``: coordinates relative to the CoP, ``c_x = -e_y``,
+    ``c_y = e_x``: the yaw row). The five rows' system is an arrow: for a
+    given yaw multiplier t each axis is a 2 x 2 solve, and t follows from the
+    yaw row. ``start``: the unconstrained minimum (a saturated axis: its
+    fixed forces). Returns None when the steps do not settle or the reduced
+    system is singular; the caller then uses the general box QP."""
+    k = len(ex)
+    axes = [a for a in (0, 1) if free[a]]
+    coords = (ex, ey)
+    yaw_coefficients = ([-e for e in ey], ex)
+    target = tau_c
+    if not free[0]:
+        target += sum(map(mul, ey, start[0]))
+    if not free[1]:
+        target -= sum(map(mul, ex, start[1]))
+    state = {a: [1 if f > h else -1 if f < -h else 0 for f, h in zip(start[a], limits,
+                                                                         strict=False)]
+             for a in axes}
+    for _ in range(ACTIVE_SET_SWEEPS):
+        r_yaw = target
+        s_cc = 0.0
+        num = den = 0.0
+        solved = {}
+        for a in axes:
+            e = coords[a]
+            c = yaw_coefficients[a]
+            s1 = se = see = sc = sec = 0.0
+            r0 = F[a]
+            r1 = 0.0
+            for j, sj in enumerate(state[a]):
+                if sj == 0:
+                    vj = vs[j]
+                    ve = vj * e[j]
+                    vc = vj * c[j]
+                    s1 += vj
+                    se += ve
+                    see += ve * e[j]
+                    sc += vc
+                    sec += ve * c[j]
+                    s_cc += vc * c[j]
+                else:
+                    b = sj * limits[j]
+                    r0 -= b
+                    r1 -= e[j] * b
+                    r_yaw -= c[j] * b
+            if s1 <= 0.0:
+                return None
+            if centre[a]:
+                det = s1 * see - se * se
+                if not det > 1e-12 * s1 * see:
+                    return None
+                p = ((see * r0 - se * r1) / det, (s1 * r1 - se * r0) / det)
+                q = ((see * sc - se * sec) / det, (s1 * sec - se * sc) / det)
+            else:
+                p = (r0 / s1, 0.0)
+                q = (sc / s1, 0.0)
+            num += sc * p[0] + sec * p[1]
+            den += sc * q[0] + sec * q[1]
+            solved[a] = (p, q)
+        t = 0.0
+        if yaw_row:
+            gain = s_cc - den
+            if not gain > 1e-12 * s_cc:
+                return None
+            t = (r_yaw - num) / gain
+        changed = False
+        values = {}
+        for a in axes:
+            (p0, p1), (q0, q1) = solved[a]
+            alpha = p0 - t * q0
+            beta = p1 - t * q1
+            x = [vj * (alpha + beta * ej + t * cj)
+                 for vj, ej, cj in zip(vs, coords[a], yaw_coefficients[a], strict=False)]
+            values[a] = x
+            st = state[a]
+            for j in range(k):
+                xj = x[j]
+                h = limits[j]
+                if xj > h + tol:
+                    new = 1
+                elif xj < -h - tol:
+                    new = -1
+                elif -h + tol < xj < h - tol:
+                    new = 0
+                else:
+                    continue  # within tolerance of a bound: keep the current state
+                if new != st[j]:
+                    st[j] = new
+                    changed = True
+        if changed:
+            continue
+        out = [start[0], start[1]]
+        for a in axes:
+            out[a] = [sj * h if sj else (h if xj > h else -h if xj < -h else xj)
+                      for sj, h, xj in zip(state[a], limits, values[a], strict=False)]
+        # Guard against a nearly singular reduced system: the rows must hold.
+        tr = 1e-9 * (sum(map(abs, out[0])) + sum(map(abs, out[1]))) + 1e-300
+        scale = max(map(abs, ex)) + max(map(abs, ey)) + 1e-300
+        yaw = sum(map(mul, ex, out[1])) - sum(map(mul, ey, out[0]))
+        if any(abs(sum(out[a]) - F[a]) > tr for a in axes) or any(
+                centre[a] and abs(sum(map(mul, coords[a], out[a]))) > tr * scale for a in axes
+        ) or (yaw_row and abs(yaw - tau_c) > tr * scale):
+            return None
+        return out[0], out[1]
+    return None
 
 
 def _horizontal_qp(xs: list[float], ys: list[float], loads: list[float], vs: list[float],
