@@ -11,7 +11,8 @@ feet with corners and edge midpoints in random poses, CoPs inside, outside,
 on segments between points and at points, ``f_zP`` of either sign, optional
 weights and fixed points. Prints, per set, how many calls agree bit for bit
 and the largest difference (forces relative to ``|f_P|``, CoPs relative to
-the support's extent); exits with status 1 if any kind differs or any
+the support's extent; the present ``feasible_allocation`` without its yaw
+row, which the earlier code did not have); exits with status 1 if any kind differs or any
 difference exceeds 1e-12. Invalid inputs must raise the same errors.
 
 With ``--time R`` it also times both versions per call, interleaved on the
@@ -171,7 +172,7 @@ def compare(problems: Iterator[Problem], old: types.ModuleType) -> dict[str, Tal
             pseudo_inverse_allocation(p, f_P, r_P, weights, fixed=fixed), problem)
         tallies["feasible_allocation"].add(
             old.feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed),
-            feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed), problem)
+            feasible_allocation(p, f_P, r_P, mu, weights, fixed=fixed, yaw_row=False), problem)
     return tallies
 
 
@@ -184,7 +185,8 @@ def paired_times(problems: list[Problem], old: types.ModuleType,
             lambda p, f, r, mu, w, fx: pseudo_inverse_allocation(p, f, r, w, fixed=fx)),
         "feasible_allocation": (
             lambda p, f, r, mu, w, fx: old.feasible_allocation(p, f, r, mu, w, fixed=fx),
-            lambda p, f, r, mu, w, fx: feasible_allocation(p, f, r, mu, w, fixed=fx)),
+            lambda p, f, r, mu, w, fx: feasible_allocation(p, f, r, mu, w, fixed=fx,
+                                                           yaw_row=False)),
     }
     clock = time.perf_counter_ns
     out = {}
