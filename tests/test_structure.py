@@ -54,7 +54,7 @@ def test_imports_point_one_way_without_cycles_or_private_names():
         for target, names in _imports(path, modules):
             if name.startswith("systems") and target.startswith("hyon"):
                 problems.append(f"{name} imports {target} (systems must not import hyon)")
-            private = [n for n in names if n.startswith("_")]
+            private = [n for n in names if n.startswith("_") and not n.startswith("__")]
             if private and target != name:
                 problems.append(f"{name} imports private {private} from {target}")
             if target in modules and target != name:
