@@ -21,15 +21,15 @@ from pydrake.systems.framework import EventStatus
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from hyon.assembly import make_assembly  # noqa: E402
 from hyon.loading import load_scenario  # noqa: E402
-from hyon.station import make_station  # noqa: E402
 
 PUSH_SCENARIOS = ("hip_push.yaml", "torso_push.yaml", "sustained_push.yaml")
 
 
 def record(name: str) -> tuple[list, list, list]:
     scenario = load_scenario(ROOT / "scenarios" / name)
-    station = make_station(scenario, ROOT / "scenarios", name)
+    station = make_assembly(scenario, ROOT / "scenarios", name)
     allocator = station.stage("allocator")
     simulator = Simulator(station.diagram)
     p_xy, f_P, r_P = [], [], []

@@ -1,14 +1,17 @@
 """``hyon diagram``: the systems diagram of a scenario, drawn by Graphviz.
 
-Every stage is a box named as in the diagram (``kinematics``, ``balancer``,
-...) with its named ports and the wires between them; docs/architecture.md
-walks through them and docs/visualization.md pairs the wiring with the
-signals drawn in Meshcat.
+By default the controller (hyon.controller): every stage a box named as in
+the diagram (``kinematics``, ``balancer``, ...) with its named ports, the
+support sources, and the wires between them, on one screen. ``--all`` draws
+the whole diagram of a run: the station, the controller, the telemetry holds
+and the logs. docs/architecture.md walks through them and
+docs/visualization.md pairs the wiring with the signals drawn in Meshcat.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -19,11 +22,14 @@ from hyon.loading import load_scenario
 FORMATS = ("svg", "png", "pdf", "dot")
 
 
-def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: int = 1,
-                   live: bool = False) -> str:
-    """The Graphviz source of the scenario's diagram; ``live`` includes the
-    Meshcat systems of ``hyon run --meshcat``."""
-    from hyon.station import make_station
+def diagram_source(scenario_file: str | Path, scenario_text: str = "{}",
+                   depth: int | None = None, live: bool = False,
+                   whole: bool = False) -> str:
+    """The Graphviz source of the scenario's controller, or with ``whole`` of
+    the run's whole diagram (``live``: with the Meshcat systems of ``hyon run
+    --meshcat``), ``depth`` levels of nested diagrams expanded (default: the
+    controller's stages, or the station's and controller's systems)."""
+    from hyon.assembly import make_assembly
 
     path = Path(scenario_file)
     scenario = load_scenario(path, scenario_text)
@@ -34,8 +40,19 @@ def diagram_source(scenario_file: str | Path, scenario_text: str = "{}", depth: 
         from hyon.live import Viewer
 
         viewer = Viewer(Meshcat(), live=True)
-    station = make_station(scenario, path.resolve().parent, str(path), viewer=viewer)
-    return station.diagram.GetGraphvizString(max_depth=depth)
+    assembly = make_assembly(scenario, path.resolve().parent, str(path), viewer=viewer)
+    system = assembly.diagram if whole else assembly.controller
+    if depth is None:
+        depth = 2 if whole else 1
+    title = f"hyon: {path.name}" if whole else f"hyon controller: {path.name}"
+    return titled(system.GetGraphvizString(max_depth=depth), title)
+
+
+def titled(source: str, title: str) -> str:
+    """Drake names the graph by a number (``digraph _224``), which Graphviz
+    writes as the drawing's title; this names it ``title``."""
+    quoted = title.replace("\\", "\\\\").replace('"', '\\"')
+    return re.sub(r"^digraph _\d+ \{", lambda _: f'digraph "{quoted}" {{', source, count=1)
 
 
 def check_output(output: str | Path) -> str:
@@ -68,24 +85,29 @@ def render(source: str, output: str | Path) -> None:
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
-    if args.depth < 1:
+    if args.depth is not None and args.depth < 1:
         raise ScenarioError(f"--depth {args.depth}: must be at least 1")
     check_output(args.output)
-    render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat),
-           args.output)
+    render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat,
+                          whole=args.all), args.output)
     print(f"wrote {args.output}")
     return 0
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("diagram", help="draw a scenario's systems diagram (Graphviz)")
+    parser = sub.add_parser("diagram", help="draw a scenario's controller, or its whole "
+                            "systems diagram (Graphviz)")
     parser.add_argument("scenario", help="scenario YAML file, e.g. scenarios/stand.yaml")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.svg",
                         help=f"output file; its suffix picks the format: {', '.join(FORMATS)}")
     parser.add_argument("--scenario-text", default="{}",
                         help="YAML layered over the scenario file, e.g. '{pushes: []}'")
-    parser.add_argument("--depth", type=int, default=1,
-                        help="levels of nested diagrams to expand (default 1: the stages)")
+    parser.add_argument("--all", action="store_true",
+                        help="the whole diagram of a run (station, controller, logs), not "
+                        "only the controller")
+    parser.add_argument("--depth", type=int, default=None,
+                        help="levels of nested diagrams to expand (default: the controller's "
+                        "stages; with --all 2, the station's and the controller's systems)")
     parser.add_argument("--meshcat", action="store_true",
-                        help="include the systems that hyon run --meshcat adds")
+                        help="with --all: include the systems that hyon run --meshcat adds")
     parser.set_defaults(func=cmd_diagram)

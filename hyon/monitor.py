@@ -138,13 +138,15 @@ class MeasurementLogs:
 
 
 def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
-                         base_body: str, pushes: list[Push], *, contact_forces: OutputPort,
+                         base_body: str, pushes: list[Push], *, robot_state: OutputPort,
+                         contact_results: OutputPort, contact_forces: OutputPort,
                          desired_cop: OutputPort, torque: OutputPort, push_force: OutputPort,
                          com_target_weights: OutputPort, period: float) -> MeasurementLogs:
     """The contact monitor and a log every ``period`` seconds of each signal
-    the measurements are rebuilt from."""
+    the measurements are rebuilt from (``robot_state`` and ``contact_results``:
+    the simulated plant's, as its station exports them)."""
     monitor = builder.AddNamedSystem("contact_monitor", ContactMonitor(plant, robot))
-    builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
+    builder.Connect(contact_results, monitor.get_input_port())
 
     def log(port: OutputPort, name: str) -> VectorLogSink:
         sink = LogVectorOutput(port, builder, period)
@@ -152,7 +154,7 @@ def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: 
         return sink
 
     return MeasurementLogs(
-        monitor, log(plant.get_state_output_port(robot.instance), "robot_state"),
+        monitor, log(robot_state, "robot_state"),
         log(monitor.get_output_port(), "measured_contact"),
         log(contact_forces, "contact_forces"), log(desired_cop, "desired_cop"),
         log(torque, "torque"), log(push_force, "push_force"),

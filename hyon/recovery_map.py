@@ -58,9 +58,9 @@ class StandingGeometry:
 def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> StandingGeometry:
     """Builds the station and reads the ``kinematics`` stage's outputs in the
     default (initial standing) context."""
-    from hyon.station import make_station
+    from hyon.assembly import make_assembly
 
-    station = make_station(scenario, base_dir, where)
+    station = make_assembly(scenario, base_dir, where)
     context = station.diagram.CreateDefaultContext()
     kinematics = station.stage("kinematics")
     k_context = kinematics.GetMyContextFromRoot(context)

@@ -16,14 +16,14 @@ from hyon.logs import RunLog, collect_log
 from hyon.monitor import Measurements
 from hyon.report import allocation_report, balance_report, fall_time, fault_report
 from hyon.scenario import Scenario
-from hyon.station import FAULT_STAGES, Station, make_station
+from hyon.assembly import FAULT_STAGES, Assembly, make_assembly
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
 
 
 @dataclass
 class RunResult:
-    station: Station
+    station: Assembly  # the whole diagram (hyon.assembly)
     report: dict
     log: RunLog | None = None  # every logged signal by name (hyon.logs)
 
@@ -33,7 +33,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         viewer: Viewer | None = None) -> RunResult:
     """Simulates ``scenario`` and returns the station and the report;
     ``viewer`` shows it in Meshcat (hyon.live)."""
-    station = make_station(scenario, base_dir, where, viewer=viewer)
+    station = make_assembly(scenario, base_dir, where, viewer=viewer)
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     station.diagram.SetRandomContext(simulator.get_mutable_context(),

@@ -97,7 +97,7 @@ class Robot:
 
 
 @dc.dataclass
-class Balancer:
+class BalancerConfig:
     """Appendix D gains, per unit mass: f = m (kp e + kd edot)."""
 
     kp: float = 50.0  # [1/s^2]
@@ -105,7 +105,7 @@ class Balancer:
 
 
 @dc.dataclass
-class TorqueServo:
+class TorqueServoConfig:
     """The hydraulic torque loops (see systems/torque_servo.py)."""
 
     # First-order torque-loop bandwidth [Hz]; .inf for an ideal servo.
@@ -139,7 +139,7 @@ class StateNoise:
 
 
 @dc.dataclass
-class SupportPhase:
+class SupportPhaseConfig:
     """From ``start`` on: the active contacts (P4), the contacts the CoM is
     aimed at, and the joints held by position servos (P7)."""
 
@@ -159,18 +159,18 @@ class SupportPhase:
 class Controller:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = 0.001
-    balancer: Balancer = dc.field(default_factory=Balancer)
+    balancer: BalancerConfig = dc.field(default_factory=BalancerConfig)
     # Inward margin of the support polygon for the desired CoP [m] (D.9).
     cop_margin: float = 0.01
     # "pseudo_inverse" (eqs 22-24) or "feasible" (push-only, friction pyramid).
     allocation: str = "feasible"
     friction_coefficient: float = 0.8
-    torque_servo: TorqueServo = dc.field(default_factory=TorqueServo)
+    torque_servo: TorqueServoConfig = dc.field(default_factory=TorqueServoConfig)
     model_error: ModelError = dc.field(default_factory=ModelError)
     # Apply the joint-space damping only in the contact task's null space (26).
     null_space_damping: bool = False
     # Active contacts and joints over time; empty: everything active throughout.
-    support_schedule: list[SupportPhase] = dc.field(default_factory=list)
+    support_schedule: list[SupportPhaseConfig] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)
 
 

@@ -1,13 +1,16 @@
-"""Diagram assembly: the simulated robot and the controller's stages.
+"""The simulated station: the plant and scene graph, the robot, the ground,
+the trapdoors, the hydraulic torque servo, its sensors and the sensor noise,
+the scheduled pushes; a Diagram exporting its ports, named by the robot's
+model instance (manipulation-style), for the controller to be wired to.
 
-Always built in the same order: plant and scene graph, robot, ground,
-Finalize; the controller's own plant; the stages (each added by name);
-the wiring; the contact monitor and the measurement logs; visualisation.
+Built in the same order every time: plant and scene graph, robot, ground,
+Finalize; the pushes; the sensed state; the servo and its sensors; with
+``hyon run --meshcat`` or ``--html`` the viewer's systems (hyon.live), which
+need the scene graph in this builder.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,63 +35,22 @@ from pydrake.multibody.tree import (
     SpatialInertia,
     UnitInertia,
 )
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     Gain,
-    LogVectorOutput,
     MatrixGain,
-    Multiplexer,
+    PassThrough,
     RandomSource,
-    VectorLogSink,
-    ZeroOrderHold,
 )
 
 from hyon.live import Viewer
-from hyon.monitor import MeasurementLogs, add_measurement_logs
 from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
 from hyon.scenario import GroundStep, Scenario, StateNoise, Trapdoor
 from hyon.signals import check_plot_joints
-from hyon.support import add_support_sources, point_allocation_settings
-from systems.allocator import Allocator
-from systems.balancer import Balancer
-from systems.cop_clamp import CopClamp
-from systems.kinematics import ContactKinematics
 from systems.pushes import PushSchedule, PushSource
-from systems.torque_mapping import TorqueMapping
 from systems.torque_servo import TorqueServo
-
-STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping",
-               "torque_servo", "pushes")
-
-
-@dataclass
-class Station:
-    diagram: Diagram
-    plant: MultibodyPlant
-    controller_plant: MultibodyPlant
-    robot: RobotInfo
-    mass: float
-    # What the report measures is rebuilt from (hyon.monitor.Measurements).
-    measurement_logs: MeasurementLogs
-    stages: dict = field(default_factory=dict)
-    # Stages' non-finite-input flags, in FAULT_STAGES order.
-    fault_log: VectorLogSink | None = None
-    # The allocator's [kind, closed-form max f_z, commanded max f_z] per sample.
-    allocation_log: VectorLogSink | None = None
-
-    def stage(self, name: str):
-        return self.stages[name]
-
-    def latch_holds(self, root_context) -> None:
-        """Starts every sampling hold at its input's initial value, so the logs'
-        first sample shows the controller's first tick rather than zeros."""
-        for hold in self.diagram.GetSystems():
-            if not isinstance(hold, ZeroOrderHold):
-                continue
-            context = hold.GetMyMutableContextFromRoot(root_context)
-            context.SetDiscreteState(hold.get_input_port().Eval(context))
 
 
 def add_ground(plant: MultibodyPlant, friction: float,
@@ -193,143 +155,111 @@ def _sensed_state(builder, plant, instance, robot: RobotInfo, noise: StateNoise,
     return adder.get_output_port()
 
 
-FAULT_STAGES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
+class Station(Diagram):
+    """The simulated station (module docstring). Ports, ``<robot>`` being the
+    robot's model instance name (``port(suffix)``):
 
+    - input ``<robot>.desired_torque``: the servo's command;
+    - outputs ``<robot>.state`` (the true state [q; v]),
+      ``<robot>.state_measured`` (as the controller reads it: with the
+      scenario's joint noise, if any), ``<robot>.torque`` (delivered),
+      ``contact_results``, ``push_force`` (each scheduled push's force);
+    - with a viewer, inputs ``contact_forces`` and ``desired_cop`` (drawn).
+    """
 
-def _sampled(builder, port, name: str, period: float):
-    """The port's value held from the last control tick (a C++ ZeroOrderHold
-    updated with the servo): logging and drawing the controller's signals then
-    never makes the controller compute them again at another instant."""
-    hold = builder.AddNamedSystem(name, ZeroOrderHold(period, port.size()))
-    builder.Connect(port, hold.get_input_port())
-    return hold.get_output_port()
+    def __init__(self, scenario: Scenario, base_dir: Path, where: str,
+                 viewer: Viewer | None = None):
+        super().__init__()
+        builder = DiagramBuilder()
+        robot_cfg = scenario.robot
+        plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+        instance = add_robot(plant, robot_cfg, base_dir, where,
+                             friction=scenario.ground.friction)
+        floor = add_ground(plant, scenario.ground.friction, scenario.ground.steps)
+        trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
+                                       scenario.ground.friction, floor)
+        check_push_bodies(plant, instance, scenario.pushes, where)
+        plant.Finalize()
+        robot = finalize_robot(plant, robot_cfg, instance, where,
+                               scenario.controller.torque_servo.supply_pressure)
+        check_plot_joints(robot, scenario.plot, where)
+        self.plant, self.robot = plant, robot
+        self.robot_name = plant.GetModelInstanceName(instance)
 
+        c = scenario.controller
+        connect = builder.Connect
+        pushes = builder.AddNamedSystem("pushes", PushSource([
+            PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
+                         np.array(p.force), p.start, p.duration) for p in scenario.pushes],
+            plant.time_step()))
+        spatial_forces = pushes.get_spatial_forces_output_port()
+        if trapdoor_holds:  # the trapdoors' holding forces join the pushes
+            supports = builder.AddNamedSystem("trapdoor_supports",
+                                              PushSource(trapdoor_holds, plant.time_step()))
+            mux = builder.AddNamedSystem("applied_forces_with_trapdoors",
+                                         ExternallyAppliedSpatialForceMultiplexer(2))
+            connect(spatial_forces, mux.get_input_port(0))
+            connect(supports.get_spatial_forces_output_port(), mux.get_input_port(1))
+            spatial_forces = mux.get_output_port()
+        if viewer is not None:  # live, the buttons' pushes join the scheduled ones
+            spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance,
+                                               spatial_forces)
+        connect(spatial_forces, plant.get_applied_spatial_force_input_port())
 
-def _log_faults(builder, stages: dict, control_period: float,
-                period: float) -> VectorLogSink:
-    """Logs the non-finite-input flag of each of FAULT_STAGES, in that order."""
-    mux = builder.AddNamedSystem("faults", Multiplexer([1] * len(FAULT_STAGES)))
-    for i, name in enumerate(FAULT_STAGES):
-        builder.Connect(stages[name].get_fault_output_port(), mux.get_input_port(i))
-    log = LogVectorOutput(_sampled(builder, mux.get_output_port(), "sampled_faults",
-                                   control_period), builder, period)
-    log.set_name("fault_log")
-    return log
+        sensed = _sensed_state(builder, plant, instance, robot, c.state_noise, c.period)
+        servo = c.torque_servo
+        torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
+            robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
+            robot.friction))
+        connect(torque_servo.get_torque_output_port(), plant.get_actuation_input_port(instance))
+        _connect_servo_sensors(builder, plant, instance, robot, torque_servo,
+                               servo.sensor_noise, c.period)
+
+        name = self.robot_name
+        builder.ExportInput(torque_servo.get_desired_torque_input_port(),
+                            f"{name}.desired_torque")
+        builder.ExportOutput(plant.get_state_output_port(instance), f"{name}.state")
+        builder.ExportOutput(sensed, f"{name}.state_measured")
+        builder.ExportOutput(torque_servo.get_torque_output_port(), f"{name}.torque")
+        builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+        builder.ExportOutput(pushes.get_push_force_output_port(), "push_force")
+        if viewer is not None:
+            drawn = {}
+            for signal, size in (("contact_forces", 3 * len(robot.point_labels)),
+                                 ("desired_cop", 3)):
+                through = builder.AddNamedSystem(f"drawn_{signal}", PassThrough(size))
+                builder.ExportInput(through.get_input_port(), signal)
+                drawn[signal] = through.get_output_port()
+            viewer.add_visuals(builder, plant, robot, drawn["contact_forces"],
+                               drawn["desired_cop"], spatial_forces)
+        builder.BuildInto(self)
+        self.set_name("station")
+
+    def port(self, suffix: str) -> str:
+        """The name of the robot's port ``suffix`` (``state``, ``torque``, ...)."""
+        return f"{self.robot_name}.{suffix}"
+
+    def get_desired_torque_input_port(self) -> InputPort:
+        return self.GetInputPort(self.port("desired_torque"))
+
+    def get_state_output_port(self) -> OutputPort:
+        return self.GetOutputPort(self.port("state"))
+
+    def get_state_measured_output_port(self) -> OutputPort:
+        return self.GetOutputPort(self.port("state_measured"))
+
+    def get_torque_output_port(self) -> OutputPort:
+        return self.GetOutputPort(self.port("torque"))
+
+    def get_contact_results_output_port(self) -> OutputPort:
+        return self.GetOutputPort("contact_results")
+
+    def get_push_force_output_port(self) -> OutputPort:
+        return self.GetOutputPort("push_force")
 
 
 def make_station(scenario: Scenario, base_dir: Path, where: str,
-                 builder: DiagramBuilder | None = None, viewer: Viewer | None = None) -> Station:
-    """Builds the whole diagram. ``where`` names the scenario file in errors;
-    ``viewer`` adds Meshcat (hyon.live)."""
-    builder = builder or DiagramBuilder()
-    robot_cfg = scenario.robot
-
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    instance = add_robot(plant, robot_cfg, base_dir, where, friction=scenario.ground.friction)
-    floor = add_ground(plant, scenario.ground.friction, scenario.ground.steps)
-    trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
-                                   scenario.ground.friction, floor)
-    check_push_bodies(plant, instance, scenario.pushes, where)
-    plant.Finalize()
-    robot = finalize_robot(plant, robot_cfg, instance, where,
-                           scenario.controller.torque_servo.supply_pressure)
-    check_plot_joints(robot, scenario.plot, where)
-
-    # The controller believes in its own copy of the model.
-    controller_plant = MultibodyPlant(0.0)
-    controller_instance = add_robot(controller_plant, robot_cfg, base_dir, where)
-    controller_plant.Finalize()
-    finalize_robot(controller_plant, robot_cfg, controller_instance, where)
-    gravity = controller_plant.gravity_field().gravity_vector()
-
-    c = scenario.controller
-    kinematics = builder.AddNamedSystem("kinematics", ContactKinematics(
-        controller_plant, controller_instance, robot.contact_sets,
-        c.model_error.mass_scale, np.array(c.model_error.com_offset)))
-    mass = kinematics.total_mass  # what the controller believes
-    alpha = kinematics.num_contacts
-    balancer = builder.AddNamedSystem("balancer", Balancer(
-        mass, alpha, c.balancer.kp, c.balancer.kd))
-    cop_clamp = builder.AddNamedSystem("cop_clamp", CopClamp(
-        mass, gravity, alpha, c.cop_margin))
-    weights, fixed = point_allocation_settings(robot_cfg, where)
-    allocator = builder.AddNamedSystem("allocator", Allocator(
-        alpha, c.allocation, c.friction_coefficient, weights, fixed))
-    torque_mapping = builder.AddNamedSystem("torque_mapping", TorqueMapping(
-        robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
-        robot.hold_damping, c.null_space_damping))
-    support = add_support_sources(builder, scenario, robot, where)
-    servo = c.torque_servo
-    torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
-        robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
-        robot.friction))
-    pushes = builder.AddNamedSystem("pushes", PushSource([
-        PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
-                     np.array(p.force), p.start, p.duration) for p in scenario.pushes]))
-
-    connect = builder.Connect
-    connect(_sensed_state(builder, plant, instance, robot, c.state_noise, c.period),
-            kinematics.get_state_input_port())
-    for port in ("com_position", "com_velocity", "contact_positions"):
-        connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
-    connect(support["com_target_weights"], balancer.get_com_target_weights_input_port())
-    connect(support["active_contacts"], cop_clamp.get_active_contacts_input_port())
-    connect(support["active_contacts"], allocator.get_active_contacts_input_port())
-    for port in ("active_contacts", "held_joints", "held_angles"):
-        connect(support[port], torque_mapping.GetInputPort(port))
-    connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
-    for port in ("com_position", "contact_positions"):
-        connect(kinematics.GetOutputPort(port), cop_clamp.GetInputPort(port))
-    connect(cop_clamp.get_desired_gaf_output_port(), allocator.get_desired_gaf_input_port())
-    connect(cop_clamp.get_desired_cop_output_port(), allocator.get_desired_cop_input_port())
-    connect(kinematics.get_contact_positions_output_port(),
-            allocator.get_contact_positions_input_port())
-    connect(allocator.get_contact_forces_output_port(),
-            torque_mapping.get_contact_forces_input_port())
-    for port in ("contact_jacobian", "joint_positions", "joint_velocities"):
-        connect(kinematics.GetOutputPort(port), torque_mapping.GetInputPort(port))
-    connect(torque_mapping.get_desired_torque_output_port(),
-            torque_servo.get_desired_torque_input_port())
-    connect(torque_servo.get_torque_output_port(), plant.get_actuation_input_port(instance))
-    _connect_servo_sensors(builder, plant, instance, robot, torque_servo, servo.sensor_noise,
-                           c.period)
-    spatial_forces = pushes.get_spatial_forces_output_port()
-    if trapdoor_holds:  # the trapdoors' holding forces join the pushes
-        supports = builder.AddNamedSystem("trapdoor_supports", PushSource(trapdoor_holds))
-        mux = builder.AddNamedSystem("applied_forces_with_trapdoors",
-                                     ExternallyAppliedSpatialForceMultiplexer(2))
-        connect(spatial_forces, mux.get_input_port(0))
-        connect(supports.get_spatial_forces_output_port(), mux.get_input_port(1))
-        spatial_forces = mux.get_output_port()
-    if viewer is not None:  # live, the buttons' pushes join the scheduled ones
-        spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance, spatial_forces)
-    connect(spatial_forces, plant.get_applied_spatial_force_input_port())
-
-    contact_forces = _sampled(builder, allocator.get_contact_forces_output_port(),
-                              "sampled_contact_forces", c.period)
-    desired_cop = _sampled(builder, cop_clamp.get_desired_cop_output_port(),
-                           "sampled_desired_cop", c.period)
-    measurement_logs = add_measurement_logs(
-        builder, plant, robot, robot_cfg.floating_base, scenario.pushes,
-        contact_forces=contact_forces, desired_cop=desired_cop,
-        torque=torque_servo.get_torque_output_port(),
-        push_force=pushes.get_push_force_output_port(),
-        com_target_weights=support["com_target_weights"],
-        period=scenario.report.sample_period)
-    if viewer is not None:
-        viewer.add_visuals(builder, plant, robot, contact_forces, desired_cop, spatial_forces)
-
-    allocation_log = LogVectorOutput(
-        _sampled(builder, allocator.get_allocation_status_output_port(),
-                 "sampled_allocation_status", c.period), builder, scenario.report.sample_period)
-    allocation_log.set_name("allocation_log")
-    fault_log = _log_faults(
-        builder, {"kinematics": kinematics, "balancer": balancer, "cop_clamp": cop_clamp,
-                  "allocator": allocator, "torque_mapping": torque_mapping},
-        c.period, scenario.report.sample_period)
-
-    diagram = builder.Build()
-    diagram.set_name("hyon")
-    stages = {name: diagram.GetSubsystemByName(name) for name in STAGE_NAMES}
-    return Station(diagram, plant, controller_plant, robot, mass, measurement_logs, stages,
-                   fault_log, allocation_log)
+                 viewer: Viewer | None = None) -> Station:
+    """The simulated station of ``scenario``. ``where`` names the scenario
+    file in errors; ``viewer`` adds Meshcat (hyon.live)."""
+    return Station(scenario, base_dir, where, viewer)

@@ -9,9 +9,7 @@ from pydrake.systems.primitives import AffineSystem
 from hyon.errors import ScenarioError, choices
 from hyon.robot import RobotInfo
 from hyon.scenario import Robot, Scenario
-from systems.support_schedule import SupportPhase, SupportSchedule
-
-PORTS = ("active_contacts", "com_target_weights", "held_joints", "held_angles")
+from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
 
 def _points_of(labels: list[str], robot: RobotInfo, key: str, where: str) -> np.ndarray:
@@ -54,11 +52,13 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str) -> list[Sup
 
 
 def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: str) -> dict:
-    """The four schedule signals: a SupportSchedule when the scenario has
-    phases, otherwise C++ constants (everything active)."""
+    """The four schedule signals: a SupportSchedule (its state, updated at the
+    phases' changes) when the scenario has phases, otherwise C++ constants
+    (everything active)."""
     phases = support_phases(scenario, robot, where)
     if phases:
-        schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(phases))
+        schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(
+            phases, scenario.controller.period))
         return {name: schedule.GetOutputPort(name) for name in PORTS}
     alpha, n = len(robot.point_labels), len(robot.joint_names)
     values = {"active_contacts": np.ones(alpha), "com_target_weights": np.ones(alpha),

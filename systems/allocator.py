@@ -7,15 +7,23 @@ the same objective constrained to push-only forces inside a friction pyramid
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 
 from systems.allocation import (
     AllocationKind,
     feasible_allocation,
     pseudo_inverse_allocation,
 )
-from systems.leaf_utils import ActiveSet, all_finite, declare_cached, declare_cached_output
+from systems.leaf_utils import (
+    ActiveSet,
+    SplitStage,
+    all_finite,
+    declare_cached,
+    declare_signals_output,
+)
 
 ALLOCATION_METHODS = ("pseudo_inverse", "feasible")
 
@@ -40,21 +48,18 @@ def allocate(
     return result.f_S, int(result.kind), float(result.min_closed_form_fz)
 
 
-def _status(value: tuple[np.ndarray, int, float, bool]) -> list[float]:
-    """[kind, the closed form's max f_z, the commanded max f_z] of a result."""
-    f_S, kind, worst, _ = value
-    return [kind, worst, f_S[:, 2].max()]
+class ActiveSettings(NamedTuple):
+    """The active set and its share of the per-point settings (re-indexed to
+    the active points), digested once per change of ``active_contacts``."""
+
+    active: ActiveSet
+    weights: np.ndarray | None
+    fixed: dict[int, np.ndarray] | None
 
 
-class Allocator(LeafSystem):
-    """Inputs ``desired_gaf``, ``desired_cop``, ``contact_positions`` and
-    ``active_contacts`` (P4: inactive points carry no force); outputs
-    ``contact_forces`` f_S (3 alpha, point-major), ``allocation_status``
-    [kind, the closed form's max f_z, the commanded max f_z] (positive: a point
-    pulls) and ``fault``.
-
-    ``weights`` (alpha) give the weighted pseudo-inverse W; ``fixed`` maps
-    point indices to explicitly given forces."""
+class AllocatorLaw(LeafSystem):
+    """The allocator's law: inputs as ``Allocator``'s; output ``signals`` =
+    [f_S (3 alpha); allocation_status (3); fault (1)]."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
@@ -77,61 +82,77 @@ class Allocator(LeafSystem):
         self._settings = declare_cached(
             self, "active_settings", self._active_settings(np.ones(alpha)),
             lambda c: self._active_settings(self._active.Eval(c)), {self._active.ticket()})
-        cache = declare_cached(self, "allocation", (np.zeros((alpha, 3)), 0, 0.0, False),
-                               self._calc, {self.all_input_ports_ticket()})
-        self._contact_forces = declare_cached_output(self, "contact_forces", 3 * alpha, cache,
-                                                     lambda v: v[0].reshape(-1))
-        self._status = declare_cached_output(self, "allocation_status", 3, cache, _status)
-        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[3])])
+        declare_signals_output(self, 3 * alpha + 4, self._calc)
 
-    def _active_settings(self, active_in: np.ndarray
-                         ) -> tuple[ActiveSet, np.ndarray | None, dict | None]:
-        """The active set, and the weights and fixed forces of its points
-        (re-indexed to the active points)."""
+    def _active_settings(self, active_in: np.ndarray) -> ActiveSettings:
         active = ActiveSet.of(active_in)
         weights, fixed = self._weights, self._fixed
         if active.index is not None:
             position = {int(j): i for i, j in enumerate(active.index)}
             weights = None if weights is None else weights[active.index]
             fixed = {position[j]: f for j, f in fixed.items() if j in position}
-        return active, weights, fixed or None
+        return ActiveSettings(active, weights, fixed or None)
 
-    def _calc(self, context):
+    def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool) -> np.ndarray:
+        """[f_S; kind, the closed form's max f_z, the commanded max f_z; fault]."""
+        return np.concatenate([f_S.reshape(-1), [kind, worst, f_S[:, 2].max(), float(fault)]])
+
+    def _calc(self, context) -> np.ndarray:
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
-        active, weights, fixed = self._settings.Eval(context)
+        settings = self._settings.Eval(context)
+        active = settings.active
         none = np.zeros((self._alpha, 3))
         finite = active.finite and all_finite(p_WS, f_P, r_P)
         if not finite or not active.any_active:
-            return none, 0, 0.0, not finite  # safe: no contact force
+            return self._signals(none, 0, 0.0, not finite)  # safe: no contact force
         if active.index is not None:  # distribute over the active points only
             p_WS = p_WS[active.index]
-        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, weights, fixed)
+        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, settings.weights,
+                                    settings.fixed)
         if not all_finite(f_S):
-            return none, kind, worst, True
+            return self._signals(none, kind, worst, True)
         if active.index is not None:
             none[active.index] = f_S
             f_S = none
-        return f_S, kind, worst, False
+        return self._signals(f_S, kind, worst, False)
 
-    def get_desired_gaf_input_port(self):
-        return self._desired_gaf
 
-    def get_desired_cop_input_port(self):
-        return self._desired_cop
+class Allocator(SplitStage):
+    """Inputs ``desired_gaf``, ``desired_cop``, ``contact_positions`` and
+    ``active_contacts`` (P4: inactive points carry no force); outputs
+    ``contact_forces`` f_S (3 alpha, point-major), ``allocation_status``
+    [kind, the closed form's max f_z, the commanded max f_z] (positive: a point
+    pulls) and ``fault``.
 
-    def get_contact_positions_input_port(self):
-        return self._contact_positions
+    ``weights`` (alpha) give the weighted pseudo-inverse W; ``fixed`` maps
+    point indices to explicitly given forces."""
 
-    def get_active_contacts_input_port(self):
-        return self._active
+    def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
+                 weights: np.ndarray | None = None,
+                 fixed: dict[int, np.ndarray] | None = None):
+        super().__init__("allocator_law", AllocatorLaw(
+            num_contacts, method, friction_coefficient, weights, fixed),
+            {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
-    def get_contact_forces_output_port(self):
-        return self._contact_forces
+    def get_desired_gaf_input_port(self) -> InputPort:
+        return self.GetInputPort("desired_gaf")
 
-    def get_allocation_status_output_port(self):
-        return self._status
+    def get_desired_cop_input_port(self) -> InputPort:
+        return self.GetInputPort("desired_cop")
 
-    def get_fault_output_port(self):
-        return self._fault
+    def get_contact_positions_input_port(self) -> InputPort:
+        return self.GetInputPort("contact_positions")
+
+    def get_active_contacts_input_port(self) -> InputPort:
+        return self.GetInputPort("active_contacts")
+
+    def get_contact_forces_output_port(self) -> OutputPort:
+        return self.GetOutputPort("contact_forces")
+
+    def get_allocation_status_output_port(self) -> OutputPort:
+        return self.GetOutputPort("allocation_status")
+
+    def get_fault_output_port(self) -> OutputPort:
+        return self.GetOutputPort("fault")

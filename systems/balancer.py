@@ -14,10 +14,12 @@ e'' + K_D e' + K_P e = 0 while the desired CoP stays inside the support.
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from typing import NamedTuple
 
-from systems.leaf_utils import all_finite, declare_cached, declare_cached_output
+import numpy as np
+from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
+
+from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
 
 
 def target_weights(weights: np.ndarray | None, num_contacts: int) -> np.ndarray:
@@ -51,16 +53,22 @@ def balancer_user_force(
     return np.array([mass * (kp * (cx - tx) + kd * vx), mass * (kp * (cy - ty) + kd * vy), 0.0])
 
 
-class Balancer(LeafSystem):
-    """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
-    ``com_target_weights`` (which points' centroid is the CoM target); output
-    ``user_force`` f_u. The gains are numeric parameters [K_P (1/s^2), K_D (1/s)]
-    of the Context, so they can be changed while running."""
+class TargetWeights(NamedTuple):
+    """The ``com_target_weights`` input, digested once per change."""
+
+    weights: np.ndarray  # normalised (alpha,)
+    finite: bool  # the input was finite
+
+
+class BalancerLaw(LeafSystem):
+    """The balancer's law: inputs as ``Balancer``'s; output ``signals`` =
+    [f_u (3); fault (1)]. The gains are numeric parameters [K_P (1/s^2),
+    K_D (1/s)] of the Context, so they can be changed while running."""
 
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
         super().__init__()
         self._mass = float(mass)
-        self._gains_index = self.DeclareNumericParameter(BasicVector([kp, kd]))
+        self.gains_index = self.DeclareNumericParameter(BasicVector([kp, kd]))
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._com_velocity = self.DeclareVectorInputPort("com_velocity", 3)
         self._contact_positions = self.DeclareVectorInputPort(
@@ -68,52 +76,64 @@ class Balancer(LeafSystem):
         self._target_weights = self.DeclareVectorInputPort("com_target_weights", num_contacts)
         # The weights change with the support phase only, not every tick.
         self._weights = declare_cached(
-            self, "normalised_target_weights", (np.zeros(num_contacts), True),
+            self, "normalised_target_weights", TargetWeights(np.zeros(num_contacts), True),
             self._calc_weights, {self._target_weights.ticket()})
-        # Narrow prerequisites: recomputed when an input or a gain changes, not
-        # whenever time advances.
-        cache = declare_cached(self, "user_force", (np.zeros(3), False), self._calc,
-                               {self.all_input_ports_ticket(), self.all_parameters_ticket()})
-        self._user_force = declare_cached_output(self, "user_force", 3, cache, lambda v: v[0])
-        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[1])])
+        declare_signals_output(self, 4, self._calc)
 
-    def _calc_weights(self, context) -> tuple[np.ndarray, bool]:
+    def _calc_weights(self, context) -> TargetWeights:
         weights = self._target_weights.Eval(context)
         if not all_finite(weights):
-            return target_weights(None, len(weights)), False
-        return target_weights(weights, len(weights)), True
+            return TargetWeights(target_weights(None, len(weights)), False)
+        return TargetWeights(target_weights(weights, len(weights)), True)
 
-    def _calc(self, context) -> tuple[np.ndarray, bool]:
+    def _calc(self, context) -> np.ndarray:
         p_WCm = self._com_position.Eval(context)
         v_WCm = self._com_velocity.Eval(context)
         p_WS = self._contact_positions.Eval(context)
-        weights, weights_finite = self._weights.Eval(context)
-        if not (weights_finite and all_finite(p_WCm, v_WCm, p_WS)):
-            return np.zeros(3), True  # safe: pure gravity compensation
-        kp, kd = context.get_numeric_parameter(self._gains_index).value()
-        p_target = weights @ p_WS.reshape(-1, 3)
-        return balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd), False
+        target = self._weights.Eval(context)
+        if not (target.finite and all_finite(p_WCm, v_WCm, p_WS)):
+            return SAFE_SIGNALS  # pure gravity compensation, fault raised
+        kp, kd = context.get_numeric_parameter(self.gains_index).value()
+        p_target = target.weights @ p_WS.reshape(-1, 3)
+        f_x, f_y, f_z = balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd)
+        return np.array([f_x, f_y, f_z, 0.0])
+
+
+SAFE_SIGNALS = np.array([0.0, 0.0, 0.0, 1.0])  # no user force; fault
+
+
+class Balancer(SplitStage):
+    """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
+    ``com_target_weights`` (which points' centroid is the CoM target); outputs
+    ``user_force`` f_u and ``fault``. The gains are numeric parameters of the
+    law's Context (``get_gains``, ``set_gains`` on this stage's Context)."""
+
+    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
+        super().__init__("balancer_law", BalancerLaw(mass, num_contacts, kp, kd),
+                         {"user_force": 3, "fault": 1})
 
     def get_gains(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self._gains_index).value().copy()
+        law_context = self.GetSubsystemContext(self.law, context)
+        return law_context.get_numeric_parameter(self.law.gains_index).value().copy()
 
     def set_gains(self, context, kp: float, kd: float) -> None:
-        context.get_mutable_numeric_parameter(self._gains_index).SetFromVector([kp, kd])
+        self.law_context(context).get_mutable_numeric_parameter(
+            self.law.gains_index).SetFromVector([kp, kd])
 
-    def get_com_position_input_port(self):
-        return self._com_position
+    def get_com_position_input_port(self) -> InputPort:
+        return self.GetInputPort("com_position")
 
-    def get_com_velocity_input_port(self):
-        return self._com_velocity
+    def get_com_velocity_input_port(self) -> InputPort:
+        return self.GetInputPort("com_velocity")
 
-    def get_contact_positions_input_port(self):
-        return self._contact_positions
+    def get_contact_positions_input_port(self) -> InputPort:
+        return self.GetInputPort("contact_positions")
 
-    def get_com_target_weights_input_port(self):
-        return self._target_weights
+    def get_com_target_weights_input_port(self) -> InputPort:
+        return self.GetInputPort("com_target_weights")
 
-    def get_user_force_output_port(self):
-        return self._user_force
+    def get_user_force_output_port(self) -> OutputPort:
+        return self.GetOutputPort("user_force")
 
-    def get_fault_output_port(self):
-        return self._fault
+    def get_fault_output_port(self) -> OutputPort:
+        return self.GetOutputPort("fault")

@@ -22,10 +22,16 @@ polygon's nearest point and the horizontal GAF is zero.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 
 from systems import support_polygon as sp
-from systems.leaf_utils import ActiveSet, all_finite, declare_cached, declare_cached_output
+from systems.leaf_utils import (
+    ActiveSet,
+    SplitStage,
+    all_finite,
+    declare_cached,
+    declare_signals_output,
+)
 
 
 def desired_gaf_and_cop(
@@ -58,11 +64,9 @@ def desired_gaf_and_cop(
             s)
 
 
-class CopClamp(LeafSystem):
-    """Inputs ``user_force``, ``com_position``, ``contact_positions``,
-    ``active_contacts`` (P4: the support polygon is that of the active points);
-    outputs ``desired_gaf`` f_P (3) and ``desired_cop`` r_P (3, on the mean
-    contact height)."""
+class CopClampLaw(LeafSystem):
+    """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
+    [f_P (3); r_P (3); fault (1)]."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
                  margin: float):
@@ -79,13 +83,9 @@ class CopClamp(LeafSystem):
         self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
                                           lambda c: ActiveSet.of(self._active.Eval(c)),
                                           {self._active.ticket()})
-        cache = declare_cached(self, "gaf_and_cop", (np.zeros(3), np.zeros(3), 1.0, False),
-                               self._calc, {self.all_input_ports_ticket()})
-        self._desired_gaf = declare_cached_output(self, "desired_gaf", 3, cache, lambda v: v[0])
-        self._desired_cop = declare_cached_output(self, "desired_cop", 3, cache, lambda v: v[1])
-        self._fault = declare_cached_output(self, "fault", 1, cache, lambda v: [float(v[3])])
+        declare_signals_output(self, 7, self._calc)
 
-    def _calc(self, context) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    def _calc(self, context) -> np.ndarray:
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
@@ -96,28 +96,40 @@ class CopClamp(LeafSystem):
             # safe: gravity compensation, CoP at the centre of the finite points
             finite = p_WS[np.isfinite(p_WS).all(axis=1)]
             r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)
-            return self._mass * self._gravity, r_P, 0.0, True
-        return (*desired_gaf_and_cop(f_u, p_WCm, p_WS, self._mass, self._gravity,
-                                     self._margin), False)
+            return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
+        f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, self._mass, self._gravity,
+                                          self._margin)
+        return np.concatenate([f_P, r_P, [0.0]])
 
-    def get_user_force_input_port(self):
-        return self._user_force
 
-    def get_com_position_input_port(self):
-        return self._com_position
+class CopClamp(SplitStage):
+    """Inputs ``user_force``, ``com_position``, ``contact_positions``,
+    ``active_contacts`` (P4: the support polygon is that of the active points);
+    outputs ``desired_gaf`` f_P (3), ``desired_cop`` r_P (3, on the mean
+    contact height) and ``fault``."""
 
-    def get_contact_positions_input_port(self):
-        return self._contact_positions
+    def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
+                 margin: float):
+        super().__init__("cop_clamp_law", CopClampLaw(mass, gravity, num_contacts, margin),
+                         {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
 
-    def get_active_contacts_input_port(self):
-        return self._active
+    def get_user_force_input_port(self) -> InputPort:
+        return self.GetInputPort("user_force")
 
-    def get_desired_gaf_output_port(self):
-        return self._desired_gaf
+    def get_com_position_input_port(self) -> InputPort:
+        return self.GetInputPort("com_position")
 
-    def get_desired_cop_output_port(self):
-        return self._desired_cop
+    def get_contact_positions_input_port(self) -> InputPort:
+        return self.GetInputPort("contact_positions")
 
-    def get_fault_output_port(self):
-        return self._fault
+    def get_active_contacts_input_port(self) -> InputPort:
+        return self.GetInputPort("active_contacts")
 
+    def get_desired_gaf_output_port(self) -> OutputPort:
+        return self.GetOutputPort("desired_gaf")
+
+    def get_desired_cop_output_port(self) -> OutputPort:
+        return self.GetOutputPort("desired_cop")
+
+    def get_fault_output_port(self) -> OutputPort:
+        return self.GetOutputPort("fault")

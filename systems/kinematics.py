@@ -24,10 +24,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
-from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, LeafSystem, OutputPort
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.framework import InputPort, LeafSystem, OutputPort, ValueProducer
 
-from systems.leaf_utils import all_finite, declare_cached, declare_cached_output
+from systems.leaf_utils import SplitStage, all_finite, declare_signals_output
 
 
 @dataclass(frozen=True)
@@ -52,9 +51,9 @@ class KinematicsFrame:
 
     @property
     def signals(self) -> np.ndarray:
-        """The vectors named in SIGNALS, concatenated."""
-        return np.concatenate([self.p_WCm, self.v_WCm, self.p_WS.reshape(-1), self.q,
-                               self.qdot, [float(self.fault)]])
+        """The vectors named in SIGNALS, concatenated (J_S row-major)."""
+        return np.concatenate([self.p_WCm, self.v_WCm, self.p_WS.reshape(-1),
+                               self.J_S.reshape(-1), self.q, self.qdot, [float(self.fault)]])
 
 
 def multi_contact_jacobian(
@@ -79,14 +78,18 @@ def as_slice(indices: np.ndarray) -> np.ndarray | slice:
 
 # The stage's vector outputs, in order; the law's ``signals`` output is their
 # concatenation.
-SIGNALS = ("com_position", "com_velocity", "contact_positions", "joint_positions",
-           "joint_velocities", "fault")
+SIGNALS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
+           "joint_positions", "joint_velocities", "fault")
 
 
 class MultiContactKinematics(LeafSystem):
     """The stage's law as one LeafSystem: input ``state`` [q; v] of the robot;
-    outputs ``signals`` (the vectors named in SIGNALS, concatenated) and
-    ``contact_jacobian`` (abstract ndarray 3 alpha x n)."""
+    output ``signals``, the vectors named in SIGNALS concatenated (J_S
+    row-major, 3 alpha x n).
+
+    The controller plant's Context lives in a cache entry of this system's
+    Context (as Drake's InverseDynamics keeps its own), never on ``self``: it
+    is set from the state input inside the one computation per tick."""
 
     def __init__(
         self,
@@ -100,14 +103,14 @@ class MultiContactKinematics(LeafSystem):
         its own frame) make the controller's model deliberately wrong."""
         super().__init__()
         self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()
+        plant_context = plant.CreateDefaultContext()
         self._instances = [model_instance]
         offset = np.zeros(3) if p_BcmOffset is None else np.asarray(p_BcmOffset, float)
         for body_index in plant.GetBodyIndices(model_instance):
             body = plant.get_body(body_index)
-            body.SetMass(self._plant_context, body.default_mass() * mass_scale)
-            body.SetCenterOfMassInBodyFrame(self._plant_context, body.default_com() + offset)
-        self.total_mass = plant.CalcTotalMass(self._plant_context, self._instances)
+            body.SetMass(plant_context, body.default_mass() * mass_scale)
+            body.SetCenterOfMassInBodyFrame(plant_context, body.default_com() + offset)
+        self.total_mass = plant.CalcTotalMass(plant_context, self._instances)
         self._frames = [plant.GetBodyByName(c.body, model_instance).body_frame()
                         for c in contact_sets]
         self._p_BS = [np.asarray(c.p_BS, dtype=float).T.copy() for c in contact_sets]
@@ -127,28 +130,26 @@ class MultiContactKinematics(LeafSystem):
 
         nx = plant.num_positions(model_instance) + plant.num_velocities(model_instance)
         self._state_port = self.DeclareVectorInputPort("state", nx)
-        empty = KinematicsFrame(np.zeros(3), np.zeros(3), np.zeros((alpha, 3)),
-                                np.zeros((3 * alpha, n)), np.zeros(n), np.zeros(n))
-        self._empty = empty
-        cache = declare_cached(self, "kinematics", empty, self._calc_frame,
-                               {self._state_port.ticket()})
-        deps = {cache.ticket()}
+        # Each Context gets its own clone of the configured plant context; it
+        # depends on nothing, so evaluating it never calls back into Python.
+        self._plant_context = self.DeclareCacheEntry(
+            description="controller_plant_context",
+            value_producer=ValueProducer(allocate=AbstractValue.Make(plant_context).Clone,
+                                         calc=lambda context, value: None),
+            prerequisites_of_calc={self.nothing_ticket()})
+        self._empty = KinematicsFrame(np.zeros(3), np.zeros(3), np.zeros((alpha, 3)),
+                                      np.zeros((3 * alpha, n)), np.zeros(n), np.zeros(n))
+        self.signal_sizes = dict(zip(SIGNALS, (3, 3, 3 * alpha, 3 * alpha * n, n, n, 1),
+                                     strict=True))
+        declare_signals_output(self, sum(self.signal_sizes.values()),
+                               lambda context: self.calc_frame(context).signals)
 
-        self.signal_sizes = dict(zip(SIGNALS, (3, 3, 3 * alpha, n, n, 1), strict=True))
-        self._signals = declare_cached_output(self, "signals", sum(self.signal_sizes.values()),
-                                              cache, lambda frame: frame.signals)
-        self._contact_jacobian = self.DeclareAbstractOutputPort(
-            "contact_jacobian",
-            lambda: AbstractValue.Make(np.zeros((3 * alpha, n))),
-            lambda context, output: output.set_value(cache.Eval(context).J_S),
-            prerequisites_of_calc=deps,
-        )
-
-    def _calc_frame(self, context) -> KinematicsFrame:
-        plant, ctx, W, kV = self._plant, self._plant_context, self._W, JacobianWrtVariable.kV
+    def calc_frame(self, context) -> KinematicsFrame:
+        plant, W, kV = self._plant, self._W, JacobianWrtVariable.kV
         x = self._state_port.Eval(context)
         if not all_finite(x):
             return dataclasses.replace(self._empty, fault=True)
+        ctx = self._plant_context.Eval(context)
         plant.SetPositionsAndVelocities(ctx, x)
         q, v = x[:self._nq], x[self._nq:]
         p_WCm = plant.CalcCenterOfMassPositionInWorld(ctx, self._instances)
@@ -166,18 +167,13 @@ class MultiContactKinematics(LeafSystem):
     def get_state_input_port(self) -> InputPort:
         return self._state_port
 
-    def get_signals_output_port(self) -> OutputPort:
-        return self._signals
 
-    def get_contact_jacobian_output_port(self) -> OutputPort:
-        return self._contact_jacobian
-
-
-class ContactKinematics(Diagram):
+class ContactKinematics(SplitStage):
     """The kinematics stage: input ``state`` [q; v] of the robot; outputs
     ``com_position``, ``com_velocity``, ``contact_positions`` (3 alpha,
-    point-major), ``joint_positions`` and ``joint_velocities`` (n, actuator
-    order), ``fault`` and ``contact_jacobian`` (abstract ndarray 3 alpha x n).
+    point-major), ``contact_jacobian`` (J_S row-major, 3 alpha x n),
+    ``joint_positions`` and ``joint_velocities`` (n, actuator order) and
+    ``fault``.
 
     The law (MultiContactKinematics) computes everything in one call per
     tick; a C++ Demultiplexer hands out the vectors, so each of the many
@@ -191,18 +187,9 @@ class ContactKinematics(Diagram):
         mass_scale: float = 1.0,
         p_BcmOffset: np.ndarray | None = None,
     ):
-        super().__init__()
-        builder = DiagramBuilder()
-        law = builder.AddNamedSystem("multi_contact_kinematics", MultiContactKinematics(
-            plant, model_instance, contact_sets, mass_scale, p_BcmOffset))
-        split = builder.AddNamedSystem("kinematics_signals",
-                                       Demultiplexer(list(law.signal_sizes.values())))
-        builder.Connect(law.get_signals_output_port(), split.get_input_port())
-        builder.ExportInput(law.get_state_input_port(), "state")
-        for i, name in enumerate(law.signal_sizes):
-            builder.ExportOutput(split.get_output_port(i), name)
-        builder.ExportOutput(law.get_contact_jacobian_output_port(), "contact_jacobian")
-        builder.BuildInto(self)
+        law = MultiContactKinematics(plant, model_instance, contact_sets, mass_scale,
+                                     p_BcmOffset)
+        super().__init__("multi_contact_kinematics", law, law.signal_sizes)
         self.total_mass = law.total_mass
         self.num_joints = law.num_joints
         self.num_contacts = law.num_contacts

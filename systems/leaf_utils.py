@@ -9,7 +9,15 @@ from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import CacheEntry, LeafSystem, OutputPort, ValueProducer
+from pydrake.systems.framework import (
+    CacheEntry,
+    Diagram,
+    DiagramBuilder,
+    LeafSystem,
+    OutputPort,
+    ValueProducer,
+)
+from pydrake.systems.primitives import Demultiplexer
 
 
 def all_finite(*arrays) -> bool:
@@ -48,17 +56,83 @@ def declare_cached(
     )
 
 
-def declare_cached_output(system: LeafSystem, name: str, size: int, cache: CacheEntry,
-                          pick: Callable[[Any], Any]) -> OutputPort:
-    """A vector output port ``pick(value)`` of a ``declare_cached`` entry's
-    value: several ports share the entry's one computation per tick and are
-    recomputed only with it."""
+def declare_signals_output(system: LeafSystem, size: int,
+                           calc: Callable[[Any], np.ndarray]) -> OutputPort:
+    """The law's one output ``signals`` (its named outputs concatenated, see
+    ``SplitStage``), ``calc(context)``, recomputed only when an input or a
+    parameter changes (not whenever time advances)."""
 
-    def calc(context, output) -> None:
-        output.SetFromVector(pick(cache.Eval(context)))
+    def fill(context, output) -> None:
+        output.SetFromVector(calc(context))
 
-    return system.DeclareVectorOutputPort(name, size, calc,
-                                          prerequisites_of_calc={cache.ticket()})
+    return system.DeclareVectorOutputPort(
+        "signals", size, fill,
+        prerequisites_of_calc={system.all_input_ports_ticket(),
+                               system.all_parameters_ticket()})
+
+
+# The period of an event meant to happen once: longer than any simulation.
+ONE_SHOT_PERIOD = 1.0e12  # [s]
+
+
+def next_sample(t: float, period: float) -> tuple[int, float]:
+    """(k, t_k): the first sample t_k = k period at or after t, as Drake
+    times a periodic event of that period."""
+    k = max(0, math.ceil(t / period))
+    while k > 0 and (k - 1) * period >= t:  # ceil's rounding, either way
+        k -= 1
+    while k * period < t:
+        k += 1
+    return k, k * period
+
+
+def declare_events_at(system: LeafSystem, times, update: Callable[[Any, float], Any],
+                      period: float) -> None:
+    """For each change at one of ``times`` (after 0; initialisation covers
+    the start), ``update(state, t_k)`` with the values for t_k, the first
+    instant at or after it at which the readers sample (every ``period``:
+    the plant's steps, the control ticks), in an unrestricted update half a
+    period before t_k. At t_k itself, Drake would apply it together with the
+    plant's own (unrestricted) step, which would then read the old value.
+    With no ``period`` (a continuous reader), at the change itself."""
+    if period <= 0.0:
+        for t in times:
+            if 0.0 < t < math.inf:
+                system.DeclarePeriodicUnrestrictedUpdateEvent(
+                    ONE_SHOT_PERIOD, t, lambda context, state: update(state, context.get_time()))
+        return
+    for k in sorted({next_sample(t, period)[0] for t in times if 0.0 < t < math.inf}):
+        def handler(context, state, t_k=k * period) -> None:
+            update(state, t_k)
+        system.DeclarePeriodicUnrestrictedUpdateEvent(ONE_SHOT_PERIOD, (k - 0.5) * period,
+                                                      handler)
+
+
+class SplitStage(Diagram):
+    """A stage: its law, a LeafSystem computing everything in one call per
+    tick into its one output ``signals``, and a C++ Demultiplexer handing the
+    pieces to the stage's named output ports (``outputs``: name -> size, in
+    the order of ``signals``). The law's inputs are the stage's inputs, by
+    name; reading any output, or several, costs one call into Python."""
+
+    def __init__(self, name: str, law: LeafSystem, outputs: dict[str, int]):
+        super().__init__()
+        builder = DiagramBuilder()
+        builder.AddNamedSystem(name, law)
+        split = builder.AddNamedSystem(f"{name}_outputs", Demultiplexer(list(outputs.values())))
+        builder.Connect(law.GetOutputPort("signals"), split.get_input_port())
+        for i in range(law.num_input_ports()):
+            port = law.get_input_port(i)
+            builder.ExportInput(port, port.get_name())
+        for i, output in enumerate(outputs):
+            builder.ExportOutput(split.get_output_port(i), output)
+        builder.BuildInto(self)
+        self.law = law
+        self.output_sizes = dict(outputs)
+
+    def law_context(self, context):
+        """The law's (mutable) context within this stage's ``context``."""
+        return self.GetMutableSubsystemContext(self.law, context)
 
 
 @dataclass(frozen=True)

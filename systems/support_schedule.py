@@ -8,7 +8,8 @@ force-controlled (their columns of J_S are dropped). The CoM-target weights
 and the held angles move linearly from the previous phase's values over the
 phase's ``ramp`` seconds, so weight can be shifted gradually.
 
-Everything is a pure function of time: the schedule holds no state.
+The values are a pure function of time (``phase_values``); the system keeps
+them as state, updated where they change (see ``SupportSchedule``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem, OutputPort
+
+from systems.leaf_utils import declare_events_at
+
+PORTS = ("active_contacts", "com_target_weights", "held_joints", "held_angles")
 
 
 @dataclass(frozen=True)
@@ -57,35 +62,54 @@ def _normalised(w: np.ndarray) -> np.ndarray:
 
 class SupportSchedule(LeafSystem):
     """Outputs ``active_contacts`` (alpha), ``com_target_weights`` (alpha),
-    ``held_joints`` (n) and ``held_angles`` (n), from the time alone."""
+    ``held_joints`` (n) and ``held_angles`` (n): ``phase_values`` of the time.
 
-    def __init__(self, phases: list[SupportPhase]):
+    The values change only at a phase's start and, during its ramp, at the
+    control ticks (every ``period`` from 0), so they are discrete state: set
+    at initialisation, and half a tick before the first tick of each phase
+    and, if a phase ramps, before each tick, to the values at that tick (an
+    event outside the ramps does nothing, so the stages' digests stay
+    valid). The outputs are state output ports, read in C++."""
+
+    def __init__(self, phases: list[SupportPhase], period: float):
         super().__init__()
         if not phases:
             raise ValueError("a support schedule needs at least one phase")
         self._phases = sorted(phases, key=lambda p: p.start)
-        alpha = len(phases[0].active_points)
-        n = len(phases[0].held_joints)
-        deps = {self.time_ticket()}
-        for name, size, index in (("active_contacts", alpha, 0),
-                                  ("com_target_weights", alpha, 1),
-                                  ("held_joints", n, 2), ("held_angles", n, 3)):
-            self.DeclareVectorOutputPort(name, size, self._calc(index),
-                                         prerequisites_of_calc=deps)
+        self._period = period
+        self._indices = []
+        for name, value in zip(PORTS, phase_values(0.0, self._phases), strict=True):
+            index = self.DeclareDiscreteState(np.asarray(value, dtype=float))
+            self.DeclareStateOutputPort(name, index)
+            self._indices.append(index)
+        self.DeclareInitializationUnrestrictedUpdateEvent(
+            lambda context, state: self._update(state, context.get_time()))
+        declare_events_at(self, [p.start for p in self._phases], self._update, period)
+        # up to the first tick after each ramp's end, when it reaches its end value
+        self._ramps = [(p.start, p.start + p.ramp + period) for k, p in enumerate(self._phases)
+                       if k > 0 and p.ramp > 0.0]
+        if self._ramps:  # half a tick before each tick, the values at the tick
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.5 * period, self._ramp_tick)
 
-    def _calc(self, index: int):
-        def calc(context, output: BasicVector) -> None:
-            output.SetFromVector(phase_values(context.get_time(), self._phases)[index])
-        return calc
+    def _update(self, state, t: float) -> None:
+        for index, value in zip(self._indices, phase_values(t, self._phases), strict=True):
+            state.get_mutable_discrete_state(index).SetFromVector(value)
 
-    def get_active_contacts_output_port(self):
+    def _ramp_tick(self, context, state) -> EventStatus:
+        t_k = (round(context.get_time() / self._period - 0.5) + 1) * self._period
+        if not any(start <= t_k <= end for start, end in self._ramps):
+            return EventStatus.DidNothing()
+        self._update(state, t_k)
+        return EventStatus.Succeeded()
+
+    def get_active_contacts_output_port(self) -> OutputPort:
         return self.GetOutputPort("active_contacts")
 
-    def get_com_target_weights_output_port(self):
+    def get_com_target_weights_output_port(self) -> OutputPort:
         return self.GetOutputPort("com_target_weights")
 
-    def get_held_joints_output_port(self):
+    def get_held_joints_output_port(self) -> OutputPort:
         return self.GetOutputPort("held_joints")
 
-    def get_held_angles_output_port(self):
+    def get_held_angles_output_port(self) -> OutputPort:
         return self.GetOutputPort("held_angles")

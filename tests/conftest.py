@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from hyon.assembly import make_assembly
 from hyon.loading import load_scenario
-from hyon.station import make_station
 
 # On CI the property tests draw the same examples every run, so a result
 # never depends on the draw; locally each run explores new ones.
@@ -28,5 +28,5 @@ def scenario(name: str, text: str = "{}"):
 @pytest.fixture(scope="session")
 def stand_station():
     """The stand scenario's diagram and a default (standing) context."""
-    station = make_station(scenario("stand.yaml"), SCENARIOS, "stand.yaml")
+    station = make_assembly(scenario("stand.yaml"), SCENARIOS, "stand.yaml")
     return station

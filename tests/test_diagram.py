@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from hyon.cli import main
-from hyon.station import STAGE_NAMES
+from hyon.controller import STAGE_NAMES
 from tests.conftest import SCENARIOS
 
 STAND = str(SCENARIOS / "stand.yaml")
@@ -32,12 +32,26 @@ def test_diagram_svg_names_every_stage(tmp_path, capsys):
     assert text.lstrip().startswith("<?xml") and "<svg" in text
     for name in STAGE_NAMES:
         assert f"name={name}<" in text, name
+    # the controller alone, titled by its scenario rather than Drake's number
+    assert "<title>hyon controller: stand.yaml</title>" in text
+    assert "name=station<" not in text and "name=sampled_faults<" not in text
+
+
+def test_whole_diagram_shows_station_controller_and_logs(tmp_path):
+    dot_or_skip()
+    svg = tmp_path / "all.svg"
+    assert main(["diagram", STAND, "--all", "-o", str(svg)]) == 0
+    text = svg.read_text()
+    assert "<title>hyon: stand.yaml</title>" in text
+    for name in ("station", "controller", "torque_servo", "sampled_faults", "fault_log",
+                 *STAGE_NAMES):
+        assert f"name={name}<" in text, name
 
 
 def test_live_diagram_shows_the_meshcat_systems(tmp_path):
     dot_or_skip()
     svg = tmp_path / "live.svg"
-    assert main(["diagram", STAND, "-o", str(svg), "--meshcat"]) == 0
+    assert main(["diagram", STAND, "-o", str(svg), "--all", "--meshcat"]) == 0
     text = svg.read_text()
     for name in (*STAGE_NAMES, "live_pushes", "applied_forces", "balance_visualizer"):
         assert f"name={name}<" in text, name

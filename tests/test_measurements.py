@@ -9,7 +9,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from hyon.logs import collect_log
 from hyon.monitor import Measurements, MonitorLayout
 from hyon.report import fall_time
-from hyon.station import make_station
+from hyon.assembly import make_assembly
 from tests.conftest import SCENARIOS, scenario
 
 PUSHED = ("{duration: 0.2, pushes: [{body: pelvis, p_BQ: [0.05, 0.02, 0.1], "
@@ -18,7 +18,7 @@ PUSHED = ("{duration: 0.2, pushes: [{body: pelvis, p_BQ: [0.05, 0.02, 0.1], "
 
 def test_rebuilt_measurements_equal_the_plant_at_the_last_sample():
     sc = scenario("hip_push.yaml", PUSHED)
-    station = make_station(sc, SCENARIOS, "hip_push.yaml")
+    station = make_assembly(sc, SCENARIOS, "hip_push.yaml")
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(sc.simulator_config, simulator)
     station.latch_holds(simulator.get_mutable_context())

@@ -24,6 +24,7 @@ import pytest
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
+from hyon.assembly import Assembly, make_assembly
 from hyon.cli import main
 from hyon.live import (
     DAMPING_SLIDER,
@@ -35,7 +36,6 @@ from hyon.live import (
     LiveOptions,
     Viewer,
 )
-from hyon.station import Station, make_station
 from hyon.visualization import MARKER_PATHS, ROBOT_PATH, contact_point_forces
 from systems.balancer import balancer_user_force, support_center
 from tests.browser import KEY_CODES, Page, changed_share, chromium_or_skip, find_chromium
@@ -86,7 +86,7 @@ class InBrowser:
 @dataclass
 class LiveSession:
     meshcat: Meshcat
-    station: Station
+    station: Assembly
     through_browser: bool
     com: dict = field(default_factory=dict)  # CoM positions at the session's marks
     standing: tuple = ()  # (measured, desired) per-point ground forces while standing
@@ -102,7 +102,7 @@ def run_live_session(meshcat: Meshcat, page: Page | None, screenshot: Path | Non
     the gain and damping sliders moved, then a screenshot halfway through a
     push to the left. With ``page`` everything goes through the browser."""
     viewer = Viewer(meshcat, live=True, options=LiveOptions(realtime_rate=0.0))
-    station = make_station(scenario("stand.yaml"), SCENARIOS, "stand.yaml", viewer=viewer)
+    station = make_assembly(scenario("stand.yaml"), SCENARIOS, "stand.yaml", viewer=viewer)
     simulator = Simulator(station.diagram)
     viewer.prepare(simulator, station)
     simulator.Initialize()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
@@ -100,7 +101,7 @@ def test_torque_mapping_is_eq_25(stand_station):
     f_S = rng.normal(size=3 * alpha)
     q = stand_station.robot.q0 + rng.normal(scale=0.1, size=n)
     qdot = rng.normal(size=n)
-    ctx = fixed(mapping, contact_forces=f_S, contact_jacobian=J_S, joint_positions=q,
+    ctx = fixed(mapping, contact_forces=f_S, contact_jacobian=J_S.reshape(-1), joint_positions=q,
                 joint_velocities=qdot, active_contacts=np.ones(alpha),
                 held_joints=np.zeros(n), held_angles=np.zeros(n))
     D = stand_station.robot.damping
@@ -121,10 +122,13 @@ def test_torque_mapping_is_eq_25(stand_station):
 def test_pushes_are_active_only_in_their_window(stand_station):
     body = stand_station.plant.GetBodyByName("pelvis").index()
     pushes = PushSource([PushSchedule(body, np.array([0.0, 0.0, 0.1]),
-                                      np.array([0.0, 40.0, 0.0]), 1.0, 0.5)])
-    ctx = pushes.CreateDefaultContext()
+                                      np.array([0.0, 40.0, 0.0]), 1.0, 0.5)], time_step=0.001)
+    simulator = Simulator(pushes)
+    simulator.Initialize()
+    ctx = simulator.get_context()
     for t, active in [(0.99, False), (1.0, True), (1.49, True), (1.5, False)]:
-        ctx.SetTime(t)
+        # what a plant step at t reads: the state after the events at t
+        simulator.AdvanceTo(t + 1e-9)
         forces = out(pushes, ctx, "spatial_forces")
         assert len(forces) == int(active)
         assert out(pushes, ctx, "push_force") == pytest.approx([0, 40.0 * active, 0])
@@ -141,7 +145,7 @@ def test_kinematics_jacobian_matches_finite_differences(stand_station):
     context = plant.CreateDefaultContext()
     x = plant.GetPositionsAndVelocities(context).copy()
     ctx = fixed(kin, state=x)
-    J_S = out(kin, ctx, "contact_jacobian")
+    J_S = out(kin, ctx, "contact_jacobian").reshape(3 * len(stand_station.robot.point_labels), -1)
     nq = plant.num_positions()
 
     def relative_points(x_):
@@ -174,14 +178,14 @@ def test_support_digests_are_not_recomputed_as_time_advances(stand_station):
                "allocator": "active_settings", "torque_mapping": "held_split"}
     entries = {}
     for stage, description in digests.items():
-        system = stand_station.stage(stage)
+        system = stand_station.stage(stage).law
         entries[stage] = next(entry for entry in _cache_entries(system)
                               if entry.description() == description)
     torque = stand_station.stage("torque_mapping").get_desired_torque_output_port()
     torque.Eval(stand_station.stage("torque_mapping").GetMyContextFromRoot(context))
     context.SetTime(0.5)
     for stage, entry in entries.items():
-        system_context = stand_station.stage(stage).GetMyContextFromRoot(context)
+        system_context = stand_station.stage(stage).law.GetMyContextFromRoot(context)
         assert not entry.is_out_of_date(system_context), stage
 
 
