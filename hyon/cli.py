@@ -9,7 +9,7 @@ from pathlib import Path
 from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
-from hyon.logs import check_log_path, write_log
+from hyon.logs import check_log_path
 from hyon.report import write_json
 
 
@@ -42,13 +42,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_log_path(target)
     viewer = viewer_for(args)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
-                 progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
+                 progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
+                 log_paths=args.log or [])  # written as the run goes
     if args.graphviz:
         Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=1))
     if args.report:
         write_json(args.report, result.report)
-    for target in args.log or []:
-        write_log(target, result.log)
     if args.plot:
         from hyon.plots import write_plot
 

@@ -21,13 +21,15 @@ reactions, up positive [N]; angles [rad]; positions in the world frame [m]):
 from __future__ import annotations
 
 import json
+import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from hyon.errors import ScenarioError
-from hyon.monitor import Measurements
+from hyon.monitor import MeasuredChunk, Measurements
 from hyon.scenario import Scenario
 
 LOG_SUFFIXES = (".npz", ".csv")
@@ -71,47 +73,60 @@ class RunLog:
         keep = self.t <= t_end
         return RunLog(self.t[keep], {k: v[keep] for k, v in self.columns.items()}, self.meta)
 
+    def at(self, k: int) -> RunLog:
+        """Sample ``k`` alone (a copy, so it keeps no chunk alive)."""
+        k = slice(k, k + 1 or None)
+        return RunLog(self.t[k].copy(), {n: v[k].copy() for n, v in self.columns.items()},
+                      self.meta)
 
-def collect_log(station, context, scenario: Scenario,
-                measurements: Measurements | None = None) -> RunLog:
-    """The monitor's and the signals' arrays of a simulated ``station`` by
-    name; ``measurements`` (hyon.monitor), when given, already rebuilt from
-    its logs up to some time, saves replaying those samples again."""
-    if measurements is None:
-        measurements = Measurements(station)
-    measurements.update(context)
-    t, m, s = measurements.t.copy(), measurements.monitor, measurements.signals
-    L, S = measurements.layout, measurements.signal_layout
+
+class LogColumns:
+    """Names the rows of a station's measurements (hyon.monitor) as the log's
+    columns; ``log`` turns a ``MeasuredChunk`` into a ``RunLog`` of views."""
+
+    def __init__(self, station, scenario: Scenario, measurements: Measurements):
+        self.meta = log_meta(station, scenario)
+        L, S = measurements.layout, measurements.signal_layout
+        robot = station.robot
+        rows: dict[str, tuple[str, int]] = {}  # column: (array, row), in the files' order
+        for k, a in enumerate("xyz"):
+            rows[f"com_{a}"] = "monitor", L.com.start + k
+        for name, sl in (("support_center", L.support_center), ("cop", L.cop),
+                         ("desired_cop", L.desired_cop)):
+            rows[f"{name}_x"], rows[f"{name}_y"] = ("monitor", sl.start), ("monitor", sl.start + 1)
+        for k, a in enumerate(("roll", "pitch", "yaw")):
+            rows[f"base_{a}"] = "monitor", L.base_rpy.start + k
+        for i, foot in enumerate(robot.contact_labels):
+            rows[f"fz_measured.{foot}"] = "monitor", L.measured_fz.start + i
+            rows[f"fz_desired.{foot}"] = "monitor", L.desired_fz.start + i
+        for i in range(L.num_pushes):
+            for k, a in enumerate("xyz"):
+                rows[f"push{i}.force_{a}"] = "monitor", L.push.start + 3 * i + k
+                rows[f"push{i}.point_{a}"] = "signals", S.push_points.start + 3 * i + k
+        for j, joint in enumerate(robot.joint_names):
+            rows[f"q.{joint}"] = "signals", S.q.start + j
+            rows[f"tau.{joint}"] = "signals", S.tau.start + j
+        for j, point in enumerate(self.meta["points"]):
+            for k, a in enumerate("xyz"):
+                rows[f"point_{a}.{point}"] = "signals", S.contact_points.start + 3 * j + k
+            rows[f"point_fz_desired.{point}"] = "signals", S.desired_point_fz.start + j
+        for i, foot in enumerate(robot.contact_labels):
+            rows[f"tilt.{foot}"] = "signals", S.foot_tilt.start + i
+        self._rows = rows
+
+    def log(self, chunk: MeasuredChunk) -> RunLog:
+        arrays = {"monitor": chunk.monitor, "signals": chunk.signals}
+        return RunLog(chunk.t, {n: arrays[a][row] for n, (a, row) in self._rows.items()},
+                      self.meta)
+
+
+def log_meta(station, scenario: Scenario) -> dict:
+    """What a run's columns describe: joint and contact labels, pushes, plot choices, mass."""
     robot = station.robot
-    cols: dict[str, np.ndarray] = {}
-    for k, a in enumerate("xyz"):
-        cols[f"com_{a}"] = m[L.com.start + k]
-    for name, sl in (("support_center", L.support_center), ("cop", L.cop),
-                     ("desired_cop", L.desired_cop)):
-        cols[f"{name}_x"], cols[f"{name}_y"] = m[sl.start], m[sl.start + 1]
-    for k, a in enumerate(("roll", "pitch", "yaw")):
-        cols[f"base_{a}"] = m[L.base_rpy.start + k]
-    for i, foot in enumerate(robot.contact_labels):
-        cols[f"fz_measured.{foot}"] = m[L.measured_fz.start + i]
-        cols[f"fz_desired.{foot}"] = m[L.desired_fz.start + i]
-    for i in range(L.num_pushes):
-        for k, a in enumerate("xyz"):
-            cols[f"push{i}.force_{a}"] = m[L.push.start + 3 * i + k]
-            cols[f"push{i}.point_{a}"] = s[S.push_points.start + 3 * i + k]
-    for j, joint in enumerate(robot.joint_names):
-        cols[f"q.{joint}"] = s[S.q.start + j]
-        cols[f"tau.{joint}"] = s[S.tau.start + j]
-    points = [p.replace("/", ".") for p in robot.point_labels]
-    for j, point in enumerate(points):
-        for k, a in enumerate("xyz"):
-            cols[f"point_{a}.{point}"] = s[S.contact_points.start + 3 * j + k]
-        cols[f"point_fz_desired.{point}"] = s[S.desired_point_fz.start + j]
-    for i, foot in enumerate(robot.contact_labels):
-        cols[f"tilt.{foot}"] = s[S.foot_tilt.start + i]
-    meta = {
+    return {
         "mass_kg": float(station.mass),
         "feet": list(robot.contact_labels),
-        "points": points,
+        "points": [p.replace("/", ".") for p in robot.point_labels],
         "joints": list(robot.joint_names),
         "pushes": [{"body": p.body, "p_BQ": list(p.p_BQ), "force": list(p.force),
                     "start": p.start, "duration": p.duration} for p in scenario.pushes],
@@ -125,7 +140,92 @@ def collect_log(station, context, scenario: Scenario,
         "settle_time": scenario.report.settle_time,
         "settle_tolerance": scenario.report.settle_tolerance,
     }
-    return RunLog(t, cols, meta)
+
+
+def collect_log(station, context, scenario: Scenario) -> RunLog:
+    """Every sample still held in a simulated ``station``'s logs, by name."""
+    measurements = Measurements(station)
+    return LogColumns(station, scenario, measurements).log(measurements.update(context))
+
+
+PLOT_SAMPLES = 1 << 15  # a log longer than this (65 s at 2 ms) is kept decimated
+
+
+class DecimatedLog:
+    """A run's log in bounded memory, fed chunk by chunk, for its figure
+    (hyon.plots) and for looking at it: every sample while the run has at
+    most ``max_samples``. Beyond that, the first sample and then buckets of
+    ``stride`` consecutive samples (the stride doubling as the run goes on),
+    each bucket as two samples at its first and its last time holding each
+    column's smallest and largest value in it (NaN left out): the envelope
+    that a line through every sample fills at the figure's resolution."""
+
+    def __init__(self, max_samples: int = PLOT_SAMPLES):
+        self._max = max(4, max_samples)
+        self._names: list[str] = []
+        self._meta: dict = {}
+        self._raw: list[np.ndarray] = []  # (1 + columns, n) blocks, t first: every
+        self._num_raw = 0  # sample while stride is 1, else those not yet bucketed
+        self.stride = 1
+        self._first: np.ndarray | None = None  # (1 + columns, 1)
+        self._low: list[np.ndarray] = []  # each bucket's minima, (1 + columns, k) blocks
+        self._high: list[np.ndarray] = []
+        self._num_buckets = 0
+
+    def add(self, log: RunLog) -> None:
+        if log.t.size == 0:
+            return
+        if not self._names:
+            self._names, self._meta = list(log.columns), log.meta
+        block = np.vstack([log.t, *log.columns.values()])  # a copy
+        if self.stride > 1:
+            self._bucket(block)
+            return
+        self._raw.append(block)
+        self._num_raw += block.shape[1]
+        if self._num_raw > self._max:  # from now on decimated
+            blocks, self._raw, self._num_raw = self._raw, [], 0
+            self._first = blocks[0][:, :1].copy()
+            blocks[0] = blocks[0][:, 1:]
+            self.stride = 4  # about half the samples' memory to start with
+            while blocks:
+                self._bucket(blocks.pop(0))
+
+    def _bucket(self, block: np.ndarray) -> None:
+        """Turns the whole buckets among the raw samples and ``block`` into
+        envelopes; halves their number (doubling the stride) when they fill
+        the budget."""
+        if self._raw:
+            block = np.hstack([*self._raw, block])
+        k = block.shape[1] // self.stride
+        n = k * self.stride
+        self._raw = [block[:, n:].copy()] if n < block.shape[1] else []
+        self._num_raw = block.shape[1] - n
+        if k:
+            grouped = block[:, :n].reshape(block.shape[0], k, self.stride)
+            self._low.append(np.fmin.reduce(grouped, axis=2))
+            self._high.append(np.fmax.reduce(grouped, axis=2))
+            self._num_buckets += k
+        while 2 * self._num_buckets > self._max:
+            low, high = np.hstack(self._low), np.hstack(self._high)
+            b = low.shape[1] // 2 * 2  # an odd last bucket stays as it is
+            self._low = [np.fmin(low[:, :b:2], low[:, 1:b:2]), low[:, b:]]
+            self._high = [np.fmax(high[:, :b:2], high[:, 1:b:2]), high[:, b:]]
+            self._num_buckets = b // 2 + low.shape[1] - b
+            self.stride *= 2
+
+    def log(self) -> RunLog | None:
+        """The log kept so far (None before the first sample)."""
+        if not self._names:
+            return None
+        if self.stride == 1:
+            self._raw = [np.hstack(self._raw)]  # joined once, not held twice
+            table = self._raw[0]
+        else:
+            low, high = np.hstack(self._low), np.hstack(self._high)
+            envelope = np.stack([low, high], axis=2).reshape(low.shape[0], -1)
+            table = np.hstack([self._first, envelope, *self._raw])
+        return RunLog(table[0], dict(zip(self._names, table[1:], strict=True)), self._meta)
 
 
 def check_log_path(path: str) -> None:
@@ -138,21 +238,84 @@ def check_log_path(path: str) -> None:
         raise ScenarioError(f"--log {path}: the folder does not exist")
 
 
+class LogWriter:
+    """Writes a run's log to ``path`` chunk by chunk, holding none of it in
+    memory: ``.csv`` (a header row, then one row per sample) appends each
+    chunk's rows; ``.npz`` (arrays by column name, plus ``t`` and ``meta`` as
+    JSON, as ``numpy.savez_compressed`` writes them) appends each chunk's
+    columns to a spool file beside ``path`` and assembles the archive from it
+    at ``close``. Until ``close`` an existing ``path`` is left untouched;
+    ``abort`` removes the partial files."""
+
+    def __init__(self, path: str | Path, meta: dict):
+        self.path = Path(path)
+        self._kind = self.path.suffix.lower()
+        if self._kind not in LOG_SUFFIXES:
+            raise ValueError(f"unknown log file type {self.path.suffix!r}; valid: {LOG_SUFFIXES}")
+        self._meta = meta
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._spool = self.path.with_name(f".{self.path.name}.{os.getpid()}.spool")
+        self._file = (self._tmp if self._kind == ".csv" else self._spool).open("wb")
+        self._names: list[str] | None = None
+        self._blocks: list[int] = []  # samples per chunk in the spool file
+
+    def write(self, log: RunLog) -> None:
+        if self._names is None:
+            self._names = ["t", *log.columns]
+            if self._kind == ".csv":
+                self._file.write((",".join(self._names) + "\n").encode())
+        table = np.vstack([log.t, *log.columns.values()])  # (columns, samples)
+        if self._kind == ".csv":
+            np.savetxt(self._file, table.T, delimiter=",", fmt="%.9g")
+        else:
+            self._file.write(np.ascontiguousarray(table, dtype="<f8").data)
+            self._blocks.append(log.t.size)
+
+    def close(self) -> None:
+        """Completes the file (replacing an existing one)."""
+        self._file.close()
+        if self._kind == ".npz":
+            self._assemble()
+            self._spool.unlink()
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        self._file.close()
+        for partial in (self._tmp, self._spool):
+            partial.unlink(missing_ok=True)
+
+    def _assemble(self, block_bytes: int = 1 << 20) -> None:
+        """Each column as one ``.npy`` member, read block by block from the spool."""
+        names, total = self._names or ["t"], sum(self._blocks)
+        with zipfile.ZipFile(self._tmp, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as archive, \
+                self._spool.open("rb") as spool:
+            for j, name in enumerate(names):
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array_header_1_0(
+                        member, {"descr": "<f8", "fortran_order": False, "shape": (total,)})
+                    offset = 0
+                    for n in self._blocks:  # column j of each chunk's (columns, n) table
+                        spool.seek(offset + 8 * j * n)
+                        left = 8 * n
+                        while left:
+                            data = spool.read(min(left, block_bytes))
+                            member.write(data)
+                            left -= len(data)
+                        offset += 8 * n * len(names)
+                if j == 0:
+                    with archive.open("meta.npy", "w", force_zip64=True) as member:
+                        np.lib.format.write_array(member, np.array(json.dumps(self._meta)))
+
+
 def write_log(path: str | Path, log: RunLog) -> None:
-    """Writes ``.npz`` (arrays by column name, plus ``t`` and ``meta`` as
-    JSON) or ``.csv`` (a header row, then one row per sample)."""
-    path = Path(path)
-    if path.suffix.lower() == ".npz":
-        with path.open("wb") as f:
-            np.savez_compressed(f, t=log.t, meta=np.array(json.dumps(log.meta)),
-                                **log.columns)
-    elif path.suffix.lower() == ".csv":
-        names = ["t", *log.columns]
-        table = np.column_stack([log.t, *log.columns.values()])
-        np.savetxt(path, table, delimiter=",", header=",".join(names), comments="",
-                   fmt="%.9g")
-    else:
-        raise ValueError(f"unknown log file type {path.suffix!r}; valid: {LOG_SUFFIXES}")
+    """A whole log at once (``LogWriter``)."""
+    writer = LogWriter(path, log.meta)
+    try:
+        writer.write(log)
+        writer.close()
+    except BaseException:
+        writer.abort()
+        raise
 
 
 def read_log(path: str | Path) -> RunLog:

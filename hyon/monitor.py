@@ -175,16 +175,30 @@ def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
     return p_WQ
 
 
+@dataclass
+class MeasuredChunk:
+    """Consecutive samples of the measurements: times ``t`` (N,), the monitor's
+    array (``MonitorLayout``, (size, N)) and the signals' (``SignalLayout``)."""
+
+    t: np.ndarray
+    monitor: np.ndarray
+    signals: np.ndarray
+
+
 class Measurements:
     """The monitor's and the signals' arrays of a simulated station (rows as
     ``layout`` and ``signal_layout`` name them, one column per logged sample),
-    rebuilt from the station's logs. ``update`` adds the samples logged since
-    its last call, so a running simulation can be checked as it goes."""
+    rebuilt from the station's logs chunk by chunk: ``update`` rebuilds the
+    samples logged since its last call, so a running simulation can be
+    checked, reduced and written as it goes. With ``drop_logs`` it then
+    clears the logs, so that they hold at most one chunk (the root context
+    must then be the simulator's mutable one)."""
 
-    def __init__(self, station):
+    def __init__(self, station, drop_logs: bool = False):
         plant, robot = station.plant, station.robot
         logs: MeasurementLogs = station.measurement_logs
         self._plant, self._logs = plant, logs
+        self._drop_logs = drop_logs
         self._context = plant.CreateDefaultContext()
         self._instance = robot.instance
         self._nq = plant.num_positions(robot.instance)
@@ -206,39 +220,47 @@ class Measurements:
         self.layout = MonitorLayout(num_feet, num_pushes)
         self.signal_layout = SignalLayout(len(robot.joint_names), num_pushes,
                                           int(self._point_bounds[-1]), num_feet)
-        self.num_samples = 0
-        # Rebuilt in blocks, one per update; joined when asked for.
-        self._blocks: dict[str, list[np.ndarray]] = {
-            "t": [np.zeros(0)], "monitor": [np.zeros((self.layout.size, 0))],
-            "signals": [np.zeros((self.signal_layout.size, 0))]}
-        self._joined: dict[str, np.ndarray] = {}
+        self.num_samples = 0  # rebuilt so far
+        # Samples of a cleared log beyond what every log had (none while the
+        # logs sample together), kept for the next chunk.
+        self._carry: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(logs.sinks())
 
-    @property
-    def t(self) -> np.ndarray:
-        """Sample times [s]."""
-        return self._join("t")
+    def update(self, root_context) -> MeasuredChunk:
+        """The samples logged since the last call (those every log has)."""
+        if self._drop_logs:
+            raw = []
+            for i, sink in enumerate(self._logs.sinks()):
+                log = sink.FindMutableLog(root_context)
+                # Copies: the log's arrays are views that Clear() releases.
+                t, data = np.array(log.sample_times()), np.array(log.data())
+                log.Clear()
+                if self._carry[i] is not None:
+                    t = np.concatenate([self._carry[i][0], t])
+                    data = np.concatenate([self._carry[i][1], data], axis=1)
+                raw.append((t, data))
+            stop = min(t.size for t, _ in raw)
+            self._carry = [(t[stop:], data[:, stop:]) if t.size > stop else None
+                           for t, data in raw]
+            raw = [(t[:stop], data[:, :stop]) for t, data in raw]
+        else:
+            logs = [sink.FindLog(root_context) for sink in self._logs.sinks()]
+            start = self.num_samples
+            stop = max(start, min(log.num_samples() for log in logs))
+            # Copies: a log's data() is a view that the next sample may reallocate.
+            raw = [(np.array(log.sample_times()[start:stop]), np.array(log.data()[:, start:stop]))
+                   for log in logs]
+        self.num_samples += raw[0][0].size
+        return self.rebuild(raw[0][0], *(data for _, data in raw))
 
-    @property
-    def monitor(self) -> np.ndarray:
-        """(layout.size, N)."""
-        return self._join("monitor")
-
-    @property
-    def signals(self) -> np.ndarray:
-        """(signal_layout.size, N)."""
-        return self._join("signals")
-
-    def update(self, root_context) -> int:
-        """Rebuilds the samples logged since the last call (those every log
-        has); returns the index of the first of them."""
-        logs = [sink.FindLog(root_context) for sink in self._logs.sinks()]
-        start, stop = self.num_samples, min(log.num_samples() for log in logs)
-        if stop <= start:
-            return start
-        # Copies: a log's data() is a view that the next sample may reallocate.
-        state, contact, f_S, cop_d, tau, push, weights = (
-            np.array(log.data()[:, start:stop]) for log in logs)
-        t = np.array(logs[0].sample_times()[start:stop])
+    def rebuild(self, t: np.ndarray, state: np.ndarray, contact: np.ndarray,
+                f_S: np.ndarray, cop_d: np.ndarray, tau: np.ndarray, push: np.ndarray,
+                weights: np.ndarray) -> MeasuredChunk:
+        """The measurements at sample times ``t`` from the logs' data there (in
+        ``MeasurementLogs.sinks()`` order, one column per sample)."""
+        n = t.size
+        if n == 0:
+            return MeasuredChunk(t, np.zeros((self.layout.size, 0)),
+                                 np.zeros((self.signal_layout.size, 0)))
         com, rpy, X_WB = self._replay(state[:self._nq])
         nf = self.layout.num_feet
         p_WS = np.concatenate([points_in_world(X_WB[:, i], p)
@@ -247,7 +269,7 @@ class Measurements:
         f_Sz = f_S[2::3]  # (alpha, N)
 
         L = self.layout
-        m = np.empty((L.size, stop - start))
+        m = np.empty((L.size, n))
         m[L.com] = com.T
         m[L.support_center] = self._support_center(p_WS, weights)
         m[L.cop] = contact[nf:nf + 2]
@@ -259,20 +281,15 @@ class Measurements:
         m[L.push] = push
 
         S = self.signal_layout
-        s = np.empty((S.size, stop - start))
+        s = np.empty((S.size, n))
         s[S.q] = state[self._q_rows]
         s[S.tau] = tau
         if p_WQ:
-            s[S.push_points] = np.concatenate(p_WQ, axis=1).reshape(stop - start, -1).T
-        s[S.contact_points] = p_WS.reshape(stop - start, -1).T  # point-major
+            s[S.push_points] = np.concatenate(p_WQ, axis=1).reshape(n, -1).T
+        s[S.contact_points] = p_WS.reshape(n, -1).T  # point-major
         s[S.desired_point_fz] = -f_Sz
         s[S.foot_tilt] = np.arccos(np.clip(X_WB[:, :nf, 2, 2], -1.0, 1.0)).T
-
-        for name, block in (("t", t), ("monitor", m), ("signals", s)):
-            self._blocks[name].append(block)
-        self._joined.clear()
-        self.num_samples = stop
-        return start
+        return MeasuredChunk(t, m, s)
 
     def _replay(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM (N, 3), base roll-pitch-yaw (N, 3) and the recorded bodies'
@@ -302,8 +319,3 @@ class Measurements:
         total = weights.sum(axis=0)
         weighted = np.einsum("nai,an->in", xy, weights) / np.where(total > 0, total, 1.0)
         return np.where(total > 0, weighted, xy.mean(axis=1).T)
-
-    def _join(self, name: str) -> np.ndarray:
-        if name not in self._joined:
-            self._joined[name] = np.concatenate(self._blocks[name], axis=-1)
-        return self._joined[name]

@@ -10,29 +10,31 @@ from pathlib import Path
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from hyon.experiments import experiment_report
+from hyon.assembly import Assembly, make_assembly
 from hyon.live import Viewer
-from hyon.logs import RunLog, collect_log
-from hyon.monitor import Measurements
-from hyon.report import allocation_report, balance_report, fall_time, fault_report
+from hyon.logs import RunLog
+from hyon.recorder import RunRecorder
 from hyon.scenario import Scenario
-from hyon.assembly import FAULT_STAGES, Assembly, make_assembly
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
+MAX_CHUNK_S = 1.0  # simulated seconds between readings of the logs
 
 
 @dataclass
 class RunResult:
     station: Assembly  # the whole diagram (hyon.assembly)
     report: dict
-    log: RunLog | None = None  # every logged signal by name (hyon.logs)
+    log: RunLog | None = None  # every logged signal by name, decimated if long (hyon.logs)
 
 
 def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         progress: bool = True, stop_on_fall: bool = True,
-        viewer: Viewer | None = None) -> RunResult:
+        viewer: Viewer | None = None, log_paths=(), drop_chunks: bool = True) -> RunResult:
     """Simulates ``scenario`` and returns the station and the report;
-    ``viewer`` shows it in Meshcat (hyon.live)."""
+    ``viewer`` shows it in Meshcat (hyon.live); ``log_paths`` (.npz, .csv)
+    receive every logged signal as the run goes. The measurements are
+    reduced chunk by chunk and dropped (hyon.recorder), unless ``drop_chunks``
+    is False: then the logs hold the whole run until its end."""
     station = make_assembly(scenario, base_dir, where, viewer=viewer)
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
@@ -42,13 +44,23 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if viewer is not None:
         viewer.prepare(simulator, station)
     simulator.Initialize()
-    context = simulator.get_context()
-    measurements = Measurements(station)  # rebuilt from the logs as the run goes
-    layout = measurements.layout
-    r = scenario.report
+    recorder = RunRecorder(station, scenario, log_paths, drop_chunks)
+    try:
+        report = _simulate(simulator, scenario, recorder, progress, stop_on_fall,
+                           station.mass)
+    except BaseException:
+        recorder.abort()
+        raise
+    return RunResult(station, {**report, **recorder.report()}, recorder.log())
 
+
+def _simulate(simulator: Simulator, scenario: Scenario, recorder: RunRecorder,
+              progress: bool, stop_on_fall: bool, mass: float) -> dict:
+    """Advances chunk by chunk to the scenario's end (or the fall), feeding
+    ``recorder``; the report's first entries."""
+    context = simulator.get_mutable_context()
     show = progress and scenario.duration > PROGRESS_AFTER_S
-    chunk = max(0.25, scenario.duration / 40.0)
+    chunk = min(MAX_CHUNK_S, max(0.25, scenario.duration / 40.0))
     wall_start = time.perf_counter()
     fell_at, why, error = None, "", ""
     t = 0.0
@@ -62,19 +74,14 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
             break
         if show:
             _progress(t, scenario.duration, time.perf_counter() - wall_start)
-        if stop_on_fall:  # the new samples only
-            new = measurements.update(context)
-            fell_at, why = fall_time(measurements.t, measurements.monitor, layout,
-                                     r.fall_height_fraction, r.fall_tilt, start=new)
-            if fell_at is not None:
-                break
+        if recorder.update(context) is not None and stop_on_fall:
+            break
     wall = time.perf_counter() - wall_start
     if show:
         sys.stderr.write("\n")
-    measurements.update(context)
-    times, data = measurements.t, measurements.monitor
-    if fell_at is None:
-        fell_at, why = fall_time(times, data, layout, r.fall_height_fraction, r.fall_tilt)
+    recorder.finish(context)
+    if not error:
+        fell_at, why = recorder.fall
     report = {
         "fell": fell_at is not None,
         "fall_time_s": fell_at,
@@ -82,20 +89,11 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         "sim_time_s": float(context.get_time()),
         "wall_time_s": wall,
         "realtime_factor": float(context.get_time()) / wall if wall > 0 else None,
-        "mass_kg": station.mass,
+        "mass_kg": mass,
     }
     if error:
         report["error"] = error
-    if times.size:
-        report.update(balance_report(times, data, layout, station.robot.contact_labels,
-                                     r.settle_time))
-    report["allocation"] = allocation_report(
-        station.allocation_log.FindLog(context).data())
-    report["faults"] = fault_report(
-        station.fault_log.FindLog(context).data(), FAULT_STAGES)
-    run_log = collect_log(station, context, scenario, measurements)
-    report.update(experiment_report(run_log))
-    return RunResult(station, report, run_log)
+    return report
 
 
 def _progress(t: float, duration: float, wall: float) -> None:

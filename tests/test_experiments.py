@@ -13,9 +13,16 @@ import numpy as np
 import pytest
 
 from hyon.cli import main
-from hyon.experiments import settling_time, support_height
+from hyon.experiments import (
+    ExperimentStats,
+    Settling,
+    experiment_report,
+    settling_time,
+    support_height,
+)
 from hyon.logs import RunLog, read_log
 from hyon.plots import PANEL_TITLES, fig6
+from hyon.report import BalanceStats
 from hyon.run import run
 from tests.conftest import SCENARIOS, scenario
 
@@ -166,6 +173,73 @@ def test_settling_time():
     assert settling_time(t, error, 1.0, 0.005) == pytest.approx(0.2)
     assert settling_time(t, np.full_like(t, 0.001), 1.0, 0.005) == 0.0
     assert settling_time(t, np.full_like(t, 0.02), 1.0, 0.005) is None
+
+
+def test_settling_time_fed_in_chunks_equals_the_whole_series():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 2.0, 401)
+    for error in (np.where(t < 1.2, 0.02, 0.001), np.where(t < 1.99, 0.02, 0.001),
+                  np.full_like(t, 0.001), np.full_like(t, 0.02),
+                  0.006 + 0.004 * np.sin(40.0 * t) * np.exp(-t)):
+        whole = settling_time(t, error, 1.0, 0.005)
+        for _ in range(20):
+            cuts = np.unique(np.concatenate([[0, t.size], rng.integers(0, t.size, 6)]))
+            settling = Settling(1.0, 0.005)
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+                settling.add(t[a:b], error[a:b])
+            assert settling.result() == whole
+
+
+def in_chunks(log: RunLog, cuts) -> list[RunLog]:
+    cuts = [0, *cuts, log.t.size]
+    return [RunLog(log.t[a:b], {n: v[a:b] for n, v in log.columns.items()}, log.meta)
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+
+
+def same_numbers(a, b, path=""):
+    """Equal structure; floats equal to rounding (sums added chunk by chunk)."""
+    if isinstance(b, dict):
+        assert list(a) == list(b), path
+        for k in b:
+            same_numbers(a[k], b[k], f"{path}.{k}")
+    elif isinstance(b, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            same_numbers(x, y, f"{path}[{i}]")
+    elif isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-15), path
+    else:
+        assert a == b, path
+
+
+@pytest.mark.parametrize("cuts", [[], [1], [250, 251, 300, 949, 950, 1400],
+                                  list(range(7, 1500, 97))])
+def test_report_statistics_fed_in_chunks_equal_the_whole_log(session, cuts):
+    log = session.log
+    stats = ExperimentStats(log.meta)
+    balance = BalanceStats(log.feet, log.meta["settle_time"])
+    for chunk in in_chunks(log, cuts):
+        stats.add(chunk)
+        balance.add(chunk)
+    same_numbers(stats.result(), experiment_report(log))
+    whole = BalanceStats(log.feet, log.meta["settle_time"])
+    whole.add(log)
+    same_numbers(balance.result(), whole.result())
+    for key, value in {**whole.result(), **experiment_report(log)}.items():
+        same_numbers(session.report[key], value, key)  # and the run's own report
+
+
+def test_statistics_from_settle_time_fall_back_to_the_last_sample(session):
+    short = session.log.sliced(0.3)  # ends before settle_time (0.5 s)
+    report = experiment_report(short)
+    balance = BalanceStats(short.feet, 0.5)
+    balance.add(short)
+    last = short.at(-1)
+    err = last["fz_measured.left_foot"][0] - last["fz_desired.left_foot"][0]
+    assert balance.result()["force_statistics_from_s"] == last.t[0]
+    assert balance.result()["foot_force_z"]["left_foot"]["rms_error_N"] == pytest.approx(abs(err))
+    assert report["foot_force_rms_error_of_weight"]["left_foot"] == pytest.approx(
+        abs(err) / (short.meta["mass_kg"] * GRAVITY))
 
 
 def test_support_height_is_the_highest_step_under_a_point():
