@@ -221,10 +221,17 @@ class DecimatedLog:
         if self.stride == 1:
             self._raw = [np.hstack(self._raw)]  # joined once, not held twice
             table = self._raw[0]
-        else:
-            low, high = np.hstack(self._low), np.hstack(self._high)
-            envelope = np.stack([low, high], axis=2).reshape(low.shape[0], -1)
-            table = np.hstack([self._first, envelope, *self._raw])
+        else:  # filled in place: the buckets' minimum, then maximum, in turn
+            table = np.empty((1 + len(self._names), 1 + 2 * self._num_buckets + self._num_raw))
+            table[:, :1] = self._first
+            k = 1
+            for low, high in zip(self._low, self._high, strict=True):
+                n = low.shape[1]
+                table[:, k:k + 2 * n:2], table[:, k + 1:k + 2 * n:2] = low, high
+                k += 2 * n
+            for block in self._raw:
+                table[:, k:k + block.shape[1]] = block
+                k += block.shape[1]
         return RunLog(table[0], dict(zip(self._names, table[1:], strict=True)), self._meta)
 
 
