@@ -157,8 +157,9 @@ class DecimatedLog:
     most ``max_samples``. Beyond that, the first sample and then buckets of
     ``stride`` consecutive samples (the stride doubling as the run goes on),
     each bucket as two samples at its first and its last time holding each
-    column's smallest and largest value in it (NaN left out): the envelope
-    that a line through every sample fills at the figure's resolution."""
+    column's smallest and largest value in it (NaN left out; the largest
+    first where the column falls towards the next bucket): the envelope that
+    a line through every sample fills at the figure's resolution."""
 
     def __init__(self, max_samples: int = PLOT_SAMPLES):
         self._max = max(4, max_samples)
@@ -229,6 +230,13 @@ class DecimatedLog:
                 n = low.shape[1]
                 table[:, k:k + 2 * n:2], table[:, k + 1:k + 2 * n:2] = low, high
                 k += 2 * n
+            # Where a column falls towards the next bucket, its maximum first:
+            # a line through a falling stretch then does not zig-zag.
+            for row in table:  # row by row, to hold little more than the table
+                low, high = row[1:k:2], row[2:k:2]
+                middle = low + high
+                falling = np.append(middle[1:] < middle[:-1], False)
+                low[falling], high[falling] = high[falling], low[falling]
             for block in self._raw:
                 table[:, k:k + block.shape[1]] = block
                 k += block.shape[1]
