@@ -1,44 +1,56 @@
 """Cost of the controller against the physics it drives.
 
-    .venv/bin/python benchmarks/controller_benchmark.py [--duration 3] [--skip-memory]
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/controller_benchmark.py \
+        [--scenario scenarios/stand.yaml] [--duration 3] [--repeats 5]
 
-Prints, from one run on this machine:
-- the median and 90th-percentile cost per tick of each stage and of all stages
-  together, taken inside running simulations of scenarios/stand.yaml and
-  scenarios/hip_push.yaml: after every simulator step, each stage's current
-  inputs are copied into a private context and its outputs (the servo: its
-  discrete update) are evaluated and timed there;
-- the wall time per simulated second of the full diagram, and of the same plant
-  with the controller replaced by a C++ constant torque source (the
-  physics-alone floor), and their ratio;
-- the peak resident set size of one `hyon run scenarios/stand.yaml`.
+Prints, from one run on this machine, wall seconds per simulated second of
+
+- the floor: the scenario's plant, contacts and time step, held standing by a
+  C++ joint PD (an ``AffineSystem`` from the robot state straight to the
+  actuation), no logs; the run fails unless the robot stood throughout;
+- the full diagram exactly as ``hyon run --report`` builds and runs it
+  (``hyon.run.run``; its report's ``wall_time_s``), with the controller at
+  1 ms and at 2 ms (the plant stays at the scenario's step);
+
+and the ratios full / floor, each the median of ``--repeats`` runs with the
+spread (min-max). The runs are interleaved (floor, 1 ms, 2 ms, floor, ...) so
+that a load from other processes weighs on all of them alike. On a machine
+shared with other work the wall time measures the load as much as the code,
+so the same figures are also given in this process's CPU time: the floor's
+around its simulation, the full diagram's as the difference between a run of
+``--duration`` and one of ``--short`` simulated seconds (what both share,
+building the diagram and the report's fixed part, cancels). Only hyon's
+public entry points are used, so the script runs unchanged on older commits.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import AffineSystem
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hyon.loading import load_scenario  # noqa: E402
-from hyon.station import STAGE_NAMES, make_station  # noqa: E402
+from hyon.robot import add_robot, finalize_robot  # noqa: E402
+from hyon.run import run  # noqa: E402
+from hyon.station import add_ground  # noqa: E402
 
-SCENARIOS = ROOT / "scenarios"
-# Read only by the logs (at the report's sample period), not every tick. The
-# stages' fault flags and the allocation status are sampled every tick (by the
-# logs' holds), so they are timed.
-SAMPLED_PORTS = {"push_force"}
+# The floor's joint PD: stiff enough to hold the initial posture like a statue.
+FLOOR_KP = 3000.0  # [N m/rad]
+FLOOR_KD = 30.0  # [N m s/rad]
+STOOD_HEIGHT_FRACTION = 0.9  # of the initial CoM height, at every check
+CHECKS_PER_RUN = 20
 
 
 def cpu_model() -> str:
@@ -51,223 +63,117 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-class StageTimer:
-    """Times each stage on a private context fed with the live inputs."""
-
-    def __init__(self, station, root_context):
-        self._root = root_context
-        self._last: dict[tuple[str, int], np.ndarray] = {}
-        self._entries = []
-        for name in STAGE_NAMES:
-            system = station.stage(name)
-            live = system.GetMyContextFromRoot(root_context)
-            private = system.CreateDefaultContext()
-            live_params = live.get_parameters()
-            private.get_mutable_parameters().SetFrom(live_params)
-            self._entries.append((name, system, live, private))
-        self.samples: dict[str, list[float]] = {name: [] for name in STAGE_NAMES}
-        self.samples["all stages"] = []
-
-    def __call__(self, root_context) -> None:
-        total = 0.0
-        for name, system, live, private in self._entries:
-            private.SetTime(live.get_time())
-            for i in range(system.num_input_ports()):
-                port = system.get_input_port(i)
-                abstract = port.EvalAbstract(live)
-                value = abstract.get_value()
-                value = value.get_value() if hasattr(value, "get_value") else value
-                # As in the simulation, an input that did not change (the
-                # support phase's constants) leaves the stage's caches valid.
-                key = (name, i)
-                if key not in self._last or not np.array_equal(self._last[key], value):
-                    self._last[key] = np.array(value, copy=True)
-                    port.FixValue(private, abstract)
-            if system.num_discrete_state_groups():
-                private.get_mutable_discrete_state().SetFrom(live.get_discrete_state())
-            start = time.perf_counter()
-            if system.num_discrete_state_groups():
-                system.EvalUniquePeriodicDiscreteUpdate(private)
-            for j in range(system.num_output_ports()):
-                port = system.get_output_port(j)
-                if port.get_name() not in SAMPLED_PORTS:
-                    port.EvalAbstract(private)
-            elapsed = time.perf_counter() - start
-            self.samples[name].append(elapsed)
-            total += elapsed
-        self.samples["all stages"].append(total)
-
-
-def time_stages(scenario_name: str, duration: float) -> dict[str, list[float]]:
-    scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
-    station = make_station(scenario, SCENARIOS, scenario_name)
-    simulator = Simulator(station.diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    timer = StageTimer(station, simulator.get_context())
-
-    def monitor(context):
-        timer(context)
-        from pydrake.systems.framework import EventStatus
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(monitor)
-    simulator.AdvanceTo(duration)
-    return timer.samples
-
-
-# The stages' laws and their Drake kinematics, as the LeafSystems call them.
-LAWS = (("kinematics", "systems.kinematics", "MultiContactKinematics._calc_frame"),
-        ("balancer", "systems.balancer", "balancer_user_force"),
-        ("cop_clamp", "systems.cop_clamp", "desired_gaf_and_cop"),
-        ("allocator", "systems.allocator", "allocate"),
-        ("torque_mapping", "systems.torque_mapping", "contact_torques"))
-
-
-def time_laws_in_place(scenario_name: str, duration: float) -> dict[str, tuple[float, float]]:
-    """Each law's median cost per call inside the running simulation, and the
-    median of the same calls (recorded arguments) repeated back to back, where
-    the processor's caches stay warm: (in place, warm) in seconds. The
-    kinematics is timed with its plant calls, on its own context."""
-    import importlib
-
-    patched, calls, times = [], {}, {}
-    for stage, module_name, attr in LAWS:
-        owner = importlib.import_module(module_name)
-        *path, name = attr.split(".")
-        for part in path:
-            owner = getattr(owner, part)
-        original = getattr(owner, name)
-        calls[stage], times[stage] = [], []
-
-        def timed(*args, _f=original, _stage=stage):
-            start = time.perf_counter()
-            result = _f(*args)
-            times[_stage].append(time.perf_counter() - start)
-            calls[_stage].append(args)
-            return result
-
-        setattr(owner, name, timed)
-        patched.append((stage, owner, name, original))
-    try:
-        scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
-        station = make_station(scenario, SCENARIOS, scenario_name)
-        simulator = Simulator(station.diagram)
-        ApplySimulatorConfig(scenario.simulator_config, simulator)
-        simulator.AdvanceTo(duration)
-    finally:
-        for _, owner, name, original in patched:
-            setattr(owner, name, original)
-    result = {}
-    for stage, _, _, original in patched:
-        warm = []
-        for args in calls[stage][len(calls[stage]) // 2:][:500]:
-            for _ in range(3):  # the last of three repeats: caches warm
-                start = time.perf_counter()
-                original(*args)
-                elapsed = time.perf_counter() - start
-            warm.append(elapsed)
-        result[stage] = (float(np.median(times[stage])), float(np.median(warm)))
-    return result
-
-
-def wall_per_sim_second(scenario_name: str, duration: float, physics_only: bool) -> float:
-    scenario = load_scenario(SCENARIOS / scenario_name, f"{{duration: {duration}}}")
-    station = make_station(scenario, SCENARIOS, scenario_name)
-    diagram = station.diagram
-    if physics_only:
-        diagram = physics_alone(scenario, station)
+def floor_seconds(path: Path, duration: float) -> tuple[float, float]:
+    """(wall, CPU) s per simulated s of the plant under a C++ joint PD; raises
+    RuntimeError if the robot's CoM sank (it fell) at any check."""
+    scenario = load_scenario(path, f"{{duration: {duration}}}")
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
+    instance = add_robot(plant, scenario.robot, path.parent, str(path),
+                         friction=scenario.ground.friction)
+    add_ground(plant, scenario.ground.friction, scenario.ground.steps)
+    plant.Finalize()
+    robot = finalize_robot(plant, scenario.robot, instance, str(path))
+    n = len(robot.joint_names)
+    nq = plant.num_positions(instance)
+    nx = nq + plant.num_velocities(instance)
+    # u = -K_P (q - q0) - K_D v on the actuated joints, from x = [q; v].
+    in_state = plant.GetPositionsFromArray(instance, np.arange(plant.num_positions(),
+                                                                dtype=float))
+    row = {int(k): i for i, k in enumerate(in_state)}
+    q_rows = [row[plant.GetJointByName(j, instance).position_start()]
+              for j in robot.joint_names]
+    D = np.zeros((n, nx))
+    D[np.arange(n), q_rows] = -FLOOR_KP
+    D[np.arange(n), robot.velocity_indices] = -FLOOR_KD
+    pd = builder.AddNamedSystem("joint_pd", AffineSystem(
+        np.zeros((0, 0)), np.zeros((0, nx)), np.zeros(0), np.zeros((n, 0)), D,
+        FLOOR_KP * robot.q0))
+    builder.Connect(plant.get_state_output_port(instance), pd.get_input_port())
+    builder.Connect(pd.get_output_port(), plant.get_actuation_input_port(instance))
+    diagram = builder.Build()
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(duration)
-    return (time.perf_counter() - start) / duration
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+
+    def com_height() -> float:
+        return float(plant.CalcCenterOfMassPositionInWorld(plant_context, [instance])[2])
+
+    z0 = com_height()
+    wall = cpu = 0.0
+    for k in range(1, CHECKS_PER_RUN + 1):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        simulator.AdvanceTo(duration * k / CHECKS_PER_RUN)
+        wall += time.perf_counter() - start
+        cpu += time.process_time() - start_cpu
+        if com_height() < STOOD_HEIGHT_FRACTION * z0:
+            raise RuntimeError(f"floor: the robot fell by t = {duration * k / CHECKS_PER_RUN}"
+                               f" s (CoM {com_height():.3f} m, initially {z0:.3f} m)")
+    return wall / duration, cpu / duration
 
 
-def physics_alone(scenario, station):
-    """The same plant, its actuation from a C++ constant source: the torques the
-    controller asks for in the initial standing posture."""
-    from pydrake.multibody.plant import AddMultibodyPlant
-
-    from hyon.robot import add_robot, finalize_robot
-    from hyon.station import add_ground
-
-    context = station.diagram.CreateDefaultContext()
-    mapping = station.stage("torque_mapping")
-    tau0 = mapping.get_desired_torque_output_port().Eval(
-        mapping.GetMyContextFromRoot(context)).copy()
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(scenario.plant_config, builder)
-    instance = add_robot(plant, scenario.robot, SCENARIOS, "benchmark",
-                         friction=scenario.ground.friction)
-    add_ground(plant, scenario.ground.friction)
-    plant.Finalize()
-    finalize_robot(plant, scenario.robot, instance, "benchmark")
-    source = builder.AddSystem(ConstantVectorSource(tau0))
-    builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
-    return builder.Build()
+def full_run(path: Path, duration: float, period: float) -> tuple[float, float]:
+    """(wall s per simulated s of ``hyon run``'s simulation, as its report
+    gives it; CPU s of the whole call) with the controller at ``period``."""
+    scenario = load_scenario(path, f"{{duration: {duration}, controller: {{period: {period}}}}}")
+    start_cpu = time.process_time()
+    result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
+                 progress=False)
+    cpu = time.process_time() - start_cpu
+    if result.report["fell"]:
+        raise RuntimeError(f"full diagram at {period} s: the robot fell "
+                           f"({result.report['fall_reason']})")
+    return result.report["wall_time_s"] / result.report["sim_time_s"], cpu
 
 
-# Runs `hyon run` in this process and prints its peak resident set size: the
-# kernel's high-water mark of this process's own memory (VmHWM). The rusage
-# figures would also count the parent's pages the child held between fork and
-# exec.
-_RUN_AND_REPORT_PEAK = """
-import sys
-from hyon.cli import main
-code = main(["run", sys.argv[1], "--quiet"])
-peak = next(line for line in open("/proc/self/status") if line.startswith("VmHWM:"))
-print(int(peak.split()[1]), file=sys.stderr)
-sys.exit(code)
-"""
+def full_seconds(path: Path, duration: float, short: float,
+                 period: float) -> tuple[float, float]:
+    """(wall, CPU) s per simulated s of the full diagram at ``period``."""
+    wall, cpu_long = full_run(path, duration, period)
+    _, cpu_short = full_run(path, short, period)
+    return wall, (cpu_long - cpu_short) / (duration - short)
 
 
-def peak_rss_mb(scenario_name: str) -> float:
-    done = subprocess.run([sys.executable, "-c", _RUN_AND_REPORT_PEAK,
-                           str(SCENARIOS / scenario_name)], check=True, cwd=ROOT,
-                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    return int(done.stderr.strip().splitlines()[-1]) / 1024.0
+def spread(values: list[float]) -> str:
+    return f"{np.median(values):.3f} [{min(values):.3f}-{max(values):.3f}]"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "stand.yaml"))
     parser.add_argument("--duration", type=float, default=3.0,
-                        help="simulated seconds per measurement")
-    parser.add_argument("--skip-memory", action="store_true")
+                        help="simulated seconds per run")
+    parser.add_argument("--short", type=float, default=0.5,
+                        help="simulated seconds of the short run the CPU time subtracts")
+    parser.add_argument("--repeats", type=int, default=5, help="runs of each (at least 3)")
     args = parser.parse_args()
+    if args.repeats < 3:
+        parser.error("--repeats must be at least 3")
+    if not 0.0 < args.short < args.duration:
+        parser.error("--short must be positive and below --duration")
+    path = Path(args.scenario)
 
-    print(f"machine: {cpu_model()}, {len(__import__('os').sched_getaffinity(0))} cores, "
-          f"Python {platform.python_version()}")
-    rows = {}
-    for name in ("stand.yaml", "hip_push.yaml"):
-        samples = time_stages(name, args.duration)
-        for stage, values in samples.items():
-            rows.setdefault(stage, []).extend(values)
-    print(f"\ncost per tick inside stand.yaml + hip_push.yaml ({args.duration:g} s each), us")
-    print(f"  {'stage':<16}{'median':>10}{'p90':>10}")
-    for stage, values in rows.items():
-        v = 1e6 * np.asarray(values)
-        print(f"  {stage:<16}{np.median(v):>10.1f}{np.percentile(v, 90):>10.1f}")
-
-    laws = time_laws_in_place("stand.yaml", args.duration)
-    print(f"\neach stage's law per call in stand.yaml ({args.duration:g} s), us: inside the "
-          "simulation, and the same calls repeated with warm caches")
-    print(f"  {'law':<16}{'in place':>10}{'warm':>10}")
-    for stage, (in_place, warm) in laws.items():
-        print(f"  {stage:<16}{1e6 * in_place:>10.1f}{1e6 * warm:>10.1f}")
-    print(f"  {'sum':<16}{1e6 * sum(v[0] for v in laws.values()):>10.1f}"
-          f"{1e6 * sum(v[1] for v in laws.values()):>10.1f}")
-
-    print("\nwall time per simulated second, s")
-    print(f"  {'scenario':<16}{'full':>10}{'physics':>10}{'ratio':>8}")
-    for name in ("stand.yaml", "hip_push.yaml"):
-        full = wall_per_sim_second(name, args.duration, physics_only=False)
-        floor = wall_per_sim_second(name, args.duration, physics_only=True)
-        print(f"  {name:<16}{full:>10.3f}{floor:>10.3f}{full / floor:>8.2f}")
-
-    if not args.skip_memory:
-        print(f"\npeak resident memory of `hyon run scenarios/stand.yaml`: "
-              f"{peak_rss_mb('stand.yaml'):.0f} MB")
+    print(f"machine: {cpu_model()}, {len(os.sched_getaffinity(0))} cores, "
+          f"Python {platform.python_version()}, load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"scenario: {path.name}, {args.duration:g} s simulated per run, "
+          f"{args.repeats} interleaved runs each")
+    floor, full_1, full_2 = [], [], []
+    for _ in range(args.repeats):
+        floor.append(floor_seconds(path, args.duration))
+        full_1.append(full_seconds(path, args.duration, args.short, 0.001))
+        full_2.append(full_seconds(path, args.duration, args.short, 0.002))
+    for k, clock in enumerate(("wall", "CPU")):
+        f, a, b = ([run_[k] for run_ in runs] for runs in (floor, full_1, full_2))
+        print(f"\n{clock} s per simulated s, median [min-max]")
+        print(f"  floor (C++ joint PD, stood throughout)  {spread(f)}")
+        print(f"  full diagram, controller at 1 ms        {spread(a)}")
+        print(f"  full diagram, controller at 2 ms        {spread(b)}")
+        # Ratios within each round (the same load), then their median and spread.
+        print(f"x floor in {clock} time (per round), median [min-max]")
+        print(f"  controller at 1 ms  {spread([x / y for x, y in zip(a, f, strict=True)])}")
+        print(f"  controller at 2 ms  {spread([x / y for x, y in zip(b, f, strict=True)])}")
 
 
 if __name__ == "__main__":
