@@ -25,6 +25,8 @@ Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) record
 logged robot state through the simulated plant in a context of its own (CoM,
 base attitude, the contact bodies' and pushed bodies' poses) and takes the
 rest from the other logs.
+It does so chunk by chunk; hyon.recorder reduces each chunk and clears the
+logs, so they never hold more than one.
 """
 
 from __future__ import annotations

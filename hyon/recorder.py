@@ -44,9 +44,8 @@ class RunRecorder:
         self.measurements = Measurements(station, drop_logs=drop_chunks)
         self._columns = LogColumns(station, scenario, self.measurements)
         meta = self._columns.meta
-        r = scenario.report
-        self._fall = FallWatch(self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
-        self._balance = BalanceStats(meta["feet"], r.settle_time)
+        self._fall = self._fall_watch()
+        self._balance = BalanceStats(meta["feet"], scenario.report.settle_time)
         self._experiments = ExperimentStats(meta)
         self._status = StatusStats(FAULT_STAGES)
         self._plot = DecimatedLog(plot_samples)
@@ -75,13 +74,16 @@ class RunRecorder:
         if self._drop:
             self.update(root_context)
         else:  # the whole run at once
-            self._fall = FallWatch(self.measurements.layout, self._scenario.report
-                                   .fall_height_fraction, self._scenario.report.fall_tilt)
+            self._fall = self._fall_watch()
             self._add(Measurements(self._station).update(root_context))
             self._add_status(root_context)
         for writer in self._writers:
             writer.close()
         self._writers = []
+
+    def _fall_watch(self) -> FallWatch:
+        r = self._scenario.report
+        return FallWatch(self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
 
     def abort(self) -> None:
         """Removes the partial log files (an existing file stays as it was)."""
