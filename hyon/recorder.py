@@ -51,8 +51,8 @@ class RunRecorder:
         self._plot = DecimatedLog(plot_samples)
         self._writers: list[LogWriter] = []
         try:
-            for path in log_paths:
-                self._writers.append(LogWriter(Path(path), meta))
+            for path in dict.fromkeys(Path(p).resolve() for p in log_paths):  # each once
+                self._writers.append(LogWriter(path, meta))
         except BaseException:
             self.abort()
             raise
