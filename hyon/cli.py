@@ -45,7 +45,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
                  log_paths=args.log or [])  # written as the run goes
     if args.graphviz:
-        Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=1))
+        Path(args.graphviz).write_text(result.station.diagram.GetGraphvizString(max_depth=2))
     if args.report:
         write_json(args.report, result.report)
     if args.plot:
@@ -68,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scenario-text", default="{}",
                      help="YAML layered over the scenario file, e.g. '{duration: 2}'")
     run.add_argument("--report", metavar="FILE.json", help="write the run report as JSON")
-    run.add_argument("--graphviz", metavar="FILE.dot", help="write the systems diagram")
+    run.add_argument("--graphviz", metavar="FILE.dot",
+                     help="write the whole systems diagram (station and controller expanded)")
     run.add_argument("--log", metavar="FILE.npz", action="append",
                      help="write every logged signal (.npz or .csv; may be repeated)")
     run.add_argument("--plot", metavar="FILE.png", help="write the Fig. 6 style figure")
