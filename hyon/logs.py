@@ -158,19 +158,24 @@ class DecimatedLog:
     ``stride`` consecutive samples (the stride doubling as the run goes on),
     each bucket as two samples at its first and its last time holding each
     column's smallest and largest value in it (NaN left out; the largest
-    first where the column falls towards the next bucket): the envelope that
-    a line through every sample fills at the figure's resolution."""
+    first where the column falls towards the next bucket), in at most half
+    of ``max_samples``: the envelope that a line through every sample fills
+    at the figure's resolution. Its arrays are allocated once (the samples'
+    buffer for ``expected_samples``, doubling if more come, up to
+    ``max_samples``), so the memory it takes does not fragment as the run
+    goes on."""
 
-    def __init__(self, max_samples: int = PLOT_SAMPLES):
-        self._max = max(4, max_samples)
+    def __init__(self, max_samples: int = PLOT_SAMPLES, expected_samples: int = 4096):
+        self._max = max(8, max_samples)
+        self._expected = expected_samples  # the buffer's first capacity
         self._names: list[str] = []
         self._meta: dict = {}
-        self._raw: list[np.ndarray] = []  # (1 + columns, n) blocks, t first: every
-        self._num_raw = 0  # sample while stride is 1, else those not yet bucketed
+        self._raw: np.ndarray | None = None  # (1 + columns, capacity): t, then the columns
+        self._num_raw = 0  # every sample while stride is 1, else those not yet bucketed
         self.stride = 1
         self._first: np.ndarray | None = None  # (1 + columns, 1)
-        self._low: list[np.ndarray] = []  # each bucket's minima, (1 + columns, k) blocks
-        self._high: list[np.ndarray] = []
+        self._low: np.ndarray | None = None  # each bucket's minima, (1 + columns, max / 4)
+        self._high: np.ndarray | None = None
         self._num_buckets = 0
 
     def add(self, log: RunLog) -> None:
@@ -178,68 +183,79 @@ class DecimatedLog:
             return
         if not self._names:
             self._names, self._meta = list(log.columns), log.meta
-        block = np.vstack([log.t, *log.columns.values()])  # a copy
-        if self.stride > 1:
-            self._bucket(block)
+        block = np.vstack([log.t, *log.columns.values()])
+        if self.stride == 1 and self._num_raw + block.shape[1] <= self._max:
+            self._append_raw(block)
             return
-        self._raw.append(block)
-        self._num_raw += block.shape[1]
-        if self._num_raw > self._max:  # from now on decimated
-            blocks, self._raw, self._num_raw = self._raw, [], 0
-            self._first = blocks[0][:, :1].copy()
-            blocks[0] = blocks[0][:, 1:]
-            self.stride = 4  # about half the samples' memory to start with
-            while blocks:
-                self._bucket(blocks.pop(0))
+        if self.stride == 1:  # from now on decimated
+            raw = self._raw[:, :self._num_raw]
+            self._first = raw[:, :1].copy()
+            self._low, self._high = (np.empty((raw.shape[0], self._max // 4)) for _ in "lh")
+            self._raw, self._num_raw, self.stride = None, 0, 4
+            for start in range(1, raw.shape[1], 4096):  # a slice at a time: small copies
+                self._bucket(raw[:, start:start + 4096])
+        self._bucket(block)
+
+    def _append_raw(self, block: np.ndarray) -> None:
+        n = self._num_raw + block.shape[1]
+        if self._raw is None or n > self._raw.shape[1]:
+            capacity = min(self._max, max(n, self._expected, 2 * (0 if self._raw is None
+                                                                  else self._raw.shape[1])))
+            grown = np.empty((block.shape[0], capacity))
+            if self._raw is not None:
+                grown[:, :self._num_raw] = self._raw[:, :self._num_raw]
+            self._raw = grown
+        self._raw[:, self._num_raw:n] = block
+        self._num_raw = n
 
     def _bucket(self, block: np.ndarray) -> None:
-        """Turns the whole buckets among the raw samples and ``block`` into
-        envelopes; halves their number (doubling the stride) when they fill
-        the budget."""
-        if self._raw:
-            block = np.hstack([*self._raw, block])
+        """Turns the whole buckets among the samples not yet bucketed and
+        ``block`` into envelopes, first halving the buckets kept (doubling
+        the stride) if they would not fit."""
+        if self._num_raw:
+            block = np.hstack([self._raw[:, :self._num_raw], block])
+        while self._num_buckets + -(-block.shape[1] // self.stride) > self._low.shape[1]:
+            self._merge()
         k = block.shape[1] // self.stride
         n = k * self.stride
-        self._raw = [block[:, n:].copy()] if n < block.shape[1] else []
-        self._num_raw = block.shape[1] - n
         if k:
             grouped = block[:, :n].reshape(block.shape[0], k, self.stride)
-            self._low.append(np.fmin.reduce(grouped, axis=2))
-            self._high.append(np.fmax.reduce(grouped, axis=2))
+            b = self._num_buckets
+            np.fmin.reduce(grouped, axis=2, out=self._low[:, b:b + k])
+            np.fmax.reduce(grouped, axis=2, out=self._high[:, b:b + k])
             self._num_buckets += k
-        while 2 * self._num_buckets > self._max:
-            low, high = np.hstack(self._low), np.hstack(self._high)
-            b = low.shape[1] // 2 * 2  # an odd last bucket stays as it is
-            self._low = [np.fmin(low[:, :b:2], low[:, 1:b:2]), low[:, b:]]
-            self._high = [np.fmax(high[:, :b:2], high[:, 1:b:2]), high[:, b:]]
-            self._num_buckets = b // 2 + low.shape[1] - b
-            self.stride *= 2
+        self._raw, self._num_raw = block[:, n:].copy(), block.shape[1] - n
+
+    def _merge(self) -> None:
+        """Neighbouring buckets as one (an odd last one stays as it is), in place."""
+        b = self._num_buckets // 2 * 2
+        m = b // 2
+        for kept, pick in ((self._low, np.fmin), (self._high, np.fmax)):
+            merged = pick(kept[:, :b:2], kept[:, 1:b:2])
+            kept[:, :m] = merged
+            kept[:, m:m + self._num_buckets - b] = kept[:, b:self._num_buckets]
+        self._num_buckets = m + self._num_buckets - b
+        self.stride *= 2
 
     def log(self) -> RunLog | None:
         """The log kept so far (None before the first sample)."""
         if not self._names:
             return None
         if self.stride == 1:
-            self._raw = [np.hstack(self._raw)]  # joined once, not held twice
-            table = self._raw[0]
+            table = self._raw[:, :self._num_raw]
         else:  # filled in place: the buckets' minimum, then maximum, in turn
-            table = np.empty((1 + len(self._names), 1 + 2 * self._num_buckets + self._num_raw))
+            b, p = self._num_buckets, self._num_raw
+            table = np.empty((1 + len(self._names), 1 + 2 * b + p))
             table[:, :1] = self._first
-            k = 1
-            for low, high in zip(self._low, self._high, strict=True):
-                n = low.shape[1]
-                table[:, k:k + 2 * n:2], table[:, k + 1:k + 2 * n:2] = low, high
-                k += 2 * n
+            table[:, 1:1 + 2 * b:2], table[:, 2:2 + 2 * b:2] = self._low[:, :b], self._high[:, :b]
+            table[:, 1 + 2 * b:] = self._raw[:, :p]
             # Where a column falls towards the next bucket, its maximum first:
             # a line through a falling stretch then does not zig-zag.
             for row in table:  # row by row, to hold little more than the table
-                low, high = row[1:k:2], row[2:k:2]
+                low, high = row[1:1 + 2 * b:2], row[2:2 + 2 * b:2]
                 middle = low + high
                 falling = np.append(middle[1:] < middle[:-1], False)
                 low[falling], high[falling] = high[falling], low[falling]
-            for block in self._raw:
-                table[:, k:k + block.shape[1]] = block
-                k += block.shape[1]
         return RunLog(table[0], dict(zip(self._names, table[1:], strict=True)), self._meta)
 
 

@@ -48,7 +48,8 @@ class RunRecorder:
         self._balance = BalanceStats(meta["feet"], scenario.report.settle_time)
         self._experiments = ExperimentStats(meta)
         self._status = StatusStats(FAULT_STAGES)
-        self._plot = DecimatedLog(plot_samples)
+        self._plot = DecimatedLog(plot_samples, expected_samples=round(
+            scenario.duration / scenario.report.sample_period) + 1)
         self._writers: list[LogWriter] = []
         try:
             for path in dict.fromkeys(Path(p).resolve() for p in log_paths):  # each once
