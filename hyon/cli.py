@@ -12,7 +12,7 @@ from hyon import __version__
 from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
 from hyon.loading import load_scenario
-from hyon.logs import RunLog, check_log_path, write_log
+from hyon.logs import RunLog, check_log_path
 from hyon.notes import show_notes
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,
@@ -74,15 +74,19 @@ def cmd_run(args: argparse.Namespace) -> int:
                             [outs["report"], outs["graphviz"]]) else sys.stdout
     viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
-                 progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer)
+                 progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
+                 log_paths=[o.path for o in outs["log"]])  # written as the run goes
+    for o in outs["log"]:
+        if not any(o.path in line for line in result.failed_outputs):
+            print(f"wrote {o.path}", file=say, flush=True)
     writes = [
         (outs["graphviz"], lambda o: write_output(
-            o.path, result.station.diagram.GetGraphvizString(max_depth=1), o.option)),
+            o.path, result.station.diagram.GetGraphvizString(max_depth=2), o.option)),
         (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
-        *[(o, lambda o: write_log(o.path, result.log, o.option)) for o in outs["log"]],
         (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
     ]
-    failed = write_all(writes, say)  # a failure keeps the other outputs
+    # a failure keeps the other outputs
+    failed = [*result.failed_outputs, *write_all(writes, say)]
     print(_summary(result.report), file=say, flush=True)
     if viewer is not None:
         try:
@@ -122,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--report", metavar="FILE.json",
                      help="write the run report as JSON ('-': standard output)")
     run.add_argument("--graphviz", metavar="FILE.dot",
-                     help="write the systems diagram ('-': standard output)")
+                     help="write the whole systems diagram, station and controller expanded "
+                     "('-': standard output)")
     run.add_argument("--log", metavar="FILE.npz", action="append",
                      help="write every logged signal (.npz or .csv; may be repeated)")
     run.add_argument("--plot", metavar="FILE.png",

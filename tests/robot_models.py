@@ -18,8 +18,8 @@ import numpy as np
 import yaml
 from pydrake.geometry import Role
 
+from hyon.assembly import make_assembly
 from hyon.loading import load_scenario
-from hyon.station import make_station
 
 INERTIA = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
 
@@ -103,7 +103,7 @@ def collected_notes() -> Iterator[list[str]]:
 
 def build(scenario_path: str, text: str = "{}"):
     scenario = load_scenario(scenario_path, text)
-    return make_station(scenario, Path(scenario_path).parent, scenario_path)
+    return make_assembly(scenario, Path(scenario_path).parent, scenario_path)
 
 
 def proximity_count(station) -> int:

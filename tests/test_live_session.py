@@ -21,13 +21,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Gain
 
 import hyon.inspector as inspector_module
+from hyon.assembly import make_assembly
 from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems
 from hyon.live import LiveOptions, viewer_for
 from hyon.live_session import RESET_BUTTON, RESET_KEY
 from hyon.monitor import Measurements
 from hyon.report import fall_time
 from hyon.run import run
-from hyon.station import make_station
 from tests.browser import KEY_CODES, Page, chromium_or_skip
 from tests.conftest import SCENARIOS, scenario
 
@@ -50,7 +50,7 @@ def start(text: str = "{}", **changes):
 
 def initialized(sc, viewer=None):
     """The station and its simulator, initialized as hyon.run.run does."""
-    station = make_station(sc, SCENARIOS, "stand.yaml", viewer=viewer)
+    station = make_assembly(sc, SCENARIOS, "stand.yaml", viewer=viewer)
     simulator = Simulator(station.diagram)
     ApplySimulatorConfig(sc.simulator_config, simulator)
     station.diagram.SetRandomContext(simulator.get_mutable_context(),
@@ -189,7 +189,7 @@ def test_nothing_is_added_when_not_live(tmp_path):
     sc = scenario("stand.yaml")
     replay = viewer_for(live_args(meshcat=False, html=str(tmp_path / "r.html")), sc)
     assert replay.inspector is None
-    station = make_station(sc, SCENARIOS, "stand.yaml", viewer=replay)
+    station = make_assembly(sc, SCENARIOS, "stand.yaml", viewer=replay)
     simulator = Simulator(station.diagram)
     replay.prepare(simulator, station)
     assert simulator.get_monitor() is None and replay.session is None

@@ -26,6 +26,7 @@ import pytest
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
+from hyon.assembly import Assembly, make_assembly
 from hyon.cli import main
 from hyon.live import LiveOptions, Viewer, quiet_meshcat
 from hyon.live_controls import (
@@ -37,7 +38,6 @@ from hyon.live_controls import (
     PUSH_FORCE_SLIDER,
 )
 from hyon.live_session import RESET_BUTTON
-from hyon.station import Station, make_station
 from hyon.visualization import (
     MARKER_PATHS,
     ROBOT_PATH,
@@ -103,7 +103,7 @@ class InBrowser:
 @dataclass
 class LiveSession:
     meshcat: Meshcat
-    station: Station
+    station: Assembly
     through_browser: bool
     com: dict = field(default_factory=dict)  # CoM positions at the session's marks
     standing: tuple = ()  # (measured, desired) per-point ground forces while standing
@@ -122,7 +122,7 @@ def run_live_session(meshcat: Meshcat, page: Page | None, screenshot: Path | Non
     the gain and damping sliders moved, then a screenshot halfway through a
     push to the left. With ``page`` everything goes through the browser."""
     viewer = Viewer(meshcat, live=True, options=LiveOptions(realtime_rate=0.0))
-    station = make_station(scenario("stand.yaml"), SCENARIOS, "stand.yaml", viewer=viewer)
+    station = make_assembly(scenario("stand.yaml"), SCENARIOS, "stand.yaml", viewer=viewer)
     simulator = Simulator(station.diagram)
     viewer.prepare(simulator, station)
     simulator.Initialize()

@@ -42,7 +42,7 @@ def no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the run started although an output was refused")
     monkeypatch.setattr(hyon.run, "run", refuse)
-    monkeypatch.setattr("hyon.station.make_station", refuse)
+    monkeypatch.setattr("hyon.assembly.make_assembly", refuse)
     monkeypatch.setattr("hyon.cli.viewer_for", refuse)
 
 
