@@ -30,7 +30,7 @@ from hyon.model_loading import add_couplers, drop_collision_geometry, parse_mode
 from hyon.names import check_names, unknown_name
 from hyon.notes import hold_notes, release_notes
 from hyon.packages import populate_packages, resolve_model_path
-from hyon.scenario import ContactPoint, Controller, JointGroup, Robot
+from hyon.scenario import ContactPoint, ControllerConfig, JointGroup, Robot
 from hyon.standing_checks import (
     check_mass_matrix,
     check_posture_limits,
@@ -140,11 +140,11 @@ def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> No
 
 
 def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
-                   controller: Controller | None = None) -> RobotInfo:
+                   controller: ControllerConfig | None = None) -> RobotInfo:
     """After Finalize: the floating base's default pose (feet on the ground),
     the robot's actuator-ordered tables and the checks before a run (the
     static torques only with ``controller`` given)."""
-    supply_pressure = (controller or Controller()).torque_servo.supply_pressure
+    supply_pressure = (controller or ControllerConfig()).torque_servo.supply_pressure
     base = plant.GetBodyByName(robot.floating_base, instance)
     if not base.is_floating_base_body():
         raise ScenarioError(f"{where}: key 'robot.floating_base': body {base.name()!r} is "

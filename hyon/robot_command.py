@@ -49,7 +49,7 @@ from hyon.robot_survey import (
     standing_posture,
     survey,
 )
-from hyon.scenario import ContactBody, Controller, Robot
+from hyon.scenario import ContactBody, ControllerConfig, Robot
 from hyon.standing_checks import STATIC_TORQUE_MARGIN, static_torques
 from systems.kinematics import ContactSet
 
@@ -234,7 +234,7 @@ class Analysis:
         driven = [n for n, limit in limits.items()
                   if limit is not None and n not in self.survey.welds]
         contact_sets = [ContactSet(f.body, f.points) for f in self.feet]
-        tau = static_torques(plant, context, instance, contact_sets, driven, Controller())
+        tau = static_torques(plant, context, instance, contact_sets, driven, ControllerConfig())
         return {n: (abs(float(x)), limits[n]) for n, x in zip(driven, tau, strict=True)}
 
     @property

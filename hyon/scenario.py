@@ -197,7 +197,7 @@ class SupportPhaseConfig:
 
 
 @dc.dataclass
-class Controller:
+class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
     balancer: BalancerConfig = dc.field(default_factory=BalancerConfig)
@@ -308,7 +308,7 @@ class Scenario:
         default_factory=lambda: MultibodyPlantConfig(
             time_step=0.001, discrete_contact_approximation="sap", contact_model="point"))
     robot: Robot = dc.field(default_factory=Robot)
-    controller: Controller = dc.field(default_factory=Controller)
+    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     ground: Ground = dc.field(default_factory=Ground)
     pushes: list[Push] = dc.field(default_factory=list)
     report: Report = dc.field(default_factory=Report)

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 
 from hyon.errors import ScenarioError
-from hyon.scenario import Controller, Robot
+from hyon.scenario import ControllerConfig, Robot
 from systems.allocator import allocate
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import ContactSet, multi_contact_jacobian
@@ -78,7 +78,7 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
 
 def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
                    contact_sets: list[ContactSet], actuated_joints: list[str],
-                   controller: Controller) -> np.ndarray:
+                   controller: ControllerConfig) -> np.ndarray:
     """tau = J_S^T f_S (25) at rest in the initial posture, with the contact
     forces the CoP clamp and the allocator give the robot's weight: the
     torques that hold it statically on those forces (what the controller

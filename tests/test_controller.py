@@ -33,8 +33,7 @@ def stand():
     plant = MultibodyPlant(0.0)
     instance = add_robot(plant, sc.robot, SCENARIOS, "stand.yaml")
     plant.Finalize()
-    robot = finalize_robot(plant, sc.robot, instance, "stand.yaml",
-                           sc.controller.torque_servo.supply_pressure)
+    robot = finalize_robot(plant, sc.robot, instance, "stand.yaml", sc.controller)
     return sc, plant, robot, make_controller(sc, robot, SCENARIOS, "stand.yaml")
 
 

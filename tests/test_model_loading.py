@@ -269,7 +269,7 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     from pydrake.multibody.tree import JacobianWrtVariable
 
     from hyon import standing_checks
-    from hyon.scenario import Controller
+    from hyon.scenario import ControllerConfig
 
     (tmp_path / "biped.urdf").write_text(biped_urdf())
     station = build(write_scenario(tmp_path))
@@ -284,7 +284,7 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
 
     monkeypatch.setattr(standing_checks, "contact_torques", keep_forces)
     tau = standing_checks.static_torques(plant, context, robot.instance, robot.contact_sets,
-                                         robot.joint_names, Controller())
+                                         robot.joint_names, ControllerConfig())
     W = plant.world_frame()
     J_WS = np.vstack([plant.CalcJacobianTranslationalVelocity(
         context, JacobianWrtVariable.kV, plant.GetBodyByName(c.body).body_frame(), c.p_BS.T,
