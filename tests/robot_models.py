@@ -107,7 +107,7 @@ def build(scenario_path: str, text: str = "{}"):
 
 
 def proximity_count(station) -> int:
-    query = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    query = station.station.GetSubsystemByName("scene_graph").model_inspector()
     return len(query.GetAllGeometryIds(Role.kProximity))
 
 

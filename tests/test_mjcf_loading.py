@@ -96,7 +96,7 @@ def test_collision_model_keeps_the_robot_geometry_but_not_the_mjcf_floor(tmp_pat
     station = build(write_scenario(tmp_path, model="mj_biped.xml", points=True,
                                    collision="model"))
     plant = station.plant
-    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    inspector = station.station.GetSubsystemByName("scene_graph").model_inspector()
     world = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
     on_world = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kProximity)
                 if inspector.GetFrameId(g) == world]

@@ -80,7 +80,7 @@ def test_relative_meshes_resolve_from_the_model_file_not_the_working_folder(tmp_
     (tmp_path / "models" / "biped.urdf").write_text(text.replace("meshes/", "../meshes/"))
     monkeypatch.chdir(tmp_path / "meshes")
     station = build(write_scenario(tmp_path, model="models/biped.urdf"))
-    inspector = station.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    inspector = station.station.GetSubsystemByName("scene_graph").model_inspector()
     meshes = [g for g in inspector.GetAllGeometryIds(Role.kIllustration)
               if "trunk.obj" in str(inspector.GetShape(g))]
     assert meshes
