@@ -27,7 +27,14 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs
 
 import numpy as np
-from pydrake.systems.framework import Context, Diagram, PortDataType, System
+from pydrake.systems.framework import (
+    Context,
+    Diagram,
+    InputPortIndex,
+    OutputPortIndex,
+    PortDataType,
+    System,
+)
 
 from hyon.inspector_page import page_html
 
@@ -55,19 +62,16 @@ def walk(diagram: Diagram, prefix: str = "") -> Iterator[tuple[str, System]]:
 
 
 def inspected_systems(root: Diagram) -> tuple[Diagram | None, dict[str, System]]:
-    """The controller Diagram (None where the stages sit in ``root`` itself)
-    and the systems to inspect by path: the controller's own subsystems, and
-    every stage of STAGE_NAMES found in the tree."""
+    """The controller Diagram (None where there is none) and the stages of
+    STAGE_NAMES by path, wherever they sit in the tree (the first of each
+    name, breadth first)."""
     found = dict(walk(root))
-    controller = next((s for p, s in found.items()
+    controller = next((s for s in found.values()
                        if isinstance(s, Diagram) and s.get_name() == CONTROLLER_NAME), None)
     systems: dict[str, System] = {}
-    if controller is not None:
-        path = next(p for p, s in found.items() if s is controller)
-        systems.update({f"{path}/{s.get_name()}": s for s in controller.GetSystems()})
     for name in STAGE_NAMES:
         match = next(((p, s) for p, s in found.items() if s.get_name() == name), None)
-        if match is not None and match[1] not in systems.values():
+        if match is not None:
             systems[match[0]] = match[1]
     return controller, systems
 
@@ -77,32 +81,62 @@ def node_id(system: System) -> str:
     return system.GetGraphvizFragment(max_depth=0).fragments[0].split(" ", 1)[0]
 
 
-def stages_graphviz(root: Diagram, systems: dict[str, System]) -> str:
-    """Graphviz source of ``systems`` alone (Drake's box for each, diagrams
-    unexpanded) with the wires between them, and a grey box for each system
+def _inside(diagram: Diagram) -> set[int]:
+    return {id(s) for _, s in walk(diagram)}
+
+
+def stages_graphviz(root: Diagram, controller: Diagram | None,
+                    systems: dict[str, System]) -> str:
+    """Graphviz source of the controller Diagram (its subsystems drawn, as
+    Drake draws it) and of each stage outside it (Drake's box), with the
+    wires between them across the tree, and a grey box for each system
     outside that feeds them or reads them."""
-    fragments = {id(s): s.GetGraphvizFragment(max_depth=0) for s in systems.values()}
+    inner = _inside(controller) if controller is not None else set()
+    drawn = ([controller] if controller is not None else []) + [
+        s for s in systems.values() if id(s) not in inner]
+    fragments = {id(s): s.GetGraphvizFragment(max_depth=1 if s is controller else 0)
+                 for s in drawn}
     lines = ["digraph controller {", "rankdir=LR", "labelloc=t",
              f'label=<<B>the controller\'s stages</B> (of diagram {root.get_name()})>']
     for fragment in fragments.values():
         lines.extend(fragment.fragments)
-    outside: dict[str, str] = {}
+    outside: dict[int, str] = {}
 
-    def box(kind: str, system: System) -> str:
-        key = f"{kind}:{system.get_name()}"
-        if key not in outside:
-            outside[key] = f"x{len(outside)}"
-            lines.append(f'{outside[key]} [shape=box, style=rounded, color=grey, '
+    def box(system: System) -> str:
+        if id(system) not in outside:
+            outside[id(system)] = f"x{len(outside)}"
+            lines.append(f'{outside[id(system)]} [shape=box, style=rounded, color=grey, '
                          f'fontcolor=grey40, label="{system.get_name()}"];')
-        return outside[key]
+        return outside[id(system)]
 
-    for (sink, i), (source, j) in root.connection_map().items():
-        into, out_of = fragments.get(id(sink)), fragments.get(id(source))
-        if into is None and out_of is None:
+    def sources(system: System, j: int) -> list[tuple[System, int]]:
+        # An output of a Diagram not drawn: the subsystem's port it exports.
+        if id(system) not in fragments and isinstance(system, Diagram):
+            sub, k = system.get_output_port_locator(OutputPortIndex(j))
+            return sources(sub, int(k))
+        return [(system, j)]
+
+    def sinks(system: System, i: int) -> list[tuple[System, int]]:
+        if id(system) not in fragments and isinstance(system, Diagram):
+            return [found for sub, k in system.GetInputPortLocators(InputPortIndex(i))
+                    for found in sinks(sub, int(k))]
+        return [(system, i)]
+
+    wired = set()
+    for _, diagram in [("", root), *walk(root)]:
+        if not isinstance(diagram, Diagram) or id(diagram) in inner or id(diagram) in fragments:
             continue
-        head = f"{into.input_ports[int(i)]}:w" if into else box("to", sink)
-        tail = f"{out_of.output_ports[int(j)]}:e" if out_of else box("from", source)
-        lines.append(f"{tail} -> {head};")
+        for (sink, i), (source, j) in diagram.connection_map().items():
+            for out_of, jj in sources(source, int(j)):
+                for into, ii in sinks(sink, int(i)):
+                    to, fro = fragments.get(id(into)), fragments.get(id(out_of))
+                    if to is None and fro is None:
+                        continue
+                    head = f"{to.input_ports[ii]}:w" if to else box(into)
+                    tail = f"{fro.output_ports[jj]}:e" if fro else box(out_of)
+                    if (tail, head) not in wired:
+                        wired.add((tail, head))
+                        lines.append(f"{tail} -> {head};")
     lines.append("}")
     return "\n".join(lines)
 
@@ -205,11 +239,7 @@ class Inspector:
     def attach(self, root: Diagram) -> None:
         """Draws the controller of ``root`` and chooses the systems to read."""
         controller, systems = inspected_systems(root)
-        if controller is not None:
-            source = controller.GetGraphvizString(max_depth=1)
-        else:
-            source = stages_graphviz(root, systems)
-        svg = render_svg(source)
+        svg = render_svg(stages_graphviz(root, controller, systems))
         nodes = {node_id(s): path for path, s in systems.items()} if svg else {}
         listing = [{"path": path,
                     "inputs": [s.get_input_port(i).get_name()

@@ -22,11 +22,9 @@ from pydrake.systems.primitives import ConstantVectorSource, Gain
 
 import hyon.inspector as inspector_module
 from hyon.assembly import make_assembly
-from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems
+from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems, walk
 from hyon.live import LiveOptions, viewer_for
 from hyon.live_session import RESET_BUTTON, RESET_KEY
-from hyon.monitor import Measurements
-from hyon.report import fall_time
 from hyon.run import run
 from tests.browser import KEY_CODES, Page, chromium_or_skip
 from tests.conftest import SCENARIOS, scenario
@@ -89,6 +87,16 @@ def shown(page: Page) -> dict:
             "rows": rows}
 
 
+def stage_paths(station) -> dict[str, str]:
+    """Each stage's path in the diagram tree (as the page names it), by name."""
+    return {path.rsplit("/", 1)[-1]: path for path in inspected_systems(station.diagram)[1]}
+
+
+def system_names(diagram) -> set[str]:
+    """The names of every system in the diagram tree."""
+    return {name.rsplit("/", 1)[-1] for name, _ in walk(diagram)}
+
+
 def port_values(system, root) -> dict:
     context = system.GetMyContextFromRoot(root)
     values = {}
@@ -112,13 +120,14 @@ def assert_shows(page_rows: dict, expected: dict) -> None:
 def test_inspector_page_shows_the_chosen_stage_s_ports_as_they_change():
     viewer, station, simulator = start("{duration: 1.0}")
     root = simulator.get_context()
+    paths = stage_paths(station)
     with Page(chromium_or_skip(), size=(1280, 800)) as page:
         page.open_document(viewer.inspector.url, "#diagram svg g.node.stage")
         stages = page.eval("[...document.querySelectorAll('#diagram g.node.stage')].map("
                            "g => NODES[g.querySelector('title').textContent])")
-        assert sorted(stages) == sorted(STAGE_NAMES)
-        page.click_element(_NODE_JS % "balancer")  # a click on its box in the SVG
-        _wait(lambda: shown(page)["chosen"] == "balancer", "the balancer chosen")
+        assert sorted(stages) == sorted(paths[name] for name in STAGE_NAMES)
+        page.click_element(_NODE_JS % paths["balancer"])  # a click on its box in the SVG
+        _wait(lambda: shown(page)["chosen"] == paths["balancer"], "the balancer chosen")
         push = next(name for name in viewer.meshcat.GetButtonNames() if "left" in name)
         seen = []
         t = 0.0
@@ -145,8 +154,8 @@ def test_inspector_page_shows_the_chosen_stage_s_ports_as_they_change():
         _wait(lambda: shown(page)["message"].startswith("run over at 1.00 s"), "run over")
         assert_shows(shown(page)["rows"], port_values(station.stage("balancer"), root))
         # The stage list chooses too (it is the page where Graphviz is missing).
-        page.eval("document.querySelector('#stages button[data-system=torque_servo]')"
-                  ".click()")
+        servo_button = f"#stages button[data-system=\"{paths['torque_servo']}\"]"
+        page.eval(f"document.querySelector('{servo_button}').click()")
         servo = port_values(station.stage("torque_servo"), root)
         # Stopped, the serving loop publishes what the page asks for.
         _wait(lambda: not viewer.session.serve_step() and shown(page)["rows"].keys()
@@ -168,17 +177,18 @@ def test_snapshot_is_read_on_the_simulation_thread_at_most_every_period():
                                     timeout=10) as reply:
             return reply.read()
 
+    allocator = stage_paths(station)["allocator"]
     first = fetch()
     assert json.loads(first)["systems"] == {}  # no stage asked for: none read
     time.sleep(3 * inspector.period)
-    assert fetch("?system=allocator") == first  # served as published: no port read
+    assert fetch(f"?system={allocator}") == first  # served as published: no port read
     inspector.publish(simulator.get_context(), "running", "running", force=True)
     snapshot = json.loads(fetch())
-    assert list(snapshot["systems"]) == ["allocator"]  # what the page asked for
+    assert list(snapshot["systems"]) == [allocator]  # what the page asked for
     assert snapshot["time"] == simulator.get_context().get_time()
     expected = port_values(station.stage("allocator"), simulator.get_context())
     got = {f"{kind}/{p['name']}": p for kind in ("inputs", "outputs")
-           for p in snapshot["systems"]["allocator"][kind]}
+           for p in snapshot["systems"][allocator][kind]}
     for port, (size, value) in expected.items():
         assert got[port]["size"] == size
         np.testing.assert_array_equal(got[port]["value"], value)
@@ -194,8 +204,8 @@ def test_nothing_is_added_when_not_live(tmp_path):
     replay.prepare(simulator, station)
     assert simulator.get_monitor() is None and replay.session is None
     live, live_station, _ = start()
-    names = {s.get_name() for s in station.diagram.GetSystems()}
-    live_names = {s.get_name() for s in live_station.diagram.GetSystems()}
+    names = system_names(station.diagram)
+    live_names = system_names(live_station.diagram)
     # Live adds the buttons' pushes, and the inspector no system.
     assert live_names - names == {"live_pushes", "applied_forces"}
     live.inspector.close()
@@ -270,10 +280,9 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
     context = session.simulator.get_context()
     assert session.stopped == "fell" and report["fell"]
     # Stopped within one poll (10 ms) of the report's fall time, long before the end.
-    measurements = Measurements(result.station)
-    measurements.update(context)
-    fell_at, why = fall_time(measurements.t, measurements.monitor, measurements.layout,
-                             sc.report.fall_height_fraction, sc.report.fall_tilt)
+    # The fall as the run's logs show it (hyon.report.fall_time on every sample).
+    fell_at, why = report["fall_time_s"], report["fall_reason"]
+    assert fell_at is not None and why in ("CoM height", "base tilt")
     assert report["sim_time_s"] == pytest.approx(fell_at, abs=0.012)
     assert report["sim_time_s"] < 2.0
     # Nothing has gone through the floor: every body's origin is above it.
@@ -329,7 +338,7 @@ def write_inspector_screenshot(png) -> None:
     viewer, station, simulator = start("{duration: 1.0}")
     with Page(chromium_or_skip(), size=(1280, 900)) as page:
         page.open_document(viewer.inspector.url, "#diagram svg g.node.stage")
-        page.click_element(_NODE_JS % "balancer")
+        page.click_element(_NODE_JS % stage_paths(station)["balancer"])
         simulator.AdvanceTo(0.5)
         viewer.inspector.publish(simulator.get_context(), "running", "running", force=True)
         _wait(lambda: shown(page)["time"] == 0.5, "the values at 0.5 s")
