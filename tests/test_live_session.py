@@ -305,8 +305,9 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
 
 
 def test_a_reset_during_the_first_run_ends_it_there_and_runs_again():
-    sc = scenario("stand.yaml", "{duration: 3}")
-    viewer = viewer_for(live_args(), sc)
+    # at real time, so the run cannot end before the click however busy the machine
+    sc = scenario("stand.yaml", "{duration: 6}")
+    viewer = viewer_for(live_args(realtime_rate=1.0), sc)
     with Page(chromium_or_skip()) as page:
         page.open(viewer.url, [])
 
@@ -326,9 +327,9 @@ def test_a_reset_during_the_first_run_ends_it_there_and_runs_again():
     stopped_at = result.report["sim_time_s"]
     print(f"reset during the first run: stopped at {stopped_at:.3f} s")
     assert viewer.stopped and viewer.session.stopped == "reset"
-    assert 0.0 < stopped_at < 3.0 and not result.report["fell"]
+    assert 0.0 < stopped_at < 6.0 and not result.report["fell"]
     assert viewer.session.serve_step()  # runs again, now to the end
-    assert viewer.session.simulator.get_context().get_time() == pytest.approx(3.0)
+    assert viewer.session.simulator.get_context().get_time() == pytest.approx(6.0)
     assert viewer.session.status == "over"
     viewer.inspector.close()
 
