@@ -6,8 +6,9 @@
 Prints, from one run on this machine, wall seconds per simulated second of
 
 - the floor: the scenario's plant, contacts and time step, held standing by a
-  C++ joint PD (an ``AffineSystem`` from the robot state straight to the
-  actuation), no logs; the run fails unless the robot stood throughout;
+  C++ joint PD (an ``AffineSystem`` from the robot state to the actuation,
+  clamped at the stall torques by a ``Saturation``), no logs; the run fails
+  unless the robot stood throughout;
 - the full diagram exactly as ``hyon run --report`` builds and runs it
   (``hyon.run.run``; its report's ``wall_time_s``), with the controller at
   1 ms and at 2 ms (the plant stays at the scenario's step);
@@ -36,7 +37,7 @@ import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import AffineSystem
+from pydrake.systems.primitives import AffineSystem, Saturation
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -89,8 +90,12 @@ def floor_seconds(path: Path, duration: float) -> tuple[float, float]:
     pd = builder.AddNamedSystem("joint_pd", AffineSystem(
         np.zeros((0, 0)), np.zeros((0, nx)), np.zeros(0), np.zeros((n, 0)), D,
         FLOOR_KP * robot.q0))
+    # Clamped at the actuators' stall torques, as the torque servo clamps: the
+    # model's actuators have no effort limit of their own.
+    clamp = builder.AddNamedSystem("stall_torque", Saturation(-robot.tau_max, robot.tau_max))
     builder.Connect(plant.get_state_output_port(instance), pd.get_input_port())
-    builder.Connect(pd.get_output_port(), plant.get_actuation_input_port(instance))
+    builder.Connect(pd.get_output_port(), clamp.get_input_port())
+    builder.Connect(clamp.get_output_port(), plant.get_actuation_input_port(instance))
     diagram = builder.Build()
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
