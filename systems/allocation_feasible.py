@@ -34,7 +34,12 @@ from systems.allocation_closed_form import (
 )
 from systems.allocation_vertical import FORCE_TOL, project_cop_onto_hull, solve_vertical
 from systems.allocation_yaw import add_yaw_row, horizontal_with_yaw
-from systems.box_qp import ACTIVE_SET_SWEEPS, InfeasibleError, solve_box_qp
+from systems.box_qp import (
+    ACTIVE_SET_SWEEPS,
+    InfeasibleError,
+    solve_box_qp,
+    update_bound_states,
+)
 
 # A point carrying less than _LOADED_TOL * N of the vertical load carries no
 # horizontal force.
@@ -130,21 +135,7 @@ def _horizontal_active_set(rel: list[float] | None, inv_weights: list[float] | N
             x = [m0 + m1 * dj for dj in rel]
         else:
             x = [vj * (m0 + m1 * dj) for vj, dj in zip(v, rel, strict=False)]
-        changed = False
-        for j in range(k):
-            xj = x[j]
-            h = limits[j]
-            if xj > h + tol:
-                new = 1
-            elif xj < -h - tol:
-                new = -1
-            elif -h + tol < xj < h - tol:
-                new = 0
-            else:
-                continue  # within tolerance of a bound: keep the current state
-            if new != state[j]:
-                state[j] = new
-                changed = True
+        changed = update_bound_states(x, limits, state, tol)
         if not changed:
             out = [sj * h if sj else (h if xj > h else -h if xj < -h else xj)
                    for sj, h, xj in zip(state, limits, x, strict=False)]

@@ -22,7 +22,12 @@ from operator import mul
 import numpy as np
 
 from systems.allocation_vertical import FORCE_TOL
-from systems.box_qp import ACTIVE_SET_SWEEPS, InfeasibleError, solve_box_qp_rows
+from systems.box_qp import (
+    ACTIVE_SET_SWEEPS,
+    InfeasibleError,
+    solve_box_qp_rows,
+    update_bound_states,
+)
 
 # The yaw row counts as dependent on the force and centre rows (collinear
 # points, one location) when its gain is below this fraction of the
@@ -195,7 +200,6 @@ def _active_set_with_yaw(ex: list[float], ey: list[float], vs: list[float],
     yaw row. ``start``: the unconstrained minimum (a saturated axis: its
     fixed forces). Returns None when the steps do not settle or the reduced
     system is singular; the caller then uses the general box QP."""
-    k = len(ex)
     axes = [a for a in (0, 1) if free[a]]
     coords = (ex, ey)
     yaw_coefficients = ([-e for e in ey], ex)
@@ -263,21 +267,7 @@ def _active_set_with_yaw(ex: list[float], ey: list[float], vs: list[float],
             x = [vj * (alpha + beta * ej + t * cj)
                  for vj, ej, cj in zip(vs, coords[a], yaw_coefficients[a], strict=False)]
             values[a] = x
-            st = state[a]
-            for j in range(k):
-                xj = x[j]
-                h = limits[j]
-                if xj > h + tol:
-                    new = 1
-                elif xj < -h - tol:
-                    new = -1
-                elif -h + tol < xj < h - tol:
-                    new = 0
-                else:
-                    continue  # within tolerance of a bound: keep the current state
-                if new != st[j]:
-                    st[j] = new
-                    changed = True
+            changed = update_bound_states(x, limits, state[a], tol) or changed
         if changed:
             continue
         out = [start[0], start[1]]

@@ -31,6 +31,29 @@ Symmetric3 = tuple[float, float, float, float, float, float]
 Vector3 = tuple[float, float, float]
 
 
+def update_bound_states(x: list[float], limits: list[float], state: list[int],
+                        tol: float) -> bool:
+    """One active-set pass over box bounds |x_j| <= limits_j: each ``state[j]``
+    becomes +1 / -1 where x_j is beyond its upper / lower bound, 0 where it is
+    clearly inside, and stays as it is within ``tol`` of a bound. Whether any
+    state changed."""
+    changed = False
+    for j, xj in enumerate(x):
+        h = limits[j]
+        if xj > h + tol:
+            new = 1
+        elif xj < -h - tol:
+            new = -1
+        elif -h + tol < xj < h - tol:
+            new = 0
+        else:
+            continue  # within tolerance of a bound: keep the current state
+        if new != state[j]:
+            state[j] = new
+            changed = True
+    return changed
+
+
 class InfeasibleError(Exception):
     """The rows and bounds are inconsistent, or a reduced system is singular."""
 
