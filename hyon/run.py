@@ -39,15 +39,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     receive every logged signal as the run goes. The measurements are
     reduced chunk by chunk and dropped (hyon.recorder), unless ``drop_chunks``
     is False: then the logs hold the whole run until its end."""
-    station = make_assembly(scenario, base_dir, where, viewer=viewer)
-    simulator = Simulator(station.diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    station.diagram.SetRandomContext(simulator.get_mutable_context(),
-                                     RandomGenerator(scenario.random_seed))
-    station.latch_holds(simulator.get_mutable_context())
-    if viewer is not None:
-        viewer.prepare(simulator, station)
-    simulator.Initialize()
+    station, simulator = make_simulation(scenario, base_dir, where, viewer)
     recorder = RunRecorder(station, scenario, log_paths, drop_chunks)
     try:
         report = _simulate(simulator, scenario, recorder, progress, stop_on_fall,
@@ -57,6 +49,26 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         raise
     return RunResult(station, {**report, **recorder.report()}, recorder.log(),
                      recorder.failed_outputs)
+
+
+def make_simulation(scenario: Scenario, base_dir: Path, where: str,
+                    viewer: Viewer | None = None, initialize: bool = True
+                    ) -> tuple[Assembly, Simulator]:
+    """The run's diagram and its simulator, always built in the same order:
+    the assembly, the scenario's simulator settings, the random seed, the
+    holds latched to the first tick, the viewer, then (``initialize``)
+    Initialize."""
+    station = make_assembly(scenario, base_dir, where, viewer=viewer)
+    simulator = Simulator(station.diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    station.diagram.SetRandomContext(simulator.get_mutable_context(),
+                                     RandomGenerator(scenario.random_seed))
+    station.latch_holds(simulator.get_mutable_context())
+    if viewer is not None:
+        viewer.prepare(simulator, station)
+    if initialize:
+        simulator.Initialize()
+    return station, simulator
 
 
 def _simulate(simulator: Simulator, scenario: Scenario, recorder: RunRecorder,

@@ -15,8 +15,7 @@ import urllib.request
 import msgpack
 import numpy as np
 import pytest
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Gain
 
@@ -25,7 +24,7 @@ from hyon.assembly import make_assembly
 from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems, walk
 from hyon.live import LiveOptions, viewer_for
 from hyon.live_session import RESET_BUTTON, RESET_KEY
-from hyon.run import run
+from hyon.run import make_simulation, run
 from tests.browser import KEY_CODES, Page, chromium_or_skip
 from tests.conftest import SCENARIOS, scenario
 
@@ -48,16 +47,7 @@ def start(text: str = "{}", **changes):
 
 def initialized(sc, viewer=None):
     """The station and its simulator, initialized as hyon.run.run does."""
-    station = make_assembly(sc, SCENARIOS, "stand.yaml", viewer=viewer)
-    simulator = Simulator(station.diagram)
-    ApplySimulatorConfig(sc.simulator_config, simulator)
-    station.diagram.SetRandomContext(simulator.get_mutable_context(),
-                                     RandomGenerator(sc.random_seed))
-    station.latch_holds(simulator.get_mutable_context())
-    if viewer is not None:
-        viewer.prepare(simulator, station)
-    simulator.Initialize()
-    return station, simulator
+    return make_simulation(sc, SCENARIOS, "stand.yaml", viewer)
 
 
 def _wait(condition, what: str, timeout_s: float = 60.0) -> None:

@@ -5,14 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from hyon.assembly import make_assembly
 from hyon.logs import DecimatedLog, LogWriter, RunLog, collect_log, read_log, write_log
 from hyon.monitor import MeasuredChunk, Measurements, MonitorLayout
 from hyon.recorder import RunRecorder
 from hyon.report import FallWatch, fall_time
-from hyon.run import run
+from hyon.run import make_simulation, run
 from tests.conftest import SCENARIOS, scenario
 
 PUSHED = ("{duration: 0.2, pushes: [{body: pelvis, p_BQ: [0.05, 0.02, 0.1], "
@@ -21,10 +19,7 @@ PUSHED = ("{duration: 0.2, pushes: [{body: pelvis, p_BQ: [0.05, 0.02, 0.1], "
 
 def test_rebuilt_measurements_equal_the_plant_at_the_last_sample():
     sc = scenario("hip_push.yaml", PUSHED)
-    station = make_assembly(sc, SCENARIOS, "hip_push.yaml")
-    simulator = Simulator(station.diagram)
-    ApplySimulatorConfig(sc.simulator_config, simulator)
-    station.latch_holds(simulator.get_mutable_context())
+    station, simulator = make_simulation(sc, SCENARIOS, "hip_push.yaml", initialize=False)
     simulator.AdvanceTo(0.1)
     measurements = Measurements(station)
     first = measurements.update(simulator.get_context())
@@ -120,10 +115,7 @@ PUSHED_SHORT = ("{duration: 1.2, pushes: [{body: pelvis, p_BQ: [0.0, 0.0, 0.1], 
 
 def test_recorder_clears_the_logs_after_each_chunk_and_keeps_every_sample():
     sc = scenario("hip_push.yaml", PUSHED_SHORT)
-    station = make_assembly(sc, SCENARIOS, "hip_push.yaml")
-    simulator = Simulator(station.diagram)
-    ApplySimulatorConfig(sc.simulator_config, simulator)
-    station.latch_holds(simulator.get_mutable_context())
+    station, simulator = make_simulation(sc, SCENARIOS, "hip_push.yaml", initialize=False)
     recorder = RunRecorder(station, sc)
     root = simulator.get_mutable_context()
     sinks = [*station.measurement_logs.sinks(), station.allocation_log, station.fault_log]
