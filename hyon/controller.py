@@ -15,16 +15,18 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
-from pydrake.systems.primitives import Multiplexer
+from pydrake.systems.primitives import Adder, Multiplexer
 
+from hyon.names import unknown_name
 from hyon.robot import RobotInfo, add_robot, finalize_robot
-from hyon.scenario import Scenario
+from hyon.scenario import Scenario, TrunkConfig
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
 from systems.kinematics import ContactKinematics
 from systems.torque_mapping import TorqueMapping
+from systems.trunk_orientation import TrunkOrientation
 
 STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
 FAULT_STAGES = STAGE_NAMES
@@ -54,10 +56,11 @@ class Controller(Diagram):
         mass = kinematics.total_mass
         alpha = kinematics.num_contacts
         balancer = add("balancer", Balancer(mass, alpha, c.balancer.kp, c.balancer.kd))
-        cop_clamp = add("cop_clamp", CopClamp(mass, gravity, alpha, c.cop_margin))
+        cop_clamp = add("cop_clamp", CopClamp(mass, gravity, alpha, c.cop_margin,
+                                              with_moment=c.trunk.enabled))
         weights, fixed = point_allocation_settings(scenario.robot, where)
         allocator = add("allocator", Allocator(alpha, c.allocation, c.friction_coefficient,
-                                               weights, fixed))
+                                               weights, fixed, with_moment=c.trunk.enabled))
         torque_mapping = add("torque_mapping", TorqueMapping(
             robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
             robot.hold_damping, c.null_space_damping))
@@ -90,7 +93,9 @@ class Controller(Diagram):
             connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
 
         builder.ExportInput(kinematics.get_state_input_port(), "state")
-        builder.ExportOutput(torque_mapping.get_desired_torque_output_port(), "desired_torque")
+        torque = _add_trunk_orientation(builder, c.trunk, plant, instance, where,
+                                        torque_mapping.get_desired_torque_output_port())
+        builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
         builder.ExportOutput(cop_clamp.get_desired_cop_output_port(), "desired_cop")
         builder.ExportOutput(faults.get_output_port(), "faults")
@@ -126,6 +131,29 @@ class Controller(Diagram):
 
     def get_com_target_weights_output_port(self) -> OutputPort:
         return self.GetOutputPort("com_target_weights")
+
+
+def _add_trunk_orientation(builder: DiagramBuilder, trunk: TrunkConfig,
+                           plant: MultibodyPlant, instance, where: str,
+                           torque: OutputPort) -> OutputPort:
+    """With ``trunk.enabled``: the trunk-orientation stage, its moment into
+    the CoP clamp and the allocator, its joint torques added to ``torque``.
+    Returns the desired torque's port (``torque`` itself when off)."""
+    if not trunk.enabled:
+        return torque
+    names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
+    if trunk.body not in names:
+        raise unknown_name(where, "controller.trunk.body", "body", trunk.body, names)
+    stage = builder.AddNamedSystem("trunk_orientation", TrunkOrientation(
+        plant, instance, trunk.body, trunk.kp, trunk.kd))
+    builder.ConnectInput("state", stage.get_state_input_port())
+    for name in ("cop_clamp", "allocator"):
+        builder.Connect(stage.get_desired_moment_output_port(),
+                        builder.GetSubsystemByName(name).GetInputPort("desired_moment"))
+    total = builder.AddNamedSystem("trunk_torque_sum", Adder(2, torque.size()))
+    builder.Connect(torque, total.get_input_port(0))
+    builder.Connect(stage.get_trunk_torque_output_port(), total.get_input_port(1))
+    return total.get_output_port()
 
 
 def make_controller(scenario: Scenario, robot: RobotInfo, base_dir: Path,

@@ -197,6 +197,19 @@ class SupportPhaseConfig:
 
 
 @dc.dataclass
+class TrunkConfig:
+    """The trunk-orientation term (systems/trunk_orientation.py): a rotational
+    spring-damper on ``body``, gains per unit of that body's composite
+    rotational inertia in the initial posture. Off: no system is added."""
+
+    enabled: bool = False
+    # The body whose orientation is held (e.g. the torso, or the base).
+    body: str = ""
+    kp: float = nonnegative(100.0, 1.0e4, "1/s^2")
+    kd: float = nonnegative(20.0, 1.0e3, "1/s")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -213,6 +226,7 @@ class ControllerConfig:
     # Active contacts and joints over time; empty: everything active throughout.
     support_schedule: list[SupportPhaseConfig] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)
+    trunk: TrunkConfig = dc.field(default_factory=TrunkConfig)
 
 
 @dc.dataclass

@@ -33,15 +33,18 @@ def allocate(
     mu: float,
     weights: np.ndarray | None = None,
     fixed: dict[int, np.ndarray] | None = None,
+    moment: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int, float]:
     """Returns (f_S (alpha x 3), AllocationKind, the closed form's largest
     vertical GAF, positive meaning a point would have to pull). ``fixed``
-    points get the given forces; the rest share what remains."""
+    points get the given forces; the rest share what remains. ``moment``: the
+    desired ground-applied moment, whose yaw ``feasible`` carries (its roll
+    and pitch are in r_P); ``pseudo_inverse`` keeps the paper's rule."""
     p_xy = p_WS[:, :2]
     if method == "pseudo_inverse":
         f_S = pseudo_inverse_allocation(p_xy, f_P, r_P[:2], weights, fixed=fixed)
         return f_S, int(AllocationKind.CLOSED_FORM), float(f_S[:, 2].max())
-    result = feasible_allocation(p_xy, f_P, r_P[:2], mu, weights, fixed=fixed)
+    result = feasible_allocation(p_xy, f_P, r_P[:2], mu, weights, fixed=fixed, moment=moment)
     return result.f_S, int(result.kind), float(result.min_closed_form_fz)
 
 
@@ -56,11 +59,12 @@ class ActiveSettings(NamedTuple):
 
 class AllocatorLaw(LeafSystem):
     """The allocator's law: inputs as ``Allocator``'s; output ``signals`` =
-    [f_S (3 alpha); allocation_status (3); fault (1)]."""
+    [f_S (3 alpha); allocation_status (3); fault (1)]. ``with_moment`` adds
+    the input ``desired_moment``."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
-                 fixed: dict[int, np.ndarray] | None = None):
+                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
@@ -74,6 +78,8 @@ class AllocatorLaw(LeafSystem):
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._contact_positions = self.DeclareVectorInputPort("contact_positions", 3 * alpha)
         self._active = self.DeclareVectorInputPort("active_contacts", alpha)
+        self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
+            else None
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
@@ -106,8 +112,11 @@ class AllocatorLaw(LeafSystem):
             return self._signals(none, 0, 0.0, not finite)  # safe: no contact force
         if active.index is not None:  # distribute over the active points only
             p_WS = p_WS[active.index]
+        moment = None if self._moment is None else self._moment.Eval(context)
+        if moment is not None and not all_finite(moment):
+            return self._signals(none, 0, 0.0, True)
         f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, settings.weights,
-                                    settings.fixed)
+                                    settings.fixed, moment)
         if not all_finite(f_S):
             return self._signals(none, kind, worst, True)
         if active.index is not None:
@@ -124,13 +133,14 @@ class Allocator(SplitStage):
     pulls) and ``fault``.
 
     ``weights`` (alpha) give the weighted pseudo-inverse W; ``fixed`` maps
-    point indices to explicitly given forces."""
+    point indices to explicitly given forces; ``with_moment`` adds the input
+    ``desired_moment``."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
-                 fixed: dict[int, np.ndarray] | None = None):
+                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False):
         super().__init__("allocator_law", AllocatorLaw(
-            num_contacts, method, friction_coefficient, weights, fixed),
+            num_contacts, method, friction_coefficient, weights, fixed, with_moment),
             {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
     def get_desired_gaf_input_port(self) -> InputPort:

@@ -64,12 +64,30 @@ def desired_gaf_and_cop(
             s)
 
 
+def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.ndarray,
+                   margin: float) -> np.ndarray:
+    """The desired CoP moved so that f_P there also gives the ground-applied
+    moment N's roll and pitch about the CoM: (r - r_P) x f_P = N in its x
+    and y rows, r - r_P = (-N_y, N_x) / f_Pz (GAF sign). Force first: the
+    shift is cut where it would leave the support polygon (shrunk by the
+    margin), and dropped when f_P has no vertical push."""
+    fz = float(f_P[2])
+    hull = sp.convex_hull(p_WS.tolist())
+    if fz >= 0.0 or len(hull) < 3:
+        return r_P
+    planes = [(ax, ay, b - margin) for ax, ay, b in sp.half_planes(hull)]
+    dx, dy = -float(N[1]) / fz, float(N[0]) / fz
+    t = sp.ray_exit_fraction_planes(planes, (float(r_P[0]), float(r_P[1])), (dx, dy))
+    return np.array([r_P[0] + t * dx, r_P[1] + t * dy, r_P[2]])
+
+
 class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
-    [f_P (3); r_P (3); fault (1)]."""
+    [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input
+    ``desired_moment`` N (see ``cop_for_moment``)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float):
+                 margin: float, with_moment: bool = False):
         super().__init__()
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
@@ -79,6 +97,8 @@ class CopClampLaw(LeafSystem):
         self._contact_positions = self.DeclareVectorInputPort(
             "contact_positions", 3 * num_contacts)
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
+        self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
+            else None
         # The active set changes with the support phase only, not every tick.
         self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
                                           lambda c: ActiveSet.of(self._active.Eval(c)),
@@ -99,6 +119,11 @@ class CopClampLaw(LeafSystem):
             return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
         f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, self._mass, self._gravity,
                                           self._margin)
+        if self._moment is not None:
+            N = self._moment.Eval(context)
+            if not all_finite(N):
+                return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
+            r_P = cop_for_moment(f_P, r_P, N, p_WS, self._margin)
         return np.concatenate([f_P, r_P, [0.0]])
 
 
@@ -106,11 +131,13 @@ class CopClamp(SplitStage):
     """Inputs ``user_force``, ``com_position``, ``contact_positions``,
     ``active_contacts`` (P4: the support polygon is that of the active points);
     outputs ``desired_gaf`` f_P (3), ``desired_cop`` r_P (3, on the mean
-    contact height) and ``fault``."""
+    contact height) and ``fault``; ``with_moment``: also the input
+    ``desired_moment`` N, carried by moving the CoP."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float):
-        super().__init__("cop_clamp_law", CopClampLaw(mass, gravity, num_contacts, margin),
+                 margin: float, with_moment: bool = False):
+        super().__init__("cop_clamp_law", CopClampLaw(mass, gravity, num_contacts, margin,
+                                                      with_moment),
                          {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
 
     def get_user_force_input_port(self) -> InputPort:
