@@ -17,9 +17,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Adder, Multiplexer
 
+from hyon.errors import ScenarioError
 from hyon.names import unknown_name
 from hyon.robot import RobotInfo, add_robot, finalize_robot
-from hyon.scenario import Scenario, TrunkConfig
+from hyon.scenario import ControllerConfig, Scenario
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
@@ -27,6 +28,7 @@ from systems.cop_clamp import CopClamp
 from systems.kinematics import ContactKinematics
 from systems.torque_mapping import TorqueMapping
 from systems.trunk_orientation import TrunkOrientation
+from systems.upper_body import UpperBodyTorque
 
 STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
 FAULT_STAGES = STAGE_NAMES
@@ -57,7 +59,8 @@ class Controller(Diagram):
         alpha = kinematics.num_contacts
         balancer = add("balancer", Balancer(mass, alpha, c.balancer.kp, c.balancer.kd))
         cop_clamp = add("cop_clamp", CopClamp(mass, gravity, alpha, c.cop_margin,
-                                              with_moment=c.trunk.enabled))
+                                              with_moment=c.trunk.enabled,
+                                              lean_budget=_lean_budget(c, where)))
         weights, fixed = point_allocation_settings(scenario.robot, where)
         allocator = add("allocator", Allocator(alpha, c.allocation, c.friction_coefficient,
                                                weights, fixed, with_moment=c.trunk.enabled))
@@ -93,7 +96,7 @@ class Controller(Diagram):
             connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
 
         builder.ExportInput(kinematics.get_state_input_port(), "state")
-        torque = _add_trunk_orientation(builder, c.trunk, plant, instance, where,
+        torque = _add_trunk_orientation(builder, c, plant, instance, where,
                                         torque_mapping.get_desired_torque_output_port())
         builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
@@ -133,12 +136,25 @@ class Controller(Diagram):
         return self.GetOutputPort("com_target_weights")
 
 
-def _add_trunk_orientation(builder: DiagramBuilder, trunk: TrunkConfig,
+def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
+    """The upper-body strategy's (max lean, max rate), None when off."""
+    if not c.upper_body.enabled:
+        return None
+    if not c.trunk.enabled:
+        raise ScenarioError(f"{where}: key 'controller.upper_body.enabled': the upper-body "
+                            "strategy turns the trunk term's body; set controller.trunk "
+                            "(enabled: true, body: ...)")
+    return c.upper_body.max_lean, c.upper_body.max_rate
+
+
+def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,
                            plant: MultibodyPlant, instance, where: str,
                            torque: OutputPort) -> OutputPort:
-    """With ``trunk.enabled``: the trunk-orientation stage, its moment into
-    the CoP clamp and the allocator, its joint torques added to ``torque``.
-    Returns the desired torque's port (``torque`` itself when off)."""
+    """With ``c.trunk.enabled``: the trunk-orientation stage, its moment into
+    the CoP clamp and the allocator, its joint torques added to ``torque``
+    (and, with the upper-body strategy, the strategy's). Returns the desired
+    torque's port (``torque`` itself when off)."""
+    trunk = c.trunk
     if not trunk.enabled:
         return torque
     names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
@@ -150,9 +166,19 @@ def _add_trunk_orientation(builder: DiagramBuilder, trunk: TrunkConfig,
     for name in ("cop_clamp", "allocator"):
         builder.Connect(stage.get_desired_moment_output_port(),
                         builder.GetSubsystemByName(name).GetInputPort("desired_moment"))
-    total = builder.AddNamedSystem("trunk_torque_sum", Adder(2, torque.size()))
-    builder.Connect(torque, total.get_input_port(0))
-    builder.Connect(stage.get_trunk_torque_output_port(), total.get_input_port(1))
+    torques = [torque, stage.get_trunk_torque_output_port()]
+    if c.upper_body.enabled:
+        cop_clamp = builder.GetSubsystemByName("cop_clamp")
+        builder.Connect(stage.get_trunk_lean_output_port(), cop_clamp.GetInputPort("trunk_lean"))
+        upper = builder.AddNamedSystem("upper_body_torque", UpperBodyTorque(torque.size()))
+        builder.Connect(stage.get_trunk_jacobian_output_port(),
+                        upper.get_trunk_jacobian_input_port())
+        builder.Connect(cop_clamp.GetOutputPort("strategy_moment"),
+                        upper.get_strategy_moment_input_port())
+        torques.append(upper.get_upper_body_torque_output_port())
+    total = builder.AddNamedSystem("trunk_torque_sum", Adder(len(torques), torque.size()))
+    for i, port in enumerate(torques):
+        builder.Connect(port, total.get_input_port(i))
     return total.get_output_port()
 
 

@@ -210,6 +210,18 @@ class TrunkConfig:
 
 
 @dc.dataclass
+class UpperBodyConfig:
+    """The upper-body strategy (systems/upper_body.py): the horizontal force
+    D.9 would cut becomes a moment about the CoM, produced by turning the
+    trunk-orientation term's body within this lean budget. Needs the trunk
+    term on."""
+
+    enabled: bool = False
+    max_lean: float = positive(0.3, math.pi / 2, "rad")
+    max_rate: float = positive(2.0, 100.0, "rad/s")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -227,6 +239,7 @@ class ControllerConfig:
     support_schedule: list[SupportPhaseConfig] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)
     trunk: TrunkConfig = dc.field(default_factory=TrunkConfig)
+    upper_body: UpperBodyConfig = dc.field(default_factory=UpperBodyConfig)
 
 
 @dc.dataclass

@@ -32,6 +32,7 @@ from systems.leaf_utils import (
     declare_cached,
     declare_signals_output,
 )
+from systems.upper_body import upper_body_gaf
 
 
 def desired_gaf_and_cop(
@@ -84,10 +85,13 @@ def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.nda
 class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
     [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input
-    ``desired_moment`` N (see ``cop_for_moment``)."""
+    ``desired_moment`` N (see ``cop_for_moment``); ``lean_budget`` (max lean
+    [rad], max rate [rad/s]) the upper-body strategy (systems.upper_body):
+    the input ``trunk_lean`` and [N_u (3)] appended to ``signals``."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False):
+                 margin: float, with_moment: bool = False,
+                 lean_budget: tuple[float, float] | None = None):
         super().__init__()
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
@@ -99,13 +103,29 @@ class CopClampLaw(LeafSystem):
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
         self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
             else None
+        self._budget = lean_budget
+        self._lean = None if lean_budget is None else \
+            self.DeclareVectorInputPort("trunk_lean", 6)
         # The active set changes with the support phase only, not every tick.
         self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
                                           lambda c: ActiveSet.of(self._active.Eval(c)),
                                           {self._active.ticket()})
-        declare_signals_output(self, 7, self._calc)
+        declare_signals_output(self, 7 if lean_budget is None else 10, self._calc)
 
     def _calc(self, context) -> np.ndarray:
+        if self._lean is None:
+            return self._calc_clamp(context)
+        signals = self._calc_clamp(context)
+        lean = self._lean.Eval(context)
+        if signals[6] or not all_finite(lean):
+            return np.concatenate([signals, np.zeros(3)])
+        f_u = self._user_force.Eval(context)
+        f_full = f_u + self._mass * self._gravity  # P3, before D.9
+        f_P, N_u = upper_body_gaf(f_full, signals[:3], signals[3:6],
+                                  self._com_position.Eval(context), lean, *self._budget)
+        return np.concatenate([f_P, signals[3:7], N_u])
+
+    def _calc_clamp(self, context) -> np.ndarray:
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
@@ -132,13 +152,17 @@ class CopClamp(SplitStage):
     ``active_contacts`` (P4: the support polygon is that of the active points);
     outputs ``desired_gaf`` f_P (3), ``desired_cop`` r_P (3, on the mean
     contact height) and ``fault``; ``with_moment``: also the input
-    ``desired_moment`` N, carried by moving the CoP."""
+    ``desired_moment`` N, carried by moving the CoP; ``lean_budget``: the
+    upper-body strategy, input ``trunk_lean``, output ``strategy_moment``."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False):
+                 margin: float, with_moment: bool = False,
+                 lean_budget: tuple[float, float] | None = None):
+        outputs = {"desired_gaf": 3, "desired_cop": 3, "fault": 1}
+        if lean_budget is not None:
+            outputs["strategy_moment"] = 3
         super().__init__("cop_clamp_law", CopClampLaw(mass, gravity, num_contacts, margin,
-                                                      with_moment),
-                         {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
+                                                      with_moment, lean_budget), outputs)
 
     def get_user_force_input_port(self) -> InputPort:
         return self.GetInputPort("user_force")

@@ -80,8 +80,9 @@ def composite_inertia(plant: MultibodyPlant, context, body_name: str,
 
 class TrunkOrientationLaw(LeafSystem):
     """The law: input ``state`` [q; v] of the robot; output ``signals`` =
-    [N (3); tau_B (n); fault (1)]. Parameters: the gains [K_R (1/s^2),
-    K_W (1/s)]. The controller plant's Context lives in a cache entry."""
+    [N (3); tau_B (n); e_R (3); w_WB (3); J_wB (3 n, row-major); fault (1)].
+    Parameters: the gains [K_R (1/s^2), K_W (1/s)]. The controller plant's Context
+    lives in a cache entry."""
 
     def __init__(self, plant: MultibodyPlant, instance: ModelInstanceIndex, body_name: str,
                  kp: float, kd: float):
@@ -104,9 +105,10 @@ class TrunkOrientationLaw(LeafSystem):
             value_producer=ValueProducer(allocate=AbstractValue.Make(plant_context).Clone,
                                          calc=lambda context, value: None),
             prerequisites_of_calc={self.nothing_ticket()})
-        self._safe = np.zeros(3 + n + 1)
+        size = 3 + n + 6 + 3 * n + 1
+        self._safe = np.zeros(size)
         self._safe[-1] = 1.0  # no moment, no torque; fault
-        declare_signals_output(self, 3 + n + 1, self._calc)
+        declare_signals_output(self, size, self._calc)
 
     def _calc(self, context) -> np.ndarray:
         x = self._state.Eval(context)
@@ -120,13 +122,16 @@ class TrunkOrientationLaw(LeafSystem):
         J_wB = plant.CalcJacobianAngularVelocity(
             ctx, JacobianWrtVariable.kV, self._body.body_frame(), W, W)[:, self._v_index]
         kp, kd = context.get_numeric_parameter(self.gains_index).value()
-        N = trunk_moment(R_WB, self.R_WB0, w_WB, self.I_W, kp, kd)
-        return np.concatenate([N, trunk_joint_torques(J_wB, N), [0.0]])
+        e_R = rotation_error(R_WB, self.R_WB0)
+        N = self.I_W @ (kp * e_R + kd * w_WB)  # trunk_moment, e_R computed once
+        return np.concatenate([N, trunk_joint_torques(J_wB, N), e_R, w_WB, J_wB.reshape(-1),
+                               [0.0]])
 
 
 class TrunkOrientation(SplitStage):
     """Input ``state``; outputs ``desired_moment`` N (3, ground-applied, about
-    the CoM), ``trunk_torque`` tau_B (n, actuator order) and ``fault``. The
+    the CoM), ``trunk_torque`` tau_B (n, actuator order), ``trunk_lean``
+    [e_R; w_WB] (6), ``trunk_jacobian`` J_wB (3 x n row-major) and ``fault``. The
     gains are numeric parameters of the law's Context (``get_gains``,
     ``set_gains``); ``kp``, ``kd`` are in 1/s^2 and 1/s, scaled by the
     body's composite rotational inertia ``I_W``."""
@@ -134,8 +139,10 @@ class TrunkOrientation(SplitStage):
     def __init__(self, plant: MultibodyPlant, instance: ModelInstanceIndex, body_name: str,
                  kp: float, kd: float):
         law = TrunkOrientationLaw(plant, instance, body_name, kp, kd)
+        n = law.num_joints
         super().__init__("trunk_orientation_law", law,
-                         {"desired_moment": 3, "trunk_torque": law.num_joints, "fault": 1})
+                         {"desired_moment": 3, "trunk_torque": n, "trunk_lean": 6,
+                          "trunk_jacobian": 3 * n, "fault": 1})
         self.I_W = law.I_W
         self.R_WB0 = law.R_WB0
 
@@ -155,6 +162,12 @@ class TrunkOrientation(SplitStage):
 
     def get_trunk_torque_output_port(self) -> OutputPort:
         return self.GetOutputPort("trunk_torque")
+
+    def get_trunk_lean_output_port(self) -> OutputPort:
+        return self.GetOutputPort("trunk_lean")
+
+    def get_trunk_jacobian_output_port(self) -> OutputPort:
+        return self.GetOutputPort("trunk_jacobian")
 
     def get_fault_output_port(self) -> OutputPort:
         return self.GetOutputPort("fault")

@@ -1,0 +1,85 @@
+"""An upper-body ("hip") strategy past the CoP bound.
+
+When D.9 cuts the horizontal GAF because the desired CoP would leave the
+support, the strategy keeps a share ``g`` of the cut part ``f_cut`` and lets
+the ground reaction miss the CoM: the ground-applied moment of the kept part
+at the CoP r_P about the CoM p_C (GAF sign, roll and pitch only)
+
+    N_u = ((r_P - p_C) x g f_cut)_xy
+
+is produced by turning the trunk: the joints between the base and the trunk
+body B apply -N_u to B (tau = -J_wB^T N_u), so the bodies below receive the
+ground's moment -N_u and give it on to B; the CoM then feels the whole
+horizontal force while the CoP stays inside the support (the centroidal
+moment pivot leaves it).
+
+The lean budget bounds the trunk's excursion: with u the direction B is
+turned (that of -N_u), e_R and w_WB its rotation error and angular velocity,
+
+    g = clip(min(1 - (e_R . u) / lean_max, 1 - (w_WB . u) / rate_max), 0, 1),
+
+and the trunk-orientation term brings B back once the CoM is recovered.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
+
+
+def lean_allowance(N_u: np.ndarray, e_R: np.ndarray, w_WB: np.ndarray, max_lean: float,
+                   max_rate: float) -> float:
+    """g in [0, 1]: the share of the strategy moment the lean budget allows."""
+    norm = float(np.linalg.norm(N_u))
+    if norm == 0.0:
+        return 0.0
+    u = -N_u / norm  # the direction B is turned
+    g = min(1.0 - float(e_R @ u) / max_lean, 1.0 - float(w_WB @ u) / max_rate)
+    return min(max(g, 0.0), 1.0)
+
+
+def upper_body_gaf(f_full: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, p_WCm: np.ndarray,
+                   trunk_lean: np.ndarray, max_lean: float,
+                   max_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(f_P with the allowed share of the cut horizontal force, N_u).
+    ``f_full``: the GAF before D.9; ``f_P``, ``r_P``: after it; ``trunk_lean``:
+    [e_R (3); w_WB (3)] of the trunk body."""
+    f_cut = np.array([f_full[0] - f_P[0], f_full[1] - f_P[1], 0.0])
+    if f_P[2] >= 0.0 or not f_cut.any():
+        return f_P, np.zeros(3)
+    N_full = np.cross(r_P - p_WCm, f_cut)
+    N_full[2] = 0.0  # roll and pitch: the allocation keeps the yaw as it was
+    g = lean_allowance(N_full, trunk_lean[:3], trunk_lean[3:], max_lean, max_rate)
+    return f_P + g * f_cut, g * N_full
+
+
+def trunk_torques_for(J_wB: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """tau = -J_wB^T N: the joints between the base and B apply -N to B."""
+    return -(J_wB.T @ N)
+
+
+class UpperBodyTorque(LeafSystem):
+    """Inputs ``trunk_jacobian`` (J_wB row-major, 3 x n) and
+    ``strategy_moment`` N_u; output ``upper_body_torque`` -J_wB^T N_u."""
+
+    def __init__(self, num_joints: int):
+        super().__init__()
+        self._n = num_joints
+        self._jacobian = self.DeclareVectorInputPort("trunk_jacobian", 3 * num_joints)
+        self._moment = self.DeclareVectorInputPort("strategy_moment", 3)
+        self.DeclareVectorOutputPort("upper_body_torque", BasicVector(num_joints), self._calc)
+
+    def _calc(self, context, output) -> None:
+        J_wB = self._jacobian.Eval(context).reshape(3, self._n)
+        N = self._moment.Eval(context)
+        tau = trunk_torques_for(J_wB, N)
+        output.SetFromVector(tau if np.isfinite(tau).all() else np.zeros(self._n))
+
+    def get_trunk_jacobian_input_port(self) -> InputPort:
+        return self._jacobian
+
+    def get_strategy_moment_input_port(self) -> InputPort:
+        return self._moment
+
+    def get_upper_body_torque_output_port(self) -> OutputPort:
+        return self.get_output_port(0)
