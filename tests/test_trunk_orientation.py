@@ -10,6 +10,8 @@ from pydrake.systems.analysis import Simulator
 
 from hyon.assembly import make_assembly
 from hyon.errors import ScenarioError
+from systems.allocation_yaw import yaw_moment
+from systems.allocator import Allocator
 from systems.cop_clamp import cop_for_moment
 from systems.trunk_orientation import rotation_error, trunk_joint_torques, trunk_moment
 from tests.conftest import SCENARIOS, scenario
@@ -124,3 +126,21 @@ def test_paper_session_pushes_leave_base_and_torso_upright():
         assert _angle(base, base0) < 0.2
         assert _angle(torso, torso0) < 0.2
     assert max(peaks) > 0.2  # the pushes really turned them
+
+
+def test_allocator_carries_the_moments_yaw():
+    """With ``desired_moment`` wired, the feasible allocation's forces have
+    the moment's yaw about the vertical through the CoP."""
+    p_WS = np.array([[0.15, 0.15, 0.0], [0.15, -0.15, 0.0], [-0.07, 0.15, 0.0],
+                     [-0.07, -0.15, 0.0]])
+    allocator = Allocator(4, "feasible", 0.8, with_moment=True)
+    context = allocator.CreateDefaultContext()
+    r_P = np.array([0.01, 0.02, 0.0])
+    allocator.get_desired_gaf_input_port().FixValue(context, [20.0, -10.0, -900.0])
+    allocator.get_desired_cop_input_port().FixValue(context, r_P)
+    allocator.get_contact_positions_input_port().FixValue(context, p_WS.reshape(-1))
+    allocator.get_active_contacts_input_port().FixValue(context, np.ones(4))
+    allocator.GetInputPort("desired_moment").FixValue(context, [3.0, -2.0, 7.5])
+    f_S = allocator.get_contact_forces_output_port().Eval(context).reshape(4, 3)
+    np.testing.assert_allclose(f_S.sum(axis=0), [20.0, -10.0, -900.0], atol=1e-9)
+    assert yaw_moment(p_WS[:, :2], f_S, r_P[:2]) == pytest.approx(7.5, abs=1e-9)
