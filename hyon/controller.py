@@ -19,6 +19,7 @@ from pydrake.systems.primitives import Multiplexer
 
 from hyon.robot import RobotInfo, add_robot, finalize_robot
 from hyon.scenario import Scenario
+from hyon.stepping import add_stepping
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
@@ -62,6 +63,9 @@ class Controller(Diagram):
             robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
             robot.hold_damping, c.null_space_damping))
         support = add_support_sources(builder, scenario, robot, where)
+        support, desired_torque = add_stepping(
+            builder, scenario, robot, kinematics, support,
+            torque_mapping.get_desired_torque_output_port())
 
         connect = builder.Connect
         for port in ("com_position", "com_velocity", "contact_positions"):
@@ -90,7 +94,7 @@ class Controller(Diagram):
             connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
 
         builder.ExportInput(kinematics.get_state_input_port(), "state")
-        builder.ExportOutput(torque_mapping.get_desired_torque_output_port(), "desired_torque")
+        builder.ExportOutput(desired_torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
         builder.ExportOutput(cop_clamp.get_desired_cop_output_port(), "desired_cop")
         builder.ExportOutput(faults.get_output_port(), "faults")
@@ -101,6 +105,7 @@ class Controller(Diagram):
         self.plant = plant
         self.mass = mass
         self.num_contacts = alpha
+        self.contact_labels = list(robot.contact_labels)
 
     def stage(self, name: str):
         """One of STAGE_NAMES, by name."""

@@ -16,6 +16,7 @@ from hyon.logs import RunLog
 from hyon.progress import Progress
 from hyon.recorder import RunRecorder
 from hyon.scenario import Scenario
+from hyon.stepping import stepping_report
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
 LONG_RUN_S = 60.0  # runs longer than this (simulated) say how long they will take
@@ -55,6 +56,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     except BaseException:
         recorder.abort()
         raise
+    report.update(stepping_report(station.controller, simulator.get_context()))
     return RunResult(station, {**report, **recorder.report()}, recorder.log(),
                      recorder.failed_outputs)
 

@@ -197,6 +197,31 @@ class SupportPhaseConfig:
 
 
 @dc.dataclass
+class SteppingConfig:
+    """A capture-point step when a push is more than the support can hold
+    (systems.step_stage); off by default."""
+
+    enabled: bool = False
+    # Inward margin of the support polygon the capture point may reach [m].
+    margin: float = nonnegative(0.02, 1.0, "m")
+    # Reach of the swing foot's centre from where it took off [m].
+    max_step_length: float = positive(0.45, 2.0, "m")
+    # Trigger to touch-down [s].
+    swing_time: float = positive(0.2, 5.0, "s")
+    max_steps: int = nonnegative(1, 100)
+    # The swing foot's centre lands at least this far outboard of the stance foot's [m].
+    clearance: float = nonnegative(0.15, 2.0, "m")
+    lift_height: float = nonnegative(0.06, 1.0, "m")
+    # The landing point is re-planned until this long before touch-down [s].
+    replan_before: float = nonnegative(0.1, 5.0, "s")
+    # The swing foot's task-space spring-damper, per contact point.
+    stiffness: float = nonnegative(15000.0, 1.0e6, "N/m")
+    damping: float = nonnegative(424.0, 1.0e5, "N s/m")
+    # Touch-down: every swing point within this height of the stance foot's [m].
+    touchdown_height: float = positive(0.004, 0.5, "m")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -213,6 +238,7 @@ class ControllerConfig:
     # Active contacts and joints over time; empty: everything active throughout.
     support_schedule: list[SupportPhaseConfig] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)
+    stepping: SteppingConfig = dc.field(default_factory=SteppingConfig)
 
 
 @dc.dataclass

@@ -80,7 +80,8 @@ def landing_point(xi_T: np.ndarray, swing_xy: np.ndarray, stance_xy: np.ndarray,
 
 
 def plan_step(xi: np.ndarray, feet_xy: list[np.ndarray], omega: float, swing_time: float,
-              max_step_length: float, clearance: float, margin: float = 0.0) -> StepPlan:
+              max_step_length: float, clearance: float, margin: float = 0.0,
+              swing: int | None = None) -> StepPlan:
     """The best single step from the feet's contact points (one (k, 2) array
     per foot): for each choice of swing foot, the CoP waits at the stance
     foot's point nearest xi for ``swing_time``, and the swing foot's centre
@@ -88,12 +89,12 @@ def plan_step(xi: np.ndarray, feet_xy: list[np.ndarray], omega: float, swing_tim
     foot. The step is capturable when xi(T) lies inside the support polygon
     after touch-down shrunk by ``margin``; the plan leaving xi(T) nearest that
     polygon wins; between equal ones, the foot farther from xi swings (the
-    nearer one can carry the CoP)."""
+    nearer one can carry the CoP). ``swing`` fixes the swing foot."""
     best: tuple[float, float, StepPlan] | None = None
-    for swing in range(len(feet_xy)):
-        swing_points = np.asarray(feet_xy[swing], float)
+    for k in range(len(feet_xy)) if swing is None else [swing]:
+        swing_points = np.asarray(feet_xy[k], float)
         swing_centre = swing_points.mean(axis=0)
-        stance_points = np.vstack([f for k, f in enumerate(feet_xy) if k != swing])
+        stance_points = np.vstack([f for j, f in enumerate(feet_xy) if j != k])
         stance_centre = stance_points.mean(axis=0)
         r_P = np.array(nearest_point(convex_hull(stance_points), xi))
         xi_T = capture_point_at(xi, r_P, omega, swing_time)
@@ -102,7 +103,7 @@ def plan_step(xi: np.ndarray, feet_xy: list[np.ndarray], omega: float, swing_tim
                                               swing_points - swing_centre + target])), margin)
         miss = float(np.linalg.norm(np.subtract(nearest_point(after, xi_T), xi_T)))
         distance = -float(np.linalg.norm(swing_centre - xi))
-        plan = StepPlan(swing, target, float(np.linalg.norm(target - swing_centre)),
+        plan = StepPlan(k, target, float(np.linalg.norm(target - swing_centre)),
                         miss <= 1e-9, xi_T)
         key = (round(miss, 6), distance)
         if best is None or key < best[:2]:

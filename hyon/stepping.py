@@ -1,0 +1,71 @@
+"""The capture-point step stage wired into the controller Diagram, when the
+scenario's ``controller.stepping.enabled`` says so (otherwise nothing is
+added and the controller is exactly the standing one)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import Adder
+
+from hyon.robot import RobotInfo
+from hyon.scenario import Scenario
+from systems.step_stage import StepSettings, StepStage
+
+KINEMATICS_PORTS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
+                    "joint_positions", "joint_velocities")
+
+
+def feet_points(robot: RobotInfo) -> list[np.ndarray]:
+    """The contact points' indices, one array per contact body."""
+    return [np.array([i for i, p in enumerate(robot.point_labels)
+                      if p.startswith(label + "/")]) for label in robot.contact_labels]
+
+
+def step_settings(scenario: Scenario) -> StepSettings:
+    c = scenario.controller.stepping
+    fields = {f.name for f in dataclasses.fields(StepSettings)}
+    return StepSettings(**{k: v for k, v in dataclasses.asdict(c).items() if k in fields})
+
+
+def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, kinematics,
+                 support: dict, desired_torque: OutputPort) -> tuple[dict, OutputPort]:
+    """With stepping on: a ``stepping`` stage between the support sources and
+    the stages (it overrides the active set and the CoM target while a step
+    is on), and its swing torque added to ``desired_torque``. Returns the
+    support signals and the torque port the stages and the export use."""
+    if not scenario.controller.stepping.enabled:
+        return support, desired_torque
+    n = len(robot.joint_names)
+    stage = builder.AddNamedSystem("stepping", StepStage(
+        feet_points(robot), n, robot.posture_stiffness, robot.q0, step_settings(scenario),
+        scenario.controller.period))
+    for port in KINEMATICS_PORTS:
+        builder.Connect(kinematics.GetOutputPort(port), stage.GetInputPort(port))
+    builder.Connect(support["active_contacts"], stage.get_support_active_contacts_input_port())
+    builder.Connect(support["com_target_weights"],
+                    stage.get_support_com_target_weights_input_port())
+    total = builder.AddNamedSystem("swing_torque_sum", Adder(2, n))
+    builder.Connect(desired_torque, total.get_input_port(0))
+    builder.Connect(stage.get_swing_torque_output_port(), total.get_input_port(1))
+    return ({**support, "active_contacts": stage.get_active_contacts_output_port(),
+             "com_target_weights": stage.get_com_target_weights_output_port()},
+            total.get_output_port())
+
+
+def stepping_report(controller, root_context) -> dict:
+    """The report's ``steps``: each step taken (trigger time, foot, planned
+    landing point and reach, touch-down, the landed foot's tilt and slide
+    from the controller's kinematics); nothing when stepping is off."""
+    if not controller.HasSubsystemNamed("stepping"):
+        return {}
+    stage = controller.GetSubsystemByName("stepping")
+    steps = stage.get_steps_output_port().Eval(stage.GetMyContextFromRoot(root_context))
+    labels = [c for c in controller.contact_labels]
+    return {"steps": [{
+        "time_s": s.time, "foot": labels[s.foot], "landing_xy_m": list(s.landing),
+        "reach_m": s.reach, "capturable": s.capturable, "touchdown_time_s": s.touchdown_time,
+        "landed_xy_m": None if s.landed is None else list(s.landed),
+        "tilt_deg": s.tilt_deg, "slide_m": s.slide} for s in steps]}
