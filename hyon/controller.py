@@ -65,7 +65,7 @@ class Controller(Diagram):
         support = add_support_sources(builder, scenario, robot, where)
         support, desired_torque = add_stepping(
             builder, scenario, robot, kinematics, support,
-            torque_mapping.get_desired_torque_output_port())
+            torque_mapping.get_desired_torque_output_port(), where)
 
         connect = builder.Connect
         for port in ("com_position", "com_velocity", "contact_positions"):

@@ -10,6 +10,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder
 
+from hyon.errors import ScenarioError, choices
 from hyon.robot import RobotInfo
 from hyon.scenario import Scenario
 from systems.step_stage import StepSettings, StepStage
@@ -31,13 +32,18 @@ def step_settings(scenario: Scenario) -> StepSettings:
 
 
 def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, kinematics,
-                 support: dict, desired_torque: OutputPort) -> tuple[dict, OutputPort]:
+                 support: dict, desired_torque: OutputPort, where: str
+                 ) -> tuple[dict, OutputPort]:
     """With stepping on: a ``stepping`` stage between the support sources and
     the stages (it overrides the active set and the CoM target while a step
     is on), and its swing torque added to ``desired_torque``. Returns the
     support signals and the torque port the stages and the export use."""
     if not scenario.controller.stepping.enabled:
         return support, desired_torque
+    if len(robot.contact_labels) < 2:
+        raise ScenarioError(f"{where}: key 'controller.stepping.enabled': a step needs at "
+                            f"least two contact bodies (feet); the robot has "
+                            f"{len(robot.contact_labels)}: {choices(robot.contact_labels)}")
     n = len(robot.joint_names)
     stage = builder.AddNamedSystem("stepping", StepStage(
         feet_points(robot), n, robot.posture_stiffness, robot.q0, step_settings(scenario),
@@ -63,7 +69,7 @@ def stepping_report(controller, root_context) -> dict:
         return {}
     stage = controller.GetSubsystemByName("stepping")
     steps = stage.get_steps_output_port().Eval(stage.GetMyContextFromRoot(root_context))
-    labels = [c for c in controller.contact_labels]
+    labels = controller.contact_labels
     return {"steps": [{
         "time_s": s.time, "foot": labels[s.foot], "landing_xy_m": list(s.landing),
         "reach_m": s.reach, "capturable": s.capturable, "touchdown_time_s": s.touchdown_time,
