@@ -203,7 +203,7 @@ class SteppingConfig:
 
     enabled: bool = False
     # Inward margin of the support polygon the capture point may reach [m].
-    margin: float = nonnegative(0.02, 1.0, "m")
+    margin: float = nonnegative(0.0, 1.0, "m")
     # Reach of the swing foot's centre from where it took off [m].
     max_step_length: float = positive(0.45, 2.0, "m")
     # Trigger to touch-down [s].

@@ -43,7 +43,7 @@ from systems.step_planner import capture_point, needs_step, plan_step
 
 @dataclass(frozen=True)
 class StepSettings:
-    margin: float = 0.02  # [m] inward margin of the support polygon for the trigger
+    margin: float = 0.0  # [m] inward margin of the support polygon for the trigger
     max_step_length: float = 0.45  # [m] reach of the swing foot's centre
     swing_time: float = 0.2  # [s] trigger to touch-down
     max_steps: int = 1
