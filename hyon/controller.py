@@ -21,6 +21,7 @@ from hyon.errors import ScenarioError
 from hyon.names import unknown_name
 from hyon.robot import RobotInfo, add_robot, finalize_robot
 from hyon.scenario import ControllerConfig, Scenario
+from hyon.stepping import add_stepping
 from hyon.support import add_support_sources, point_allocation_settings
 from systems.allocator import Allocator
 from systems.balancer import Balancer
@@ -68,6 +69,9 @@ class Controller(Diagram):
             robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
             robot.hold_damping, c.null_space_damping))
         support = add_support_sources(builder, scenario, robot, where)
+        support, desired_torque = add_stepping(
+            builder, scenario, robot, kinematics, support,
+            torque_mapping.get_desired_torque_output_port(), where)
 
         connect = builder.Connect
         for port in ("com_position", "com_velocity", "contact_positions"):
@@ -96,8 +100,8 @@ class Controller(Diagram):
             connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
 
         builder.ExportInput(kinematics.get_state_input_port(), "state")
-        torque = _add_trunk_orientation(builder, c, plant, instance, where,
-                                        torque_mapping.get_desired_torque_output_port())
+        # the step's swing torque (if stepping), then the trunk term's (if on)
+        torque = _add_trunk_orientation(builder, c, plant, instance, where, desired_torque)
         builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
         builder.ExportOutput(cop_clamp.get_desired_cop_output_port(), "desired_cop")
@@ -109,6 +113,7 @@ class Controller(Diagram):
         self.plant = plant
         self.mass = mass
         self.num_contacts = alpha
+        self.contact_labels = list(robot.contact_labels)
 
     def stage(self, name: str):
         """One of STAGE_NAMES, by name."""
