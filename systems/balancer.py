@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
 
-from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
+from systems.leaf_utils import GainStage, all_finite, declare_cached, declare_signals_output
 
 
 def target_weights(weights: np.ndarray | None, num_contacts: int) -> np.ndarray:
@@ -102,7 +102,7 @@ class BalancerLaw(LeafSystem):
 SAFE_SIGNALS = np.array([0.0, 0.0, 0.0, 1.0])  # no user force; fault
 
 
-class Balancer(SplitStage):
+class Balancer(GainStage):
     """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
     ``com_target_weights`` (which points' centroid is the CoM target); outputs
     ``user_force`` f_u and ``fault``. The gains are numeric parameters of the
@@ -111,14 +111,6 @@ class Balancer(SplitStage):
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
         super().__init__("balancer_law", BalancerLaw(mass, num_contacts, kp, kd),
                          {"user_force": 3, "fault": 1})
-
-    def get_gains(self, context) -> np.ndarray:
-        law_context = self.GetSubsystemContext(self.law, context)
-        return law_context.get_numeric_parameter(self.law.gains_index).value().copy()
-
-    def set_gains(self, context, kp: float, kd: float) -> None:
-        self.law_context(context).get_mutable_numeric_parameter(
-            self.law.gains_index).SetFromVector([kp, kd])
 
     def get_com_position_input_port(self) -> InputPort:
         return self.GetInputPort("com_position")

@@ -135,6 +135,19 @@ class SplitStage(Diagram):
         return self.GetMutableSubsystemContext(self.law, context)
 
 
+class GainStage(SplitStage):
+    """A SplitStage whose law keeps its gains [kp, kd] as a numeric parameter
+    (``law.gains_index``) of its Context, so they can be retuned live."""
+
+    def get_gains(self, context) -> np.ndarray:
+        law_context = self.GetSubsystemContext(self.law, context)
+        return law_context.get_numeric_parameter(self.law.gains_index).value().copy()
+
+    def set_gains(self, context, kp: float, kd: float) -> None:
+        self.law_context(context).get_mutable_numeric_parameter(
+            self.law.gains_index).SetFromVector([kp, kd])
+
+
 @dataclass(frozen=True)
 class ActiveSet:
     """An ``active_contacts`` input (1.0 active, 0.0 inactive per point),

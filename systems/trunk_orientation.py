@@ -40,7 +40,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from systems.leaf_utils import SplitStage, all_finite, declare_signals_output
+from systems.leaf_utils import GainStage, all_finite, declare_signals_output
 
 
 def rotation_error(R_WB: np.ndarray, R_WB0: np.ndarray) -> np.ndarray:
@@ -128,7 +128,7 @@ class TrunkOrientationLaw(LeafSystem):
                                [0.0]])
 
 
-class TrunkOrientation(SplitStage):
+class TrunkOrientation(GainStage):
     """Input ``state``; outputs ``desired_moment`` N (3, ground-applied, about
     the CoM), ``trunk_torque`` tau_B (n, actuator order), ``trunk_lean``
     [e_R; w_WB] (6), ``trunk_jacobian`` J_wB (3 x n row-major) and ``fault``. The
@@ -145,14 +145,6 @@ class TrunkOrientation(SplitStage):
                           "trunk_jacobian": 3 * n, "fault": 1})
         self.I_W = law.I_W
         self.R_WB0 = law.R_WB0
-
-    def get_gains(self, context) -> np.ndarray:
-        law_context = self.GetSubsystemContext(self.law, context)
-        return law_context.get_numeric_parameter(self.law.gains_index).value().copy()
-
-    def set_gains(self, context, kp: float, kd: float) -> None:
-        self.law_context(context).get_mutable_numeric_parameter(
-            self.law.gains_index).SetFromVector([kp, kd])
 
     def get_state_input_port(self) -> InputPort:
         return self.GetInputPort("state")
