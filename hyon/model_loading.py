@@ -94,6 +94,47 @@ def _one_line(text: str, limit: int = 300) -> str:
     return " ".join(text.split())[:limit]
 
 
+def declared_masses(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
+    """Each link's mass as the model file declares it (URDF ``<mass value>``,
+    SDFormat ``<mass>``, MJCF ``mass=`` of a body's inertial or geom); links
+    that declare none are left out."""
+    masses: dict[str, float] = {}
+    if fmt == "urdf":
+        found = ((link.get("name", "?"), link.find("inertial/mass"))
+                 for link in tree.iter("link"))
+        items = [(name, m.get("value")) for name, m in found if m is not None]
+    elif fmt == "sdf":
+        found = ((link.get("name", "?"), link.find("inertial/mass"))
+                 for link in tree.iter("link"))
+        items = [(name, m.text) for name, m in found if m is not None]
+    else:  # MJCF: explicit masses only (the rest come from geometry and density)
+        items = [(body.get("name", "?"), e.get("mass")) for body in tree.iter("body")
+                 for e in [*body.findall("inertial"), *body.findall("geom")]
+                 if e.get("mass") is not None]
+    for name, text in items:
+        try:
+            masses[name] = masses.get(name, 0.0) + float(text)
+        except (TypeError, ValueError):
+            continue  # Drake's parser reports what it cannot read
+    return masses
+
+
+def check_declared_masses(tree: ET.ElementTree, fmt: str, model_path: Path,
+                          where: str) -> None:
+    """A negative mass, or a model whose every declared mass is zero, is an
+    error before parsing: Drake would silently take each as 1 kg."""
+    masses = declared_masses(tree, fmt)
+    negative = [f"{name} ({m:g} kg)" for name, m in masses.items() if m < 0.0]
+    if negative:
+        raise ScenarioError(f"{where}: key 'robot.model': {model_path.name} declares negative "
+                            f"masses: {', '.join(negative[:5])}"
+                            f"{f' and {len(negative) - 5} more' if len(negative) > 5 else ''}")
+    if masses and fmt != "mjcf" and all(m == 0.0 for m in masses.values()):
+        raise ScenarioError(f"{where}: key 'robot.model': every link of {model_path.name} "
+                            f"declares zero mass ({len(masses)} links): there is no robot "
+                            "to balance")
+
+
 def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path,
                 where: str, drop_collision: bool, welds: list[str]) -> ParsedModel:
     """Parses the model into ``plant`` (with its scene graph). Raises
@@ -101,6 +142,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
     model."""
     fmt = _format(model_path)
     tree = _read_xml(model_path, where)
+    check_declared_masses(tree, fmt, model_path, where)
     efforts = joint_efforts(tree, fmt)
     uris = [reference(e, a) for e, a in file_references(tree, fmt)]
     discover_by_folder_name(package_map, package_names(

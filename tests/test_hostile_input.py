@@ -6,6 +6,7 @@ a value outside it, a YAML surprise or a run that cannot finish is one line
 from __future__ import annotations
 
 import math
+import re
 import types
 import typing
 
@@ -188,3 +189,19 @@ def test_a_run_longer_than_a_minute_starts_with_its_wall_time(capsys):
     first = captured.err.strip().splitlines()[0]
     assert first.startswith("hyon: 61 s simulated will take about"), captured.err
     assert "fell" in captured.out
+
+
+@pytest.mark.parametrize("change,words", [
+    (lambda text: re.sub(r'<mass value="[^"]*"', '<mass value="0"', text), "zero mass"),
+    (lambda text: re.sub(r'<mass value="[^"]*"', '<mass value="-3"', text, count=1),
+     "negative masses: pelvis (-3 kg)"),
+])
+def test_a_model_without_real_masses_is_one_line(tmp_path, capsys, change, words):
+    shipped = SCENARIOS.parent / "models" / "hyon_humanoid" / "hyon_humanoid.urdf"
+    model = tmp_path / "robot.urdf"
+    model.write_text(change(shipped.read_text()))
+    code = main(["run", STAND, "--quiet", "--scenario-text",
+                 f"{{duration: 0.05, robot: {{model: {model}}}}}"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert words in err and "robot.model" in err, err
