@@ -82,6 +82,20 @@ def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.nda
     return np.array([r_P[0] + t * dx, r_P[1] + t * dy, r_P[2]])
 
 
+def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float) -> np.ndarray:
+    """The CMP [x, y, z_ground]: where the line through the CoM along the
+    ground reaction -f_P meets the ground. On it p_WCm + t f_P with
+    z = z_ground, so t = -h / f_Pz (h = z_C - z_ground) and CMP_xy =
+    p_WCm,xy - h f_Pxy / f_Pz, D.6's ZMP: without a moment the CMP is the
+    desired CoP; a moment N about the CoM moves the CoP away from it. NaN
+    when f_P has no vertical push (no such point on the ground)."""
+    fz = float(f_P[2])
+    if fz >= 0.0:
+        return np.array([np.nan, np.nan, z_ground])
+    h = float(p_WCm[2]) - z_ground
+    return np.array([p_WCm[0] - h * f_P[0] / fz, p_WCm[1] - h * f_P[1] / fz, z_ground])
+
+
 class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
     [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input

@@ -12,7 +12,7 @@ from hyon.assembly import make_assembly
 from hyon.errors import ScenarioError
 from systems.allocation_yaw import yaw_moment
 from systems.allocator import Allocator
-from systems.cop_clamp import cop_for_moment
+from systems.cop_clamp import centroidal_moment_pivot, cop_for_moment, desired_gaf_and_cop
 from systems.trunk_orientation import rotation_error, trunk_joint_torques, trunk_moment
 from tests.conftest import SCENARIOS, scenario
 
@@ -56,6 +56,25 @@ def test_cop_moves_to_carry_roll_and_pitch():
     assert dx * shift[1] - dy * shift[0] == pytest.approx(0.0, abs=1e-12)
     # no vertical push: no shift
     np.testing.assert_array_equal(cop_for_moment(np.zeros(3), r_P, N, feet, 0.01), r_P)
+
+
+def test_cmp_is_the_desired_cop_without_a_moment():
+    feet = np.array([[0.15, 0.15, 0.01], [0.15, -0.15, 0.01], [-0.07, 0.15, 0.01],
+                     [-0.07, -0.15, 0.01]])
+    p_WCm = np.array([0.03, -0.02, 0.85])
+    gravity = np.array([0.0, 0.0, -9.81])
+    for f_u in ([20.0, -15.0, 30.0], [400.0, 300.0, 0.0]):  # inside; clamped by D.9
+        f_P, r_P, _ = desired_gaf_and_cop(np.array(f_u), p_WCm, feet, 90.0, gravity, 0.01)
+        np.testing.assert_allclose(centroidal_moment_pivot(f_P, p_WCm, 0.01), r_P, atol=1e-12)
+    # a moment moves the CoP, not the CMP: about the CoM f_P at the CMP has no
+    # roll or pitch moment, at the moved CoP it has N's
+    N = np.array([9.0, -18.0, 4.0])
+    r = cop_for_moment(f_P, r_P, N, feet, 0.01)
+    cmp = centroidal_moment_pivot(f_P, p_WCm, 0.01)
+    np.testing.assert_allclose(np.cross(cmp - p_WCm, f_P)[:2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.cross(r - p_WCm, f_P)[:2], N[:2], atol=1e-9)
+    assert np.linalg.norm(r[:2] - cmp[:2]) > 0.01
+    assert np.isnan(centroidal_moment_pivot(np.zeros(3), p_WCm, 0.01)[:2]).all()
 
 
 def test_off_adds_no_system(stand_station):
