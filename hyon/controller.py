@@ -3,7 +3,9 @@
 Input ``state``, the robot state [q; v] as the controller reads it; output
 ``desired_torque`` for the torque servo, and telemetry: ``contact_forces``
 f_S, ``desired_cop`` r_P, ``faults`` (each of FAULT_STAGES' non-finite-input
-flag, in that order), ``allocation_status`` and ``com_target_weights``. It owns
+flag, in that order), ``allocation_status``, ``com_target_weights`` and
+``desired_moment`` (the trunk term's ground-applied moment N about the CoM
+plus the upper-body strategy's N_u; zero when the trunk term is off). It owns
 its own plant (the model it believes in), so it is built and tested without
 the simulated one.
 """
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
-from pydrake.systems.primitives import Adder, Multiplexer
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 
 from hyon.errors import ScenarioError
 from hyon.names import unknown_name
@@ -34,7 +36,7 @@ from systems.upper_body import UpperBodyTorque
 STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
 FAULT_STAGES = STAGE_NAMES
 TELEMETRY = ("contact_forces", "desired_cop", "faults", "allocation_status",
-             "com_target_weights")
+             "com_target_weights", "desired_moment")
 
 
 class Controller(Diagram):
@@ -101,13 +103,15 @@ class Controller(Diagram):
 
         builder.ExportInput(kinematics.get_state_input_port(), "state")
         # the step's swing torque (if stepping), then the trunk term's (if on)
-        torque = _add_trunk_orientation(builder, c, plant, instance, where, desired_torque)
+        torque, moment = _add_trunk_orientation(builder, c, plant, instance, where,
+                                                desired_torque)
         builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
         builder.ExportOutput(cop_clamp.get_desired_cop_output_port(), "desired_cop")
         builder.ExportOutput(faults.get_output_port(), "faults")
         builder.ExportOutput(allocator.get_allocation_status_output_port(), "allocation_status")
         builder.ExportOutput(support["com_target_weights"], "com_target_weights")
+        builder.ExportOutput(moment, "desired_moment")
         builder.BuildInto(self)
         self.set_name("controller")
         self.plant = plant
@@ -140,6 +144,9 @@ class Controller(Diagram):
     def get_com_target_weights_output_port(self) -> OutputPort:
         return self.GetOutputPort("com_target_weights")
 
+    def get_desired_moment_output_port(self) -> OutputPort:
+        return self.GetOutputPort("desired_moment")
+
 
 def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
     """The upper-body strategy's (max lean, max rate), None when off."""
@@ -154,14 +161,16 @@ def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
 
 def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,
                            plant: MultibodyPlant, instance, where: str,
-                           torque: OutputPort) -> OutputPort:
+                           torque: OutputPort) -> tuple[OutputPort, OutputPort]:
     """With ``c.trunk.enabled``: the trunk-orientation stage, its moment into
     the CoP clamp and the allocator, its joint torques added to ``torque``
     (and, with the upper-body strategy, the strategy's). Returns the desired
-    torque's port (``torque`` itself when off)."""
+    torque's port (``torque`` itself when off) and the desired moment's (N,
+    plus N_u with the strategy; a constant zero when off)."""
     trunk = c.trunk
     if not trunk.enabled:
-        return torque
+        zero = builder.AddNamedSystem("desired_moment", ConstantVectorSource(np.zeros(3)))
+        return torque, zero.get_output_port()
     names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
     if trunk.body not in names:
         raise unknown_name(where, "controller.trunk.body", "body", trunk.body, names)
@@ -172,6 +181,7 @@ def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,
         builder.Connect(stage.get_desired_moment_output_port(),
                         builder.GetSubsystemByName(name).GetInputPort("desired_moment"))
     torques = [torque, stage.get_trunk_torque_output_port()]
+    moment = stage.get_desired_moment_output_port()
     if c.upper_body.enabled:
         cop_clamp = builder.GetSubsystemByName("cop_clamp")
         builder.Connect(stage.get_trunk_lean_output_port(), cop_clamp.GetInputPort("trunk_lean"))
@@ -181,10 +191,14 @@ def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,
         builder.Connect(cop_clamp.GetOutputPort("strategy_moment"),
                         upper.get_strategy_moment_input_port())
         torques.append(upper.get_upper_body_torque_output_port())
+        moments = builder.AddNamedSystem("desired_moment", Adder(2, 3))
+        builder.Connect(moment, moments.get_input_port(0))
+        builder.Connect(cop_clamp.GetOutputPort("strategy_moment"), moments.get_input_port(1))
+        moment = moments.get_output_port()
     total = builder.AddNamedSystem("trunk_torque_sum", Adder(len(torques), torque.size()))
     for i, port in enumerate(torques):
         builder.Connect(port, total.get_input_port(i))
-    return total.get_output_port()
+    return total.get_output_port(), moment
 
 
 def make_controller(scenario: Scenario, robot: RobotInfo, base_dir: Path,

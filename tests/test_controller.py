@@ -93,6 +93,7 @@ def test_controller_is_its_stages_laws_chained(stand):
     assert out["allocation_status"][0] == kind
     assert out["allocation_status"][2] == pytest.approx(f_S[:, 2].max())
     assert np.all(out["com_target_weights"] == 1.0)
+    np.testing.assert_array_equal(out["desired_moment"], np.zeros(3))  # no trunk term
     assert controller.mass == pytest.approx(mass)
 
 

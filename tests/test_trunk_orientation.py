@@ -163,3 +163,24 @@ def test_allocator_carries_the_moments_yaw():
     f_S = allocator.get_contact_forces_output_port().Eval(context).reshape(4, 3)
     np.testing.assert_allclose(f_S.sum(axis=0), [20.0, -10.0, -900.0], atol=1e-9)
     assert yaw_moment(p_WS[:, :2], f_S, r_P[:2]) == pytest.approx(7.5, abs=1e-9)
+
+
+def test_controller_exports_the_total_desired_moment():
+    """``desired_moment``: the trunk term's N plus the upper-body strategy's N_u."""
+    sc = scenario("stand.yaml", "{controller: {trunk: {enabled: true, body: torso}, "
+                                "upper_body: {enabled: true}}}")
+    station = make_assembly(sc, SCENARIOS, "stand.yaml")
+    controller = station.controller
+    context = station.diagram.CreateDefaultContext()
+    plant = station.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    v = np.random.default_rng(2).normal(scale=0.2, size=plant.num_velocities())
+    plant.SetVelocities(plant_context, v)
+    stage = controller.GetSubsystemByName("trunk_orientation")
+    clamp = controller.stage("cop_clamp")
+    N = stage.get_desired_moment_output_port().Eval(stage.GetMyContextFromRoot(context))
+    N_u = clamp.GetOutputPort("strategy_moment").Eval(clamp.GetMyContextFromRoot(context))
+    out = controller.get_desired_moment_output_port().Eval(
+        controller.GetMyContextFromRoot(context))
+    assert np.linalg.norm(N) > 1.0  # the trunk turns: the case is not trivial
+    np.testing.assert_allclose(out, N + N_u, rtol=1e-12, atol=1e-12)
