@@ -89,6 +89,8 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     contact_forces = sampled(controller.get_contact_forces_output_port(),
                              "sampled_contact_forces")
     desired_cop = sampled(controller.get_desired_cop_output_port(), "sampled_desired_cop")
+    desired_moment = sampled(controller.get_desired_moment_output_port(),
+                             "sampled_desired_moment")
     sample_period = scenario.report.sample_period
     measurement_logs = add_measurement_logs(
         builder, station.plant, robot, scenario.robot.floating_base, scenario.pushes,
@@ -102,6 +104,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     if viewer is not None:
         connect(contact_forces, station.GetInputPort("contact_forces"))
         connect(desired_cop, station.GetInputPort("desired_cop"))
+        connect(desired_moment, station.GetInputPort("desired_moment"))
 
     allocation_log = LogVectorOutput(
         sampled(controller.get_allocation_status_output_port(), "sampled_allocation_status"),

@@ -103,9 +103,9 @@ class Viewer:
 
     def add_visuals(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
                     contact_forces: OutputPort, desired_cop: OutputPort,
-                    spatial_forces: OutputPort) -> None:
+                    desired_moment: OutputPort, spatial_forces: OutputPort) -> None:
         add_balance_visualization(builder, self.meshcat, plant, robot, contact_forces,
-                                  desired_cop, spatial_forces, self.params)
+                                  desired_cop, desired_moment, spatial_forces, self.params)
 
     def prepare(self, simulator: Simulator, station) -> None:
         """Before Initialize: camera, recording and, live, the sliders, the

@@ -164,7 +164,8 @@ class Station(Diagram):
       ``<robot>.state_measured`` (as the controller reads it: with the
       scenario's joint noise, if any), ``<robot>.torque`` (delivered),
       ``contact_results``, ``push_force`` (each scheduled push's force);
-    - with a viewer, inputs ``contact_forces`` and ``desired_cop`` (drawn).
+    - with a viewer, inputs ``contact_forces``, ``desired_cop`` and
+      ``desired_moment`` (drawn).
     """
 
     def __init__(self, scenario: Scenario, base_dir: Path, where: str,
@@ -225,12 +226,12 @@ class Station(Diagram):
         if viewer is not None:
             drawn = {}
             for signal, size in (("contact_forces", 3 * len(robot.point_labels)),
-                                 ("desired_cop", 3)):
+                                 ("desired_cop", 3), ("desired_moment", 3)):
                 through = builder.AddNamedSystem(f"drawn_{signal}", PassThrough(size))
                 builder.ExportInput(through.get_input_port(), signal)
                 drawn[signal] = through.get_output_port()
             viewer.add_visuals(builder, plant, robot, drawn["contact_forces"],
-                               drawn["desired_cop"], spatial_forces)
+                               drawn["desired_cop"], drawn["desired_moment"], spatial_forces)
         builder.BuildInto(self)
         self.set_name("station")
 

@@ -3,8 +3,9 @@
 ``BalanceVisualizer`` draws, each on its own Meshcat path (see
 ``MARKER_PATHS`` and docs/visualization.md) so it can be toggled in the
 browser: the CoM (drawn on top of the robot, which holds it) and its ground
-projection and plumb line, the desired and the measured CoP,
-the support polygon, at every preset contact point the desired ground
+projection and plumb line, the desired and the measured CoP, the centroidal
+moment pivot (CMP) of the desired contact forces, the desired moment about
+the CoM, the support polygon, at every preset contact point the desired ground
 reaction -f_S (the allocator's) and the measured force on the foot (Drake's
 contact results), and every applied push as an arrow ending at its point of
 application. The robot itself is Drake's ``MeshcatVisualizer``.
@@ -40,6 +41,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 
 from hyon.robot import RobotInfo
 from systems import support_polygon as sp
+from systems.cop_clamp import centroidal_moment_pivot
 
 PREFIX = "/hyon"
 ROBOT_PATH = "/drake/visualizer"  # MeshcatVisualizer's default prefix
@@ -48,6 +50,8 @@ MARKER_PATHS = {  # path -> what is drawn there
     f"{PREFIX}/com_projection": "the CoM's ground projection (disc and plumb line)",
     f"{PREFIX}/desired_cop": "desired CoP r_P (sphere)",
     f"{PREFIX}/measured_cop": "measured CoP, from the contact results (disc)",
+    f"{PREFIX}/cmp": "CMP of the desired contact forces (disc; the desired CoP without a moment)",
+    f"{PREFIX}/desired_moment": "desired moment on the robot about the CoM, -N (arrow)",
     f"{PREFIX}/support_polygon": "convex hull of the contact points (edges)",
     f"{PREFIX}/desired_force": "desired ground reaction -f_S at every contact point",
     f"{PREFIX}/measured_force": "measured contact force on the foot at every contact point",
@@ -60,12 +64,14 @@ class VisualizationParams:
     publish_period: float = 1.0 / 32.0  # [s]; also the recording's frame period
     newtons_per_meter: float = 500.0  # contact force arrows' length scale
     push_newtons_per_meter: float = 250.0  # push arrows' length scale
+    newton_meters_per_meter: float = 100.0  # the desired moment's arrow length scale
     robot_alpha: float = 0.6  # the robot's initial opacity (a slider in the page)
     force_threshold: float = 1.0  # [N]: weaker forces are hidden
     desired_color: Rgba = field(default_factory=lambda: Rgba(0.1, 0.75, 0.2, 0.55))
     measured_color: Rgba = field(default_factory=lambda: Rgba(0.9, 0.15, 0.1, 1.0))
     com_color: Rgba = field(default_factory=lambda: Rgba(1.0, 0.8, 0.0, 1.0))
     polygon_color: Rgba = field(default_factory=lambda: Rgba(0.1, 0.4, 0.95, 1.0))
+    cmp_color: Rgba = field(default_factory=lambda: Rgba(0.0, 0.7, 0.7, 1.0))
     push_color: Rgba = field(default_factory=lambda: Rgba(0.75, 0.1, 0.85, 1.0))
 
 
@@ -158,8 +164,8 @@ def contact_point_forces(contact_results: ContactResults, p_WS: np.ndarray,
 
 class BalanceVisualizer(LeafSystem):
     """Inputs ``robot_state`` (the simulated robot's [q; v]), ``contact_results``,
-    ``contact_forces`` (f_S, 3 alpha), ``desired_cop`` (3) and
-    ``spatial_forces`` (the pushes applied to the plant). Draws in Meshcat on
+    ``contact_forces`` (f_S, 3 alpha), ``desired_cop`` (3), ``desired_moment``
+    (N, 3) and ``spatial_forces`` (the pushes applied to the plant). Draws in Meshcat on
     initialization and every ``publish_period``; no outputs."""
 
     def __init__(self, meshcat: Meshcat, plant: MultibodyPlant, robot: RobotInfo,
@@ -187,6 +193,7 @@ class BalanceVisualizer(LeafSystem):
             "contact_results", AbstractValue.Make(ContactResults()))
         self._contact_forces = self.DeclareVectorInputPort("contact_forces", 3 * alpha)
         self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
+        self._desired_moment = self.DeclareVectorInputPort("desired_moment", 3)
         self._spatial_forces = self.DeclareAbstractInputPort(
             "spatial_forces", AbstractValue.Make([ExternallyAppliedSpatialForce()]))
         self.DeclareInitializationPublishEvent(self._initialize)
@@ -207,6 +214,9 @@ class BalanceVisualizer(LeafSystem):
         m.SetObject(f"{PREFIX}/desired_cop", Sphere(0.018), p.desired_color)
         m.SetObject(f"{PREFIX}/measured_cop", Cylinder(0.03, 0.006), p.measured_color)
         s.hide_until_drawn(f"{PREFIX}/measured_cop")  # shown while the feet touch
+        m.SetObject(f"{PREFIX}/cmp", Cylinder(0.024, 0.003), p.cmp_color)
+        s.hide_until_drawn(f"{PREFIX}/cmp")  # shown while the feet push down
+        s.create(f"{PREFIX}/desired_moment", 0.008, p.cmp_color, head=True)
         for k in range(len(self._point_foot)):
             s.create(f"{PREFIX}/support_polygon/edge_{k}", 0.004, p.polygon_color, head=False)
         for label in self._point_labels:
@@ -233,6 +243,14 @@ class BalanceVisualizer(LeafSystem):
 
         r_P = self._desired_cop.Eval(context)
         m.SetTransform(f"{PREFIX}/desired_cop", RigidTransform(r_P), t)
+        f_S = self._contact_forces.Eval(context).reshape(-1, 3)
+        cmp = centroidal_moment_pivot(f_S.sum(axis=0), p_WCm, z_ground)
+        if np.isfinite(cmp).all():
+            m.SetTransform(f"{PREFIX}/cmp", RigidTransform(cmp), t)
+        s.set_visible(f"{PREFIX}/cmp", bool(np.isfinite(cmp).all()), t)
+        # on the robot, as the forces are drawn: the ground reaction's moment
+        N = self._desired_moment.Eval(context)
+        s.draw(f"{PREFIX}/desired_moment", p_WCm, -N / p.newton_meters_per_meter, t)
         f_measured, cop = contact_point_forces(self._contact_results.Eval(context), p_WS,
                                                self._foot_of_body, self._point_foot)
         if cop is not None:
@@ -251,7 +269,7 @@ class BalanceVisualizer(LeafSystem):
                 s.set_visible(path, False, t)
 
         k_f = 1.0 / p.newtons_per_meter
-        f_desired = -self._contact_forces.Eval(context).reshape(-1, 3)  # ground reaction
+        f_desired = -f_S  # ground reaction
         for j, label in enumerate(self._point_labels):
             for kind, f in (("desired_force", f_desired[j]), ("measured_force", f_measured[j])):
                 path = f"{PREFIX}/{kind}/{label}"
@@ -306,7 +324,8 @@ def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:
 
 def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: MultibodyPlant,
                               robot: RobotInfo, contact_forces: OutputPort,
-                              desired_cop: OutputPort, spatial_forces: OutputPort,
+                              desired_cop: OutputPort, desired_moment: OutputPort,
+                              spatial_forces: OutputPort,
                               params: VisualizationParams | None = None) -> BalanceVisualizer:
     """Adds the robot (MeshcatVisualizer) and the balance markers."""
     params = params or VisualizationParams()
@@ -321,5 +340,6 @@ def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: 
     connect(plant.get_contact_results_output_port(), visualizer.GetInputPort("contact_results"))
     connect(contact_forces, visualizer.GetInputPort("contact_forces"))
     connect(desired_cop, visualizer.GetInputPort("desired_cop"))
+    connect(desired_moment, visualizer.GetInputPort("desired_moment"))
     connect(spatial_forces, visualizer.GetInputPort("spatial_forces"))
     return visualizer

@@ -344,6 +344,11 @@ def test_html_replay_in_the_browser(tmp_path, capsys, caplog):
     shown = [(k["time"] / fps, k["value"]) for k in tracks[("/hyon/pushes/0", ".visible")]]
     assert shown == [(0.0, False), (pytest.approx(0.2, abs=1.5 / fps), True),
                      (pytest.approx(0.35, abs=1.5 / fps), False)], shown
+    # No trunk term: no moment drawn, and the CMP of the desired contact
+    # forces is the desired CoP (D.6) at every frame.
+    assert [k["value"] for k in tracks[("/hyon/desired_moment", ".visible")]] == [False]
+    np.testing.assert_allclose(positions(tracks, "/hyon/cmp"),
+                               positions(tracks, "/hyon/desired_cop"), atol=1e-6)
     # The CoM is drawn on top of the robot in the replay too.
     on_top = {(c["path"], c["property"]): c["value"] for c in commands
               if c["type"] == "set_property" and c["path"].startswith("/hyon/com")}
@@ -357,6 +362,31 @@ def test_html_replay_in_the_browser(tmp_path, capsys, caplog):
     share = changed_share(tmp_path / "replay.png", tmp_path / "hidden.png")
     print(f"replay: the robot covers {100 * share:.1f} % of the screenshot")
     assert share > ROBOT_SHARE
+
+
+def positions(tracks: dict, path: str) -> np.ndarray:
+    """The recorded positions of the marker at ``path``, frame by frame."""
+    return np.array([k["value"] for k in tracks[(path, ".position")]])
+
+
+def test_replay_draws_the_moment_at_the_com_and_the_cmp_beside_the_cop(tmp_path):
+    html = tmp_path / "trunk.html"
+    trunk = "{duration: 0.3, controller: {trunk: {enabled: true, body: torso}}}"
+    assert main(["run", STAND, "--scenario-text", trunk, "--html", str(html), "--quiet"]) == 0
+    commands = embedded_commands(html.read_text())
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    tracks = {(a["path"], t["name"]): t["keys"] for a in animation["animations"]
+              for t in a["clip"]["tracks"]}
+    frames = {k["time"]: k["value"] for k in tracks[("/hyon/com", ".position")]}
+    arrow = tracks[("/hyon/desired_moment", ".position")]
+    assert len(arrow) > 0.5 * len(frames)  # the trunk term acts
+    for k in arrow:  # the arrow starts at the CoM
+        np.testing.assert_allclose(k["value"], frames[k["time"]], atol=1e-12)
+    cmp, cop = positions(tracks, "/hyon/cmp"), positions(tracks, "/hyon/desired_cop")
+    np.testing.assert_allclose(cmp[:, 2], cop[:, 2], atol=1e-12)  # both on the ground
+    # at rest the trunk term asks no moment: the CMP is the CoP; then it moves the CoP
+    np.testing.assert_allclose(cmp[0], cop[0], atol=1e-9)
+    assert np.abs(cmp[1:, :2] - cop[1:, :2]).max() > 1e-4
 
 
 def test_cli_meshcat_serves_until_interrupted():
