@@ -100,6 +100,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         torque=station.get_torque_output_port(),
         push_force=station.get_push_force_output_port(),
         com_target_weights=controller.get_com_target_weights_output_port(),
+        desired_moment=desired_moment,
         period=sample_period)
     if viewer is not None:
         connect(contact_forces, station.GetInputPort("contact_forces"))

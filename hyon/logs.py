@@ -15,7 +15,11 @@ reactions, up positive [N]; angles [rad]; positions in the world frame [m]):
   ``push<i>.point_x, _y, _z``: where its point of application is;
 - ``point_x.<foot>.<point>`` (and ``_y``, ``_z``): preset contact points;
   ``point_fz_desired.<foot>.<point>``: their desired force (negative: pull);
-- ``tilt.<foot>``: angle of the contact body's z axis from the vertical.
+- ``tilt.<foot>``: angle of the contact body's z axis from the vertical;
+- ``desired_moment_x, _y, _z``: the controller's desired moment N about the
+  CoM (ground-applied, as f_P; zero without the trunk term) [N m];
+- ``cmp_x, cmp_y``: the centroidal moment pivot of the desired contact forces
+  through the CoM (the desired CoP when N is zero; NaN when they push nothing).
 """
 
 from __future__ import annotations
@@ -113,6 +117,10 @@ class LogColumns:
             rows[f"point_fz_desired.{point}"] = "signals", S.desired_point_fz.start + j
         for i, foot in enumerate(robot.contact_labels):
             rows[f"tilt.{foot}"] = "signals", S.foot_tilt.start + i
+        for k, a in enumerate("xyz"):
+            rows[f"desired_moment_{a}"] = "signals", S.desired_moment.start + k
+        for k, a in enumerate("xy"):
+            rows[f"cmp_{a}"] = "signals", S.cmp.start + k
         self._rows = rows
 
     def log(self, chunk: MeasuredChunk) -> RunLog:

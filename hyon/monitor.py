@@ -18,7 +18,9 @@ Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) record
 - ``torque``: the torque servo's ``torque``, the torque delivered to the plant;
 - ``push_force``: the ``pushes`` system's current force of each scheduled push;
 - ``com_target_weights``: the support schedule's weights of the balancer's
-  target, the preset contact points.
+  target, the preset contact points;
+- ``desired_moment``: the controller's desired moment N, held likewise
+  (``sampled_desired_moment``; zero without the trunk term).
 
 ``Measurements`` then rebuilds, for the logged samples, the arrays that
 ``MonitorLayout`` and ``hyon.signals.SignalLayout`` describe: it replays each
@@ -43,6 +45,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from hyon.robot import RobotInfo
 from hyon.scenario import Push
 from hyon.signals import SignalLayout
+from systems.cop_clamp import centroidal_moment_pivot
 
 
 @dataclass(frozen=True)
@@ -131,19 +134,22 @@ class MeasurementLogs:
     torque: VectorLogSink
     push_force: VectorLogSink
     com_target_weights: VectorLogSink
+    desired_moment: VectorLogSink
     base_body: str  # the floating base, whose attitude is measured
     pushes: list[Push]
 
     def sinks(self) -> tuple[VectorLogSink, ...]:
         return (self.robot_state, self.measured_contact, self.contact_forces,
-                self.desired_cop, self.torque, self.push_force, self.com_target_weights)
+                self.desired_cop, self.torque, self.push_force, self.com_target_weights,
+                self.desired_moment)
 
 
 def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
                          base_body: str, pushes: list[Push], *, robot_state: OutputPort,
                          contact_results: OutputPort, contact_forces: OutputPort,
                          desired_cop: OutputPort, torque: OutputPort, push_force: OutputPort,
-                         com_target_weights: OutputPort, period: float) -> MeasurementLogs:
+                         com_target_weights: OutputPort, desired_moment: OutputPort,
+                         period: float) -> MeasurementLogs:
     """The contact monitor and a log every ``period`` seconds of each signal
     the measurements are rebuilt from (``robot_state`` and ``contact_results``:
     the simulated plant's, as its station exports them)."""
@@ -160,7 +166,8 @@ def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: 
         log(monitor.get_output_port(), "measured_contact"),
         log(contact_forces, "contact_forces"), log(desired_cop, "desired_cop"),
         log(torque, "torque"), log(push_force, "push_force"),
-        log(com_target_weights, "com_target_weights"), base_body, list(pushes))
+        log(com_target_weights, "com_target_weights"), log(desired_moment, "desired_moment"),
+        base_body, list(pushes))
 
 
 def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
@@ -256,7 +263,7 @@ class Measurements:
 
     def rebuild(self, t: np.ndarray, state: np.ndarray, contact: np.ndarray,
                 f_S: np.ndarray, cop_d: np.ndarray, tau: np.ndarray, push: np.ndarray,
-                weights: np.ndarray) -> MeasuredChunk:
+                weights: np.ndarray, moment: np.ndarray) -> MeasuredChunk:
         """The measurements at sample times ``t`` from the logs' data there (in
         ``MeasurementLogs.sinks()`` order, one column per sample)."""
         n = t.size
@@ -291,6 +298,9 @@ class Measurements:
         s[S.contact_points] = p_WS.reshape(n, -1).T  # point-major
         s[S.desired_point_fz] = -f_Sz
         s[S.foot_tilt] = np.arccos(np.clip(X_WB[:, :nf, 2, 2], -1.0, 1.0)).T
+        s[S.desired_moment] = moment
+        f_P = np.stack([f_S[0::3].sum(axis=0), f_S[1::3].sum(axis=0), f_Sz.sum(axis=0)])
+        s[S.cmp] = centroidal_moment_pivot(f_P, com.T, cop_d[2])[:2]
         return MeasuredChunk(t, m, s)
 
     def _replay(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

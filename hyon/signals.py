@@ -52,8 +52,16 @@ class SignalLayout:
         return self._after(self.desired_point_fz, self.num_feet)
 
     @property
+    def desired_moment(self) -> slice:  # the controller's N, ground-applied [N m]
+        return self._after(self.foot_tilt, 3)
+
+    @property
+    def cmp(self) -> slice:  # CMP (x, y) of the desired forces f_S and the CoM [m]
+        return self._after(self.desired_moment, 2)
+
+    @property
     def size(self) -> int:
-        return self.foot_tilt.stop
+        return self.cmp.stop
 
 
 def check_plot_joints(robot: RobotInfo, plot: Plot, where: str) -> None:

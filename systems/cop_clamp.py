@@ -88,12 +88,12 @@ def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float)
     z = z_ground, so t = -h / f_Pz (h = z_C - z_ground) and CMP_xy =
     p_WCm,xy - h f_Pxy / f_Pz, D.6's ZMP: without a moment the CMP is the
     desired CoP; a moment N about the CoM moves the CoP away from it. NaN
-    when f_P has no vertical push (no such point on the ground)."""
-    fz = float(f_P[2])
-    if fz >= 0.0:
-        return np.array([np.nan, np.nan, z_ground])
-    h = float(p_WCm[2]) - z_ground
-    return np.array([p_WCm[0] - h * f_P[0] / fz, p_WCm[1] - h * f_P[1] / fz, z_ground])
+    when f_P has no vertical push (no such point on the ground). Elementwise:
+    columns of (3, N) arrays give the (3, N) CMPs of N samples."""
+    fz = np.asarray(f_P[2], dtype=float)
+    t = np.divide(-(np.asarray(p_WCm[2], dtype=float) - z_ground), fz,
+                  out=np.full(fz.shape, np.nan), where=fz < 0.0)
+    return np.array([p_WCm[0] + t * f_P[0], p_WCm[1] + t * f_P[1], z_ground + 0.0 * t])
 
 
 class CopClampLaw(LeafSystem):

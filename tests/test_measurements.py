@@ -249,3 +249,32 @@ def test_log_writer_streams_chunks_into_the_same_files_as_a_whole_log(tmp_path):
     aborted.abort()
     assert read_log(tmp_path / "whole.npz").t.size == log.t.size
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_log_has_the_desired_moment_and_the_cmp():
+    """Without the trunk term the moment columns are zero and the CMP of the
+    desired forces is the desired CoP (D.6), the push's lean included; with it
+    the held moment is logged and the CMP leaves the CoP."""
+    sc = scenario("hip_push.yaml", PUSHED)
+    station, simulator = make_simulation(sc, SCENARIOS, "hip_push.yaml")
+    simulator.AdvanceTo(sc.duration)
+    log = collect_log(station, simulator.get_context(), sc)
+    for a in "xyz":
+        np.testing.assert_array_equal(log[f"desired_moment_{a}"], 0.0)
+    lean = np.abs(log["desired_cop_y"] - log["support_center_y"]).max()
+    assert lean > 1e-3  # the push moves the CoP
+    for a in "xy":
+        np.testing.assert_allclose(log[f"cmp_{a}"], log[f"desired_cop_{a}"], rtol=0, atol=1e-6)
+
+    trunk = PUSHED[:-1] + ", controller: {trunk: {enabled: true, body: torso}}}"
+    sc = scenario("hip_push.yaml", trunk)
+    station, simulator = make_simulation(sc, SCENARIOS, "hip_push.yaml")
+    simulator.AdvanceTo(sc.duration)
+    root = simulator.get_context()
+    log = collect_log(station, root, sc)
+    hold = station.diagram.GetSubsystemByName("sampled_desired_moment")
+    N = hold.get_output_port().Eval(hold.GetMyContextFromRoot(root))
+    assert np.linalg.norm(N) > 0.1
+    np.testing.assert_array_equal([log[f"desired_moment_{a}"][-1] for a in "xyz"], N)
+    gap = np.hypot(log["cmp_x"] - log["desired_cop_x"], log["cmp_y"] - log["desired_cop_y"])
+    assert gap.max() > 1e-4
