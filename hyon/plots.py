@@ -94,6 +94,13 @@ def _fit_y(ax, traces: list[np.ndarray]) -> None:
         ax.set_ylim(lo - pad, hi + pad)
 
 
+def _has_moment(log: RunLog) -> bool:
+    """The log has the CMP and a desired moment that is not zero throughout."""
+    names = [f"desired_moment_{k}" for k in "xyz"]
+    return all(n in log.columns for n in ["cmp_x", "cmp_y", *names]) and \
+        any(bool(np.any(log[n] != 0.0)) for n in names)
+
+
 def fig6(log: RunLog, title: str = ""):
     """The figure (matplotlib Figure) with the four panels."""
     plot = log.meta["plot"]
@@ -108,6 +115,9 @@ def fig6(log: RunLog, title: str = ""):
     ax.plot(t, cop["cop"], color="tab:blue", lw=0.8, label=f"{a}_P (actual, contact results)")
     ax.plot(t, cop["desired_cop"], color="tab:orange", lw=0.8, ls="--", label=f"{a}_P,des")
     ax.plot(t, cop["com"], color="k", lw=1.2, label=f"{a}_C (CoM)")
+    if _has_moment(log):  # else the CMP is the desired CoP
+        cop["cmp"] = 1e3 * (log[f"cmp_{a}"] - origin)
+        ax.plot(t, cop["cmp"], color="tab:cyan", lw=0.8, ls=":", label=f"{a}_CMP (desired)")
     _fit_y(ax, [v[settled] for v in cop.values()])
     _label_pushes(ax, log)
     ax.set_ylabel(f"{a} from support centre [mm]")

@@ -337,6 +337,21 @@ def synthetic_log(push_start: float = 1.0):
     return RunLog(t, cols, meta)
 
 
+def test_plot_shows_the_cmp_only_with_a_desired_moment():
+    for moment, shown in ((0.0, False), (2.0, True)):
+        log = synthetic_log()
+        bump = log["cop_y"] / 0.08
+        log.columns.update({"cmp_x": 0 * bump, "cmp_y": 0.06 * bump,
+                            "desired_moment_x": moment * bump, "desired_moment_y": 0 * bump,
+                            "desired_moment_z": 0 * bump})
+        fig = plots.fig6(log)
+        lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+        assert ("y_CMP (desired)" in lines) == shown
+        if shown:
+            np.testing.assert_allclose(lines["y_CMP (desired)"].get_ydata(), 60.0 * bump)
+        plots.plt.close(fig)
+
+
 def test_plot_traces_on_top_of_each_other_both_show():
     fig = plots.fig6(synthetic_log())
     hips = fig.axes[2]
