@@ -196,6 +196,36 @@ class SupportGeometry(NamedTuple):
     length_tol: float  # length tolerance for CoP producibility
 
 
+def centroid_moments(xs: list[float], ys: list[float], v: list[float] | None
+                     ) -> tuple[float, float, float, list[float], list[float], float, float,
+                                float]:
+    """s1 = sum_j v_j, the weighted centroid c = sum_j v_j p_j / s1, the points
+    relative to it d_j = p_j - c, and M = sum_j v_j d_j d_j^T's entries
+    (``v`` None: every v_j = 1)."""
+    if v is None:
+        s1 = float(len(xs))
+        cx = sum(xs) / s1
+        cy = sum(ys) / s1
+        dxs = [x - cx for x in xs]
+        dys = [y - cy for y in ys]
+        m_xx = m_xy = m_yy = 0.0
+        for dx, dy in zip(dxs, dys, strict=False):
+            m_xx += dx * dx
+            m_xy += dx * dy
+            m_yy += dy * dy
+    else:
+        s1 = sum(v)
+        cx = sum(map(mul, v, xs)) / s1
+        cy = sum(map(mul, v, ys)) / s1
+        dxs = [x - cx for x in xs]
+        dys = [y - cy for y in ys]
+        vdx = list(map(mul, v, dxs))
+        m_xx = sum(map(mul, vdx, dxs))
+        m_xy = sum(map(mul, vdx, dys))
+        m_yy = sum(map(mul, v, map(mul, dys, dys)))
+    return s1, cx, cy, dxs, dys, m_xx, m_xy, m_yy
+
+
 # The closed form's per-point f_x, f_y, f_z and the geometry it was computed on.
 ClosedForm = tuple[list[float], list[float], list[float], SupportGeometry]
 
@@ -222,29 +252,9 @@ def closed_form(
     met in the least-squares sense (minimum-norm least squares). Returns the
     per-point f_x, f_y, f_z and the support geometry."""
     v = inv_weights
-    # The weighted centroid c and M = sum_j v_j d_j d_j^T: about c, A W^-1 A^T
-    # is diag(M, s1) for (22), diag(M_xx, s1) for (23), diag(M_yy, s1) for (24).
-    if v is None:
-        s1 = float(len(xs))
-        cx = sum(xs) / s1
-        cy = sum(ys) / s1
-        dxs = [x - cx for x in xs]
-        dys = [y - cy for y in ys]
-        m_xx = m_xy = m_yy = 0.0
-        for dx, dy in zip(dxs, dys, strict=False):
-            m_xx += dx * dx
-            m_xy += dx * dy
-            m_yy += dy * dy
-    else:
-        s1 = sum(v)
-        cx = sum(map(mul, v, xs)) / s1
-        cy = sum(map(mul, v, ys)) / s1
-        dxs = [x - cx for x in xs]
-        dys = [y - cy for y in ys]
-        vdx = list(map(mul, v, dxs))
-        m_xx = sum(map(mul, vdx, dxs))
-        m_xy = sum(map(mul, vdx, dys))
-        m_yy = sum(map(mul, v, map(mul, dys, dys)))
+    # About the weighted centroid c, A W^-1 A^T is diag(M, s1) for (22),
+    # diag(M_xx, s1) for (23), diag(M_yy, s1) for (24).
+    s1, cx, cy, dxs, dys, m_xx, m_xy, m_yy = centroid_moments(xs, ys, v)
     m_max = 0.5 * (m_xx + m_yy) + math.hypot(0.5 * (m_xx - m_yy), m_xy)
     rms_major = math.sqrt(m_max / s1)  # rms spread along the principal direction
     scale = abs(cx) + abs(cy) + rms_major

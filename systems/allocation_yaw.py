@@ -21,6 +21,7 @@ from operator import mul
 
 import numpy as np
 
+from systems.allocation_closed_form import centroid_moments
 from systems.allocation_vertical import FORCE_TOL
 from systems.box_qp import (
     ACTIVE_SET_SWEEPS,
@@ -50,25 +51,6 @@ def yaw_about(xs: list[float], ys: list[float], f_xs: list[float], f_ys: list[fl
     """The yaw moment of the horizontal forces about the vertical through (ax, ay)."""
     return (sum(map(mul, xs, f_ys)) - sum(map(mul, ys, f_xs))
             - ax * sum(f_ys) + ay * sum(f_xs))
-
-
-def _moments(xs: list[float], ys: list[float], v: list[float] | None
-             ) -> tuple[float, list[float], list[float], float, float, float]:
-    """s1, coordinates relative to the weighted centroid, and M's entries."""
-    if v is None:
-        s1 = float(len(xs))
-        mx = sum(xs) / s1
-        my = sum(ys) / s1
-    else:
-        s1 = sum(v)
-        mx = sum(map(mul, v, xs)) / s1
-        my = sum(map(mul, v, ys)) / s1
-    dxs = [x - mx for x in xs]
-    dys = [y - my for y in ys]
-    vdx = dxs if v is None else list(map(mul, v, dxs))
-    vdy = dys if v is None else list(map(mul, v, dys))
-    return (s1, dxs, dys, sum(map(mul, vdx, dxs)), sum(map(mul, vdx, dys)),
-            sum(map(mul, vdy, dys)))
 
 
 def yaw_direction(rel_xs: list[float], rel_ys: list[float], v: list[float] | None,
@@ -147,13 +129,11 @@ def horizontal_with_yaw(xs: list[float], ys: list[float], loads: list[float],
     F_y = f_y if y_free else math.copysign(capacity, f_y)
     # The requested yaw moment about the vertical through the loads' CoP.
     tau_c = tau if ax is None or ay is None else tau + (ax - x_c) * F_y - (ay - y_c) * F_x
-    s1, dxs, dys, m_xx, m_xy, m_yy = _moments(xs, ys, v)
+    s1, cx, cy, dxs, dys, m_xx, m_xy, m_yy = centroid_moments(xs, ys, v)
     degenerate = s1 * spread_tol * spread_tol
     x_row = m_xx > degenerate
     y_row = m_yy > degenerate
     vs = [1.0] * k if v is None else v
-    cx = xs[0] - dxs[0]  # the weighted centroid
-    cy = ys[0] - dys[0]
     # Eqs (23)-(24) on the loaded points, centred on their CoP (an axis the
     # pyramids cannot carry: every point saturated).
     if x_free:
