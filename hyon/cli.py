@@ -76,9 +76,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
                  log_paths=[o.path for o in outs["log"]])  # written as the run goes
-    for o in outs["log"]:
-        if not any(o.path in line for line in result.failed_outputs):
-            print(f"wrote {o.path}", file=say, flush=True)
+    for written in result.written_logs:
+        print(f"wrote {written}", file=say, flush=True)
     writes = [
         (outs["graphviz"], lambda o: write_output(
             o.path, result.station.diagram.GetGraphvizString(max_depth=2), o.option)),

@@ -53,8 +53,10 @@ class RunRecorder:
             scenario.duration / scenario.report.sample_period) + 1)
         self._writers: list[LogWriter] = []
         self.failed_outputs: list[str] = []  # one line per log file not written
+        self.written_logs: list[str] = []  # the log files written, as given
         try:
-            for path in dict.fromkeys(Path(p).resolve() for p in log_paths):  # each once
+            each_once = {Path(p).resolve(): p for p in reversed(list(log_paths))}
+            for path in reversed(each_once.values()):
                 self._writers.append(LogWriter(path, meta))
         except BaseException:
             self.abort()
@@ -85,6 +87,8 @@ class RunRecorder:
                 writer.close()
             except OutputError as e:
                 self.failed_outputs.append(str(e))
+            else:
+                self.written_logs.append(str(writer.path))
         self._writers = []
 
     def _fall_watch(self) -> FallWatch:

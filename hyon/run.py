@@ -30,6 +30,7 @@ class RunResult:
     log: RunLog | None = None  # every logged signal by name, decimated if long (hyon.logs)
     # One line per --log file that could not be written (the others were).
     failed_outputs: list[str] = field(default_factory=list)
+    written_logs: list[str] = field(default_factory=list)  # the --log files written
 
 
 def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
@@ -50,7 +51,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         raise
     report.update(stepping_report(station.controller, simulator.get_context()))
     return RunResult(station, {**report, **recorder.report()}, recorder.log(),
-                     recorder.failed_outputs)
+                     recorder.failed_outputs, recorder.written_logs)
 
 
 def make_simulation(scenario: Scenario, base_dir: Path, where: str,
