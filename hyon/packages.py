@@ -10,7 +10,6 @@ PackageMap does the resolving.
 from __future__ import annotations
 
 import importlib.metadata
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -158,7 +157,8 @@ def check_model_sources(robot: Robot, base_dir: Path, model_where: str,
 
 
 def validate_robot_keys(robot: Robot, where: str) -> None:
-    """The loading keys' own checks (the model-dependent ones come at load)."""
+    """The loading keys' checks that are not ranges (those are declared in
+    hyon.scenario; the model-dependent checks come at load)."""
     for name, value in robot.packages.items():
         if not name or not value:
             raise ScenarioError(f"{where}: key 'robot.packages.{name}': give a package name "
@@ -167,7 +167,3 @@ def validate_robot_keys(robot: Robot, where: str) -> None:
         if not pattern:
             raise ScenarioError(f"{where}: key 'robot.welds[{i}]': must be a joint name or "
                                 "pattern, got an empty string")
-    for name, group in robot.joint_groups.items():
-        if not (math.isfinite(group.effort_limit) and group.effort_limit >= 0.0):
-            raise ScenarioError(f"{where}: key 'robot.joint_groups.{name}.effort_limit': must "
-                                f"be >= 0 [N m] (0: the model's), got {group.effort_limit}")
