@@ -20,7 +20,6 @@ from hyon.sweep.spec import SweepSpec
 from hyon.yaml_schema import (
     OneOf,
     Range,
-    StrictLoader,
     field_checks,
     parse_checked,
     parse_yaml,
@@ -99,7 +98,6 @@ def test_a_key_given_twice_is_an_error():
         parse_yaml("{duration: 1, duration: 2}", "t")
     with pytest.raises(ScenarioError, match="duplicate key 'kd'"):
         parse_yaml("controller:\n  balancer:\n    kd: 1\n    kd: 2\n", "t")
-    assert StrictLoader is not None
 
 
 HOSTILE = [
