@@ -11,7 +11,7 @@ from pathlib import Path
 from hyon import __version__
 from hyon.errors import ScenarioError
 from hyon.live import add_run_arguments, finish_viewer, viewer_for
-from hyon.loading import load_scenario
+from hyon.loading import read_scenario
 from hyon.logs import RunLog, check_log_path
 from hyon.notes import show_notes
 from hyon.outputs import (
@@ -23,7 +23,6 @@ from hyon.outputs import (
     check_distinct,
     check_output,
     plot_formats,
-    scenario_inputs,
     write_all,
     write_output,
 )
@@ -64,16 +63,16 @@ def check_run_outputs(args: argparse.Namespace, inputs: list[Path]) -> dict:
 def cmd_run(args: argparse.Namespace) -> int:
     from hyon.run import run
 
-    scenario = load_scenario(args.scenario, args.scenario_text)
-    path = Path(args.scenario)
-    outs = check_run_outputs(args, scenario_inputs(path, scenario))
+    loaded = read_scenario(args.scenario, args.scenario_text)
+    scenario, path = loaded.scenario, Path(args.scenario)
+    outs = check_run_outputs(args, list(loaded.inputs))
     if outs["html"] is None:
         args.html = None  # --html '': no replay
     # with an output on standard output, the messages for people go to stderr
     say = sys.stderr if any(o is not None and o.stdout for o in
                             [outs["report"], outs["graphviz"]]) else sys.stdout
     viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.live)
-    result = run(scenario=scenario, base_dir=path.resolve().parent, where=str(path),
+    result = run(scenario=scenario, base_dir=path.resolve().parent, where=loaded.where,
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
                  log_paths=[o.path for o in outs["log"]])  # written as the run goes
     for written in result.written_logs:

@@ -19,7 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, located
 from hyon.names import unknown_name
 from hyon.robot import RobotInfo, add_robot, finalize_robot
 from hyon.scenario import ControllerConfig, Scenario
@@ -153,7 +153,8 @@ def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
     if not c.upper_body.enabled:
         return None
     if not c.trunk.enabled:
-        raise ScenarioError(f"{where}: key 'controller.upper_body.enabled': the upper-body "
+        raise ScenarioError(f"{located(where, 'controller.upper_body.enabled')}: "
+                            "key 'controller.upper_body.enabled': the upper-body "
                             "strategy turns the trunk term's body; set controller.trunk "
                             "(enabled: true, body: ...)")
     return c.upper_body.max_lean, c.upper_body.max_rate

@@ -18,28 +18,30 @@ from pathlib import Path
 
 from hyon import outputs
 from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
+from hyon.loading import LoadedScenario, read_scenario
 
 FORMATS = outputs.DIAGRAM_FORMATS
 
 
 def diagram_source(scenario_file: str | Path, scenario_text: str = "{}",
                    depth: int | None = None, live: bool = False,
-                   whole: bool = False) -> str:
+                   whole: bool = False, loaded: LoadedScenario | None = None) -> str:
     """The Graphviz source of the scenario's controller, or with ``whole`` of
     the run's whole diagram (``live``: with the Meshcat systems of ``hyon run
     --meshcat``), ``depth`` levels of nested diagrams expanded (default: the
-    controller's stages, or the station's and controller's systems)."""
+    controller's stages, or the station's and controller's systems).
+    ``loaded``: the scenario already read from these two."""
     from hyon.assembly import make_assembly
 
     path = Path(scenario_file)
-    scenario = load_scenario(path, scenario_text)
+    loaded = loaded or read_scenario(path, scenario_text)
     viewer = None
     if live:
         from hyon.live import Viewer, quiet_meshcat
 
         viewer = Viewer(quiet_meshcat(), live=True)
-    assembly = make_assembly(scenario, path.resolve().parent, str(path), viewer=viewer)
+    assembly = make_assembly(loaded.scenario, path.resolve().parent, loaded.where,
+                             viewer=viewer)
     system = assembly.diagram if whole else assembly.controller
     if depth is None:
         depth = 2 if whole else 1
@@ -82,10 +84,10 @@ def render(source: str, output: str | Path, option: str = "-o") -> None:
 def cmd_diagram(args: argparse.Namespace) -> int:
     if args.depth is not None and args.depth < 1:
         raise ScenarioError(f"--depth {args.depth}: must be at least 1")
-    scenario = load_scenario(args.scenario, args.scenario_text)
-    check_output(args.output, outputs.scenario_inputs(args.scenario, scenario))
+    loaded = read_scenario(args.scenario, args.scenario_text)
+    check_output(args.output, loaded.inputs)
     render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat,
-                          whole=args.all), args.output)
+                          whole=args.all, loaded=loaded), args.output)
     print(f"wrote {args.output}")
     return 0
 

@@ -26,7 +26,7 @@ from pydrake.multibody.tree import (
     RevoluteJoint,
 )
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, located
 from hyon.scenario import Robot
 
 
@@ -49,7 +49,8 @@ def welded_joint_names(plant: MultibodyPlant, robot: Robot, instance: ModelInsta
     for i, pattern in enumerate(robot.welds):
         matched = [n for n in movable if fnmatch.fnmatchcase(n, pattern)]
         if not matched:
-            raise ScenarioError(f"{where}: key 'robot.welds[{i}]': {pattern!r} matches no "
+            raise ScenarioError(f"{located(where, f'robot.welds[{i}]')}: "
+                                f"key 'robot.welds[{i}]': {pattern!r} matches no "
                                 f"movable joint of the model ({len(movable)} joints)")
         names += [n for n in matched if n not in names]
     return names
@@ -76,7 +77,8 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
     for name in names:
         joint = plant.GetJointByName(name, instance)
         if not isinstance(joint, RevoluteJoint | PrismaticJoint):
-            raise ScenarioError(f"{where}: key 'robot.welds': joint {name!r} is a "
+            raise ScenarioError(f"{located(where, 'robot.welds')}: "
+                                f"key 'robot.welds': joint {name!r} is a "
                                 f"{joint.type_name()} joint; only revolute and prismatic "
                                 "joints can be welded")
         low, high = joint.position_lower_limits()[0], joint.position_upper_limits()[0]

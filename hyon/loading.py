@@ -5,13 +5,18 @@ parsed and checked against the schema and its declared ranges by
 ``hyon.yaml_schema``; then ``yaml_load_typed`` builds the dataclasses, and the
 checks that relate several keys run here. Checks that need the robot model
 come when it is loaded (``hyon.robot``).
+
+The loading result (``read_scenario``) carries the files it read, so that no
+output may replace one of them (hyon.outputs), and which layer gave each key
+(``hyon.errors.Where``), so that an error names the layer that gave the key.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, Where
 from hyon.packages import check_model_sources, validate_robot_keys
 from hyon.scenario import Scenario
 from hyon.yaml_schema import load_typed, parse_checked, require
@@ -51,8 +56,9 @@ def read_text(path: Path, where: str) -> str:
         raise ScenarioError(f"{where}: cannot read: {e}") from None
 
 
-def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, str]]:
-    """The file's YAML after the layers of its ``base_scenario`` chain."""
+def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, str, Path]]:
+    """The file's YAML after the layers of its ``base_scenario`` chain, each
+    with its name in messages and its path."""
     where = str(path)
     try:
         is_file = path.is_file()
@@ -71,11 +77,34 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
     base = data.pop("base_scenario", "")
     if base:
         layers = _file_layers(path.parent / base, (*chain, resolved))
-    return [*layers, (data, where)]
+    return [*layers, (data, where, path)]
 
 
-def load_scenario(filename: str | Path, scenario_text: str = "{}",
-                  text_where: str = "--scenario-text") -> Scenario:
+def _origins(data: dict, where: str, origins: dict[str, str], prefix: str = "") -> None:
+    """Records ``where`` as the origin of every value ``data`` gives (a
+    mapping's entries one by one, as layers merge them; a list whole)."""
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            _origins(v, where, origins, f"{key}.")
+        else:
+            origins[key] = where
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    """A validated scenario, with ``where`` (its name in messages, knowing
+    which layer gave each key) and ``inputs``: every file the loading read,
+    the scenario file first, then its ``base_scenario`` chain, then the
+    robot model."""
+
+    scenario: Scenario
+    where: Where
+    inputs: tuple[Path, ...]
+
+
+def read_scenario(filename: str | Path, scenario_text: str = "{}",
+                  text_where: str = "--scenario-text") -> LoadedScenario:
     """The scenario in ``filename`` (after its ``base_scenario``, if any) with
     ``scenario_text`` (YAML) layered over it, validated. Raises ScenarioError
     on any bad input; ``text_where`` names the text in its messages."""
@@ -84,22 +113,28 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
     text_data = absolutize_paths(parse_checked(scenario_text, Scenario, text_where),
                                  Path.cwd())
     text_data.pop("base_scenario", None)
-    layers.append((text_data, text_where))
+    origins: dict[str, str] = {}
     scenario = Scenario()
-    for data, where in layers:
+    for data, where in [*((d, w) for d, w, _ in layers), (text_data, text_where)]:
         scenario = load_typed(Scenario, data, where, defaults=scenario)
-    validate_settings(scenario, str(path))
-    validate_robot_keys(scenario.robot, str(path))
-    model_where, packages_where = (next(
-        (w for d, w in reversed(layers) if key in (d.get("robot") or {})), str(path))
-        for key in ("model", "packages"))
-    check_model_sources(scenario.robot, path.parent, model_where, packages_where)
-    return scenario
+        _origins(data, where, origins)
+    where = Where(str(path), origins)
+    validate_settings(scenario, where)
+    validate_robot_keys(scenario.robot, where)
+    model = check_model_sources(scenario.robot, path.parent, where)
+    return LoadedScenario(scenario, where, (*(p for _, _, p in reversed(layers)), model))
+
+
+def load_scenario(filename: str | Path, scenario_text: str = "{}",
+                  text_where: str = "--scenario-text") -> Scenario:
+    """The validated scenario alone (``read_scenario``)."""
+    return read_scenario(filename, scenario_text, text_where).scenario
 
 
 def validate_settings(scenario: Scenario, where: str) -> None:
     """The checks that relate several keys or need a value given; each key's
-    own range was checked as its layer was read."""
+    own range was checked as its layer was read. Each error names the layer
+    that gave its key (``require``)."""
     robot = scenario.robot
     require(bool(robot.model), where, "robot.model",
             "is required (a URDF, SDFormat or MJCF file)")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hyon.errors import ScenarioError
+from hyon.errors import model_error
 
 _BINARY_HEADER = 80
 _BINARY_TRIANGLE = 50  # normal, 3 vertices (12 float32) and a 2-byte attribute
@@ -123,8 +123,7 @@ def convert_stl_meshes(tree: ET.ElementTree, model_path: Path, where: str) -> in
     try:
         _inline_includes(root, model_dir)
     except (OSError, ET.ParseError, ValueError) as e:
-        raise ScenarioError(f"{where}: key 'robot.model': {model_path.name}: cannot read an "
-                            f"included file: {e}") from None
+        raise model_error(model_path, where, f"cannot read an included file: {e}") from None
     mesh_dir = _mesh_folder(root, model_dir)
     for compiler in root.iter("compiler"):
         for attribute in _DIRECTORY_ATTRIBUTES:
@@ -146,8 +145,7 @@ def convert_stl_meshes(tree: ET.ElementTree, model_path: Path, where: str) -> in
         try:
             target = converted_obj(source)
         except (OSError, ValueError) as e:
-            raise ScenarioError(f"{where}: key 'robot.model': {model_path.name}: cannot "
-                                f"read the mesh {file}: {e}") from None
+            raise model_error(model_path, where, f"cannot read the mesh {file}: {e}") from None
         sources.add(source)
         if mesh.get("name") is None:  # MuJoCo names a mesh by its file's stem
             mesh.set("name", Path(file).stem)

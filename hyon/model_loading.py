@@ -25,7 +25,7 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from hyon.errors import ScenarioError
+from hyon.errors import model_error
 from hyon.model_corrections import (
     corrections,
     file_references,
@@ -86,8 +86,7 @@ def _read_xml(path: Path, where: str) -> ET.ElementTree:
     try:
         return ET.parse(path)
     except (ET.ParseError, OSError) as e:
-        raise ScenarioError(f"{where}: key 'robot.model': {path} is not valid XML: {e}") \
-            from None
+        raise model_error(path, where, f"not valid XML: {e}") from None
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -126,13 +125,12 @@ def check_declared_masses(tree: ET.ElementTree, fmt: str, model_path: Path,
     masses = declared_masses(tree, fmt)
     negative = [f"{name} ({m:g} kg)" for name, m in masses.items() if m < 0.0]
     if negative:
-        raise ScenarioError(f"{where}: key 'robot.model': {model_path.name} declares negative "
-                            f"masses: {', '.join(negative[:5])}"
-                            f"{f' and {len(negative) - 5} more' if len(negative) > 5 else ''}")
+        more = f" and {len(negative) - 5} more" if len(negative) > 5 else ""
+        raise model_error(model_path, where,
+                          f"declares negative masses: {', '.join(negative[:5])}{more}")
     if masses and fmt != "mjcf" and all(m == 0.0 for m in masses.values()):
-        raise ScenarioError(f"{where}: key 'robot.model': every link of {model_path.name} "
-                            f"declares zero mass ({len(masses)} links): there is no robot "
-                            "to balance")
+        raise model_error(model_path, where, f"every link declares zero mass ({len(masses)} "
+                          "links): there is no robot to balance")
 
 
 def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path,
@@ -169,12 +167,12 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
             hint = "; map the package in robot.packages" if "unknown package" in message \
                 else "; or use robot.collision: contact_points" if "MakeConvexHull" in message \
                 else ""
-            raise ScenarioError(f"{where}: key 'robot.model': Drake cannot parse "
-                                f"{model_path}: {_one_line(message)}{hint}") from None
+            raise model_error(model_path, where, f"Drake cannot parse {model_path.name}: "
+                              f"{_one_line(message)}{hint}") from None
         warnings[:] = [m.replace(str(source), str(model_path)) for m in warnings]
     if len(instances) != 1:
-        raise ScenarioError(f"{where}: key 'robot.model': {model_path} holds "
-                            f"{len(instances)} models; exactly one robot is expected")
+        raise model_error(model_path, where, f"holds {len(instances)} models; exactly one "
+                          "robot is expected")
     new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
         if has_geometry else []
     return ParsedModel(instances[0], list(warnings), dropped, new, efforts, couplers)

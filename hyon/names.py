@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import difflib
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, located
 
 CLOSEST = 5
 
@@ -15,7 +15,8 @@ def unknown_name(where: str, key: str, kind: str, name: str, names,
     names = sorted(set(names))
     plural = "bodies" if kind == "body" else f"{kind}s"
     close = difflib.get_close_matches(name, names, n=CLOSEST, cutoff=0.0)
-    return ScenarioError(f"{where}: key '{key}': unknown {kind} {name!r}; closest of the "
+    return ScenarioError(f"{located(where, key)}: "
+                         f"key '{key}': unknown {kind} {name!r}; closest of the "
                          f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}{also}")
 
 

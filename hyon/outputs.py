@@ -8,7 +8,8 @@ end. The rules:
 - the folder must exist and take a new file (really tried, so a read-only
   mount or a root user's missing folder is caught as well as permissions);
 - the path must not be a folder, a device node, a FIFO or a socket, and not
-  one of the run's inputs (scenario layers, the model file, a sweep spec);
+  one of the run's inputs (the files the loader read: scenario layers, the
+  model file; hyon.loading.LoadedScenario.inputs), or a sweep spec;
 - its suffix must name a format the writer can produce;
 - ``-`` is standard output, where the option allows it; an empty path
   writes nothing.
@@ -100,13 +101,6 @@ def _same_file(a: Path, b: str | Path) -> bool:
     try:
         return os.path.samefile(a, b)
     except (OSError, ValueError):
-        return False
-
-
-def _is_file(path: Path) -> bool:
-    try:
-        return path.is_file()
-    except (OSError, ValueError):  # a name too long, a link loop
         return False
 
 
@@ -235,37 +229,6 @@ def check_distinct(outputs: Iterable[Output | None]) -> list[Output]:
                                   f"{other.option}; each output needs its own file")
         seen.append(out)
     return seen
-
-
-def scenario_inputs(scenario_file: str | Path, scenario=None) -> list[Path]:
-    """The files a run of ``scenario_file`` reads: the file itself, each file
-    of its ``base_scenario`` chain and, given the loaded ``scenario``
-    (hyon.scenario.Scenario), the robot model. Files that cannot be read or
-    resolved are left out: loading the scenario reports those."""
-    import yaml
-
-    files: list[Path] = []
-    path = Path(scenario_file)
-    while _is_file(path) and not any(_same_file(path, f) for f in files):
-        files.append(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, UnicodeDecodeError, yaml.YAMLError, ValueError):
-            break
-        base = data.get("base_scenario") if isinstance(data, dict) else None
-        if not isinstance(base, str) or not base:
-            break
-        path = path.parent / base
-    model = getattr(getattr(scenario, "robot", None), "model", "")
-    if model:
-        from hyon.robot import resolve_model_path
-
-        try:
-            files.append(resolve_model_path(scenario.robot, Path(scenario_file).resolve().parent,
-                                            str(scenario_file)))
-        except (ScenarioError, OSError, RuntimeError):
-            pass
-    return files
 
 
 _UMASK = os.umask(0)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError, choices, located
 from hyon.scenario import Robot
 
 DIST_SCHEME = "dist://"
@@ -26,6 +26,7 @@ MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")
 
 def distribution_folder(value: str, where: str, key: str) -> Path:
     """The folder a ``dist://DISTRIBUTION/PATH`` value names."""
+    where = located(where, key)
     name, _, rest = value[len(DIST_SCHEME):].partition("/")
     try:
         distribution = importlib.metadata.distribution(name)
@@ -43,6 +44,7 @@ def distribution_folder(value: str, where: str, key: str) -> Path:
 def package_folder(value: str, base_dir: Path, where: str, key: str) -> Path:
     if value.startswith(DIST_SCHEME):
         return distribution_folder(value, where, key)
+    where = located(where, key)
     if "://" in value:
         raise ScenarioError(f"{where}: key '{key}': {value!r} is neither a folder nor "
                             f"{DIST_SCHEME}DISTRIBUTION/PATH")
@@ -79,19 +81,21 @@ def populate_packages(package_map: PackageMap, robot: Robot, base_dir: Path, whe
     for folder in robot.package_paths:
         path = (base_dir / folder).resolve()
         if not path.is_dir():
-            raise ScenarioError(f"{where}: key 'robot.package_paths': no such folder {path}")
+            raise ScenarioError(f"{located(where, 'robot.package_paths')}: key "
+                                f"'robot.package_paths': no such folder {path}")
         package_map.PopulateFromFolder(str(path))
 
 
 def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
     """The model file ``robot.model`` names (a path or a package:// URL)."""
+    model_where = located(where, "robot.model")
     if robot.model.startswith("package://"):
         package_map = PackageMap.MakeEmpty()
         populate_packages(package_map, robot, base_dir, where)
         package, _, rest = robot.model[len("package://"):].partition("/")
         if not package_map.Contains(package):
             raise ScenarioError(
-                f"{where}: key 'robot.model': unknown package {package!r}; map it in "
+                f"{model_where}: key 'robot.model': unknown package {package!r}; map it in "
                 f"robot.packages; known packages: {choices(package_map.GetPackageNames())}")
         path = Path(package_map.GetPath(package)) / rest
     elif robot.model.startswith(DIST_SCHEME):
@@ -100,7 +104,7 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
                                      where, "robot.model")
         path = folder / Path(rest).name
     elif "://" in robot.model:
-        raise ScenarioError(f"{where}: key 'robot.model': {robot.model!r}: valid choices: "
+        raise ScenarioError(f"{model_where}: key 'robot.model': {robot.model!r}: valid choices: "
                             "a file path or a package:// URL")
     else:
         path = base_dir / robot.model
@@ -108,11 +112,11 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         path = path.resolve()
         is_file = path.is_file()
     except (OSError, RuntimeError) as e:  # a symlink loop, a name too long
-        raise ScenarioError(f"{where}: key 'robot.model': cannot open {path}: {e}") from None
+        raise ScenarioError(f"{model_where}: key 'robot.model': cannot open {path}: {e}") from None
     if not is_file:
-        raise ScenarioError(f"{where}: key 'robot.model': no such file {path}")
+        raise ScenarioError(f"{model_where}: key 'robot.model': no such file {path}")
     if path.suffix.lower() not in MODEL_SUFFIXES:
-        raise ScenarioError(f"{where}: key 'robot.model': {path.name} is not a model file; "
+        raise ScenarioError(f"{model_where}: key 'robot.model': {path.name} is not a model file; "
                             f"valid choices: {choices(MODEL_SUFFIXES)}")
     return path
 
@@ -147,13 +151,13 @@ def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | N
     return (model_path.parent / uri).resolve()
 
 
-def check_model_sources(robot: Robot, base_dir: Path, model_where: str,
-                        packages_where: str) -> None:
+def check_model_sources(robot: Robot, base_dir: Path, where: str) -> Path:
     """Before any parsing: each ``robot.packages`` folder and the model file
-    exist; errors name the layer (file or --scenario-text) that set the key."""
+    exist; errors name the layer (file or --scenario-text) that set the key.
+    The model file."""
     for name, value in robot.packages.items():
-        package_folder(value, base_dir, packages_where, f"robot.packages.{name}")
-    resolve_model_path(robot, base_dir, model_where)
+        package_folder(value, base_dir, where, f"robot.packages.{name}")
+    return resolve_model_path(robot, base_dir, where)
 
 
 def validate_robot_keys(robot: Robot, where: str) -> None:
@@ -161,9 +165,10 @@ def validate_robot_keys(robot: Robot, where: str) -> None:
     hyon.scenario; the model-dependent checks come at load)."""
     for name, value in robot.packages.items():
         if not name or not value:
-            raise ScenarioError(f"{where}: key 'robot.packages.{name}': give a package name "
+            raise ScenarioError(f"{located(where, f'robot.packages.{name}')}: key "
+                                f"'robot.packages.{name}': give a package name "
                                 f"and a folder or {DIST_SCHEME}DISTRIBUTION/PATH")
     for i, pattern in enumerate(robot.welds):
         if not pattern:
-            raise ScenarioError(f"{where}: key 'robot.welds[{i}]': must be a joint name or "
-                                "pattern, got an empty string")
+            raise ScenarioError(f"{located(where, 'robot.welds')}: key 'robot.welds[{i}]': "
+                                "must be a joint name or pattern, got an empty string")

@@ -23,7 +23,6 @@ from hyon.errors import ScenarioError
 from hyon.outputs import check_output, plot_formats, write_output
 from hyon.report import write_json
 from hyon.scenario import Scenario
-from hyon.sweep import load_task
 from hyon.sweep.cli import (
     add_sweep_arguments,
     plan_text,
@@ -32,6 +31,7 @@ from hyon.sweep.cli import (
     summary_text,
     sweep_inputs,
 )
+from hyon.sweep.validation import read_task
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
 DIRECTION_AXIS = "direction_deg"
@@ -195,8 +195,8 @@ def cmd_recovery_map(args) -> int:
         return 0
     first = sweep.task({axis: sweep.axis_values[0][0], sweep.spec.search.name:
                         sweep.spec.search.lo})
-    scenario = load_task(first)
-    geometry = standing_geometry(scenario, Path(first.scenario).parent, first.scenario)
+    loaded = read_task(first)
+    geometry = standing_geometry(loaded.scenario, Path(first.scenario).parent, loaded.where)
     outcome = run_sweep_for(args, sweep, out)
     rows = map_rows(geometry, outcome.table.searches, axis)
     plot_map(png, rows, geometry, title=f"Push-recovery map: {sweep.path.name}")

@@ -59,14 +59,15 @@ EXPERIMENTS = (
 def run_experiment(experiment: Experiment, out: Path) -> dict:
     """Simulates one experiment and writes its figure and report."""
     from hyon.experiments import plotted_ranges
-    from hyon.loading import load_scenario
+    from hyon.loading import read_scenario
     from hyon.plots import run_title, write_plot
     from hyon.report import write_json
     from hyon.run import run
 
     path = SCENARIOS / experiment.scenario
-    scenario = load_scenario(path, experiment.scenario_text)
-    result = run(scenario=scenario, base_dir=path.parent, where=str(path), progress=False)
+    loaded = read_scenario(path, experiment.scenario_text)
+    scenario = loaded.scenario
+    result = run(scenario=scenario, base_dir=path.parent, where=loaded.where, progress=False)
     title = run_title(experiment.scenario, scenario.duration, result.log.pushes) + (
         "" if experiment.scenario_text == "{}" else f"\n{experiment.scenario_text}")
     write_plot(out / f"{experiment.name}.png", result.log, title=title)

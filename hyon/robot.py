@@ -23,7 +23,7 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, located
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model_loading import add_couplers, drop_collision_geometry, parse_model, report_parse
@@ -71,13 +71,15 @@ def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
             continue
         scene_graph = Parser(plant).scene_graph()
         if scene_graph is None:
-            raise ScenarioError(f"{where}: key 'robot.contacts[{i}].points': no points "
+            raise ScenarioError(f"{located(where, f'robot.contacts[{i}].points')}: "
+                                f"key 'robot.contacts[{i}].points': no points "
                                 "given and no geometry to take them from")
         inspector = scene_graph.model_inspector()
         p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
         if p_BS is None:
             raise ScenarioError(
-                f"{where}: key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
+                f"{located(where, f'robot.contacts[{i}].points')}: "
+                f"key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
                 "or sphere collision geometry to take its sole from; give the points "
                 "(p_BS, body frame) of its sole's corners")
         contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
@@ -147,7 +149,8 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     supply_pressure = (controller or ControllerConfig()).torque_servo.supply_pressure
     base = plant.GetBodyByName(robot.floating_base, instance)
     if not base.is_floating_base_body():
-        raise ScenarioError(f"{where}: key 'robot.floating_base': body {base.name()!r} is "
+        raise ScenarioError(f"{located(where, 'robot.floating_base')}: "
+                            f"key 'robot.floating_base': body {base.name()!r} is "
                             "not free (it is attached by a joint); name the root body")
     contact_sets = [ContactSet(c.body, np.array([p.p_BS for p in c.points], dtype=float))
                     for c in robot.contacts]

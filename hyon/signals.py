@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError, choices, located
 from hyon.robot import RobotInfo
 from hyon.scenario import Plot
 
@@ -69,5 +69,6 @@ def check_plot_joints(robot: RobotInfo, plot: Plot, where: str) -> None:
     for key in ("torso_joints", "hip_joints"):
         for name in getattr(plot, key):
             if name not in robot.joint_names:
-                raise ScenarioError(f"{where}: key 'plot.{key}': unknown joint {name!r}; "
+                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
+                                    f"key 'plot.{key}': unknown joint {name!r}; "
                                     f"valid choices: {choices(robot.joint_names)}")

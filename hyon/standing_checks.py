@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 
-from hyon.errors import ScenarioError
+from hyon.errors import ScenarioError, located
 from hyon.scenario import ControllerConfig, Robot
 from systems.allocator import allocate
 from systems.cop_clamp import desired_gaf_and_cop
@@ -41,7 +41,8 @@ def check_posture_limits(plant: MultibodyPlant, robot: Robot, joint_names: list[
             continue
         key = f"robot.initial_posture.{name}"
         given = "" if name in robot.initial_posture else " (not given, so 0)"
-        raise ScenarioError(f"{where}: key '{key}': {q:g} rad{given} is outside the joint's "
+        raise ScenarioError(f"{located(where, key)}: "
+                            f"key '{key}': {q:g} rad{given} is outside the joint's "
                             f"limits [{low:g}, {high:g}]; give an angle within them")
 
 
@@ -71,7 +72,8 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
     weldable = [j.name() for j in singular if j.num_velocities() == 1][:8] \
         or ["*finger*", "*hand*"]
     raise ScenarioError(
-        f"{where}: key 'robot.welds': the mass matrix is not positive definite in the "
+        f"{located(where, 'robot.welds')}: "
+        "key 'robot.welds': the mass matrix is not positive definite in the "
         f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
         f"e.g. robot.welds: {weldable}")
 
@@ -116,7 +118,8 @@ def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list
             continue
         if limit < STATIC_TORQUE_MARGIN * abs(torque):
             raise ScenarioError(
-                f"{where}: key 'robot.joint_groups': joint {name!r} has an effort limit of "
+                f"{located(where, 'robot.joint_groups')}: "
+                f"key 'robot.joint_groups': joint {name!r} has an effort limit of "
                 f"{limit:.3g} N m, below {STATIC_TORQUE_MARGIN} x its static standing torque "
                 f"{abs(torque):.3g} N m; set the limit of its joint group "
                 "(robot.joint_groups.NAME.effort_limit or a hydraulic actuator)")

@@ -10,7 +10,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError, choices, located
 from hyon.robot import RobotInfo
 from hyon.scenario import Scenario
 from systems.step_stage import StepSettings, StepStage
@@ -41,7 +41,8 @@ def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, 
     if not scenario.controller.stepping.enabled:
         return support, desired_torque
     if len(robot.contact_labels) < 2:
-        raise ScenarioError(f"{where}: key 'controller.stepping.enabled': a step needs at "
+        raise ScenarioError(f"{located(where, 'controller.stepping.enabled')}: "
+                            "key 'controller.stepping.enabled': a step needs at "
                             f"least two contact bodies (feet); the robot has "
                             f"{len(robot.contact_labels)}: {choices(robot.contact_labels)}")
     n = len(robot.joint_names)

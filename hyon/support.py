@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.primitives import AffineSystem
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError, choices, located
 from hyon.robot import RobotInfo
 from hyon.scenario import Robot, Scenario
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
@@ -20,7 +20,7 @@ def _points_of(labels: list[str], robot: RobotInfo, key: str, where: str) -> np.
     mask = np.zeros(alpha)
     for label in labels:
         if label not in robot.contact_labels:
-            raise ScenarioError(f"{where}: key '{key}': unknown contact {label!r}; "
+            raise ScenarioError(f"{located(where, key)}: key '{key}': unknown contact {label!r}; "
                                 f"valid choices: {choices(robot.contact_labels)}")
         mask += [1.0 if p.startswith(label + "/") else 0.0 for p in robot.point_labels]
     return mask
@@ -39,13 +39,14 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str) -> list[Sup
         angles = previous_angles.copy()
         for name, angle in phase.held_joints.items():
             if name not in index:
-                raise ScenarioError(f"{where}: key '{key}.held_joints': unknown joint "
+                raise ScenarioError(f"{located(where, f'{key}.held_joints')}: "
+                                    f"key '{key}.held_joints': unknown joint "
                                     f"{name!r}; valid choices: {choices(index)}")
             held[index[name]] = 1.0
             angles[index[name]] = angle
         if not (np.isfinite(phase.start) and phase.start >= 0.0 and np.isfinite(phase.ramp)
                 and phase.ramp >= 0.0):
-            raise ScenarioError(f"{where}: key '{key}': start and ramp must be >= 0")
+            raise ScenarioError(f"{located(where, key)}: key '{key}': start and ramp must be >= 0")
         phases.append(SupportPhase(phase.start, active, target, held, angles, phase.ramp))
         previous_angles = angles
     return phases
@@ -85,11 +86,13 @@ def point_allocation_settings(robot_cfg: Robot, where: str
         for j, point in enumerate(contact.points):
             key = f"robot.contacts[{c}].points[{j}]"
             if not (np.isfinite(point.weight) and point.weight > 0.0):
-                raise ScenarioError(f"{where}: key '{key}.weight' must be positive")
+                raise ScenarioError(f"{located(where, f'{key}.weight')}: "
+                                    f"key '{key}.weight' must be positive")
             weights.append(point.weight)
             if point.force:
                 if len(point.force) != 3 or not np.all(np.isfinite(point.force)):
-                    raise ScenarioError(f"{where}: key '{key}.force' must be 3 finite numbers")
+                    raise ScenarioError(f"{located(where, f'{key}.force')}: "
+                                        f"key '{key}.force' must be 3 finite numbers")
                 fixed[i] = np.array(point.force, dtype=float)
             i += 1
     w = np.array(weights)

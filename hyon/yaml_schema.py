@@ -24,7 +24,7 @@ from collections.abc import Iterable
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from hyon.errors import ScenarioError, choices
+from hyon.errors import ScenarioError, choices, located
 
 # --------------------------------------------------------------------- checks
 
@@ -143,9 +143,10 @@ def schema_fields(schema) -> dict[str, typing.Any] | None:
 
 
 def require(ok: bool, where: str, key: str, message: str) -> None:
-    """The one error helper: ``where: key 'key' message`` unless ``ok``."""
+    """The one error helper: ``where: key 'key' message`` unless ``ok``
+    (``where``: the layer that gave the key, hyon.errors.located)."""
     if not ok:
-        raise ScenarioError(f"{where}: key '{key}' {message}")
+        raise ScenarioError(f"{located(where, key)}: key '{key}' {message}")
 
 
 # --------------------------------------------------------------------- walker

@@ -19,7 +19,7 @@ import yaml
 from pydrake.geometry import Role
 
 from hyon.assembly import make_assembly
-from hyon.loading import load_scenario
+from hyon.loading import read_scenario
 
 INERTIA = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
 
@@ -102,8 +102,8 @@ def collected_notes() -> Iterator[list[str]]:
 
 
 def build(scenario_path: str, text: str = "{}"):
-    scenario = load_scenario(scenario_path, text)
-    return make_assembly(scenario, Path(scenario_path).parent, scenario_path)
+    loaded = read_scenario(scenario_path, text)
+    return make_assembly(loaded.scenario, Path(scenario_path).parent, loaded.where)
 
 
 def proximity_count(station) -> int:

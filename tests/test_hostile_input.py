@@ -203,3 +203,88 @@ def test_a_model_without_real_masses_is_one_line(tmp_path, capsys, change, words
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert words in err and "robot.model" in err, err
+
+
+def _error_line(capsys, *argv) -> str:
+    """The one line of the error ``hyon ARGV`` must end with."""
+    code = main([*argv])
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("hyon: error: "), err
+    return lines[0].removeprefix("hyon: error: ")
+
+
+def _negative_mass_model(tmp_path):
+    shipped = SCENARIOS.parent / "models" / "hyon_humanoid" / "hyon_humanoid.urdf"
+    model = tmp_path / "robot.urdf"
+    model.write_text(re.sub(r'<mass value="[^"]*"', '<mass value="-3"', shipped.read_text(),
+                            count=1))
+    return model
+
+
+def test_a_model_content_error_names_the_model_file_and_who_named_it(tmp_path, capsys):
+    model = _negative_mass_model(tmp_path)
+    line = _error_line(capsys, "run", STAND, "--quiet", "--scenario-text",
+                       f"{{robot: {{model: {model}}}}}")
+    assert line.startswith(f"{model} (key 'robot.model' of --scenario-text): declares "
+                           "negative masses: pelvis (-3 kg)"), line
+    assert "stand.yaml" not in line, line
+    # named by a scenario file: that file is the one that named it
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(f"base_scenario: {STAND}\nrobot: {{model: robot.urdf}}\n")
+    line = _error_line(capsys, "run", str(scenario), "--quiet")
+    assert line.startswith(f"{model} (key 'robot.model' of {scenario}): declares negative "
+                           "masses"), line
+
+
+def test_a_drake_parse_error_names_the_model_file_and_its_line(tmp_path, capsys):
+    shipped = SCENARIOS.parent / "models" / "hyon_humanoid" / "hyon_humanoid.urdf"
+    text = shipped.read_text()
+    model = tmp_path / "bad.urdf"
+    model.write_text(text.replace('<joint name="l_knee" type="revolute">',
+                                  '<joint name="l_knee" type="bogus">'))
+    line = _error_line(capsys, "run", STAND, "--quiet", "--scenario-text",
+                       f"{{robot: {{model: {model}}}}}")
+    number = next(i for i, s in enumerate(model.read_text().splitlines(), 1) if "bogus" in s)
+    assert line.startswith(f"{model} (key 'robot.model' of --scenario-text): Drake cannot "
+                           "parse"), line
+    assert f"bad.urdf:{number}" in line and "bogus" in line and "stand.yaml" not in line, line
+
+
+@pytest.mark.parametrize("text,key", [
+    ("robot: {contacts: [{body: no_foot}]}", "robot.contacts[0].body"),
+    ("robot: {floating_base: no_base}", "robot.floating_base"),
+    ("robot: {initial_posture: {no_joint: 0.1}}", "robot.initial_posture.no_joint"),
+    ("robot: {welds: [no_such_joint]}", "robot.welds[0]"),
+    ("pushes: [{body: no_body, force: [1, 0, 0]}]", "pushes[0].body"),
+    ("robot: {packages: {p: /no/such/folder}}", "robot.packages.p"),
+])
+def test_a_model_dependent_key_from_scenario_text_names_scenario_text(capsys, text, key):
+    line = _error_line(capsys, "run", STAND, "--quiet", "--scenario-text",
+                       f"{{duration: 0.05, {text}}}")
+    assert line.startswith(f"--scenario-text: key '{key}'"), line
+    assert "stand.yaml" not in line, line
+
+
+def test_a_key_names_the_layer_of_the_chain_that_gave_it(tmp_path, capsys):
+    base = tmp_path / "base.yaml"
+    base.write_text(f"base_scenario: {STAND}\nrobot: {{initial_posture: {{no_joint: 0.1}}}}\n")
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: base.yaml\nrobot: {contacts: [{body: l_foot}, "
+                   "{body: l_foot}]}\n")
+    line = _error_line(capsys, "run", str(top), "--quiet")
+    assert line.startswith(f"{top}: key 'robot.contacts'"), line  # the top's own key
+    top.write_text("base_scenario: base.yaml\nduration: 0.05\n")
+    line = _error_line(capsys, "run", str(top), "--quiet")
+    assert line.startswith(f"{base}: key 'robot.initial_posture.no_joint'"), line
+
+
+def test_the_layer_of_each_key_reaches_a_sweep_worker():
+    import pickle
+
+    from hyon.loading import read_scenario
+
+    where = read_scenario(STAND, "{robot: {floating_base: x}}").where
+    again = pickle.loads(pickle.dumps(where))
+    assert str(again) == STAND and again.of("robot.floating_base") == "--scenario-text"
+    assert again.of("robot.contacts[1].body") == STAND

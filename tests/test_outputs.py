@@ -20,8 +20,8 @@ import hyon.run
 from hyon import plots
 from hyon.cli import main
 from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
-from hyon.outputs import check_output, scenario_inputs, write_output
+from hyon.loading import load_scenario, read_scenario
+from hyon.outputs import check_output, write_output
 from hyon.progress import Progress
 from hyon.report import outcome_line
 from tests.conftest import SCENARIOS
@@ -244,9 +244,49 @@ def test_scenario_inputs_follow_the_base_chain(tmp_path):
     base.write_text(f"base_scenario: {STAND}\n")
     top = tmp_path / "top.yaml"
     top.write_text("base_scenario: base.yaml\n")
-    files = scenario_inputs(top, load_scenario(top))
+    files = list(read_scenario(top).inputs)
     assert files[:3] == [top, base, Path(STAND)]
     assert files[3].suffix == ".urdf" and files[3].is_file()
+    assert len(files) == 4
+
+
+def chain_two_levels_up(tmp_path) -> tuple[Path, Path, Path]:
+    """top.yaml in a/b/ over ../mid.yaml (a/) over ../base.json (the root):
+    each base_scenario relative to its own file. And a decoy a/base.json,
+    where ../base.json would land relative to top.yaml's folder. JSON is
+    YAML, so a report may be named like the grandparent."""
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps({"base_scenario": STAND, "duration": 0.25}))
+    (tmp_path / "a" / "mid.yaml").write_text("base_scenario: ../base.json\n")
+    decoy = tmp_path / "a" / "base.json"
+    decoy.write_text(json.dumps({"base_scenario": STAND, "duration": 0.5}))
+    top = tmp_path / "a" / "b" / "top.yaml"
+    top.write_text("base_scenario: ../mid.yaml\n")
+    return top, base, decoy
+
+
+def test_a_base_scenario_two_levels_up_is_refused_as_an_output(tmp_path, capsys,
+                                                                no_simulation):
+    top, base, _ = chain_two_levels_up(tmp_path)
+    before = base.read_bytes()
+    for option in ("--report", "--graphviz", "--log"):
+        code, _, err = run_cli(capsys, "run", str(top), "--quiet", option, str(base))
+        assert_one_line_error(code, err, f"{option} {base}", "is an input of this run")
+    code, _, err = run_cli(capsys, "diagram", str(top), "-o", str(base))
+    assert_one_line_error(code, err, f"-o {base}", "is an input of this run")
+    assert base.read_bytes() == before
+
+
+def test_a_base_path_relative_to_its_own_file_is_the_one_loaded_and_protected(tmp_path):
+    top, base, decoy = chain_two_levels_up(tmp_path)
+    loaded = read_scenario(top)
+    assert loaded.scenario.duration == 0.25  # the grandparent's, not the decoy's 0.5
+    assert any(os.path.samefile(f, base) for f in loaded.inputs)
+    assert not any(os.path.samefile(f, decoy) for f in loaded.inputs)
+    with pytest.raises(ScenarioError, match="is an input of this run"):
+        check_output(base, "--report", ("json",), loaded.inputs)
+    assert check_output(decoy, "--report", ("json",), loaded.inputs).path == str(decoy)
 
 
 def test_diagram_and_results_outputs_are_checked_first(tmp_path, capsys, no_simulation):

@@ -5,12 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from hyon.errors import ScenarioError
-from hyon.outputs import check_output_folder, scenario_inputs
+from hyon.outputs import check_output_folder
 from hyon.sweep.executors import make_executor
 from hyon.sweep.search import SweepOutcome, expected_runs, run_sweep
 from hyon.sweep.spec import Sweep, describe
 from hyon.sweep.table import TABLE_FILES
-from hyon.sweep.validation import load_sweep, load_task
+from hyon.sweep.validation import load_sweep, read_task
 
 
 def default_out_dir(spec_path: Path) -> Path:
@@ -46,9 +46,9 @@ def prepare(args, extra: tuple[str, ...] = ()) -> tuple[Sweep, Path]:
 
 def sweep_inputs(sweep: Sweep) -> list[Path]:
     """The files every run of the sweep reads: no output may replace them."""
-    return [sweep.path, *scenario_inputs(sweep.scenario_path, load_task(
-        sweep.task(sweep.grid()[0] if not sweep.spec.search else
-                   {**sweep.grid()[0], sweep.spec.search.name: sweep.spec.search.lo})))]
+    first = sweep.grid()[0] if not sweep.spec.search else \
+        {**sweep.grid()[0], sweep.spec.search.name: sweep.spec.search.lo}
+    return [sweep.path, *read_task(sweep.task(first)).inputs]
 
 
 def run_sweep_for(args, sweep: Sweep, out: Path):

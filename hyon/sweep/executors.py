@@ -14,7 +14,7 @@ from pathlib import Path
 
 from hyon.errors import ScenarioError
 from hyon.sweep.spec import Task
-from hyon.sweep.validation import load_task, naming
+from hyon.sweep.validation import naming, read_task
 
 RESULT_FIELDS = ("fell", "fall_time_s", "max_com_horizontal_error_m",
                  "final_com_horizontal_error_m", "min_com_height_m", "sim_time_s",
@@ -28,12 +28,12 @@ def run_task(task: Task) -> dict:
     simulation counts as fallen, with the error; bad input raises."""
     from hyon import run as running  # the simulation stack, in the worker alone
 
-    scenario = load_task(task)
+    loaded = read_task(task)
     start = time.perf_counter()
     try:
         with naming(task):
-            report = running.run(scenario=scenario, base_dir=Path(task.scenario).parent,
-                                 where=task.scenario, progress=False).report
+            report = running.run(scenario=loaded.scenario, base_dir=Path(task.scenario).parent,
+                                 where=loaded.where, progress=False).report
     except ScenarioError:
         raise
     except Exception as e:  # noqa: BLE001 - any failure of the simulation itself

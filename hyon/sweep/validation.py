@@ -10,7 +10,7 @@ import string
 from pathlib import Path
 
 from hyon.errors import ScenarioError, choices
-from hyon.loading import load_scenario, read_text
+from hyon.loading import LoadedScenario, load_scenario, read_scenario, read_text
 from hyon.scenario import Scenario
 from hyon.sweep.expressions import CONSTANTS, FUNCTIONS, check_expression, parse_expression
 from hyon.sweep.spec import (
@@ -128,10 +128,16 @@ def _validate(spec: SweepSpec, path: Path) -> Sweep:
     return sweep
 
 
-def load_task(task: Task) -> Scenario:
-    """The run's scenario; a bad one raises a ScenarioError naming the run."""
+def read_task(task: Task) -> LoadedScenario:
+    """The run's scenario as loaded (hyon.loading.read_scenario); a bad one
+    raises a ScenarioError naming the run."""
     with naming(task):
-        return load_scenario(task.scenario, task.overrides, text_where=task.where)
+        return read_scenario(task.scenario, task.overrides, text_where=task.where)
+
+
+def load_task(task: Task) -> Scenario:
+    """The run's scenario alone (``read_task``)."""
+    return read_task(task).scenario
 
 
 @contextlib.contextmanager
