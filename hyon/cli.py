@@ -51,7 +51,8 @@ def check_run_outputs(args: argparse.Namespace, inputs: list[Path]) -> dict:
         "report": check_output(args.report, "--report", REPORT_FORMATS, inputs, stdout=True),
         "graphviz": check_output(args.graphviz, "--graphviz", GRAPHVIZ_FORMATS, inputs,
                                  stdout=True),
-        "log": [check_log_path(target, inputs) for target in args.log or []],
+        "log": [out for out in (check_log_path(target, inputs) for target in args.log or [])
+                if out is not None],  # --log '': no log
         "plot": check_output(args.plot, "--plot", plot_formats() if args.plot else (), inputs),
         "html": check_output(args.html, "--html", HTML_FORMATS, inputs),
     }
@@ -111,8 +112,37 @@ def version() -> str:
         return __version__
 
 
+class _Once(argparse.Action):
+    """An option that takes one value, refused when given twice: argparse
+    would keep the last and drop the first without a word (a lost output
+    file, an ignored --scenario-text)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_options_given", set())
+        if self.dest in given:
+            parser.error(f"{'/'.join(self.option_strings)} given twice; give it once")
+        given.add(self.dest)
+        setattr(namespace, self.dest, values)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with the command line's one-line errors (the usage is for
+    ``--help``, not for each mistake) and options of one value given at most
+    once. The subcommands' parsers are of this class too (argparse makes
+    them of their parent's)."""
+
+    def add_argument(self, *args, **kwargs):
+        if args and args[0].startswith("-") and kwargs.get("action", "store") == "store":
+            kwargs["action"] = _Once
+        return super().add_argument(*args, **kwargs)
+
+    def error(self, message: str):
+        _error(f"{message} (see {self.prog} --help)")
+        self.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="hyon", description="Balance a simulated humanoid with passivity-based "
         "optimal contact force control.")
     parser.add_argument("--version", action="version", version=f"hyon {version()}")

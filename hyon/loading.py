@@ -60,17 +60,21 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
     """The file's YAML after the layers of its ``base_scenario`` chain, each
     with its name in messages and its path."""
     where = str(path)
+    # an error in finding the file is the referring file's, at its key
+    at = f"{chain[-1]}: key 'base_scenario': " if chain else f"{path}: "
     try:
-        is_file = path.is_file()
+        is_file, is_dir = path.is_file(), path.is_dir()
         resolved = path.resolve()
-    except (OSError, RuntimeError) as e:  # e.g. a symlink loop
-        raise ScenarioError(f"{chain[-1] if chain else path}: cannot open {path}: {e}") from None
+    except (OSError, RuntimeError, ValueError) as e:  # a symlink loop, a NUL byte
+        raise ScenarioError(f"{at}cannot open {path}: {e}") from None
+    if is_dir:
+        raise ScenarioError(f"{at}{'' if chain else 'is '}a folder"
+                            f"{f' ({path})' if chain else ''}, not a scenario file")
     if not is_file:
-        if chain:
-            raise ScenarioError(f"{chain[-1]}: key 'base_scenario': no such file {path}")
-        raise ScenarioError(f"{path}: no such scenario file")
+        raise ScenarioError(f"{at}no such {'file' if chain else 'scenario file'}"
+                            f"{f' {path}' if chain else ''}")
     if resolved in chain:
-        raise ScenarioError(f"{where}: key 'base_scenario' makes a cycle")
+        raise ScenarioError(f"{at}{path} makes a cycle (it is already in the chain)")
     data = absolutize_paths(parse_checked(read_text(path, where), Scenario, where),
                             path.parent)
     layers = []
@@ -108,10 +112,16 @@ def read_scenario(filename: str | Path, scenario_text: str = "{}",
     """The scenario in ``filename`` (after its ``base_scenario``, if any) with
     ``scenario_text`` (YAML) layered over it, validated. Raises ScenarioError
     on any bad input; ``text_where`` names the text in its messages."""
+    if not str(filename):  # Path("") would be the current folder
+        raise ScenarioError("the scenario path is empty; give a scenario file (.yaml)")
     path = Path(filename)
     layers = _file_layers(path)
     text_data = absolutize_paths(parse_checked(scenario_text, Scenario, text_where),
                                  Path.cwd())
+    if text_data.get("base_scenario"):
+        raise ScenarioError(f"{text_where}: key 'base_scenario': cannot be given here; "
+                            "give it in the scenario file, or name the base file as the "
+                            "scenario")
     text_data.pop("base_scenario", None)
     origins: dict[str, str] = {}
     scenario = Scenario()

@@ -171,8 +171,14 @@ def _fits_scalar(node, schema) -> bool:
     return True
 
 
+SHOWN = 120  # characters of a bad value a message quotes
+
+
 def _shown(node) -> str:
-    return "null" if node is None else repr(node)
+    """The value as a message quotes it: a huge one cut short, so the
+    message stays one readable line."""
+    text = "null" if node is None else repr(node)
+    return text if len(text) <= SHOWN else f"{text[:SHOWN]}... ({len(text)} characters)"
 
 
 def check_node(node, schema, key: str, where: str, check: Check | None = None) -> None:
@@ -221,7 +227,7 @@ def check_node(node, schema, key: str, where: str, check: Check | None = None) -
             path = f"{key}.{k}" if key else str(k)
             if k not in fields:
                 raise ScenarioError(
-                    f"{where}: unknown key '{path}'; valid keys"
+                    f"{where}: unknown key {_shown(path)}; valid keys"
                     f"{' of ' + repr(key) if key else ''}: {choices(fields)}")
             check_node(item, fields[k], path, where, checks.get(k))
         return
@@ -229,7 +235,7 @@ def check_node(node, schema, key: str, where: str, check: Check | None = None) -
         raise ScenarioError(f"{where}: key '{label}' must be "
                             f"{_TYPE_NAMES.get(schema, schema)}, got {_shown(node)}")
     if isinstance(check, OneOf) and node not in check.options:
-        raise ScenarioError(f"{where}: key '{label}' is {node!r}; valid choices: "
+        raise ScenarioError(f"{where}: key '{label}' is {_shown(node)}; valid choices: "
                             f"{choices(check.options)}")
     if isinstance(check, Range) and _is_number(node):
         _check_number(node, check, label, where)
@@ -241,7 +247,8 @@ def _check_number(node, check: Range, label: str, where: str) -> None:
     except OverflowError:  # an integer too large for a float
         ok = False
     if not ok:
-        raise ScenarioError(f"{where}: key '{label}' must be {check.describe()}, got {node!r}")
+        raise ScenarioError(f"{where}: key '{label}' must be {check.describe()}, "
+                            f"got {_shown(node)}")
 
 
 def key_schema(schema, dotted: str, where: str, label: str):
@@ -312,12 +319,18 @@ def parse_yaml(text: str, where: str):
     """The YAML document in ``text`` (None if empty), or a ScenarioError."""
     try:
         return yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a safe loader)
+    except yaml.reader.ReaderError as e:  # a character YAML does not allow
+        char = chr(e.character) if isinstance(e.character, int) else e.character
+        raise ScenarioError(f"{where}: invalid YAML at character {e.position + 1}: "
+                            f"{char!r} is not allowed in YAML text") from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(e, "problem", None) or "malformed YAML"
         raise ScenarioError(f"{where}: invalid YAML{at}: {problem}") from None
-    except (ValueError, OverflowError, RecursionError) as e:  # e.g. an escape out of range
+    except RecursionError:
+        raise ScenarioError(f"{where}: invalid YAML: nested too deeply") from None
+    except (ValueError, OverflowError) as e:  # e.g. an escape out of range
         raise ScenarioError(f"{where}: invalid YAML: {type(e).__name__}: {e}") from None
 
 

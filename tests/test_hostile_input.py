@@ -207,7 +207,10 @@ def test_a_model_without_real_masses_is_one_line(tmp_path, capsys, change, words
 
 def _error_line(capsys, *argv) -> str:
     """The one line of the error ``hyon ARGV`` must end with."""
-    code = main([*argv])
+    try:
+        code = main([*argv])
+    except SystemExit as e:  # argparse's errors
+        code = e.code
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("hyon: error: "), err
@@ -288,3 +291,63 @@ def test_the_layer_of_each_key_reaches_a_sweep_worker():
     again = pickle.loads(pickle.dumps(where))
     assert str(again) == STAND and again.of("robot.floating_base") == "--scenario-text"
     assert again.of("robot.contacts[1].body") == STAND
+
+
+def test_odd_scenario_paths_are_one_line_that_says_what_is_wrong(tmp_path, capsys):
+    (tmp_path / "folder.yaml").mkdir()
+    assert _error_line(capsys, "run", "") == \
+        "the scenario path is empty; give a scenario file (.yaml)"
+    assert _error_line(capsys, "run", str(tmp_path / "folder.yaml")) == \
+        f"{tmp_path / 'folder.yaml'}: is a folder, not a scenario file"
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: folder.yaml\n")
+    line = _error_line(capsys, "run", str(top))
+    assert line.startswith(f"{top}: key 'base_scenario': a folder"), line
+    # a cycle is the fault of the file whose base_scenario closes it
+    (tmp_path / "a.yaml").write_text("base_scenario: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base_scenario: a.yaml\n")
+    line = _error_line(capsys, "run", str(tmp_path / "a.yaml"))
+    assert line.startswith(f"{tmp_path / 'b.yaml'}: key 'base_scenario': "), line
+    assert "makes a cycle" in line, line
+    line = _error_line(capsys, "run", STAND, "--scenario-text", f"{{robot: {{model: {tmp_path}}}}}")
+    assert line.startswith("--scenario-text: key 'robot.model': ") and "is a folder" in line
+    assert ".urdf" in line, line
+
+
+def test_base_scenario_in_scenario_text_is_refused_not_ignored(capsys):
+    line = _error_line(capsys, "run", STAND, "--quiet", "--scenario-text",
+                       "{base_scenario: other.yaml}")
+    assert line.startswith("--scenario-text: key 'base_scenario': cannot be given here"), line
+
+
+@pytest.mark.parametrize("text,words", [
+    ("duration: 1\n\x00\n", "invalid YAML at character 13: '\\x00' is not allowed"),
+    ("duration: " + "[" * 5000 + "]" * 5000 + "\n", "invalid YAML: nested too deeply"),
+    ("duration: '" + "x" * 5000 + "'\n", "got 'xxxx"),
+    ("x" * 1000 + ": 1\n", "unknown key 'xxxx"),  # (YAML allows keys to 1024)
+])
+def test_odd_yaml_is_one_short_line(tmp_path, capsys, text, words):
+    path = tmp_path / "odd.yaml"
+    path.write_text(text)
+    line = _error_line(capsys, "run", str(path))
+    assert line.startswith(f"{path}: ") and words in line, line
+    assert len(line) < 600, line  # a huge value is cut short in the message
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", STAND, "--report", "a.json", "--report", "b.json"],
+    ["run", STAND, "--scenario-text", "{duration: 1}", "--scenario-text", "{}"],
+    ["diagram", STAND, "-o", "a.svg", "--output", "b.svg"],
+    ["results", "--only", "hip_push", "--only", "knee_push"],
+])
+def test_an_option_given_twice_is_refused_rather_than_the_first_dropped(capsys, argv):
+    line = _error_line(capsys, *argv)
+    assert "given twice; give it once" in line and "--help" in line, line
+
+
+def test_argparse_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", STAND, "--no-such-flag"])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("hyon: error: unrecognized arguments: --no-such-flag"), err

@@ -469,3 +469,12 @@ def test_a_file_system_error_is_one_line(tmp_path, capsys):
     scenario.write_text(f"base_scenario: {'a' * 300}.yaml\n")  # longer than a name can be
     code, _, err = run_cli(capsys, "run", str(scenario), "--quiet")
     assert_one_line_error(code, err, "File name too long")
+
+
+def test_an_empty_log_path_writes_no_log_as_an_empty_report_path_does(tmp_path, capsys,
+                                                                       monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_cli(capsys, "run", STAND, "--quiet", "--scenario-text", SHORT,
+                             "--log", "", "--report", "")
+    assert code == 0, err
+    assert "wrote" not in out and list(tmp_path.iterdir()) == []
