@@ -234,6 +234,12 @@ def check_distinct(outputs: Iterable[Output | None]) -> list[Output]:
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
+
+def new_file_mode() -> int:
+    """The permissions a new file gets here (0o666 less the umask), which a
+    temporary file renamed into place must be given: mkstemp makes it 0o600."""
+    return 0o666 & ~_UMASK
+
 Writer = Callable[[IO[bytes]], None]
 
 
@@ -256,7 +262,7 @@ def write_output(path: str | Path, data: str | bytes | Writer, option: str = "")
     if mode is not None and _kind(mode) is not None:
         raise OutputError(f"{label}: is {_kind(mode)}, not a regular file; refusing to "
                           "write to it")
-    permissions = stat.S_IMODE(mode) if mode is not None else 0o666 & ~_UMASK
+    permissions = stat.S_IMODE(mode) if mode is not None else new_file_mode()
     tmp = None
     try:
         # a short prefix: the temporary's name must fit where the target's does

@@ -26,10 +26,11 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, Multibody
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from hyon import outputs
 from hyon.errors import ScenarioError
 from hyon.feet import sole_points
 from hyon.joints import actuate_joints
-from hyon.loading import load_scenario
+from hyon.loading import read_scenario
 from hyon.model_loading import add_couplers, parse_model
 from hyon.packages import (
     DIST_SCHEME,
@@ -132,9 +133,11 @@ def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedMo
                        _package_names(path))
 
 
-def check_output(output: str, force: bool) -> Path:
+def check_output(output: str, force: bool, inputs=()) -> Path:
     """The starter's path: refused if it is a folder, if its folder does not
-    exist, or if it exists and ``force`` is not given; checked before any work."""
+    exist, if it exists and ``force`` is not given, and as hyon.outputs
+    refuses an output (a device, a FIFO, one of ``inputs``, a suffix other
+    than .yaml); checked before any work."""
     path = Path(output)
     if path.is_dir():
         raise ScenarioError(f"-o {output}: is a folder; give a file name, e.g. starter.yaml")
@@ -142,24 +145,28 @@ def check_output(output: str, force: bool) -> Path:
         raise ScenarioError(f"-o {output}: the folder does not exist")
     if path.exists() and not force:
         raise ScenarioError(f"-o {output}: the file exists; add --force to replace it")
+    outputs.check_output(output, "-o", tuple(s.lstrip(".") for s in SCENARIO_SUFFIXES),
+                         inputs, allow_empty=False)
     return path
 
 
 def write_new(path: Path, text: str, force: bool) -> None:
-    """Writes atomically; without ``force`` never replaces a file that
-    appeared meanwhile (the complete file is linked into place)."""
+    """Writes atomically; with ``force`` through hyon.outputs (through a
+    symbolic link, never over a device or FIFO), without it never replacing
+    a file that appeared meanwhile (the complete file is linked into place)."""
+    if force:
+        outputs.write_output(path, text, "-o")
+        return
     fd, tmp = tempfile.mkstemp(dir=path.resolve().parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
-        if force:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise ScenarioError(f"-o {path}: the file exists; add --force to replace "
-                                    "it") from None
+        os.chmod(tmp, outputs.new_file_mode())
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise ScenarioError(f"-o {path}: the file exists; add --force to replace "
+                                "it") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -331,17 +338,33 @@ def _packages(items: list[str]) -> dict[str, str]:
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
+    if not args.model:
+        raise ScenarioError("the model path is empty; give a URDF, SDFormat or MJCF file, "
+                            "package://NAME/PATH, dist://DISTRIBUTION/PATH or a scenario .yaml")
     output = check_output(args.output, args.force) if args.output else None
     packages = _packages(args.package)
     model = args.model
     if Path(model).suffix.lower() in SCENARIO_SUFFIXES:
         # A scenario: its model and packages, and its feet with their points.
-        robot = load_scenario(model).robot
+        scenario = read_scenario(model)
+        # its bases and its model are never replaced; the scenario itself is,
+        # with --force (a starter written again from itself)
+        inputs = list(scenario.inputs[1:])
+        if output is not None:
+            check_output(args.output, args.force, inputs)
+        robot = scenario.scenario.robot
         model, packages = robot.model, {**robot.packages, **packages}
         loaded = load_model(model, packages, Path(args.model).resolve().parent)
-        analysis = Analysis(loaded, robot.contacts, robot.initial_posture)
     else:
-        analysis = Analysis(load_model(model, packages, Path.cwd()))
+        inputs = [Path(model)] if "://" not in model else []
+        if output is not None:  # a local model before it is parsed
+            check_output(args.output, args.force, inputs)
+        loaded = load_model(model, packages, Path.cwd())
+        robot = None
+    if output is not None:  # and the file a package:// or dist:// model names
+        check_output(args.output, args.force, [*inputs, loaded.path])
+    analysis = Analysis(loaded, robot.contacts, robot.initial_posture) if robot else \
+        Analysis(loaded)
     print(summary(analysis))
     if output is not None:
         from hyon.robot_starter import starter_text

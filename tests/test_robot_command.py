@@ -184,3 +184,41 @@ def test_knees_bend_forward_whichever_way_their_axis_points(tmp_path, capsys):
 
     # the knee ahead of both the hip and the ankle, as a human's bends
     assert x("l_shin") > x("l_thigh") + 0.02 and x("l_shin") > x("l_ankle") + 0.02
+
+
+def test_the_starter_never_replaces_a_model_or_base_even_with_force(biped, tmp_path, capsys):
+    starter = tmp_path / "starter.yaml"
+    assert robot_command(capsys, str(biped), "-o", str(starter))[0] == 0
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: starter.yaml\n")
+    link = tmp_path / "link.yaml"
+    link.symlink_to(starter)
+    texts = {p: p.read_bytes() for p in (biped, starter, top)}
+    for model, output, words in [
+            (str(biped), str(biped), "unknown format '.urdf'; valid choices: .yaml, .yml"),
+            (str(top), f"{tmp_path}/./starter.yaml", "is an input of this run"),  # the base
+            (str(top), str(link), "is an input of this run")]:
+        code, _, err = robot_command(capsys, model, "-o", output, "--force")
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert f"-o {output}: {words}" in err, err
+    assert {p: p.read_bytes() for p in texts} == texts and link.is_symlink()
+    # the scenario itself may be written again from itself, when forced
+    assert robot_command(capsys, str(starter), "-o", str(starter), "--force")[0] == 0
+
+
+def test_a_starter_gets_the_usual_permissions_and_never_replaces_a_fifo(biped, tmp_path,
+                                                                         capsys):
+    import os
+    import stat
+
+    from hyon.outputs import new_file_mode
+
+    starter = tmp_path / "starter.yaml"
+    assert robot_command(capsys, str(biped), "-o", str(starter))[0] == 0
+    assert stat.S_IMODE(starter.stat().st_mode) == new_file_mode()  # not mkstemp's 0o600
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    code, _, err = robot_command(capsys, str(biped), "-o", str(fifo), "--force")
+    assert code == 2 and "is a FIFO" in err and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    code, _, err = robot_command(capsys, "")
+    assert code == 2 and "the model path is empty" in err, err
