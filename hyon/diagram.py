@@ -21,6 +21,7 @@ from hyon.errors import ScenarioError
 from hyon.loading import LoadedScenario, read_scenario
 
 FORMATS = outputs.DIAGRAM_FORMATS
+MAX_DEPTH = 100  # far deeper than any diagram's nesting; Drake takes a C++ int
 
 
 def diagram_source(scenario_file: str | Path, scenario_text: str = "{}",
@@ -82,8 +83,11 @@ def render(source: str, output: str | Path, option: str = "-o") -> None:
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
-    if args.depth is not None and args.depth < 1:
-        raise ScenarioError(f"--depth {args.depth}: must be at least 1")
+    if args.depth is not None and not 1 <= args.depth <= MAX_DEPTH:
+        raise ScenarioError(f"--depth {args.depth}: must be in [1, {MAX_DEPTH}]")
+    if args.meshcat and not args.all:
+        raise ScenarioError("--meshcat: works only with --all (the controller alone has no "
+                            "Meshcat systems); add --all or leave it out")
     loaded = read_scenario(args.scenario, args.scenario_text)
     check_output(args.output, loaded.inputs)
     render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat,

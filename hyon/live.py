@@ -188,6 +188,13 @@ def viewer_for(args: argparse.Namespace, scenario: Scenario | None = None) -> Vi
     --meshcat nor --html); checks the options and, live, starts the inspector
     and prints the two URLs. ``scenario`` gives a live run its duration and
     fall criterion."""
+    defaults = LiveOptions()
+    for name in ("realtime_rate", "push_force", "push_duration"):
+        value = getattr(args, name)
+        if not args.meshcat and value != getattr(defaults, name):
+            option = f"--{name.replace('_', '-')}"
+            raise ScenarioError(f"{option} {value:g}: works only with --meshcat (a live run); "
+                                "add --meshcat or leave it out")
     if not (args.meshcat or args.html):
         return None
     if args.html and not Path(args.html).resolve().parent.is_dir():

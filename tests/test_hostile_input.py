@@ -351,3 +351,20 @@ def test_argparse_errors_are_one_line(capsys):
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and len(err.strip().splitlines()) == 1, err
     assert err.startswith("hyon: error: unrecognized arguments: --no-such-flag"), err
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["diagram", STAND, "-o", "x.svg", "--depth", "99999999999999999999"],
+     "--depth 99999999999999999999: must be in [1, 100]"),
+    (["diagram", STAND, "-o", "x.svg", "--depth", "0"], "--depth 0: must be in [1, 100]"),
+    (["diagram", STAND, "-o", "x.svg", "--meshcat"], "--meshcat: works only with --all"),
+    (["run", STAND, "--realtime-rate", "-5"], "--realtime-rate -5: works only with --meshcat"),
+    (["run", STAND, "--push-force", "300", "--html", "r.html"],
+     "--push-force 300: works only with --meshcat"),
+])
+def test_a_flag_that_would_do_nothing_or_overflow_is_refused(tmp_path, monkeypatch, capsys,
+                                                              argv, words):
+    monkeypatch.chdir(tmp_path)
+    line = _error_line(capsys, *argv)
+    assert line.startswith(words), line
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
