@@ -63,13 +63,16 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
     # an error in finding the file is the referring file's, at its key
     at = f"{chain[-1]}: key 'base_scenario': " if chain else f"{path}: "
     try:
-        is_file, is_dir = path.is_file(), path.is_dir()
+        is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
         resolved = path.resolve()
     except (OSError, RuntimeError, ValueError) as e:  # a symlink loop, a NUL byte
         raise ScenarioError(f"{at}cannot open {path}: {e}") from None
     if is_dir:
         raise ScenarioError(f"{at}{'' if chain else 'is '}a folder"
                             f"{f' ({path})' if chain else ''}, not a scenario file")
+    if exists and not is_file:  # a FIFO or a device: never read (it could block)
+        raise ScenarioError(f"{at}{'' if chain else 'is '}not a regular file"
+                            f"{f' ({path})' if chain else ''}; give a scenario file")
     if not is_file:
         raise ScenarioError(f"{at}no such {'file' if chain else 'scenario file'}"
                             f"{f' {path}' if chain else ''}")

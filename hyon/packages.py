@@ -110,12 +110,15 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         path = base_dir / robot.model
     try:
         path = path.resolve()
-        is_file, is_dir = path.is_file(), path.is_dir()
+        is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
     except (OSError, RuntimeError, ValueError) as e:  # a symlink loop, a name too long
         raise ScenarioError(f"{model_where}: key 'robot.model': cannot open {path}: {e}") from None
     if is_dir:
         raise ScenarioError(f"{model_where}: key 'robot.model': {path} is a folder; valid "
                             f"choices: a model file ({choices(MODEL_SUFFIXES)})")
+    if exists and not is_file:
+        raise ScenarioError(f"{model_where}: key 'robot.model': {path} is not a regular file; "
+                            f"valid choices: a model file ({choices(MODEL_SUFFIXES)})")
     if not is_file:
         raise ScenarioError(f"{model_where}: key 'robot.model': no such file {path}")
     if path.suffix.lower() not in MODEL_SUFFIXES:

@@ -176,19 +176,19 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
 
 def cmd_recovery_map(args) -> int:
 
-    extra = ("recovery_map.json",) + (() if args.png else ("recovery_map.png",))
+    extra = ("recovery_map.json",) + (() if args.png is not None else ("recovery_map.png",))
     sweep, out = prepare(args, extra)
     axis = args.direction_axis
     if sweep.spec.search is None:
         raise ScenarioError(f"{sweep.path}: key 'search' is required for a recovery map")
     if sweep.axis_names != [axis]:
         raise ScenarioError(f"{sweep.path}: key 'axes': a recovery map needs exactly one axis, "
-                            f"{axis!r} (degrees); got {sweep.axis_names}")
+                            f"{axis!r} (--direction-axis, degrees); got {sweep.axis_names}")
     if not all(isinstance(v, float | int) for v in sweep.axis_values[0]):
         raise ScenarioError(f"{sweep.path}: key 'axes[0].values': directions must be numbers "
                             "[deg]")
-    png = Path(args.png) if args.png else out / "recovery_map.png"
-    if args.png:
+    png = Path(args.png) if args.png is not None else out / "recovery_map.png"
+    if args.png is not None:
         check_output(args.png, "--png", plot_formats(), sweep_inputs(sweep), allow_empty=False)
     if args.dry_run:
         print(plan_text(sweep))

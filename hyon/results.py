@@ -134,6 +134,8 @@ def write_summary(out: Path, reports: dict[str, dict]) -> None:
 
 
 def cmd_results(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
     names = [e.name for e in EXPERIMENTS]
     for name in args.only or []:
         if name not in names:
@@ -143,7 +145,7 @@ def cmd_results(args: argparse.Namespace) -> int:
     names = [f"{e.name}.{suffix}" for e in chosen for suffix in ("png", "json")]
     out = check_output_folder(args.out, "--out", create=False, files=[*names, "summary.md"])
     start = time.perf_counter()
-    jobs = max(1, min(args.jobs, len(chosen)))
+    jobs = min(args.jobs, len(chosen))
     failed = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {e.name: pool.submit(run_experiment, e, out) for e in chosen}

@@ -368,3 +368,49 @@ def test_a_flag_that_would_do_nothing_or_overflow_is_refused(tmp_path, monkeypat
     line = _error_line(capsys, *argv)
     assert line.startswith(words), line
     assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+SWEEPS = SCENARIOS / "sweeps"
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["sweep", ""], "the sweep spec path is empty"),
+    (["sweep", str(SCENARIOS)], f"{SCENARIOS}: is a folder, not a sweep file"),
+    (["sweep", str(SWEEPS / "robustness.sweep.yaml"), "--out", ""],
+     "--out '': the path is empty"),
+    (["recovery-map", str(SWEEPS / "recovery_map.sweep.yaml"), "--png", ""],
+     "--png '': the path is empty"),
+    (["results", "--jobs", "0", "--only", "hip_push"], "--jobs 0: must be at least 1"),
+    (["results", "--out", "", "--only", "hip_push"], "--out '': the path is empty"),
+])
+def test_empty_paths_and_no_jobs_are_refused_not_replaced_by_defaults(tmp_path, monkeypatch,
+                                                                      capsys, argv, words):
+    import hyon.sweep.cli
+
+    def no_sweep(*_, **__):
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(hyon.sweep.cli, "run_sweep", no_sweep)
+    monkeypatch.chdir(tmp_path)
+    line = _error_line(capsys, *argv)
+    assert line.startswith(words), line
+    assert list(tmp_path.iterdir()) == []  # no default folder made either
+
+
+def test_a_fifo_as_scenario_base_model_or_sweep_is_refused_unread(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)  # reading it would block for ever
+    model = tmp_path / "pipe.urdf"
+    os.mkfifo(model)
+    top = tmp_path / "top.yaml"
+    top.write_text("base_scenario: pipe.yaml\n")
+    assert _error_line(capsys, "run", str(fifo)) == \
+        f"{fifo}: is not a regular file; give a scenario file"
+    assert _error_line(capsys, "run", str(top)).startswith(
+        f"{top}: key 'base_scenario': not a regular file")
+    assert _error_line(capsys, "sweep", str(fifo)) == \
+        f"{fifo}: is not a regular file; give a sweep file"
+    line = _error_line(capsys, "run", STAND, "--scenario-text", f"{{robot: {{model: {model}}}}}")
+    assert line.startswith(f"--scenario-text: key 'robot.model': {model} is not a regular file")

@@ -39,8 +39,9 @@ def prepare(args, extra: tuple[str, ...] = ()) -> tuple[Sweep, Path]:
     if args.jobs is not None and args.jobs < 1:
         raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
     sweep = load_sweep(args.spec)
-    out = Path(args.out) if args.out else default_out_dir(sweep.path)
-    check_output_folder(out, "--out", inputs=sweep_inputs(sweep), files=[*TABLE_FILES, *extra])
+    out = Path(args.out) if args.out is not None else default_out_dir(sweep.path)
+    check_output_folder(args.out if args.out is not None else out, "--out",
+                        inputs=sweep_inputs(sweep), files=[*TABLE_FILES, *extra])
     return sweep, out
 
 

@@ -29,8 +29,14 @@ from hyon.yaml_schema import key_schema, load_typed, parse_checked, require
 def load_sweep(filename: str | Path) -> Sweep:
     """The sweep spec in ``filename``, validated (every grid point's scenario
     too). Raises ScenarioError on any bad input."""
+    if not str(filename):  # Path("") would be the current folder
+        raise ScenarioError("the sweep spec path is empty; give a sweep file (.sweep.yaml)")
     path = Path(filename)
     where = str(path)
+    if path.is_dir():
+        raise ScenarioError(f"{path}: is a folder, not a sweep file")
+    if path.exists() and not path.is_file():  # a FIFO or a device: never read
+        raise ScenarioError(f"{path}: is not a regular file; give a sweep file")
     if not path.is_file():
         raise ScenarioError(f"{path}: no such sweep file")
     text = read_text(path, where)
