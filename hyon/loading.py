@@ -18,7 +18,7 @@ from pathlib import Path
 
 from hyon.errors import ScenarioError, Where
 from hyon.packages import check_model_sources, validate_robot_keys
-from hyon.scenario import Scenario
+from hyon.scenario import MAX_DURATION_S, Scenario
 from hyon.yaml_schema import load_typed, parse_checked, require
 
 
@@ -144,6 +144,12 @@ def load_scenario(filename: str | Path, scenario_text: str = "{}",
     return read_scenario(filename, scenario_text, text_where).scenario
 
 
+# The most steps of any one clock a run may take: the longest run (a day)
+# at the default 1 kHz. A tiny step is a run that cannot finish, and its first
+# progress chunk (and the wall-time estimate) would never come.
+MAX_STEPS = MAX_DURATION_S / 0.001
+
+
 def validate_settings(scenario: Scenario, where: str) -> None:
     """The checks that relate several keys or need a value given; each key's
     own range was checked as its layer was read. Each error names the layer
@@ -175,6 +181,13 @@ def validate_settings(scenario: Scenario, where: str) -> None:
     starts = [p.start for p in scenario.controller.support_schedule]
     require(starts == sorted(starts), where, "controller.support_schedule",
             f"phases must start in time order, got starts {starts}")
+    for key, step in (("plant_config.time_step", scenario.plant_config.time_step),
+                      ("controller.period", scenario.controller.period),
+                      ("report.sample_period", scenario.report.sample_period)):
+        steps = scenario.duration / step
+        require(steps <= MAX_STEPS, where, key,
+                f"is {step:g} s: {steps:.3g} steps of the {scenario.duration:g} s run; at most "
+                f"{MAX_STEPS:.3g} (a day at 1 kHz): give a longer step or a shorter duration")
     for i, contact in enumerate(robot.contacts):
         names = [p.name for p in contact.points if p.name]
         twice = sorted({n for n in names if names.count(n) > 1})

@@ -148,6 +148,10 @@ HOSTILE = [
     ("{duration: 1e9}", "duration"),
     ("{duration: 86401}", "duration"),
     ("{duration: .inf}", "duration"),
+    # steps so small the run cannot finish (and its first progress line never comes)
+    ("{plant_config: {time_step: 1e-300}}", "plant_config.time_step' is 1e-300 s: 1e+301 steps"),
+    ("{controller: {period: 1e-12}}", "controller.period"),
+    ("{report: {sample_period: 1e-9}}", "report.sample_period"),
 ]
 
 
