@@ -66,7 +66,8 @@ def _file_layers(path: Path, chain: tuple[Path, ...] = ()) -> list[tuple[dict, s
         is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
         resolved = path.resolve()
     except (OSError, RuntimeError, ValueError) as e:  # a symlink loop, a NUL byte
-        raise ScenarioError(f"{at}cannot open {path}: {e}") from None
+        why = getattr(e, "strerror", None) or e  # the path once, not three times
+        raise ScenarioError(f"{at}cannot open{f' {path}' if chain else ''}: {why}") from None
     if is_dir:
         raise ScenarioError(f"{at}{'' if chain else 'is '}a folder"
                             f"{f' ({path})' if chain else ''}, not a scenario file")

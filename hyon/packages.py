@@ -112,7 +112,9 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         path = path.resolve()
         is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
     except (OSError, RuntimeError, ValueError) as e:  # a symlink loop, a name too long
-        raise ScenarioError(f"{model_where}: key 'robot.model': cannot open {path}: {e}") from None
+        why = getattr(e, "strerror", None) or e
+        raise ScenarioError(f"{model_where}: key 'robot.model': cannot open {path}: {why}") \
+            from None
     if is_dir:
         raise ScenarioError(f"{model_where}: key 'robot.model': {path} is a folder; valid "
                             f"choices: a model file ({choices(MODEL_SUFFIXES)})")
