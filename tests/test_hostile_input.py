@@ -418,3 +418,11 @@ def test_a_fifo_as_scenario_base_model_or_sweep_is_refused_unread(tmp_path, caps
         f"{fifo}: is not a regular file; give a sweep file"
     line = _error_line(capsys, "run", STAND, "--scenario-text", f"{{robot: {{model: {model}}}}}")
     assert line.startswith(f"--scenario-text: key 'robot.model': {model} is not a regular file")
+
+
+def test_base_scenario_set_by_a_sweep_is_refused_not_dropped(tmp_path, capsys):
+    spec = tmp_path / "s.sweep.yaml"
+    spec.write_text(f"scenario: {STAND}\nduration: 0.05\naxes:\n  - name: b\n"
+                    "    key: base_scenario\n    values: [other.yaml]\n")
+    line = _error_line(capsys, "sweep", str(spec), "--dry-run")
+    assert line.startswith(f"{spec}: key 'base_scenario' cannot be set by a sweep"), line

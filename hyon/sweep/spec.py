@@ -184,7 +184,9 @@ class Sweep:
             if isinstance(value, str):
                 value = parse_yaml(value, f"{self.path}: value {value!r} of axis '{name}'")
             set_path(layer, key, value, f"{self.path}: key path {key!r} of '{name}'")
-        layer.pop("base_scenario", None)
+        if layer.pop("base_scenario", None):  # would be dropped: a layer has no base
+            raise ScenarioError(f"{self.path}: key 'base_scenario' cannot be set by a sweep's "
+                                "template or axes; set it in the scenario file the sweep names")
         return layer
 
 
