@@ -31,6 +31,7 @@ from hyon.sweep.cli import (
     summary_text,
     sweep_inputs,
 )
+from hyon.sweep.models import check_models
 from hyon.sweep.validation import read_task
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
@@ -190,6 +191,7 @@ def cmd_recovery_map(args) -> int:
     png = Path(args.png) if args.png is not None else out / "recovery_map.png"
     if args.png is not None:
         check_output(args.png, "--png", plot_formats(), sweep_inputs(sweep), allow_empty=False)
+    check_models(sweep)
     if args.dry_run:
         print(plan_text(sweep))
         return 0

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.jobs import check_jobs, usable_cpus
 from hyon.outputs import (
     OutputError,
     check_output_folder,
@@ -134,8 +134,7 @@ def write_summary(out: Path, reports: dict[str, dict]) -> None:
 
 
 def cmd_results(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
+    check_jobs(args.jobs)
     names = [e.name for e in EXPERIMENTS]
     for name in args.only or []:
         if name not in names:
@@ -182,6 +181,7 @@ def add_parser(sub) -> None:
                         help="folder for the figures, reports and summary.md")
     parser.add_argument("--only", nargs="+", metavar="NAME",
                         help=f"only these experiments ({', '.join(e.name for e in EXPERIMENTS)})")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                        help="simulations run in parallel (default: one per core)")
+    parser.add_argument("--jobs", type=int, default=usable_cpus(),
+                        help="simulations run in parallel (default: one per CPU this "
+                        "process may use; at most 4 per CPU)")
     parser.set_defaults(func=cmd_results)

@@ -54,6 +54,14 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
                      recorder.failed_outputs, recorder.written_logs)
 
 
+def build_run(*, scenario: Scenario, base_dir: Path, where: str = "scenario") -> None:
+    """Builds what ``run`` builds before its first step (the diagram, the
+    simulator, the recorder) and simulates nothing: the checks of the
+    scenario against the robot model alone (a bad one raises ScenarioError)."""
+    station, _ = make_simulation(scenario, base_dir, where)
+    RunRecorder(station, scenario)
+
+
 def make_simulation(scenario: Scenario, base_dir: Path, where: str,
                     viewer: Viewer | None = None, initialize: bool = True
                     ) -> tuple[Assembly, Simulator]:

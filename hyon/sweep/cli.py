@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hyon.errors import ScenarioError
+from hyon.jobs import check_jobs
 from hyon.outputs import check_output_folder
 from hyon.sweep.executors import make_executor
+from hyon.sweep.models import check_models
 from hyon.sweep.search import SweepOutcome, expected_runs, run_sweep
 from hyon.sweep.spec import Sweep, describe
 from hyon.sweep.table import TABLE_FILES
@@ -23,7 +24,8 @@ def add_sweep_arguments(parser) -> None:
     parser.add_argument("--out", metavar="DIR",
                         help="folder of the results table (default out/sweeps/NAME)")
     parser.add_argument("--jobs", type=int, metavar="N",
-                        help="parallel processes (default: the number of CPUs)")
+                        help="parallel processes (default: the CPUs this process may use; "
+                        "at most 4 per CPU)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on this Dask distributed scheduler, e.g. tcp://host:8786")
     parser.add_argument("--fresh", action="store_true",
@@ -36,8 +38,7 @@ def add_sweep_arguments(parser) -> None:
 def prepare(args, extra: tuple[str, ...] = ()) -> tuple[Sweep, Path]:
     """The loaded sweep and its checked output folder (``extra``: more files
     the command writes there)."""
-    if args.jobs is not None and args.jobs < 1:
-        raise ScenarioError(f"--jobs {args.jobs}: must be at least 1")
+    check_jobs(args.jobs)
     sweep = load_sweep(args.spec)
     out = Path(args.out) if args.out is not None else default_out_dir(sweep.path)
     check_output_folder(args.out if args.out is not None else out, "--out",
@@ -63,6 +64,7 @@ def run_sweep_for(args, sweep: Sweep, out: Path):
 
 def cmd_sweep(args) -> int:
     sweep, out = prepare(args)
+    check_models(sweep)
     if args.dry_run:
         print(plan_text(sweep))
         return 0

@@ -8,11 +8,11 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import multiprocessing
-import os
 import time
 from pathlib import Path
 
 from hyon.errors import ScenarioError
+from hyon.jobs import usable_cpus
 from hyon.sweep.spec import Task
 from hyon.sweep.validation import naming, read_task
 
@@ -137,7 +137,7 @@ class DaskExecutor:
 def make_executor(jobs: int | None = None, scheduler: str | None = None):
     if scheduler:
         return DaskExecutor(scheduler)
-    jobs = jobs or os.cpu_count() or 1
+    jobs = jobs or usable_cpus()
     return SerialExecutor() if jobs == 1 else PoolExecutor(jobs)
 
 

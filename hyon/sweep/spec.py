@@ -124,6 +124,9 @@ class Sweep:
     path: Path
     scenario_path: Path
     axis_values: list[list[float | str]]
+    # The runs made so far, by their values: the checks before a sweep and the
+    # sweep itself ask for the same runs.
+    _tasks: dict[tuple, Task] = dc.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def axis_names(self) -> list[str]:
@@ -141,6 +144,9 @@ class Sweep:
 
     def task(self, values: dict[str, float | str]) -> Task:
         """The run for these axis (and searched) values."""
+        made = self._tasks.get(tuple(values.items()))
+        if made is not None:
+            return made
         where = f"{self.path} run {describe(values)}"
         layer = self._layer(values, where)
         digest = hashlib.sha256(json.dumps(
@@ -151,7 +157,9 @@ class Sweep:
         layer = absolutize_paths(copy.deepcopy(layer), self.path.parent)
         overrides = yaml.safe_dump(layer, default_flow_style=True, sort_keys=True,
                                    width=10 ** 6).strip()
-        return Task(digest, dict(values), str(self.scenario_path), overrides, where)
+        task = Task(digest, dict(values), str(self.scenario_path), overrides, where)
+        self._tasks[tuple(values.items())] = task
+        return task
 
     def _layer(self, values: dict[str, float | str], where: str) -> dict:
         names = dict(values)
