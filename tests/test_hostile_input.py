@@ -5,6 +5,7 @@ a value outside it, a YAML surprise or a run that cannot finish is one line
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import types
@@ -426,3 +427,71 @@ def test_base_scenario_set_by_a_sweep_is_refused_not_dropped(tmp_path, capsys):
                     "    key: base_scenario\n    values: [other.yaml]\n")
     line = _error_line(capsys, "sweep", str(spec), "--dry-run")
     assert line.startswith(f"{spec}: key 'base_scenario' cannot be set by a sweep"), line
+
+
+@pytest.mark.parametrize("axis,template,words", [
+    ("{name: base, key: robot.floating_base, values: [pelvis, nope]}", "",
+     "run base=nope: key 'robot.floating_base': unknown body 'nope'; closest of the model's"),
+    ("{name: j, values: [torso_flexion, torso_flexon]}",
+     "robot: {joint_groups: {torso: {joints: [torso_rotation, torso_adduction, ${j}]}}}",
+     "run kd=5.0, j=torso_flexon: key 'robot.joint_groups.torso.joints': unknown joint "
+     "'torso_flexon'; closest of the model's 34 joints: torso_flexion"),
+    ("{name: body, values: [pelvis, torso, nope]}",
+     "pushes: [{body: '${body}', force: [0, 1, 0], start: 0.5, duration: 0.01}]",
+     "run kd=5.0, body=nope: key 'pushes[0].body': unknown body 'nope'"),
+    ("{name: trunk, values: [torso, nope]}",
+     "controller: {trunk: {enabled: true, body: '${trunk}'}}",
+     "run kd=5.0, trunk=nope: key 'controller.trunk.body'"),
+])
+def test_a_value_the_model_lacks_is_refused_before_any_run(tmp_path, monkeypatch, capsys,
+                                                           axis, template, words):
+    """Names the robot model lacks are only found as a run is built: every
+    distinct model configuration is built before the first run starts."""
+    import hyon.sweep.cli
+
+    def no_sweep(*_, **__):
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(hyon.sweep.cli, "run_sweep", no_sweep)
+    spec = tmp_path / "s.sweep.yaml"
+    kd = "{name: kd, key: controller.balancer.kd, values: [5, 10]}"
+    axes = f"[{axis}]" if "robot.floating_base" in axis else f"[{kd}, {axis}]"
+    spec.write_text(f"scenario: {STAND}\nduration: 0.05\naxes: {axes}\n"
+                    f"template: {json.dumps(template)}\n")  # JSON strings are YAML
+    monkeypatch.chdir(tmp_path)
+    line = _error_line(capsys, "sweep", str(spec))
+    assert line.startswith(f"{spec} {words}"), line
+    assert list(tmp_path.iterdir()) == [spec]  # no output folder made
+
+
+def test_jobs_bound_is_four_per_usable_cpu():
+    import os
+
+    from hyon.jobs import check_jobs, max_jobs
+
+    assert max_jobs() == 4 * len(os.sched_getaffinity(0))
+    check_jobs(max_jobs())  # the bound itself is allowed
+    with pytest.raises(ScenarioError, match=rf"--jobs {max_jobs() + 1}: at most {max_jobs()}"):
+        check_jobs(max_jobs() + 1)
+
+
+@pytest.mark.parametrize("command", [
+    ["sweep", str(SCENARIOS / "sweeps" / "robustness.sweep.yaml")],
+    ["recovery-map", str(SCENARIOS / "sweeps" / "recovery_map.sweep.yaml")],
+    ["results", "--only", "hip_push"],
+])
+def test_too_many_jobs_are_refused_with_the_bound(tmp_path, monkeypatch, capsys, command):
+    import os
+
+    import hyon.sweep.cli
+
+    def no_sweep(*_, **__):
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(hyon.sweep.cli, "run_sweep", no_sweep)
+    monkeypatch.chdir(tmp_path)
+    cpus = len(os.sched_getaffinity(0))
+    line = _error_line(capsys, *command, "--jobs", "100000", "--out", str(tmp_path / "out"))
+    assert line == (f"--jobs 100000: at most {4 * cpus} (4 per CPU this process may use, "
+                    f"of which there are {cpus})"), line
+    assert list(tmp_path.iterdir()) == []

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -230,6 +231,40 @@ template: 'pushes: [{{body: ${{body}}, force: [0, 1, 0], duration: 0.01}}]'
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "body=hand" in lines[0] and "unknown body 'hand'" in lines[0]
+
+
+def test_a_bad_body_in_the_third_run_fails_before_any_run_simulates(tmp_path, capsys):
+    """Each run simulates 4 s (about 17 s of wall time on 2 shared cores): built up front,
+    the bad third run fails in seconds, and no row is written."""
+    spec = write_spec(tmp_path, f"""
+scenario: {STAND}
+duration: 4.0
+axes: [{{name: body, values: [pelvis, torso, nope]}}]
+template: 'pushes: [{{body: ${{body}}, force: [0, 1, 0], start: 0.5, duration: 0.01}}]'
+""")
+    start = time.perf_counter()
+    code, _, err = cli(capsys, "sweep", spec, "--jobs", "1", "--quiet", "--out",
+                       tmp_path / "out")
+    elapsed = time.perf_counter() - start
+    assert code == 2
+    assert err.strip() == (f"hyon: error: {spec} run body=nope: key 'pushes[0].body': "
+                           "unknown body 'nope'; closest of the model's 35 bodies: pelvis, "
+                           "r_forearm, l_forearm, neck_link2, neck_link1")
+    assert not (tmp_path / "out").exists()
+    assert elapsed < 10.0, elapsed  # one run alone takes longer
+
+
+def test_runs_that_build_alike_are_built_once():
+    from hyon.sweep.models import model_runs
+
+    # The push direction and impulse change forces only: one build.
+    recovery = sw.load_sweep(RECOVERY_MAP)
+    runs = model_runs(recovery)
+    assert len(runs) == 1 and runs[0].values == {"direction_deg": 0, "impulse_Ns": 100.0}
+    # pushes [] or on the pelvis, times mass_scale 1.2, 0.8 or 1 (delay, noise,
+    # friction and bandwidth are read only by the simulation): 6 builds.
+    robustness = sw.load_sweep(SCENARIOS / "sweeps" / "robustness.sweep.yaml")
+    assert len(robustness.grid()) == 12 and len(model_runs(robustness)) == 6
 
 
 def comparable(rows: list[dict]) -> list[dict]:
