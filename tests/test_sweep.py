@@ -254,6 +254,31 @@ template: 'pushes: [{{body: ${{body}}, force: [0, 1, 0], start: 0.5, duration: 0
     assert elapsed < 10.0, elapsed  # one run alone takes longer
 
 
+def test_recovery_map_checks_every_model_configuration_before_any_run(tmp_path, capsys,
+                                                                      monkeypatch):
+    """A number the model checks (an initial angle against the joint's limits)
+    splits the runs into configurations; the third is refused up front."""
+    from hyon.sweep import cli as sweep_cli
+
+    def no_runs(*_, **__):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(sweep_cli, "run_sweep", no_runs)
+    spec = write_spec(tmp_path, f"""
+scenario: {SCENARIOS / "hip_push.yaml"}
+duration: 3.0
+axes: [{{name: direction_deg, key: robot.initial_posture.neck_rotation, values: [0, 1, 2]}}]
+search: {{name: impulse_Ns, lo: 0.0, hi: 100.0, tolerance: 0.5}}
+template: 'pushes: [{{body: pelvis, force: [${{impulse_Ns}}, 0, 0], start: 0.5, duration: 0.1}}]'
+""")
+    code, _, err = cli(capsys, "recovery-map", spec, "--out", tmp_path / "out")
+    assert code == 2
+    assert err.strip() == (f"hyon: error: {spec} run direction_deg=2.0, impulse_Ns=100.0: "
+                           "key 'robot.initial_posture.neck_rotation': 2 rad is outside the "
+                           "joint's limits [-1.2, 1.2]; give an angle within them")
+    assert not (tmp_path / "out").exists()
+
+
 def test_runs_that_build_alike_are_built_once():
     from hyon.sweep.models import model_runs
 

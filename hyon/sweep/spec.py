@@ -144,7 +144,8 @@ class Sweep:
 
     def task(self, values: dict[str, float | str]) -> Task:
         """The run for these axis (and searched) values."""
-        made = self._tasks.get(tuple(values.items()))
+        memo = tuple((k, type(v), v) for k, v in values.items())  # 0 and 0.0 apart
+        made = self._tasks.get(memo)
         if made is not None:
             return made
         where = f"{self.path} run {describe(values)}"
@@ -158,7 +159,7 @@ class Sweep:
         overrides = yaml.safe_dump(layer, default_flow_style=True, sort_keys=True,
                                    width=10 ** 6).strip()
         task = Task(digest, dict(values), str(self.scenario_path), overrides, where)
-        self._tasks[tuple(values.items())] = task
+        self._tasks[memo] = task
         return task
 
     def _layer(self, values: dict[str, float | str], where: str) -> dict:
