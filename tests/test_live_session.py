@@ -187,7 +187,9 @@ def test_snapshot_is_read_on_the_simulation_thread_at_most_every_period():
 
 def test_nothing_is_added_when_not_live(tmp_path):
     sc = scenario("stand.yaml")
-    replay = viewer_for(live_args(meshcat=False, html=str(tmp_path / "r.html")), sc)
+    # a replay (--html) takes no live-only option: those stay at their defaults
+    replay = viewer_for(live_args(meshcat=False, html=str(tmp_path / "r.html"),
+                                  realtime_rate=LiveOptions().realtime_rate), sc)
     assert replay.inspector is None
     station = make_assembly(sc, SCENARIOS, "stand.yaml", viewer=replay)
     simulator = Simulator(station.diagram)
