@@ -3,18 +3,19 @@ logs the report is rebuilt from.
 
 The controller reads the station's measured robot state and commands its
 torque servo. Its telemetry (contact forces, desired CoP, faults, allocation
-status) is held from the last control tick by C++ ZeroOrderHolds, so logging
-and drawing never make the controller compute them again at another instant.
+status, desired moment) is held from the last control tick by one C++
+ZeroOrderHold, so logging and drawing never make the controller compute them
+again at another instant.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
 
 from hyon.controller import FAULT_STAGES, STAGE_NAMES, Controller, make_controller
 from hyon.live import Viewer
@@ -23,7 +24,10 @@ from hyon.robot import RobotInfo
 from hyon.scenario import Scenario
 from hyon.station import Station, make_station
 
-__all__ = ["FAULT_STAGES", "STAGE_NAMES", "Assembly", "make_assembly"]
+__all__ = ["FAULT_STAGES", "STAGE_NAMES", "TELEMETRY", "Assembly", "make_assembly"]
+
+# The controller's telemetry ports that the logs and the viewer read, held.
+TELEMETRY = ("contact_forces", "desired_cop", "desired_moment", "allocation_status", "faults")
 
 
 @dataclass
@@ -36,11 +40,9 @@ class Assembly:
     mass: float  # what the controller believes
     # What the report measures is rebuilt from (hyon.monitor.Measurements).
     measurement_logs: MeasurementLogs
-    # Stages' non-finite-input flags, in FAULT_STAGES order.
-    fault_log: VectorLogSink | None = None
-    # The allocator's [kind, closed-form max f_z, commanded max f_z] per sample.
-    allocation_log: VectorLogSink | None = None
-    holds: list[ZeroOrderHold] = field(default_factory=list)
+    # The controller's telemetry (TELEMETRY), held from the last control tick.
+    telemetry_hold: ZeroOrderHold
+    telemetry: dict[str, OutputPort]
 
     @property
     def controller_plant(self) -> MultibodyPlant:
@@ -54,13 +56,13 @@ class Assembly:
         return self.station.GetSubsystemByName(name)
 
     def latch_holds(self, root_context) -> None:
-        """Starts every telemetry hold at its input's initial value, so the
+        """Starts the telemetry hold at its input's initial value, so the
         logs' first sample shows the controller's first tick rather than
         zeros (Drake's ZeroOrderHold::LatchInputPortToState, which pydrake
         does not bind)."""
-        for hold in self.holds:
-            context = hold.GetMyMutableContextFromRoot(root_context)
-            context.SetDiscreteState(hold.get_input_port().Eval(context))
+        hold = self.telemetry_hold
+        context = hold.GetMyMutableContextFromRoot(root_context)
+        context.SetDiscreteState(hold.get_input_port().Eval(context))
 
 
 def make_assembly(scenario: Scenario, base_dir: Path, where: str,
@@ -77,45 +79,37 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     connect(controller.get_desired_torque_output_port(),
             station.get_desired_torque_input_port())
 
-    period = scenario.controller.period
-    holds = []
-
-    def sampled(port: OutputPort, name: str) -> OutputPort:
-        hold = builder.AddNamedSystem(name, ZeroOrderHold(period, port.size()))
-        connect(port, hold.get_input_port())
-        holds.append(hold)
-        return hold.get_output_port()
-
-    contact_forces = sampled(controller.get_contact_forces_output_port(),
-                             "sampled_contact_forces")
-    desired_cop = sampled(controller.get_desired_cop_output_port(), "sampled_desired_cop")
-    desired_moment = sampled(controller.get_desired_moment_output_port(),
-                             "sampled_desired_moment")
-    sample_period = scenario.report.sample_period
+    # One hold samples all the telemetry at the control tick; a Demultiplexer
+    # hands its parts to the logs and the viewer.
+    telemetry_ports = {name: getattr(controller, f"get_{name}_output_port")()
+                       for name in TELEMETRY}
+    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(
+        [port.size() for port in telemetry_ports.values()]))
+    for i, port in enumerate(telemetry_ports.values()):
+        connect(port, telemetry.get_input_port(i))
+    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(
+        scenario.controller.period, telemetry.get_output_port().size()))
+    connect(telemetry.get_output_port(), hold.get_input_port())
+    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(
+        [port.size() for port in telemetry_ports.values()]))
+    connect(hold.get_output_port(), split.get_input_port())
+    sampled = {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
     measurement_logs = add_measurement_logs(
         builder, station.plant, robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
         contact_results=station.get_contact_results_output_port(),
-        contact_forces=contact_forces, desired_cop=desired_cop,
+        contact_forces=sampled["contact_forces"], desired_cop=sampled["desired_cop"],
         torque=station.get_torque_output_port(),
         push_force=station.get_push_force_output_port(),
         com_target_weights=controller.get_com_target_weights_output_port(),
-        desired_moment=desired_moment,
-        period=sample_period)
+        desired_moment=sampled["desired_moment"],
+        allocation_status=sampled["allocation_status"], faults=sampled["faults"],
+        period=scenario.report.sample_period)
     if viewer is not None:
-        connect(contact_forces, station.GetInputPort("contact_forces"))
-        connect(desired_cop, station.GetInputPort("desired_cop"))
-        connect(desired_moment, station.GetInputPort("desired_moment"))
-
-    allocation_log = LogVectorOutput(
-        sampled(controller.get_allocation_status_output_port(), "sampled_allocation_status"),
-        builder, sample_period)
-    allocation_log.set_name("allocation_log")
-    fault_log = LogVectorOutput(sampled(controller.get_faults_output_port(), "sampled_faults"),
-                                builder, sample_period)
-    fault_log.set_name("fault_log")
+        for name in ("contact_forces", "desired_cop", "desired_moment"):
+            connect(sampled[name], station.GetInputPort(name))
 
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
     return Assembly(diagram, station, controller, station.plant, robot, controller.mass,
-                    measurement_logs, fault_log, allocation_log, holds)
+                    measurement_logs, hold, sampled)

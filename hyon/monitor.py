@@ -4,8 +4,9 @@ The report's numbers come from the simulated plant's state and Drake's contact
 results, never from the controller's own numbers (except the desired values
 they are compared with), so the report says what the physics did.
 
-Measuring costs the simulation next to nothing: at every report sample,
-Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) record
+Measuring costs the simulation next to nothing: at every report sample, one
+of Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) records, side by
+side in one vector (a C++ ``Multiplexer``, ``MeasurementLogs.rows``),
 
 - ``robot_state``: the simulated plant's state of the robot, [q; v]
   (``plant.get_state_output_port(instance)``);
@@ -13,14 +14,16 @@ Drake's C++ ``VectorLogSink``s (``add_measurement_logs``) record
   CoP, from the plant's ``ContactResults`` (``ContactMonitor``, the only Python
   system here: contact forces cannot be rebuilt from the state afterwards);
 - ``contact_forces``: the desired per-point forces f_S, the allocator's output
-  held from the last control tick (the station's ``sampled_contact_forces``);
-- ``desired_cop``: the CoP clamp's output, held likewise (``sampled_desired_cop``);
+  held from the last control tick (the assembly's ``sampled_telemetry``);
+- ``desired_cop``: the CoP clamp's output, held likewise;
 - ``torque``: the torque servo's ``torque``, the torque delivered to the plant;
 - ``push_force``: the ``pushes`` system's current force of each scheduled push;
 - ``com_target_weights``: the support schedule's weights of the balancer's
   target, the preset contact points;
 - ``desired_moment``: the controller's desired moment N, held likewise
-  (``sampled_desired_moment``; zero without the trunk term).
+  (zero without the trunk term);
+- ``allocation_status`` and ``faults``: the allocator's status and the
+  stages' fault flags, held likewise.
 
 ``Measurements`` then rebuilds, for the logged samples, the arrays that
 ``MonitorLayout`` and ``hyon.signals.SignalLayout`` describe: it replays each
@@ -28,7 +31,7 @@ logged robot state through the simulated plant in a context of its own (CoM,
 base attitude, the contact bodies' and pushed bodies' poses) and takes the
 rest from the other logs.
 It does so chunk by chunk; hyon.recorder reduces each chunk and clears the
-logs, so they never hold more than one.
+log, so that it never holds more than one.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
 from hyon.robot import RobotInfo
 from hyon.scenario import Push
@@ -121,53 +124,47 @@ class ContactMonitor(LeafSystem):
         output.SetFromVector(fz + cop)
 
 
+# The signals the measurement log records, in its rows' order.
+LOGGED = ("robot_state", "measured_contact", "contact_forces", "desired_cop", "torque",
+          "push_force", "com_target_weights", "desired_moment", "allocation_status", "faults")
+
+
 @dataclass
 class MeasurementLogs:
-    """The C++ logs behind the report (the module docstring says what each
-    holds) and the scenario's names that ``Measurements`` needs to read them."""
+    """The C++ log behind the report (the module docstring says what it
+    holds), its rows by signal (LOGGED), and the scenario's names that
+    ``Measurements`` needs to read them."""
 
     contact_monitor: ContactMonitor
-    robot_state: VectorLogSink
-    measured_contact: VectorLogSink
-    contact_forces: VectorLogSink
-    desired_cop: VectorLogSink
-    torque: VectorLogSink
-    push_force: VectorLogSink
-    com_target_weights: VectorLogSink
-    desired_moment: VectorLogSink
+    log: VectorLogSink
+    rows: dict[str, slice]
     base_body: str  # the floating base, whose attitude is measured
     pushes: list[Push]
 
-    def sinks(self) -> tuple[VectorLogSink, ...]:
-        return (self.robot_state, self.measured_contact, self.contact_forces,
-                self.desired_cop, self.torque, self.push_force, self.com_target_weights,
-                self.desired_moment)
-
 
 def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
-                         base_body: str, pushes: list[Push], *, robot_state: OutputPort,
-                         contact_results: OutputPort, contact_forces: OutputPort,
-                         desired_cop: OutputPort, torque: OutputPort, push_force: OutputPort,
-                         com_target_weights: OutputPort, desired_moment: OutputPort,
-                         period: float) -> MeasurementLogs:
-    """The contact monitor and a log every ``period`` seconds of each signal
-    the measurements are rebuilt from (``robot_state`` and ``contact_results``:
-    the simulated plant's, as its station exports them)."""
+                         base_body: str, pushes: list[Push], *, period: float,
+                         contact_results: OutputPort, **signals: OutputPort
+                         ) -> MeasurementLogs:
+    """The contact monitor and one log, every ``period`` seconds, of every
+    signal the measurements are rebuilt from: ``signals`` names each LOGGED
+    one's port but ``measured_contact``, the monitor's output
+    (``robot_state`` and ``contact_results``: the simulated plant's, as its
+    station exports them)."""
     monitor = builder.AddNamedSystem("contact_monitor", ContactMonitor(plant, robot))
     builder.Connect(contact_results, monitor.get_input_port())
-
-    def log(port: OutputPort, name: str) -> VectorLogSink:
-        sink = LogVectorOutput(port, builder, period)
-        sink.set_name(f"{name}_log")
-        return sink
-
-    return MeasurementLogs(
-        monitor, log(robot_state, "robot_state"),
-        log(monitor.get_output_port(), "measured_contact"),
-        log(contact_forces, "contact_forces"), log(desired_cop, "desired_cop"),
-        log(torque, "torque"), log(push_force, "push_force"),
-        log(com_target_weights, "com_target_weights"), log(desired_moment, "desired_moment"),
-        base_body, list(pushes))
+    ports = {**signals, "measured_contact": monitor.get_output_port()}
+    if set(ports) != set(LOGGED):
+        raise ValueError(f"logged signals {sorted(ports)}; expected {sorted(LOGGED)}")
+    sizes = [ports[name].size() for name in LOGGED]
+    measured = builder.AddNamedSystem("measured_signals", Multiplexer(sizes))
+    for i, name in enumerate(LOGGED):
+        builder.Connect(ports[name], measured.get_input_port(i))
+    sink = LogVectorOutput(measured.get_output_port(), builder, period)
+    sink.set_name("measurement_log")
+    bounds = np.cumsum([0, *sizes])
+    rows = {name: slice(int(bounds[i]), int(bounds[i + 1])) for i, name in enumerate(LOGGED)}
+    return MeasurementLogs(monitor, sink, rows, base_body, list(pushes))
 
 
 def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
@@ -187,11 +184,15 @@ def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
 @dataclass
 class MeasuredChunk:
     """Consecutive samples of the measurements: times ``t`` (N,), the monitor's
-    array (``MonitorLayout``, (size, N)) and the signals' (``SignalLayout``)."""
+    array (``MonitorLayout``, (size, N)) and the signals' (``SignalLayout``);
+    as logged, the allocator's status (3, N) and the stages' fault flags
+    (one row per stage, N)."""
 
     t: np.ndarray
     monitor: np.ndarray
     signals: np.ndarray
+    allocation_status: np.ndarray | None = None
+    faults: np.ndarray | None = None
 
 
 class Measurements:
@@ -230,42 +231,33 @@ class Measurements:
         self.signal_layout = SignalLayout(len(robot.joint_names), num_pushes,
                                           int(self._point_bounds[-1]), num_feet)
         self.num_samples = 0  # rebuilt so far
-        # Samples of a cleared log beyond what every log had (none while the
-        # logs sample together), kept for the next chunk.
-        self._carry: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(logs.sinks())
 
     def update(self, root_context) -> MeasuredChunk:
-        """The samples logged since the last call (those every log has)."""
+        """The samples logged since the last call."""
         if self._drop_logs:
-            raw = []
-            for i, sink in enumerate(self._logs.sinks()):
-                log = sink.FindMutableLog(root_context)
-                # Copies: the log's arrays are views that Clear() releases.
-                t, data = np.array(log.sample_times()), np.array(log.data())
-                log.Clear()
-                if self._carry[i] is not None:
-                    t = np.concatenate([self._carry[i][0], t])
-                    data = np.concatenate([self._carry[i][1], data], axis=1)
-                raw.append((t, data))
-            stop = min(t.size for t, _ in raw)
-            self._carry = [(t[stop:], data[:, stop:]) if t.size > stop else None
-                           for t, data in raw]
-            raw = [(t[:stop], data[:, :stop]) for t, data in raw]
+            log = self._logs.log.FindMutableLog(root_context)
+            # Copies: the log's arrays are views that Clear() releases.
+            t, data = np.array(log.sample_times()), np.array(log.data())
+            log.Clear()
         else:
-            logs = [sink.FindLog(root_context) for sink in self._logs.sinks()]
+            log = self._logs.log.FindLog(root_context)
             start = self.num_samples
-            stop = max(start, min(log.num_samples() for log in logs))
             # Copies: a log's data() is a view that the next sample may reallocate.
-            raw = [(np.array(log.sample_times()[start:stop]), np.array(log.data()[:, start:stop]))
-                   for log in logs]
-        self.num_samples += raw[0][0].size
-        return self.rebuild(raw[0][0], *(data for _, data in raw))
+            t = np.array(log.sample_times()[start:])
+            data = np.array(log.data()[:, start:])
+        self.num_samples += t.size
+        rows = self._logs.rows
+        chunk = self.rebuild(t, *(data[rows[name]] for name in LOGGED[:8]))
+        chunk.allocation_status = data[rows["allocation_status"]]
+        chunk.faults = data[rows["faults"]]
+        return chunk
 
     def rebuild(self, t: np.ndarray, state: np.ndarray, contact: np.ndarray,
                 f_S: np.ndarray, cop_d: np.ndarray, tau: np.ndarray, push: np.ndarray,
                 weights: np.ndarray, moment: np.ndarray) -> MeasuredChunk:
-        """The measurements at sample times ``t`` from the logs' data there (in
-        ``MeasurementLogs.sinks()`` order, one column per sample)."""
+        """The measurements at sample times ``t`` from the logged data there
+        (the first eight LOGGED signals, in that order, one column per
+        sample)."""
         n = t.size
         if n == 0:
             return MeasuredChunk(t, np.zeros((self.layout.size, 0)),

@@ -1,7 +1,7 @@
 """What a run keeps of its measurements, in memory that does not grow with it.
 
-The station's C++ logs (hyon.monitor) are read after each chunk of
-simulation and then cleared. Each chunk's measurements are reduced into the
+The station's C++ log (hyon.monitor) is read after each chunk of simulation
+and then cleared. Each chunk's measurements are reduced into the
 report's running statistics (hyon.report, hyon.experiments), appended to the
 ``--log`` files (hyon.logs.LogWriter) and kept, decimated once the run is
 long, for the figure (hyon.logs.DecimatedLog); then the chunk is dropped.
@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from hyon.controller import FAULT_STAGES
 from hyon.experiments import ExperimentStats
 from hyon.logs import PLOT_SAMPLES, DecimatedLog, LogColumns, LogWriter, RunLog
@@ -20,16 +18,6 @@ from hyon.monitor import MeasuredChunk, Measurements
 from hyon.outputs import OutputError
 from hyon.report import BalanceStats, FallWatch, StatusStats
 from hyon.scenario import Scenario
-
-
-def drain_log(sink, root_context, clear: bool) -> np.ndarray:
-    """A ``VectorLogSink``'s data (a copy); with ``clear`` the log is emptied."""
-    if not clear:
-        return np.array(sink.FindLog(root_context).data())
-    log = sink.FindMutableLog(root_context)
-    data = np.array(log.data())
-    log.Clear()
-    return data
 
 
 class RunRecorder:
@@ -70,7 +58,6 @@ class RunRecorder:
         chunk = self.measurements.update(root_context)
         if self._drop:
             self._add(chunk)
-            self._add_status(root_context)
             return self._fall.when
         return self._fall.add(chunk)
 
@@ -81,7 +68,6 @@ class RunRecorder:
         else:  # the whole run at once
             self._fall = self._fall_watch()
             self._add(Measurements(self._station).update(root_context))
-            self._add_status(root_context)
         for writer in self._writers:  # a failure keeps the other files
             try:
                 writer.close()
@@ -109,11 +95,8 @@ class RunRecorder:
         self._balance.add(log)
         self._experiments.add(log)
         self._plot.add(log)
-
-    def _add_status(self, root_context) -> None:
-        station = self._station
-        self._status.add_allocation(drain_log(station.allocation_log, root_context, self._drop))
-        self._status.add_faults(drain_log(station.fault_log, root_context, self._drop))
+        self._status.add_allocation(chunk.allocation_status)
+        self._status.add_faults(chunk.faults)
 
     @property
     def fall(self) -> tuple[float | None, str]:

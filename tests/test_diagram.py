@@ -34,7 +34,7 @@ def test_diagram_svg_names_every_stage(tmp_path, capsys):
         assert f"name={name}<" in text, name
     # the controller alone, titled by its scenario rather than Drake's number
     assert "<title>hyon controller: stand.yaml</title>" in text
-    assert "name=station<" not in text and "name=sampled_faults<" not in text
+    assert "name=station<" not in text and "name=sampled_telemetry<" not in text
 
 
 def test_whole_diagram_shows_station_controller_and_logs(tmp_path):
@@ -43,7 +43,7 @@ def test_whole_diagram_shows_station_controller_and_logs(tmp_path):
     assert main(["diagram", STAND, "--all", "-o", str(svg)]) == 0
     text = svg.read_text()
     assert "<title>hyon: stand.yaml</title>" in text
-    for name in ("station", "controller", "torque_servo", "sampled_faults", "fault_log",
+    for name in ("station", "controller", "torque_servo", "sampled_telemetry", "measurement_log",
                  *STAGE_NAMES):
         assert f"name={name}<" in text, name
 

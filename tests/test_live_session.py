@@ -243,7 +243,7 @@ def test_reset_control_restarts_the_whole_run_and_the_page_says_when_it_is_over(
                   f"reset by {how}")
             assert session.serve_step(), how  # the run starts again, to its end
             assert simulator.get_context().get_time() == pytest.approx(duration)
-            log = station.measurement_logs.sinks()[0].FindLog(simulator.get_context())
+            log = station.measurement_logs.log.FindLog(simulator.get_context())
             assert log.sample_times()[0] == 0.0  # the logs restart too
             assert log.sample_times().size == pytest.approx(duration / 0.002 + 1, abs=1)
             runs.append(final_state(station, simulator))

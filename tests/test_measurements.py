@@ -69,8 +69,8 @@ def test_rebuilt_measurements_equal_the_plant_at_the_last_sample():
     np.testing.assert_allclose(m[L.cop], moment / fz.sum(), rtol=0, atol=1e-15)
 
     # The controller's held signals and the delivered torque, as logged.
-    f_S = station.diagram.GetSubsystemByName("sampled_contact_forces").get_output_port().Eval(
-        station.diagram.GetSubsystemByName("sampled_contact_forces").GetMyContextFromRoot(root))
+    held = station.telemetry["contact_forces"]
+    f_S = held.Eval(held.get_system().GetMyContextFromRoot(root))
     np.testing.assert_array_equal(s[S.desired_point_fz], -f_S[2::3])
     servo = station.stage("torque_servo")
     np.testing.assert_array_equal(
@@ -118,7 +118,7 @@ def test_recorder_clears_the_logs_after_each_chunk_and_keeps_every_sample():
     station, simulator = make_simulation(sc, SCENARIOS, "hip_push.yaml", initialize=False)
     recorder = RunRecorder(station, sc)
     root = simulator.get_mutable_context()
-    sinks = [*station.measurement_logs.sinks(), station.allocation_log, station.fault_log]
+    sinks = [station.measurement_logs.log]
     for t in (0.25, 0.5):
         simulator.AdvanceTo(t)
         assert all(sink.FindLog(root).num_samples() > 100 for sink in sinks)
@@ -272,8 +272,8 @@ def test_log_has_the_desired_moment_and_the_cmp():
     simulator.AdvanceTo(sc.duration)
     root = simulator.get_context()
     log = collect_log(station, root, sc)
-    hold = station.diagram.GetSubsystemByName("sampled_desired_moment")
-    N = hold.get_output_port().Eval(hold.GetMyContextFromRoot(root))
+    held = station.telemetry["desired_moment"]
+    N = held.Eval(held.get_system().GetMyContextFromRoot(root))
     assert np.linalg.norm(N) > 0.1
     np.testing.assert_array_equal([log[f"desired_moment_{a}"][-1] for a in "xyz"], N)
     gap = np.hypot(log["cmp_x"] - log["desired_cop_x"], log["cmp_y"] - log["desired_cop_y"])
