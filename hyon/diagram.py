@@ -3,7 +3,7 @@
 By default the controller (hyon.controller): every stage a box named as in
 the diagram (``kinematics``, ``balancer``, ...) with its named ports, the
 support sources, and the wires between them, on one screen. ``--all`` draws
-the whole diagram of a run: the station, the controller, the telemetry holds
+the whole diagram of a run: the station, the controller, the telemetry hold
 and the logs. docs/architecture.md walks through them and
 docs/visualization.md pairs the wiring with the signals drawn in Meshcat.
 """
