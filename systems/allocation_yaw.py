@@ -43,7 +43,7 @@ def yaw_moment(p_xy: np.ndarray, f_S: np.ndarray, r_P: np.ndarray) -> float:
     (k, 3) at the points ``p_xy`` (k, 2) about the vertical through ``r_P``."""
     d = np.asarray(p_xy, dtype=float) - np.asarray(r_P, dtype=float)[:2]
     f = np.asarray(f_S, dtype=float)
-    return float(d[:, 0] @ f[:, 1] - d[:, 1] @ f[:, 0])
+    return float(d[:, 0].dot(f[:, 1]) - d[:, 1].dot(f[:, 0]))
 
 
 def yaw_about(xs: list[float], ys: list[float], f_xs: list[float], f_ys: list[float],

@@ -94,7 +94,7 @@ class BalancerLaw(LeafSystem):
         if not (target.finite and all_finite(p_WCm, v_WCm, p_WS)):
             return SAFE_SIGNALS  # pure gravity compensation, fault raised
         kp, kd = context.get_numeric_parameter(self.gains_index).value()
-        p_target = target.weights @ p_WS.reshape(-1, 3)
+        p_target = target.weights.dot(p_WS.reshape(-1, 3))
         f_x, f_y, f_z = balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd)
         return np.array([f_x, f_y, f_z, 0.0])
 

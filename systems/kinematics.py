@@ -160,7 +160,7 @@ class MultiContactKinematics(LeafSystem):
         J_WS = np.concatenate([plant.CalcJacobianTranslationalVelocity(
             ctx, kV, frame, p_BS, W, W) for frame, p_BS in self._points])
         return KinematicsFrame(
-            p_WCm=p_WCm, v_WCm=J_WCm @ v,  # one Drake call fewer than asking for v_WCm
+            p_WCm=p_WCm, v_WCm=J_WCm.dot(v),  # one Drake call fewer than asking for v_WCm
             p_WS=p_WS, J_S=multi_contact_jacobian(J_WS, J_WCm, self._v_index),
             q=q[self._q_index], qdot=v[self._v_index])
 

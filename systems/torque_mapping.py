@@ -32,7 +32,7 @@ def contact_torques(
     q0: np.ndarray,
 ) -> np.ndarray:
     """tau = J_S^T f_S - D qdot - K_q (q - q0)   (25)."""
-    return J_S.T @ f_S - damping * qdot - stiffness * (q - q0)
+    return J_S.T.dot(f_S) - damping * qdot - stiffness * (q - q0)
 
 
 def null_space_torques(J_S: np.ndarray, f_S: np.ndarray, zeta: np.ndarray) -> np.ndarray:
