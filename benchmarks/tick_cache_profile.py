@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -88,6 +89,13 @@ def main() -> None:
     if args.child:
         child(args.scenario, args.period, args.ticks)
         return
+    missing = [tool for tool in ("valgrind", "callgrind_control", "callgrind_annotate")
+               if shutil.which(tool) is None]
+    if missing:
+        sys.exit(f"tick_cache_profile: {', '.join(missing)} not found: install Debian's "
+                 "valgrind package (apt-get install valgrind)")
+    if args.ticks < 1 or not args.period > 0.0:
+        sys.exit("tick_cache_profile: --ticks must be at least 1 and --period positive")
     with tempfile.TemporaryDirectory() as folder:
         profile = Path(folder) / "callgrind.out"
         subprocess.run(["valgrind", "--tool=callgrind", "--cache-sim=yes",
