@@ -148,8 +148,8 @@ class Controller(Diagram):
         return self.GetOutputPort("desired_moment")
 
 
-def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
-    """The upper-body strategy's (max lean, max rate), None when off."""
+def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float, float] | None:
+    """The upper-body strategy's (max lean, max rate, max decel), None when off."""
     if not c.upper_body.enabled:
         return None
     if not c.trunk.enabled:
@@ -157,7 +157,7 @@ def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float] | None:
                             "key 'controller.upper_body.enabled': the upper-body "
                             "strategy turns the trunk term's body; set controller.trunk "
                             "(enabled: true, body: ...)")
-    return c.upper_body.max_lean, c.upper_body.max_rate
+    return c.upper_body.max_lean, c.upper_body.max_rate, c.upper_body.max_decel
 
 
 def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,

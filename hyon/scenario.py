@@ -219,6 +219,9 @@ class UpperBodyConfig:
     enabled: bool = False
     max_lean: float = positive(0.3, math.pi / 2, "rad")
     max_rate: float = positive(2.0, 100.0, "rad/s")
+    # The deceleration the reversed moment is counted on to stop the lean
+    # with: the strategy brakes once the lean would otherwise overrun max_lean.
+    max_decel: float = positive(20.0, 1.0e4, "rad/s^2")
 
 
 @dc.dataclass

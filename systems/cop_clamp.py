@@ -100,12 +100,12 @@ class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
     [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input
     ``desired_moment`` N (see ``cop_for_moment``); ``lean_budget`` (max lean
-    [rad], max rate [rad/s]) the upper-body strategy (systems.upper_body):
-    the input ``trunk_lean`` and [N_u (3)] appended to ``signals``."""
+    [rad], max rate [rad/s], max decel [rad/s^2]) the upper-body strategy
+    (systems.upper_body): the input ``trunk_lean`` and [N_u (3)] appended to ``signals``."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
                  margin: float, with_moment: bool = False,
-                 lean_budget: tuple[float, float] | None = None):
+                 lean_budget: tuple[float, float, float] | None = None):
         super().__init__()
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
@@ -171,7 +171,7 @@ class CopClamp(SplitStage):
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
                  margin: float, with_moment: bool = False,
-                 lean_budget: tuple[float, float] | None = None):
+                 lean_budget: tuple[float, float, float] | None = None):
         outputs = {"desired_gaf": 3, "desired_cop": 3, "fault": 1}
         if lean_budget is not None:
             outputs["strategy_moment"] = 3

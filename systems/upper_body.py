@@ -13,43 +13,74 @@ ground's moment -N_u and give it on to B; the CoM then feels the whole
 horizontal force while the CoP stays inside the support (the centroidal
 moment pivot leaves it).
 
-The lean budget bounds the trunk's excursion: with u the direction B is
-turned (that of -N_u), e_R and w_WB its rotation error and angular velocity,
+The lean budget bounds the trunk's excursion. With u the direction B is
+turned (that of -N_u), theta = e_R . u and omega = w_WB . u its lean and lean
+rate (e_R, w_WB B's rotation error and angular velocity), the lean it would
+stop at if braked at max_decel from now on is
 
-    g = clip(min(1 - (e_R . u) / lean_max, 1 - (w_WB . u) / rate_max), 0, 1),
+    theta_stop = theta + max(omega, 0)^2 / (2 max_decel)
 
-and the trunk-orientation term brings B back once the CoM is recovered.
+and the share of the cut force kept is
+
+    g = clip(min(1 - theta_stop / max_lean, 1 - omega / max_rate), g_min, 1)
+
+(past the budget, theta_stop > max_lean, the first term is steepened tenfold,
+-10 (theta_stop / max_lean - 1), so that the lean does not hover over it).
+
+Past the point where B could still stop inside the budget g turns negative:
+the moment reverses and brakes the lean (the horizontal force drops below
+D.9's by |g| f_cut, never so far that it changes direction: g_min =
+-min(1, s / (1 - s)), s the share D.9 kept). The trunk-orientation term
+brings B back once the CoM is recovered.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
 
+# Past the budget the reversal grows this much faster than the fade inside it:
+# the whole reversal at 10 % over, so the lean does not hover beyond the budget.
+OVERRUN_GAIN = 10.0
+
 
 def lean_allowance(N_u: np.ndarray, e_R: np.ndarray, w_WB: np.ndarray, max_lean: float,
-                   max_rate: float) -> float:
-    """g in [0, 1]: the share of the strategy moment the lean budget allows."""
+                   max_rate: float, max_decel: float = math.inf,
+                   g_min: float = 0.0) -> float:
+    """g in [g_min, 1]: the share of the strategy moment the lean budget allows
+    (negative: the moment reversed, braking the lean; module doc)."""
     norm = float(np.linalg.norm(N_u))
     if norm == 0.0:
         return 0.0
     u = -N_u / norm  # the direction B is turned
-    g = min(1.0 - float(e_R @ u) / max_lean, 1.0 - float(w_WB @ u) / max_rate)
-    return min(max(g, 0.0), 1.0)
+    theta, omega = float(e_R @ u), float(w_WB @ u)
+    theta_stop = theta + max(omega, 0.0) ** 2 / (2.0 * max_decel)
+    over = theta_stop / max_lean - 1.0  # > 0: B would stop past the budget
+    g = min(-over if over <= 0.0 else -OVERRUN_GAIN * over, 1.0 - omega / max_rate)
+    return min(max(g, g_min), 1.0)
 
 
 def upper_body_gaf(f_full: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, p_WCm: np.ndarray,
-                   trunk_lean: np.ndarray, max_lean: float,
-                   max_rate: float) -> tuple[np.ndarray, np.ndarray]:
+                   trunk_lean: np.ndarray, max_lean: float, max_rate: float,
+                   max_decel: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     """(f_P with the allowed share of the cut horizontal force, N_u).
     ``f_full``: the GAF before D.9; ``f_P``, ``r_P``: after it; ``trunk_lean``:
-    [e_R (3); w_WB (3)] of the trunk body."""
+    [e_R (3); w_WB (3)] of the trunk body. With a finite ``max_decel`` the lean
+    is braked by the reversed moment (module doc)."""
     f_cut = np.array([f_full[0] - f_P[0], f_full[1] - f_P[1], 0.0])
     if f_P[2] >= 0.0 or not f_cut.any():
         return f_P, np.zeros(3)
     N_full = np.cross(r_P - p_WCm, f_cut)
     N_full[2] = 0.0  # roll and pitch: the allocation keeps the yaw as it was
-    g = lean_allowance(N_full, trunk_lean[:3], trunk_lean[3:], max_lean, max_rate)
+    g_min = 0.0
+    if math.isfinite(max_decel):
+        # f_P = s f_full and f_cut = (1 - s) f_full horizontally (D.9)
+        kept, cut = float(np.hypot(f_P[0], f_P[1])), float(np.hypot(f_cut[0], f_cut[1]))
+        g_min = -min(1.0, kept / cut)
+    g = lean_allowance(N_full, trunk_lean[:3], trunk_lean[3:], max_lean, max_rate,
+                       max_decel, g_min)
     return f_P + g * f_cut, g * N_full
 
 

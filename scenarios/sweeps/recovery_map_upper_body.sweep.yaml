@@ -1,7 +1,8 @@
 # recovery_map.sweep.yaml with the upper-body strategy on (systems/upper_body.py):
 # where D.9 would cut the horizontal force, the torso turns within the lean
-# budget (0.3 rad, 2 rad/s) so the CoM still gets it; the trunk-orientation
-# term on the torso (soft gains) brings it back (docs/sweeps.md).
+# budget (0.3 rad, 2 rad/s, braked at 20 rad/s^2 before it would overrun) so
+# the CoM still gets it; the trunk-orientation term on the torso (soft gains)
+# brings it back (docs/sweeps.md).
 scenario: ../hip_push.yaml
 seed: 0
 duration: 3.0        # 2.4 s after the push: a push that is not recovered has fallen by then
@@ -20,7 +21,7 @@ derived:
 template: |
   controller:
     trunk: {enabled: true, body: torso, kp: 10.0, kd: 5.0}
-    upper_body: {enabled: true, max_lean: 0.3, max_rate: 2.0}
+    upper_body: {enabled: true, max_lean: 0.3, max_rate: 2.0, max_decel: 20.0}
   pushes:
     - body: pelvis
       p_BQ: [0.0, 0.0, 0.0]
