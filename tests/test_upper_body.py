@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator
 
 from hyon.assembly import make_assembly
 from hyon.errors import ScenarioError
+from hyon.run import run
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.upper_body import lean_allowance, upper_body_gaf
 from tests.conftest import SCENARIOS, scenario
@@ -107,35 +108,40 @@ def test_braking_never_turns_the_horizontal_force_around():
     np.testing.assert_array_equal(f_kept[2], f_P[2])
 
 
-def _torso_lean_peak(push_force: list[float], upper_body: str, until: float) -> float:
-    """The largest angle [rad] the torso turns from its initial orientation,
-    sampled every 5 ms, under a 0.1 s push at the pelvis from 0.5 s."""
-    sc = scenario("hip_push.yaml", (
-        "{controller: {trunk: {enabled: true, body: torso, kp: 10.0, kd: 5.0}, "
-        f"upper_body: {upper_body}}}, pushes: [{{body: pelvis, p_BQ: [0, 0, 0], "
-        f"force: {push_force}, start: 0.5, duration: 0.1}}]}}"))
+SIDEWAYS_56 = ("pushes: [{body: pelvis, p_BQ: [0, 0, 0], force: [0.0, 560.0, 0.0], "
+               "start: 0.5, duration: 0.1}], duration: 3.0")
+STRATEGY_ON = ("controller: {trunk: {enabled: true, body: torso, kp: 10.0, kd: 5.0}, "
+               "upper_body: {enabled: true, max_lean: 0.3, max_rate: 2.0, max_decel: 20.0}}")
+
+
+def test_sideways_push_falls_without_the_strategy():
+    """56 N s sideways at the pelvis is past the 52.3 N s recovered with the
+    strategy off (docs/sweeps.md): the robot falls within the 3 s run."""
+    report = run(scenario=scenario("hip_push.yaml", "{" + SIDEWAYS_56 + "}"),
+                 base_dir=SCENARIOS, where="hip_push.yaml", progress=False).report
+    assert report["fell"]
+
+
+def test_sideways_push_is_recovered_with_the_torso_within_the_lean_budget():
+    """The same push with the strategy on: the robot stands, and the torso's
+    largest turn from its initial orientation (sampled every 5 ms) stays
+    within 3 % of the 0.3 rad budget (measured 0.306 rad). Braking is what
+    holds it: with the fade alone (before max_decel) it reached 0.386 rad."""
+    sc = scenario("hip_push.yaml", "{" + STRATEGY_ON + ", " + SIDEWAYS_56 + "}")
     station = make_assembly(sc, SCENARIOS, "hip_push.yaml")
     simulator = Simulator(station.diagram)
     simulator.Initialize()
-    context = simulator.get_context()
     plant = station.plant
-    torso = plant.GetBodyByName("torso")
-    plant_context = plant.GetMyContextFromRoot(context)
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    torso, base = plant.GetBodyByName("torso"), plant.GetBodyByName("pelvis")
     R0 = torso.EvalPoseInWorld(plant_context).rotation()
-    peak = 0.0
-    for t in np.arange(0.5, until, 0.005):
+    peak, z0 = 0.0, plant.CalcCenterOfMassPositionInWorld(plant_context)[2]
+    for t in np.arange(0.5, 3.0, 0.005):
         simulator.AdvanceTo(t)
         R = torso.EvalPoseInWorld(plant_context).rotation()
         peak = max(peak, R.multiply(R0.transpose()).ToAngleAxis().angle())
-    return peak
-
-
-def test_sideways_push_keeps_the_torso_within_the_lean_budget():
-    """A 56 N s sideways push (more than the 52.3 N s recovered without the
-    strategy, docs/sweeps.md): braked, the torso's peak lean stays within 3 %
-    of the 0.3 rad budget (measured 0.306 rad); with the fade alone (the
-    rate-free bound before the prediction) it reached 0.386 rad."""
-    peak = _torso_lean_peak([0.0, 560.0, 0.0],
-                            "{enabled: true, max_lean: 0.3, max_rate: 2.0, max_decel: 20.0}",
-                            1.6)
     assert 0.25 < peak < 0.31
+    # standing: base upright again, the CoM at its height
+    tilt = np.arccos(base.EvalPoseInWorld(plant_context).rotation().matrix()[2, 2])
+    assert tilt < 0.05
+    assert plant.CalcCenterOfMassPositionInWorld(plant_context)[2] > 0.97 * z0
