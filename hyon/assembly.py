@@ -106,6 +106,9 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         connect(contact_forces, station.GetInputPort("contact_forces"))
         connect(desired_cop, station.GetInputPort("desired_cop"))
         connect(desired_moment, station.GetInputPort("desired_moment"))
+        if station.HasInputPort("step_markers"):
+            connect(sampled(controller.GetOutputPort("step_markers"), "sampled_step_markers"),
+                    station.GetInputPort("step_markers"))
 
     allocation_log = LogVectorOutput(
         sampled(controller.get_allocation_status_output_port(), "sampled_allocation_status"),

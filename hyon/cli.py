@@ -28,6 +28,7 @@ from hyon.outputs import (
     write_output,
 )
 from hyon.report import outcome_line, write_json
+from hyon.stepping import steps_lines
 
 
 def _summary(report: dict) -> str:
@@ -42,6 +43,7 @@ def _summary(report: dict) -> str:
             lines.append(f"{foot}: vertical force measured {f['mean_measured_N']:.1f} N, "
                          f"desired {f['mean_desired_N']:.1f} N, rms error "
                          f"{f['rms_error_N']:.2f} N")
+    lines.extend(steps_lines(report))
     return "\n".join(lines)
 
 
@@ -82,7 +84,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         (outs["graphviz"], lambda o: write_output(
             o.path, result.station.diagram.GetGraphvizString(max_depth=2), o.option)),
         (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
-        (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
+        (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration,
+                                              result.report.get("steps", []))),
     ]
     # a failure keeps the other outputs
     failed = [*result.failed_outputs, *write_all(writes, say)]
@@ -98,10 +101,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_figure(out: Output, log: RunLog, name: str, duration: float) -> None:
+def write_figure(out: Output, log: RunLog, name: str, duration: float,
+                 steps: list[dict] | tuple = ()) -> None:
     from hyon.plots import run_title, write_plot
 
-    write_plot(out.path, log, title=run_title(name, duration, log.pushes), option=out.option)
+    write_plot(out.path, log, title=run_title(name, duration, log.pushes), option=out.option,
+               steps=steps)
 
 
 def version() -> str:

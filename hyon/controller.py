@@ -112,6 +112,9 @@ class Controller(Diagram):
         builder.ExportOutput(allocator.get_allocation_status_output_port(), "allocation_status")
         builder.ExportOutput(support["com_target_weights"], "com_target_weights")
         builder.ExportOutput(moment, "desired_moment")
+        if builder.HasSubsystemNamed("stepping"):
+            builder.ExportOutput(builder.GetSubsystemByName("stepping")
+                                 .get_step_markers_output_port(), "step_markers")
         builder.BuildInto(self)
         self.set_name("controller")
         self.plant = plant

@@ -40,6 +40,7 @@ from hyon.live_session import FallCriterion, LiveSession
 from hyon.outputs import write_output
 from hyon.robot import RobotInfo
 from hyon.scenario import Robot, Scenario
+from hyon.step_visualization import add_step_visualization
 from hyon.visualization import (
     VisualizationParams,
     add_balance_visualization,
@@ -106,6 +107,9 @@ class Viewer:
                     desired_moment: OutputPort, spatial_forces: OutputPort) -> None:
         add_balance_visualization(builder, self.meshcat, plant, robot, contact_forces,
                                   desired_cop, desired_moment, spatial_forces, self.params)
+
+    def add_step_markers(self, builder: DiagramBuilder, step_markers: OutputPort) -> None:
+        add_step_visualization(builder, self.meshcat, step_markers, self.params)
 
     def prepare(self, simulator: Simulator, station) -> None:
         """Before Initialize: camera, recording and, live, the sliders, the

@@ -34,6 +34,27 @@ def _mark_pushes(ax, log: RunLog) -> None:
                        zorder=0)
 
 
+STEP_COLOR = "tab:orange"
+
+
+def _mark_steps(ax, steps: list[dict], t_end: float, label: bool) -> None:
+    """Each step's swing (trigger to touch-down, or to the end when the foot
+    never landed) shaded, touch-down a line; on the top panel, the foot."""
+    for i, s in enumerate(steps):
+        if s["time_s"] > t_end:
+            continue
+        down = s["touchdown_time_s"]
+        ax.axvspan(s["time_s"], t_end if down is None else down, color=STEP_COLOR, alpha=0.15,
+                   lw=0, label="swing" if label and i == 0 else None)
+        if down is not None:
+            ax.axvline(down, color=STEP_COLOR, lw=0.8, ls="-.",
+                       label="touch-down" if label and i == 0 else None)
+        if label:
+            ax.annotate(f"step {i + 1}: {s['foot']}", xy=(s["time_s"], 0.0),
+                        xycoords=("data", "axes fraction"), xytext=(2, 2),
+                        textcoords="offset points", fontsize=7, color=STEP_COLOR)
+
+
 def _label_pushes(ax, log: RunLog) -> None:
     """A marker at each push's start on the panel's top edge and, above the
     edge beside it (clear of the marker and the traces), the pushed body and
@@ -101,8 +122,9 @@ def _has_moment(log: RunLog) -> bool:
         any(bool(np.any(log[n] != 0.0)) for n in names)
 
 
-def fig6(log: RunLog, title: str = ""):
-    """The figure (matplotlib Figure) with the four panels."""
+def fig6(log: RunLog, title: str = "", steps: list[dict] | tuple = ()):
+    """The figure (matplotlib Figure) with the four panels; ``steps`` (the
+    report's) shade each step's swing and mark its touch-down."""
     plot = log.meta["plot"]
     a = plot["axis"]
     fig, axes = plt.subplots(4, 1, sharex=True, figsize=(10.0, 9.0), constrained_layout=True)
@@ -143,8 +165,9 @@ def fig6(log: RunLog, title: str = ""):
     ax.set_xlabel("time [s]")
     _fit_y(ax, [log[f"fz_{w}.{f}"][settled] for f in log.feet for w in ("measured", "desired")])
 
-    for ax, name in zip(axes, PANEL_TITLES, strict=True):
+    for k, (ax, name) in enumerate(zip(axes, PANEL_TITLES, strict=True)):
         _mark_pushes(ax, log)
+        _mark_steps(ax, list(steps), float(t[-1]), label=k == 0)
         ax.set_title(name, fontsize=9, loc="left")
         ax.grid(True, lw=0.3)
         if ax.get_legend_handles_labels()[0]:
@@ -166,9 +189,10 @@ def run_title(name: str, duration: float, pushes: list[dict]) -> str:
     return f"{name}, {duration:g} s: {pushes_text}"
 
 
-def write_plot(path: str | Path, log: RunLog, title: str = "", option: str = "--plot") -> None:
+def write_plot(path: str | Path, log: RunLog, title: str = "", option: str = "--plot",
+               steps: list[dict] | tuple = ()) -> None:
     """Writes the figure atomically in the format ``path``'s suffix names."""
-    fig = fig6(log, title)
+    fig = fig6(log, title, steps)
     fmt = Path(path).suffix.lower().lstrip(".")
     try:
         write_output(path, lambda f: fig.savefig(f, format=fmt, dpi=110), option)

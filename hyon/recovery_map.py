@@ -93,6 +93,7 @@ class MapRow:
     bound_Ns: float
     largest_recovered_Ns: float | None
     smallest_fallen_Ns: float | None
+    steps_at_largest: int | None = None  # steps taken there (stepping on), else None
 
     @property
     def ratio(self) -> float | None:
@@ -107,7 +108,8 @@ def map_rows(geometry: StandingGeometry, searches: list[dict],
     for s in searches:
         d = float(s[axis])
         rows.append(MapRow(d, geometry.edge_distance(d), geometry.bound(d),
-                           s["largest_recovered"], s["smallest_fallen"]))
+                           s["largest_recovered"], s["smallest_fallen"],
+                           s.get("steps_at_largest")))
     return sorted(rows, key=lambda r: r.direction_deg % 360.0)
 
 
@@ -120,11 +122,17 @@ def markdown_table(rows: list[MapRow], geometry: StandingGeometry) -> str:
         "| fell at [N s] | ratio |",
         "| ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
+    stepping = any(r.steps_at_largest is not None for r in rows)
+    if stepping:  # the steps taken at the largest recovered impulse
+        lines[2] += " steps there |"
+        lines[3] += " ---: |"
     for r in rows:
         lines.append(
             f"| {r.direction_deg:g} deg | {r.edge_distance_m:.3f} | {r.bound_Ns:.1f} | "
             f"{_num(r.largest_recovered_Ns)} | {_num(r.smallest_fallen_Ns)} | "
-            f"{'-' if r.ratio is None else f'{r.ratio:.2f}'} |")
+            f"{'-' if r.ratio is None else f'{r.ratio:.2f}'} |"
+            + (f" {'-' if r.steps_at_largest is None else r.steps_at_largest} |"
+               if stepping else ""))
     return "\n".join(lines)
 
 

@@ -227,13 +227,18 @@ class SteppingConfig:
     (systems.step_stage); off by default."""
 
     enabled: bool = False
-    # Inward margin of the support polygon the capture point may reach [m].
-    margin: float = nonnegative(0.0, 1.0, "m")
+    # A step once the capture point is past the support polygon shrunk by this
+    # [m]; negative: once it is more than -margin outside the polygon.
+    margin: float = ranged(-0.03, -0.5, 1.0, unit="m")
     # Reach of the swing foot's centre from where it took off [m].
     max_step_length: float = positive(0.45, 2.0, "m")
     # Trigger to touch-down [s].
     swing_time: float = positive(0.2, 5.0, "s")
+    # Steps per episode (from a trigger until the CoM error stays below
+    # report.settle_tolerance with the capture point inside the support).
     max_steps: int = nonnegative(1, 100)
+    # Trigger to the earliest touch-down [s].
+    min_swing_time: float = positive(0.1, 5.0, "s")
     # The swing foot's centre lands at least this far outboard of the stance foot's [m].
     clearance: float = nonnegative(0.15, 2.0, "m")
     lift_height: float = nonnegative(0.06, 1.0, "m")
@@ -242,6 +247,10 @@ class SteppingConfig:
     # The swing foot's task-space spring-damper, per contact point.
     stiffness: float = nonnegative(15000.0, 1.0e6, "N/m")
     damping: float = nonnegative(424.0, 1.0e5, "N s/m")
+    # While a foot swings: a rotational spring-damper between the base and
+    # the stance foot, through the stance leg's joints [N m/rad], [N m s/rad].
+    stance_stiffness: float = nonnegative(300.0, 1.0e5, "N m/rad")
+    stance_damping: float = nonnegative(60.0, 1.0e4, "N m s/rad")
     # Touch-down: every swing point within this height of the stance foot's [m].
     touchdown_height: float = positive(0.004, 0.5, "m")
 

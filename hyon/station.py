@@ -50,6 +50,7 @@ from hyon.robot import RobotInfo, add_robot, check_push_bodies, finalize_robot
 from hyon.scenario import GroundStep, Scenario, StateNoise, Trapdoor
 from hyon.signals import check_plot_joints
 from systems.pushes import PushSchedule, PushSource
+from systems.step_stage import MARKERS
 from systems.torque_servo import TorqueServo
 
 
@@ -232,6 +233,10 @@ class Station(Diagram):
                 drawn[signal] = through.get_output_port()
             viewer.add_visuals(builder, plant, robot, drawn["contact_forces"],
                                drawn["desired_cop"], drawn["desired_moment"], spatial_forces)
+            if c.stepping.enabled:  # the capture point, the planned footstep, the swing
+                through = builder.AddNamedSystem("drawn_step_markers", PassThrough(MARKERS))
+                builder.ExportInput(through.get_input_port(), "step_markers")
+                viewer.add_step_markers(builder, through.get_output_port())
         builder.BuildInto(self)
         self.set_name("station")
 

@@ -43,8 +43,18 @@ def capture_point_at(xi_0: np.ndarray, r_P: np.ndarray, omega: float, T: float) 
 
 
 def needs_step(xi: np.ndarray, support_xy: np.ndarray, margin: float) -> bool:
-    """True when xi is outside the support polygon shrunk by ``margin``."""
-    return not contains(shrink(convex_hull(support_xy), margin), xi)
+    """True when xi is outside the support polygon shrunk by ``margin``; a
+    negative margin asks for xi more than -margin outside it (the feet alone
+    hold a capture point a little past the edge, by turning the body)."""
+    hull = convex_hull(support_xy)
+    if margin >= 0.0:
+        return not contains(shrink(hull, margin), xi)
+    return outside_distance(xi, hull) > -margin
+
+
+def outside_distance(xi: np.ndarray, hull: list) -> float:
+    """How far xi lies outside the convex polygon ``hull`` [m] (0 inside)."""
+    return float(np.linalg.norm(np.subtract(nearest_point(hull, xi), xi)))
 
 
 @dataclass(frozen=True)
@@ -79,6 +89,48 @@ def landing_point(xi_T: np.ndarray, swing_xy: np.ndarray, stance_xy: np.ndarray,
     return target
 
 
+def _plan_for(k: int, xi: np.ndarray, feet_xy: list[np.ndarray], omega: float,
+              swing_time: float, max_step_length: float, clearance: float,
+              margin: float) -> tuple[StepPlan, float]:
+    """Foot k's step and how far xi(T) misses the support after touch-down."""
+    swing_points = np.asarray(feet_xy[k], float)
+    swing_centre = swing_points.mean(axis=0)
+    stance_points = np.vstack([f for j, f in enumerate(feet_xy) if j != k])
+    stance_centre = stance_points.mean(axis=0)
+    r_P = np.array(nearest_point(convex_hull(stance_points), xi))
+    xi_T = capture_point_at(xi, r_P, omega, swing_time)
+    target = landing_point(xi_T, swing_centre, stance_centre, max_step_length, clearance)
+    after = shrink(convex_hull(np.vstack([stance_points,
+                                          swing_points - swing_centre + target])), margin)
+    miss = outside_distance(xi_T, after)
+    return StepPlan(k, target, float(np.linalg.norm(target - swing_centre)), miss <= 1e-9,
+                    xi_T), miss
+
+
+def headroom(k: int, xi: np.ndarray, feet_xy: list[np.ndarray], omega: float,
+             swing_time: float, max_step_length: float, clearance: float,
+             margin: float = 0.0, most: float = 3.0) -> float:
+    """The largest s in [1, most] for which foot k's step still captures
+    xi_s = c + s (xi - c), c the centre of the feet (0 when it does not
+    capture xi itself): how much further the capture point may still run,
+    e.g. while the push that moves it is still on, before that step fails."""
+    c = np.vstack(feet_xy).mean(axis=0)
+
+    def captures(scale: float) -> bool:
+        return _plan_for(k, c + scale * (xi - c), feet_xy, omega, swing_time,
+                         max_step_length, clearance, margin)[0].capturable
+
+    if not captures(1.0):
+        return 0.0
+    if captures(most):
+        return most
+    lo, hi = 1.0, most
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if captures(mid) else (lo, mid)
+    return lo
+
+
 def plan_step(xi: np.ndarray, feet_xy: list[np.ndarray], omega: float, swing_time: float,
               max_step_length: float, clearance: float, margin: float = 0.0,
               swing: int | None = None) -> StepPlan:
@@ -87,26 +139,19 @@ def plan_step(xi: np.ndarray, feet_xy: list[np.ndarray], omega: float, swing_tim
     foot's point nearest xi for ``swing_time``, and the swing foot's centre
     lands at the predicted capture point, within reach and clear of the stance
     foot. The step is capturable when xi(T) lies inside the support polygon
-    after touch-down shrunk by ``margin``; the plan leaving xi(T) nearest that
-    polygon wins; between equal ones, the foot farther from xi swings (the
-    nearer one can carry the CoP). ``swing`` fixes the swing foot."""
-    best: tuple[float, float, StepPlan] | None = None
+    after touch-down shrunk by ``margin``. The plan leaving xi(T) nearest that
+    polygon wins; between capturable ones, the one with the most
+    ``headroom`` (a trigger may fire while the push still drives xi); then
+    the foot farther from xi swings (the nearer one can carry the CoP).
+    ``swing`` fixes the swing foot."""
+    best: tuple[tuple[float, float, float], StepPlan] | None = None
+    args = (omega, swing_time, max_step_length, clearance, margin)
     for k in range(len(feet_xy)) if swing is None else [swing]:
-        swing_points = np.asarray(feet_xy[k], float)
-        swing_centre = swing_points.mean(axis=0)
-        stance_points = np.vstack([f for j, f in enumerate(feet_xy) if j != k])
-        stance_centre = stance_points.mean(axis=0)
-        r_P = np.array(nearest_point(convex_hull(stance_points), xi))
-        xi_T = capture_point_at(xi, r_P, omega, swing_time)
-        target = landing_point(xi_T, swing_centre, stance_centre, max_step_length, clearance)
-        after = shrink(convex_hull(np.vstack([stance_points,
-                                              swing_points - swing_centre + target])), margin)
-        miss = float(np.linalg.norm(np.subtract(nearest_point(after, xi_T), xi_T)))
-        distance = -float(np.linalg.norm(swing_centre - xi))
-        plan = StepPlan(k, target, float(np.linalg.norm(target - swing_centre)),
-                        miss <= 1e-9, xi_T)
-        key = (round(miss, 6), distance)
-        if best is None or key < best[:2]:
-            best = (*key, plan)
+        plan, miss = _plan_for(k, xi, feet_xy, *args)
+        room = 0.0 if swing is not None or miss > 1e-9 else headroom(k, xi, feet_xy, *args)
+        distance = -float(np.linalg.norm(np.asarray(feet_xy[k], float).mean(axis=0) - xi))
+        key = (round(miss, 6), -round(room, 3), distance)
+        if best is None or key < best[0]:
+            best = (key, plan)
     assert best is not None, "plan_step needs at least two feet"
-    return best[2]
+    return best[1]

@@ -39,14 +39,19 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, InputPort, LeafSystem, OutputPort
 
 from systems.step_planner import capture_point, needs_step, plan_step
+from systems.support_polygon import contains, convex_hull
+
+MARKERS = 8  # step_markers: capture point (2), ground z, planned landing (2), swing target (3)
 
 
 @dataclass(frozen=True)
 class StepSettings:
-    margin: float = 0.0  # [m] inward margin of the support polygon for the trigger
+    margin: float = -0.03  # [m] inward margin for the trigger (negative: outside)
     max_step_length: float = 0.45  # [m] reach of the swing foot's centre
     swing_time: float = 0.2  # [s] trigger to touch-down
-    max_steps: int = 1
+    max_steps: int = 1  # per episode: from a trigger until the CoM has settled
+    min_swing_time: float = 0.1  # [s] trigger to the earliest touch-down
+    settle_tolerance: float = 0.005  # [m] CoM to the support centre: the episode is over
     clearance: float = 0.15  # [m] swing foot centre outboard of the stance foot's
     lift_height: float = 0.06  # [m] of the swing foot at mid-swing
     replan_before: float = 0.1  # [s] before touch-down the landing point stays put
@@ -54,6 +59,8 @@ class StepSettings:
     damping: float = 424.0  # [N s/m] per swing point
     touchdown_height: float = 0.004  # [m] above the stance foot's points
     press_depth: float = 0.01  # [m] the target sinks below the ground after the swing
+    stance_stiffness: float = 300.0  # [N m/rad] base to stance foot, while a foot swings
+    stance_damping: float = 60.0  # [N m s/rad]
     gravity: float = 9.81
 
 
@@ -83,6 +90,10 @@ class StepState:
     q_ref: np.ndarray | None = None  # posture springs' reference, None: q_0
     landed: np.ndarray | None = None  # (k, 3) the last step's foot at touch-down
     steps: tuple[Step, ...] = ()
+    episode_steps: int = 0  # steps since the episode's first trigger
+    # trigger times when a step was needed but the episode had none left
+    refused: tuple[float, ...] = ()
+    episode_start: float = math.nan  # first trigger of the episode, NaN between episodes
 
 
 def swing_targets(start: np.ndarray, landing: np.ndarray, stance_z: float, s: float,
@@ -116,11 +127,42 @@ def own_jacobian(J_swing: np.ndarray, J_stance: np.ndarray) -> np.ndarray:
     return own.reshape(J_swing.shape)
 
 
+def angular_jacobian(J_points: np.ndarray, p_WS: np.ndarray) -> np.ndarray:
+    """The angular velocity Jacobian (3 x n) of a rigid foot from its points'
+    own translational Jacobians (3k x n, k >= 3 not collinear): v_i - v_mean =
+    w x r_i = -[r_i]x w, solved in the least-squares sense."""
+    r = p_WS - p_WS.mean(axis=0)
+    skew = np.vstack([[[0.0, r_i[2], -r_i[1]], [-r_i[2], 0.0, r_i[0]],
+                       [r_i[1], -r_i[0], 0.0]] for r_i in r])  # -[r_i]x
+    rows = J_points.reshape(len(r), 3, -1)
+    relative = (rows - rows.mean(axis=0)).reshape(J_points.shape)
+    return np.linalg.lstsq(skew, relative, rcond=None)[0]
+
+
+def stance_hold_torques(J_w: np.ndarray, dq: np.ndarray, qdot: np.ndarray, k: float,
+                        d: float) -> np.ndarray:
+    """tau = -J_w^T (K J_w dq + D J_w qdot): a rotational spring-damper
+    between the stance foot and the base, through the stance leg's joints
+    (J_w: the foot's angular velocity Jacobian on them). The foot on the
+    ground takes the moment, and its reaction turns the base back to its
+    orientation at the trigger: in single support nothing else holds it
+    (the stance torques -J_C^T f_P set only the CoM's force)."""
+    return -J_w.T @ (k * (J_w @ dq) + d * (J_w @ qdot))
+
+
 def spring_torques(J: np.ndarray, p: np.ndarray, targets: np.ndarray, qdot: np.ndarray,
                    k: float, d: float) -> np.ndarray:
     """sum_i J_i^T (K (p_i* - p_i) - D J_i qdot), J stacked (3k x n)."""
     f = k * (targets - p).reshape(-1) - d * (J @ qdot)
     return J.T @ f
+
+
+def settled(p_WC: np.ndarray, xi: np.ndarray, p_WS: np.ndarray, tolerance: float) -> bool:
+    """The episode is over: the CoM within ``tolerance`` of the centre of
+    the contact points and the capture point inside their polygon."""
+    centre = p_WS[:, :2].mean(axis=0)
+    return (float(np.linalg.norm(p_WC[:2] - centre)) < tolerance
+            and contains(convex_hull(p_WS[:, :2]), xi))
 
 
 def foot_tilt(points: np.ndarray) -> float:
@@ -136,8 +178,10 @@ class StepStage(LeafSystem):
     ``joint_velocities``, and the support's ``support_active_contacts`` and
     ``support_com_target_weights``; outputs ``active_contacts`` and
     ``com_target_weights`` (the support's, overridden while stepping),
-    ``swing_torque`` (n, added to the torque mapping's) and ``steps`` (the
-    steps taken, abstract)."""
+    ``swing_torque`` (n, added to the torque mapping's), ``step_markers``
+    (what Meshcat draws: see _calc_markers), ``steps`` (the
+    steps taken, abstract) and ``steps_refused`` (the times a step was needed
+    with the episode's ``max_steps`` spent, abstract)."""
 
     def __init__(self, feet: list[np.ndarray], num_joints: int, posture_stiffness: np.ndarray,
                  q0: np.ndarray, settings: StepSettings, period: float):
@@ -167,9 +211,13 @@ class StepStage(LeafSystem):
             "com_target_weights", a, self._calc_weights,
             state_only | {self._support_weights.ticket()})
         self.DeclareVectorOutputPort("swing_torque", n, self._calc_torque)
+        self.DeclareVectorOutputPort("step_markers", MARKERS, self._calc_markers)
         self.DeclareAbstractOutputPort(
             "steps", lambda: AbstractValue.Make(()),
             lambda c, out: out.set_value(self._read(c).steps), state_only)
+        self.DeclareAbstractOutputPort(
+            "steps_refused", lambda: AbstractValue.Make(()),
+            lambda c, out: out.set_value(self._read(c).refused), state_only)
 
     def _read(self, context) -> StepState:
         return context.get_abstract_state(self._state).get_value()
@@ -196,47 +244,63 @@ class StepStage(LeafSystem):
     def _omega(self, p_WC: np.ndarray, ground_z: float) -> float:
         return math.sqrt(self._s.gravity / max(p_WC[2] - ground_z, 1e-3))
 
+    def _measure_landed(self, old: StepState, p_WS: np.ndarray) -> StepState:
+        """The last step's landed foot: its tilt now and its largest slide."""
+        if old.landed is None or not old.steps:
+            return old
+        last = old.steps[-1]
+        points = p_WS[self._feet[last.foot]]
+        slide = float(np.max(np.linalg.norm(points[:, :2] - old.landed[:, :2], axis=1)))
+        tilt = math.degrees(foot_tilt(points))
+        if slide <= last.slide and tilt == last.tilt_deg:
+            return old
+        last = dataclasses.replace(last, slide=max(slide, last.slide), tilt_deg=tilt)
+        return dataclasses.replace(old, steps=old.steps[:-1] + (last,))
+
     def _stand_tick(self, context, old: StepState, t: float, p_WS, p_WC, v_WC) -> StepState:
-        if old.landed is not None and old.steps:  # measure the landed foot
-            last = old.steps[-1]
-            points = p_WS[self._feet[last.foot]]
-            slide = float(np.max(np.linalg.norm(points[:, :2] - old.landed[:, :2], axis=1)))
-            tilt = math.degrees(foot_tilt(points))
-            if slide > last.slide or tilt != last.tilt_deg:
-                last = dataclasses.replace(last, slide=max(slide, last.slide), tilt_deg=tilt)
-                old = dataclasses.replace(old, steps=old.steps[:-1] + (last,))
-        if len(old.steps) >= self._s.max_steps:
+        old = self._measure_landed(old, p_WS)
+        s = self._s
+        omega = self._omega(p_WC, float(p_WS[:, 2].mean()))
+        xi = capture_point(p_WC, v_WC, omega)
+        outside = needs_step(xi, p_WS[:, :2], s.margin)
+        if not math.isnan(old.episode_start) and settled(p_WC, xi, p_WS, s.settle_tolerance):
+            old = dataclasses.replace(old, episode_steps=0, episode_start=math.nan)
+        if not outside:
             return old
         active = self._support_active.Eval(context) > 0.5
         if not all(active[f].all() for f in self._feet) or len(self._feet) < 2:
             return old  # steps start from full support only
-        omega = self._omega(p_WC, float(p_WS[:, 2].mean()))
-        xi = capture_point(p_WC, v_WC, omega)
-        if not needs_step(xi, p_WS[:, :2], self._s.margin):
-            return old
-        s = self._s
+        start = t if math.isnan(old.episode_start) else old.episode_start
+        if old.episode_steps >= s.max_steps:  # say so once per episode, do not flail
+            if old.refused and old.refused[-1] >= start:
+                return old
+            return dataclasses.replace(old, episode_start=start, refused=old.refused + (t,))
         plan = plan_step(xi, self._feet_xy(p_WS), omega, s.swing_time, s.max_step_length,
                          s.clearance)
         stance = np.concatenate([f for k, f in enumerate(self._feet) if k != plan.swing])
         step = Step(t, plan.swing, tuple(float(x) for x in plan.landing), plan.reach,
                     plan.capturable)
-        return StepState(True, plan.swing, t, p_WS[self._feet[plan.swing]].copy(),
-                         plan.landing, float(p_WS[stance, 2].mean()),
-                         self._joint_positions.Eval(context).copy(), None,
-                         old.steps + (step,))
+        return dataclasses.replace(
+            old, swinging=True, foot=plan.swing, t0=t,
+            start=p_WS[self._feet[plan.swing]].copy(), landing=plan.landing,
+            stance_z=float(p_WS[stance, 2].mean()),
+            q_ref=self._joint_positions.Eval(context).copy(), landed=None,
+            steps=old.steps + (step,), episode_steps=old.episode_steps + 1,
+            episode_start=start)
 
     def _swing_tick(self, context, old: StepState, t: float, p_WS, p_WC, v_WC) -> StepState:
         s = self._s
         elapsed = t - old.t0
         points = p_WS[self._feet[old.foot]]
-        if elapsed >= 0.5 * s.swing_time and np.all(
+        if elapsed >= s.min_swing_time and np.all(
                 points[:, 2] <= old.stance_z + s.touchdown_height):
             last = dataclasses.replace(old.steps[-1], touchdown_time=t, landed=tuple(
                 float(x) for x in points[:, :2].mean(axis=0)),
                 tilt_deg=math.degrees(foot_tilt(points)))
-            return StepState(False, -1, old.t0, None, None, old.stance_z,
-                             self._joint_positions.Eval(context).copy(), points.copy(),
-                             old.steps[:-1] + (last,))
+            return dataclasses.replace(
+                old, swinging=False, foot=-1, start=None, landing=None,
+                q_ref=self._joint_positions.Eval(context).copy(), landed=points.copy(),
+                steps=old.steps[:-1] + (last,))
         if elapsed < s.swing_time - s.replan_before:
             omega = self._omega(p_WC, old.stance_z)
             xi = capture_point(p_WC, v_WC, omega)
@@ -288,7 +352,37 @@ class StepStage(LeafSystem):
             qdot = self._joint_velocities.Eval(context)
             if np.all(np.isfinite(J)) and np.all(np.isfinite(qdot)):
                 tau = tau + spring_torques(J, p, targets, qdot, s.stiffness, s.damping)
+                if s.stance_stiffness > 0.0 or s.stance_damping > 0.0:
+                    J_own = own_jacobian(J_S[stance].reshape(-1, self._n),
+                                         J_S[self._feet[st.foot]].reshape(-1, self._n))
+                    p_stance = self._contact_positions.Eval(context).reshape(-1, 3)[stance]
+                    J_w = angular_jacobian(J_own, p_stance)
+                    dq = self._joint_positions.Eval(context) - st.q_ref
+                    tau = tau + stance_hold_torques(J_w, dq, qdot, s.stance_stiffness,
+                                                    s.stance_damping)
         out.SetFromVector(tau)
+
+    def _calc_markers(self, context, out) -> None:
+        """[xi (2), the ground's z under it, planned landing (2), swing target
+        centre (3)], NaN where there is none (no step on)."""
+        st = self._read(context)
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        p_WC = self._com_position.Eval(context)
+        ground = st.stance_z if st.swinging else float(p_WS[:, 2].mean())
+        markers = np.full(MARKERS, np.nan)
+        markers[:2] = capture_point(p_WC, self._com_velocity.Eval(context),
+                                    self._omega(p_WC, ground))
+        markers[2] = ground
+        if st.swinging:
+            s = self._s
+            markers[3:5] = st.landing
+            phase = (context.get_time() - st.t0) / s.swing_time
+            markers[5:8] = swing_targets(st.start, st.landing, st.stance_z, phase,
+                                         s.lift_height, s.press_depth).mean(axis=0)
+        out.SetFromVector(markers)
+
+    def get_step_markers_output_port(self) -> OutputPort:
+        return self.GetOutputPort("step_markers")
 
     def get_active_contacts_output_port(self) -> OutputPort:
         return self.GetOutputPort("active_contacts")
@@ -301,6 +395,9 @@ class StepStage(LeafSystem):
 
     def get_steps_output_port(self) -> OutputPort:
         return self.GetOutputPort("steps")
+
+    def get_steps_refused_output_port(self) -> OutputPort:
+        return self.GetOutputPort("steps_refused")
 
     def get_support_active_contacts_input_port(self) -> InputPort:
         return self.GetInputPort("support_active_contacts")

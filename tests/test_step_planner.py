@@ -8,13 +8,18 @@ import math
 import numpy as np
 import pytest
 
+from hyon.scenario import SteppingConfig
 from systems.step_planner import (
     capture_point,
     capture_point_at,
+    headroom,
     needs_step,
+    outside_distance,
     pendulum_frequency,
     plan_step,
 )
+from systems.step_stage import StepSettings
+from systems.support_polygon import convex_hull
 
 # Two feet 0.2 m apart, points from x = -0.07 to 0.15, 0.1 m wide.
 LEFT = np.array([[x, y] for x in (0.15, -0.07) for y in (0.15, 0.05)])
@@ -104,3 +109,50 @@ def test_inward_push_keeps_the_swing_foot_on_its_side():
     swing_centre = (LEFT if plan.swing == 0 else RIGHT).mean(axis=0)
     side = np.sign(swing_centre[1] - stance_centre[1])
     assert side * (plan.landing[1] - stance_centre[1]) >= 0.15 - 1e-12
+
+
+def test_a_negative_margin_triggers_only_that_far_outside():
+    """margin -m: a step once xi is more than m outside the polygon (the
+    feet alone hold a capture point a little past the edge)."""
+    assert not needs_step(np.array([0.15 + 0.029, 0.0]), BOTH, -0.03)
+    assert needs_step(np.array([0.15 + 0.031, 0.0]), BOTH, -0.03)
+    # measured from the nearest point: beyond a corner, diagonally
+    corner = np.array([0.15, 0.15])
+    u = np.array([1.0, 1.0]) / math.sqrt(2.0)
+    assert not needs_step(corner + 0.029 * u, BOTH, -0.03)
+    assert needs_step(corner + 0.031 * u, BOTH, -0.03)
+    assert outside_distance(corner + 0.031 * u, convex_hull(BOTH)) == pytest.approx(0.031)
+    assert outside_distance(np.array([0.0, 0.0]), convex_hull(BOTH)) == 0.0
+
+
+def test_default_trigger_stays_clear_of_pushes_the_feet_hold():
+    """The default margin (-0.03 m) against the largest capture point
+    excursion past the polygon the feet alone recovered (docs/sweeps.md:
+    0.027 m at the forward limit, 41 N s)."""
+    margin = StepSettings().margin
+    assert margin == SteppingConfig().margin
+    assert not needs_step(np.array([0.15 + 0.027, 0.0]), BOTH, margin)
+
+
+def test_diagonal_push_swings_the_foot_with_headroom():
+    """A push forward and to the left: with xi just past the left foot's
+    front-left corner either foot captures it, but the push may still be
+    driving xi; the left foot's step keeps capturing it much further out
+    (the right foot cannot cross over), so the left foot swings."""
+    xi = np.array([0.153, 0.113])
+    feet = [LEFT, RIGHT]
+    args = (OMEGA, 0.2, 0.45, 0.15)
+    rooms = [headroom(k, xi, feet, *args) for k in (0, 1)]
+    assert rooms[0] > 1.5 > rooms[1] >= 1.0
+    assert plan_step(xi, feet, *args).swing == 0
+    # past the right foot's headroom its step no longer captures
+    c = np.vstack(feet).mean(axis=0)
+    further = c + 1.2 * rooms[1] * (xi - c)
+    assert not plan_step(further, feet, *args, swing=1).capturable
+    assert plan_step(further, feet, *args, swing=0).capturable
+
+
+def test_pure_forward_push_has_equal_headroom_for_either_foot():
+    xi = np.array([0.2, 0.0])
+    rooms = [headroom(k, xi, [LEFT, RIGHT], OMEGA, 0.2, 0.45, 0.15) for k in (0, 1)]
+    assert rooms[0] == pytest.approx(rooms[1], abs=1e-3)

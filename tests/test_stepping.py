@@ -3,12 +3,25 @@ it overrides, and the step_push scenario with stepping on and off."""
 
 from __future__ import annotations
 
+import importlib.metadata
+import math
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from hyon.loading import load_scenario
+from hyon.recovery_map import standing_geometry
 from hyon.run import run
-from systems.step_stage import StepSettings, StepStage, own_jacobian, swing_targets
+from systems.step_stage import (
+    StepSettings,
+    StepStage,
+    angular_jacobian,
+    own_jacobian,
+    settled,
+    stance_hold_torques,
+    swing_targets,
+)
 from tests.conftest import SCENARIOS, scenario
 
 # Two feet of four points (as in tests/test_support.py), CoM 0.88 m up.
@@ -48,9 +61,10 @@ def test_swing_targets_lift_move_and_press_the_footprint():
             start[:, :2] - start[:, :2].mean(axis=0))
 
 
-def _stage_context(com_velocity):
+def _stage_context(com_velocity, settings: StepSettings | None = None):
     n = 2
-    stage = StepStage([LEFT, RIGHT], n, np.zeros(n), np.zeros(n), StepSettings(), 0.001)
+    stage = StepStage([LEFT, RIGHT], n, np.zeros(n), np.zeros(n), settings or StepSettings(),
+                      0.001)
     context = stage.CreateDefaultContext()
     fixed = {"com_position": [0.04, 0.0, 0.88], "com_velocity": com_velocity,
              "contact_positions": FEET.reshape(-1), "contact_jacobian": np.zeros(24 * n),
@@ -61,10 +75,10 @@ def _stage_context(com_velocity):
     return stage, context
 
 
-def _tick(stage, context):
-    """Two control ticks (the first at t = 0) with the inputs held."""
+def _tick(stage, context, until: float = 0.0015):
+    """Control ticks from t = 0 (two by default) with the inputs held."""
     simulator = Simulator(stage, context)
-    simulator.AdvanceTo(0.0015)
+    simulator.AdvanceTo(until)
 
 
 def test_stage_passes_the_support_through_until_the_capture_point_leaves_it():
@@ -84,6 +98,67 @@ def test_stage_passes_the_support_through_until_the_capture_point_leaves_it():
     assert steps[0].landing[0] > 0.15 and steps[0].reach <= StepSettings().max_step_length
 
 
+def test_stage_markers_show_the_capture_point_and_the_step_only_while_it_swings():
+    stage, context = _stage_context([0.1, 0.0, 0.0])
+    _tick(stage, context)
+    markers = stage.GetOutputPort("step_markers").Eval(context)
+    assert markers[:2] == pytest.approx([0.04 + 0.1 / np.sqrt(9.81 / 0.88), 0.0])
+    assert markers[2] == 0.0  # on the ground
+    assert np.all(np.isnan(markers[3:]))  # no step: no footstep, no swing target
+    stage, context = _stage_context([0.6, 0.0, 0.0])
+    _tick(stage, context)
+    (step,) = stage.GetOutputPort("steps").Eval(context)
+    markers = stage.GetOutputPort("step_markers").Eval(context)
+    assert markers[3:5] == pytest.approx(step.landing)
+    start = FEET[LEFT if step.foot == 0 else RIGHT]
+    # at the start of the swing the target is where the foot took off
+    assert markers[5:7] == pytest.approx(start[:, :2].mean(axis=0), abs=0.01)
+
+
+def test_episode_takes_at_most_max_steps_then_says_no_step():
+    """The capture point held outside (the inputs do not move): the first
+    step lands at once (the points are on the ground) after min_swing_time;
+    then, with max_steps 1, the stage records the refusal once and takes no
+    second step; with max_steps 2 it takes one more."""
+    for max_steps in (1, 2):
+        settings = StepSettings(max_steps=max_steps, swing_time=0.02, min_swing_time=0.01)
+        stage, context = _stage_context([0.6, 0.0, 0.0], settings)
+        _tick(stage, context, 0.1)
+        steps = stage.GetOutputPort("steps").Eval(context)
+        refused = stage.GetOutputPort("steps_refused").Eval(context)
+        assert len(steps) == max_steps
+        for s in steps:  # each touches down min_swing_time after its trigger, no sooner
+            assert s.touchdown_time == pytest.approx(s.time + 0.01)
+        assert len(refused) == 1 and refused[0] > steps[-1].touchdown_time
+
+
+def test_settled_needs_the_com_near_the_centre_and_the_capture_point_inside():
+    centre = FEET[:, :2].mean(axis=0)
+    com = np.append(centre + [0.004, 0.0], 0.88)
+    assert settled(com, centre, FEET, 0.005)
+    assert not settled(np.append(centre + [0.006, 0.0], 0.88), centre, FEET, 0.005)
+    assert not settled(com, np.array([0.3, 0.0]), FEET, 0.005)  # still moving out
+
+
+def test_stance_hold_turns_the_base_back_through_the_stance_leg():
+    """The foot's angular Jacobian from its points' own Jacobians is exact for
+    a rigid foot; the torque opposes a relative rotation and its rate, and
+    leaves alone joint motions that do not turn the foot."""
+    rng = np.random.default_rng(2)
+    p = FEET[LEFT]
+    J_v, J_w = rng.normal(size=(3, 5)), rng.normal(size=(3, 5))
+    J_points = np.vstack([J_v - np.cross(p_i, J_w.T).T for p_i in p])  # v + w x p_i
+    assert angular_jacobian(J_points, p) == pytest.approx(J_w, abs=1e-12)
+    zero = np.zeros(5)
+    dq = np.linalg.pinv(J_w) @ np.array([0.0, 0.1, 0.0])  # a pitch of the foot
+    tau = stance_hold_torques(J_w, dq, zero, 300.0, 60.0)
+    assert tau @ dq < 0.0
+    assert J_w @ tau == pytest.approx(-300.0 * (J_w @ J_w.T) @ np.array([0.0, 0.1, 0.0]))
+    null = np.linalg.svd(J_w)[2][-1]  # turns nothing
+    assert stance_hold_torques(J_w, null, null, 300.0, 60.0) == pytest.approx(zero, abs=1e-9)
+    assert stance_hold_torques(J_w, zero, dq, 300.0, 60.0) @ dq < 0.0  # damping
+
+
 def test_step_push_falls_without_the_step_and_recovers_with_one():
     runs = {}
     for on in (False, True):
@@ -94,8 +169,67 @@ def test_step_push_falls_without_the_step_and_recovers_with_one():
     report = runs[True]
     assert not report["fell"]
     (step,) = report["steps"]
+    assert report["steps_refused_s"] == []
     assert step["capturable"] and step["landing_xy_m"][0] > 0.15
     assert step["tilt_deg"] < 2.0  # the landed foot flat
     assert step["slide_m"] < 0.005  # and not sliding after touch-down
     assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0  # standing 2 s after
     assert report["final_com_horizontal_error_m"] < 0.005  # the CoM settled
+
+
+def _pushed(name: str, impulse: float, direction_deg: float, stepping: bool,
+            base_dir=SCENARIOS) -> dict:
+    a = math.radians(direction_deg)
+    force = [impulse / 0.1 * math.cos(a), impulse / 0.1 * math.sin(a), 0.0]
+    text = (f"{{duration: 3.0, controller: {{stepping: {{enabled: {str(stepping).lower()}}}}}, "
+            f"pushes: [{{body: pelvis, force: {force}, start: 0.5, duration: 0.1}}]}}")
+    return run(scenario=load_scenario(base_dir / name, text), base_dir=base_dir, where=name,
+               progress=False).report
+
+
+def test_pushes_of_80_percent_of_the_bound_never_step():
+    """80 % of m omega d, forward and diagonally (the robot is mirror
+    symmetric): no step, and the run is the standing one to the last digit
+    (the stage adds exactly zero until it triggers)."""
+    geometry = standing_geometry(scenario("hip_push.yaml"), SCENARIOS, "hip_push.yaml")
+    for direction in (0.0, 45.0):
+        impulse = 0.8 * geometry.bound(direction)
+        on = _pushed("hip_push.yaml", impulse, direction, True)
+        off = _pushed("hip_push.yaml", impulse, direction, False)
+        assert on["steps"] == [] and on["steps_refused_s"] == [], direction
+        assert not on["fell"] and "steps" not in off
+        assert on["max_com_horizontal_error_m"] == off["max_com_horizontal_error_m"]
+        assert on["final_com_horizontal_error_m"] == off["final_com_horizontal_error_m"]
+
+
+def _has_example_robot_data() -> bool:
+    try:
+        importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _has_example_robot_data(), reason="example-robot-data is not "
+                    "installed (pip install 'hyon[robots]')")
+def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
+    """g1_step_push.yaml: 12.75 N s forward, 1.2 times the 10.6 N s the G1
+    holds without a step (it falls at 10.94 N s, docs/sweeps.md)."""
+    robots = SCENARIOS / "robots"
+    assert not _pushed("g1.yaml", 10.625, 0.0, False, robots)["fell"]
+    assert _pushed("g1.yaml", 10.9375, 0.0, False, robots)["fell"]
+    runs = {}
+    for on in (False, True):
+        text = f"{{controller: {{stepping: {{enabled: {str(on).lower()}}}}}}}"
+        runs[on] = run(scenario=load_scenario(robots / "g1_step_push.yaml", text),
+                       base_dir=robots, where="g1_step_push.yaml", progress=False).report
+    assert runs[False]["fell"]
+    report = runs[True]
+    assert not report["fell"]
+    (step,) = report["steps"]
+    push = load_scenario(robots / "g1_step_push.yaml").pushes[0]
+    assert push.force[0] * push.duration == pytest.approx(1.2 * 10.625)
+    assert step["capturable"] and step["landing_xy_m"][0] > 0.12  # ahead of the toes
+    assert step["tilt_deg"] < 2.0
+    assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0
+    assert report["final_com_horizontal_error_m"] < 0.005

@@ -140,14 +140,17 @@ def test_values_become_yaml(value):
         assert float(loaded) == value
 
 
-def fake_run(threshold: float, calls: list):
-    """A stand-in for simulations: falls iff the impulse exceeds ``threshold``."""
+def fake_run(threshold: float, calls: list, step_above: float | None = None):
+    """A stand-in for simulations: falls iff the impulse exceeds ``threshold``;
+    with ``step_above``, a report with stepping on: one step above it."""
     def run(*, scenario, **_):
         impulse = math.hypot(*scenario.pushes[0].force[:2]) * scenario.pushes[0].duration
         calls.append(impulse)
-        return hyon.run.RunResult(station=None, report={
-            "fell": impulse > threshold, "wall_time_s": 0.0, "sim_time_s": 1.0,
-            "max_com_horizontal_error_m": impulse / 1000.0})
+        report = {"fell": impulse > threshold, "wall_time_s": 0.0, "sim_time_s": 1.0,
+                  "max_com_horizontal_error_m": impulse / 1000.0}
+        if step_above is not None:
+            report["steps"] = [{"time_s": 0.25}] if impulse > step_above else []
+        return hyon.run.RunResult(station=None, report=report)
     return run
 
 
@@ -178,12 +181,27 @@ def test_bisection_finds_the_threshold_and_resumes(tmp_path, monkeypatch):
     assert len(data["rows"]) == 16 and data["search"]["rows"] == outcome.table.searches
     assert (out / "results.csv").read_text().count("\n") == 17
     assert (out / "search.csv").read_text().splitlines()[0] == (
-        "direction_deg,largest_recovered,smallest_fallen,probes")
+        "direction_deg,largest_recovered,smallest_fallen,probes,steps_at_largest")
+    assert all(row["steps_at_largest"] is None for row in outcome.table.searches)  # no stepping
+    assert all(row["steps"] is None for row in data["rows"])
     # A second run recomputes nothing and gives the same table.
     calls.clear()
     again = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
     assert calls == [] and again.resumed == 16 and again.ran == 0
     assert json.loads((out / "results.json").read_text()) == data
+
+
+def test_bisection_counts_the_steps_at_the_largest_recovered_impulse(tmp_path, monkeypatch):
+    """With stepping on, each row has the number of steps its run took, and
+    each search the steps at the largest recovered impulse."""
+    calls: list = []
+    monkeypatch.setattr(hyon.run, "run", fake_run(37.3, calls, step_above=33.0))
+    sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
+    outcome = sw.run_sweep(sweep, tmp_path / "out", sw.SerialExecutor(), progress=False)
+    rows = outcome.table.sorted_rows()
+    assert {r["impulse_Ns"]: r["steps"] for r in rows}[32.0] == 0
+    assert {r["impulse_Ns"]: r["steps"] for r in rows}[36.0] == 1
+    assert [s["steps_at_largest"] for s in outcome.table.searches] == [1, 1]
 
 
 def test_interrupted_sweep_keeps_finished_runs(tmp_path, monkeypatch):

@@ -18,7 +18,7 @@ from hyon.sweep.validation import load_task, naming
 
 RESULT_FIELDS = ("fell", "fall_time_s", "max_com_horizontal_error_m",
                  "final_com_horizontal_error_m", "min_com_height_m", "sim_time_s",
-                 "wall_time_s", "error")
+                 "wall_time_s", "error", "steps")  # steps: how many (stepping on)
 PROCESS_DIED = "the simulation process died"
 CONNECT_TIMEOUT = "20s"  # to a Dask scheduler
 
@@ -40,6 +40,8 @@ def run_task(task: Task) -> dict:
         report = {"fell": True, "wall_time_s": time.perf_counter() - start,
                   "error": f"{type(e).__name__}: {' '.join(str(e).split())[:300]}"}
     row = {"key": task.key, **task.values}
+    if "steps" in report:
+        report = {**report, "steps": len(report["steps"])}
     for field in RESULT_FIELDS:
         value = report.get(field)
         if isinstance(value, float) and not math.isfinite(value):

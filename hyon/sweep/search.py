@@ -32,14 +32,15 @@ def _bisection(sweep: Sweep, point: dict) -> Chain:
     probes = 1
     row = yield sweep.task({**point, s.name: hi})
     if recovered(row):
-        return {**point, "largest_recovered": hi, "smallest_fallen": None, "probes": probes}
-    fallen, found = hi, False
+        return {**point, "largest_recovered": hi, "smallest_fallen": None, "probes": probes,
+                "steps_at_largest": row.get("steps")}
+    fallen, found, steps = hi, False, None
     while fallen - lo > s.tolerance:
         mid = 0.5 * (lo + fallen)
         probes += 1
         row = yield sweep.task({**point, s.name: mid})
         if recovered(row):
-            lo, found = mid, True
+            lo, found, steps = mid, True, row.get("steps")
         else:
             fallen = mid
     if not found:
@@ -47,8 +48,10 @@ def _bisection(sweep: Sweep, point: dict) -> Chain:
         row = yield sweep.task({**point, s.name: lo})
         if not recovered(row):
             return {**point, "largest_recovered": None, "smallest_fallen": lo,
-                    "probes": probes}
-    return {**point, "largest_recovered": lo, "smallest_fallen": fallen, "probes": probes}
+                    "probes": probes, "steps_at_largest": None}
+        steps = row.get("steps")
+    return {**point, "largest_recovered": lo, "smallest_fallen": fallen, "probes": probes,
+            "steps_at_largest": steps}
 
 
 def expected_runs(sweep: Sweep) -> int:

@@ -74,7 +74,7 @@ class ResultsTable:
         write_atomically(self.csv_path, _csv_text(self.columns, rows))
         if self.sweep.spec.search is not None:
             columns = [*self.sweep.axis_names, "largest_recovered", "smallest_fallen",
-                       "probes"]
+                       "probes", "steps_at_largest"]
             write_atomically(self.out_dir / "search.csv", _csv_text(columns, self.searches))
 
 
