@@ -36,6 +36,9 @@ class StepMarkers(LeafSystem):
         super().__init__()
         self._meshcat = meshcat
         self._period = (params or VisualizationParams()).publish_period
+        # what the browser shows (as hyon.visualization's shapes keep it; not
+        # system state): ``visible`` is sent only when it changes
+        self._shown: dict[str, bool] = {}
         self.DeclareVectorInputPort("step_markers", MARKERS)
         self.DeclareInitializationPublishEvent(self._initialize)
         self.DeclarePeriodicPublishEvent(self._period, 0.0, self._draw)
@@ -48,6 +51,7 @@ class StepMarkers(LeafSystem):
         m.SetObject(f"{PREFIX}/swing_target", Sphere(0.02), TARGET_COLOR)
         for path in STEP_MARKER_PATHS:  # stamped at t = 0: a replay starts hidden too
             m.SetProperty(path, "visible", False, 0.0)
+            self._shown[path] = False
         draw_on_top(m, f"{PREFIX}/capture_point")
         self._draw(context)
 
@@ -55,7 +59,9 @@ class StepMarkers(LeafSystem):
         drawn = bool(np.all(np.isfinite(p_W)))
         if drawn:
             self._meshcat.SetTransform(path, RigidTransform(p_W), t)
-        self._meshcat.SetProperty(path, "visible", drawn, t)
+        if self._shown[path] != drawn:
+            self._meshcat.SetProperty(path, "visible", drawn, t)
+            self._shown[path] = drawn
 
     def _draw(self, context) -> None:
         t = context.get_time()

@@ -38,6 +38,7 @@ from hyon.live_controls import (
     PUSH_FORCE_SLIDER,
 )
 from hyon.live_session import RESET_BUTTON
+from hyon.step_visualization import STEP_MARKER_PATHS
 from hyon.visualization import (
     MARKER_PATHS,
     ROBOT_PATH,
@@ -435,3 +436,34 @@ if __name__ == "__main__":
     with Page(chromium_or_skip(), size=(1280, 800)) as browser:
         run_live_session(quiet_meshcat(), browser, DOCS_SCREENSHOT)
     print(f"wrote {DOCS_SCREENSHOT}")
+
+
+def test_replay_draws_the_capture_point_the_footstep_and_the_swing_target(tmp_path):
+    """step_push.yaml in a replay: the capture point throughout, the planned
+    footstep and the swing target only during the swing; the footstep ahead
+    of the toes on the ground, the target carried from the foot to it; the
+    page has every path."""
+    html = tmp_path / "step.html"
+    assert main(["run", str(SCENARIOS / "step_push.yaml"), "--scenario-text",
+                 "{duration: 1.2}", "--html", str(html), "--quiet"]) == 0
+    commands = embedded_commands(html.read_text())
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    tracks = {(a["path"], t["name"]): t["keys"] for a in animation["animations"]
+              for t in a["clip"]["tracks"]}
+    fps = animation["animations"][0]["clip"]["fps"]
+    xi = positions(tracks, "/hyon/capture_point")
+    assert len(xi) > 1.0 * fps and xi[:, 0].max() > 0.15  # it leaves the toes (x 0.15)
+    swing = {}
+    for path in ("/hyon/planned_footstep", "/hyon/swing_target"):
+        shown = [(k["time"] / fps, k["value"]) for k in tracks[(path, ".visible")]]
+        assert [v for _, v in shown] == [False, True, False], shown  # during the swing only
+        swing[path] = (shown[1][0], shown[2][0])
+    start, end = swing["/hyon/planned_footstep"]
+    assert 0.5 < start < end < 1.2  # after the push began, before the end
+    footstep = positions(tracks, "/hyon/planned_footstep")
+    target = positions(tracks, "/hyon/swing_target")
+    assert np.all(footstep[:, 0] > 0.15) and np.allclose(footstep[:, 2], footstep[0, 2])
+    assert np.linalg.norm(target[-1, :2] - footstep[-1, :2]) < 0.01  # reached it
+    assert np.linalg.norm(target[0, :2] - footstep[-1, :2]) > 0.1  # from the foot
+    with Page(chromium_or_skip()) as page:
+        page.open(html.as_uri(), [*STEP_MARKER_PATHS, ROBOT])

@@ -364,6 +364,33 @@ def test_plot_traces_on_top_of_each_other_both_show():
     plots.plt.close(fig)
 
 
+def test_plot_shades_each_swing_and_marks_its_touch_down():
+    import matplotlib.colors
+
+    log = synthetic_log()
+    steps = [{"time_s": 1.1, "foot": "left_foot", "touchdown_time_s": 1.35},
+             {"time_s": 2.0, "foot": "right_foot", "touchdown_time_s": None}]
+    fig = plots.fig6(log, steps=steps)
+    orange = matplotlib.colors.to_rgba(plots.STEP_COLOR)
+    for ax in fig.axes:
+        spans = [p for p in ax.patches
+                 if matplotlib.colors.to_rgba(p.get_facecolor())[:3] == orange[:3]]
+        extents = sorted(tuple(np.round(p.get_x() + np.array([0.0, p.get_width()]), 6))
+                         for p in spans)
+        # the second foot never landed: its swing runs to the end of the log
+        assert extents == [(1.1, 1.35), (2.0, round(float(log.t[-1]), 6))]
+        downs = [line for line in ax.get_lines() if line.get_linestyle() == "-."]
+        assert [line.get_xdata()[0] for line in downs] == [1.35]
+    labels = [t.get_text() for t in fig.axes[0].texts]
+    assert "step 1: left_foot" in labels and "step 2: right_foot" in labels
+    assert "swing" in fig.axes[0].get_legend_handles_labels()[1]
+    plots.plt.close(fig)
+    fig = plots.fig6(log)  # no steps: nothing orange
+    assert not [p for ax in fig.axes for p in ax.patches
+                if matplotlib.colors.to_rgba(p.get_facecolor())[:3] == orange[:3]]
+    plots.plt.close(fig)
+
+
 @pytest.mark.parametrize("start", [1.0, 0.05])
 def test_plot_push_label_clear_of_its_marker_and_the_traces(start):
     import matplotlib.text

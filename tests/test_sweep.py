@@ -15,7 +15,7 @@ import hyon.run
 from hyon import sweep as sw
 from hyon.cli import main
 from hyon.loading import load_scenario
-from hyon.recovery_map import MapRow, map_rows, plot_map, standing_geometry
+from hyon.recovery_map import MapRow, map_rows, markdown_table, plot_map, standing_geometry
 from tests.conftest import SCENARIOS, scenario
 
 STAND = SCENARIOS / "stand.yaml"
@@ -319,6 +319,19 @@ def test_recovery_map_figure(tmp_path, geometry):
     png = tmp_path / "map.png"
     plot_map(png, rows, geometry)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_recovery_map_table_counts_the_steps_only_with_stepping(geometry):
+    searches = [{"direction_deg": d, "largest_recovered": 40.0, "smallest_fallen": 40.5}
+                for d in (0, 90)]
+    plain = markdown_table(map_rows(geometry, searches), geometry)
+    assert "steps" not in plain
+    stepped = markdown_table(map_rows(geometry, [{**searches[0], "steps_at_largest": 1},
+                                                 {**searches[1], "steps_at_largest": 0}]),
+                             geometry)
+    header, rule, *rows = stepped.splitlines()[2:]
+    assert header.endswith("| steps there |") and rule.count("---:") == 7
+    assert rows[0].endswith("| 1 |") and rows[1].endswith("| 0 |")
 
 
 def test_shipped_recovery_map_spec_is_sound(capsys):
