@@ -213,7 +213,7 @@ def _has_example_robot_data() -> bool:
 @pytest.mark.skipif(not _has_example_robot_data(), reason="example-robot-data is not "
                     "installed (pip install 'hyon[robots]')")
 def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
-    """g1_step_push.yaml: 12.75 N s forward, 1.2 times the 10.6 N s the G1
+    """g1_step_push.yaml: 12.75 N s forward, 1.2 times the 10.625 N s the G1
     holds without a step (it falls at 10.94 N s, docs/sweeps.md)."""
     robots = SCENARIOS / "robots"
     assert not _pushed("g1.yaml", 10.625, 0.0, False, robots)["fell"]

@@ -1,6 +1,6 @@
 # The standing G1 pushed forward at the pelvis for 0.1 s (0.5 s into the
 # run): 12.75 N s, 1.2 times its stepping-off forward limit (it recovers
-# 10.6 N s and falls at 10.9 N s without a step, bisected with single runs,
+# 10.625 N s and falls at 10.9375 N s without a step, bisected with single runs,
 # docs/sweeps.md). With the capture-point step one foot swings forward and
 # the robot stands; without it the robot falls. The G1's feet stand 0.24 m
 # apart: the swing foot lands at least 0.2 m from the stance foot. Its feet
