@@ -13,6 +13,7 @@ from pydrake.systems.analysis import Simulator
 from hyon.loading import load_scenario
 from hyon.recovery_map import standing_geometry
 from hyon.run import run
+from hyon.stepping import steps_lines
 from systems.step_stage import (
     StepSettings,
     StepStage,
@@ -233,3 +234,18 @@ def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
     assert step["tilt_deg"] < 2.0
     assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0
     assert report["final_com_horizontal_error_m"] < 0.005
+
+
+def test_run_summary_lists_each_step_and_says_when_none_was_left():
+    report = {"steps": [
+        {"time_s": 0.584, "foot": "left_foot", "landing_xy_m": [0.226, 0.057],
+         "reach_m": 0.223, "capturable": True, "touchdown_time_s": 1.024},
+        {"time_s": 2.0, "foot": "right_foot", "landing_xy_m": [0.5, -0.3],
+         "reach_m": 0.45, "capturable": False, "touchdown_time_s": None}],
+        "steps_refused_s": [2.5]}
+    first, second, refused = steps_lines(report)
+    assert first == ("step 1: 0.584 s, left_foot to (0.226, 0.057) m, reach 0.223 m, "
+                     "touch-down 1.024 s")
+    assert "no touch-down" in second and "not capturable within reach" in second
+    assert refused.startswith("at 2.500 s") and "max_steps" in refused
+    assert steps_lines({}) == []  # stepping off: nothing
