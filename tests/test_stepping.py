@@ -230,7 +230,7 @@ def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
     (step,) = report["steps"]
     push = load_scenario(robots / "g1_step_push.yaml").pushes[0]
     assert push.force[0] * push.duration == pytest.approx(1.2 * 10.625)
-    assert step["capturable"] and step["landing_xy_m"][0] > 0.12  # ahead of the toes
+    assert step["capturable"] and step["landing_xy_m"][0] > 0.15  # ahead of the toes (0.148 m)
     assert step["tilt_deg"] < 2.0
     assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0
     assert report["final_com_horizontal_error_m"] < 0.005
