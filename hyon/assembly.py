@@ -40,8 +40,10 @@ class Assembly:
     mass: float  # what the controller believes
     # What the report measures is rebuilt from (hyon.monitor.Measurements).
     measurement_logs: MeasurementLogs
-    # The controller's telemetry (TELEMETRY), held from the last control tick.
-    telemetry_hold: ZeroOrderHold
+    # The holds of the controller's outputs: the telemetry's (TELEMETRY), and
+    # the step markers' when they are drawn.
+    holds: list[ZeroOrderHold]
+    # The controller's telemetry, held from the last control tick.
     telemetry: dict[str, OutputPort]
 
     @property
@@ -56,13 +58,12 @@ class Assembly:
         return self.station.GetSubsystemByName(name)
 
     def latch_holds(self, root_context) -> None:
-        """Starts the telemetry hold at its input's initial value, so the
-        logs' first sample shows the controller's first tick rather than
-        zeros (Drake's ZeroOrderHold::LatchInputPortToState, which pydrake
-        does not bind)."""
-        hold = self.telemetry_hold
-        context = hold.GetMyMutableContextFromRoot(root_context)
-        context.SetDiscreteState(hold.get_input_port().Eval(context))
+        """Starts every hold at its input's initial value, so the logs' first
+        sample shows the controller's first tick rather than zeros (Drake's
+        ZeroOrderHold::LatchInputPortToState, which pydrake does not bind)."""
+        for hold in self.holds:
+            context = hold.GetMyMutableContextFromRoot(root_context)
+            context.SetDiscreteState(hold.get_input_port().Eval(context))
 
 
 def make_assembly(scenario: Scenario, base_dir: Path, where: str,
@@ -94,6 +95,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         [port.size() for port in telemetry_ports.values()]))
     connect(hold.get_output_port(), split.get_input_port())
     sampled = {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
+    holds = [hold]
     measurement_logs = add_measurement_logs(
         builder, station.plant, robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
@@ -108,8 +110,15 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     if viewer is not None:
         for name in ("contact_forces", "desired_cop", "desired_moment"):
             connect(sampled[name], station.GetInputPort(name))
+        if station.HasInputPort("step_markers"):  # drawn only: a hold of its own
+            markers = controller.GetOutputPort("step_markers")
+            marker_hold = builder.AddNamedSystem("sampled_step_markers", ZeroOrderHold(
+                scenario.controller.period, markers.size()))
+            connect(markers, marker_hold.get_input_port())
+            connect(marker_hold.get_output_port(), station.GetInputPort("step_markers"))
+            holds.append(marker_hold)
 
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
     return Assembly(diagram, station, controller, station.plant, robot, controller.mass,
-                    measurement_logs, hold, sampled)
+                    measurement_logs, holds, sampled)
