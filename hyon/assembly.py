@@ -82,17 +82,15 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
 
     # One hold samples all the telemetry at the control tick; a Demultiplexer
     # hands its parts to the logs and the viewer.
-    telemetry_ports = {name: getattr(controller, f"get_{name}_output_port")()
-                       for name in TELEMETRY}
-    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(
-        [port.size() for port in telemetry_ports.values()]))
-    for i, port in enumerate(telemetry_ports.values()):
+    telemetry_ports = [getattr(controller, f"get_{name}_output_port")() for name in TELEMETRY]
+    sizes = [port.size() for port in telemetry_ports]
+    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
+    for i, port in enumerate(telemetry_ports):
         connect(port, telemetry.get_input_port(i))
     hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(
-        scenario.controller.period, telemetry.get_output_port().size()))
+        scenario.controller.period, sum(sizes)))
     connect(telemetry.get_output_port(), hold.get_input_port())
-    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(
-        [port.size() for port in telemetry_ports.values()]))
+    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
     connect(hold.get_output_port(), split.get_input_port())
     sampled = {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
     holds = [hold]
