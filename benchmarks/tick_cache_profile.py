@@ -92,18 +92,28 @@ def main() -> None:
     missing = [tool for tool in ("valgrind", "callgrind_control", "callgrind_annotate")
                if shutil.which(tool) is None]
     if missing:
-        sys.exit(f"tick_cache_profile: {', '.join(missing)} not found: install Debian's "
-                 "valgrind package (apt-get install valgrind)")
+        parser.error(f"{', '.join(missing)} not found: install Debian's valgrind package "
+                     "(apt-get install valgrind)")
     if args.ticks < 1 or not args.period > 0.0:
-        sys.exit("tick_cache_profile: --ticks must be at least 1 and --period positive")
+        parser.error("--ticks must be at least 1 and --period positive")
+    sys.path.insert(0, str(ROOT))
+    from hyon.errors import ScenarioError
+    from hyon.loading import load_scenario
+    try:  # a bad scenario is said here, in one line, before Valgrind starts
+        load_scenario(Path(args.scenario))
+    except ScenarioError as e:
+        parser.error(str(e))
     with tempfile.TemporaryDirectory() as folder:
         profile = Path(folder) / "callgrind.out"
-        subprocess.run(["valgrind", "--tool=callgrind", "--cache-sim=yes",
-                        f"--LL={LAST_LEVEL}", "--instr-atstart=no",
-                        f"--callgrind-out-file={profile}", sys.executable, __file__,
-                        "--child", "--scenario", args.scenario, "--period", str(args.period),
-                        "--ticks", str(args.ticks)],
-                       check=True, capture_output=True)
+        counted = subprocess.run(["valgrind", "--tool=callgrind", "--cache-sim=yes",
+                                  f"--LL={LAST_LEVEL}", "--instr-atstart=no",
+                                  f"--callgrind-out-file={profile}", sys.executable, __file__,
+                                  "--child", "--scenario", args.scenario,
+                                  "--period", str(args.period), "--ticks", str(args.ticks)],
+                                 capture_output=True, text=True)
+        if counted.returncode != 0:
+            last = (counted.stderr.strip().splitlines() or ["no message"])[-1]
+            sys.exit(f"tick_cache_profile: the counted run failed: {last}")
         counts = inclusive_counts(profile)
     whole = counts["whole simulation"]
     rest = [w - sum(counts.get(p, [0] * len(EVENTS))[i] for p in PARTS if p != "whole simulation")
