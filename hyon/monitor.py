@@ -246,22 +246,20 @@ class Measurements:
             t = np.array(log.sample_times()[start:])
             data = np.array(log.data()[:, start:])
         self.num_samples += t.size
-        rows = self._logs.rows
-        chunk = self.rebuild(t, *(data[rows[name]] for name in LOGGED[:8]))
-        chunk.allocation_status = data[rows["allocation_status"]]
-        chunk.faults = data[rows["faults"]]
-        return chunk
+        return self.rebuild(t, {name: data[rows] for name, rows in self._logs.rows.items()})
 
-    def rebuild(self, t: np.ndarray, state: np.ndarray, contact: np.ndarray,
-                f_S: np.ndarray, cop_d: np.ndarray, tau: np.ndarray, push: np.ndarray,
-                weights: np.ndarray, moment: np.ndarray) -> MeasuredChunk:
-        """The measurements at sample times ``t`` from the logged data there
-        (the first eight LOGGED signals, in that order, one column per
-        sample)."""
+    def rebuild(self, t: np.ndarray, logged: dict[str, np.ndarray]) -> MeasuredChunk:
+        """The measurements at sample times ``t`` from the signals logged there
+        (``logged``: each LOGGED signal's rows, one column per sample)."""
         n = t.size
+        status, faults = logged["allocation_status"], logged["faults"]
         if n == 0:
             return MeasuredChunk(t, np.zeros((self.layout.size, 0)),
-                                 np.zeros((self.signal_layout.size, 0)))
+                                 np.zeros((self.signal_layout.size, 0)), status, faults)
+        state, contact = logged["robot_state"], logged["measured_contact"]
+        f_S = logged["contact_forces"]
+        cop_d, tau, push = logged["desired_cop"], logged["torque"], logged["push_force"]
+        weights, moment = logged["com_target_weights"], logged["desired_moment"]
         com, rpy, X_WB = self._replay(state[:self._nq])
         nf = self.layout.num_feet
         p_WS = np.concatenate([points_in_world(X_WB[:, i], p)
@@ -293,7 +291,7 @@ class Measurements:
         s[S.desired_moment] = moment
         f_P = np.stack([f_S[0::3].sum(axis=0), f_S[1::3].sum(axis=0), f_Sz.sum(axis=0)])
         s[S.cmp] = centroidal_moment_pivot(f_P, com.T, cop_d[2])[:2]
-        return MeasuredChunk(t, m, s)
+        return MeasuredChunk(t, m, s, status, faults)
 
     def _replay(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM (N, 3), base roll-pitch-yaw (N, 3) and the recorded bodies'
