@@ -10,6 +10,7 @@ from pydrake.systems.analysis import Simulator
 from hyon.assembly import make_assembly
 from hyon.errors import ScenarioError
 from hyon.run import run
+from scripts.lean_bound import ramp_factor
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.upper_body import lean_allowance, upper_body_gaf
 from tests.conftest import SCENARIOS, scenario
@@ -145,3 +146,36 @@ def test_sideways_push_is_recovered_with_the_torso_within_the_lean_budget():
     tilt = np.arccos(base.EvalPoseInWorld(plant_context).rotation().matrix()[2, 2])
     assert tilt < 0.05
     assert plant.CalcCenterOfMassPositionInWorld(plant_context)[2] > 0.97 * z0
+
+
+def test_lean_bound_is_what_the_pendulum_with_a_flywheel_gains():
+    """scripts/lean_bound.py: with the CoP at the edge d, a lean theta(t) of
+    inertia I (L = I thetadot) lets the linear inverted pendulum be stopped
+    from a push m (omega d + dP) with dP = (I omega^4 / g) int e^(-omega t)
+    theta dt. Checked by integrating xddot = omega^2 (x - d) - Ldot / (m h)
+    for a smooth lean, and the ramp's closed form against quadrature."""
+    m, g, h, d, inertia, theta_max, T = 93.7, 9.81, 0.88, 0.11, 2.7, 0.3, 0.2
+    omega = np.sqrt(g / h)
+    t = np.linspace(0.0, 2.5, 250001)
+    dt = t[1] - t[0]
+    theta = np.where(t < T, 0.5 * theta_max * (1.0 - np.cos(np.pi * t / T)), theta_max)
+    L_dot = inertia * np.gradient(np.gradient(theta, dt), dt)
+
+    def xi_end(v0: float) -> float:
+        x, v = 0.0, v0  # semi-implicit Euler, fine enough at 10 us
+        for a_lean in L_dot[t < T + 0.01] / (m * h):
+            v += (omega ** 2 * (x - d) - a_lean) * dt
+            x += v * dt
+        return x + v / omega - d  # < 0: stopped within the support
+
+    # xi_end is affine in v0: the push that just stops
+    a, b = xi_end(0.0), xi_end(1.0)
+    dP = m * (-a / (b - a) - omega * d)
+    expected = inertia * omega ** 4 / g * np.sum(np.exp(-omega * t) * theta) * dt
+    assert dP == pytest.approx(expected, rel=0.01)
+    assert 0.0 < dP < inertia * omega ** 3 * theta_max / g  # below the lean taken at once
+    # the ramp at a rate theta_max / T, then held
+    ramp = np.minimum(t / T, 1.0) * theta_max
+    quad = omega * np.sum(np.exp(-omega * t) * ramp) * dt / theta_max
+    assert ramp_factor(omega * T) == pytest.approx(quad, rel=1e-3)
+    assert ramp_factor(0.0) == 1.0
