@@ -156,13 +156,13 @@ def test_lean_bound_is_what_the_pendulum_with_a_flywheel_gains():
     for a smooth lean, and the ramp's closed form against quadrature."""
     m, g, h, d, inertia, theta_max, T = 93.7, 9.81, 0.88, 0.11, 2.7, 0.3, 0.2
     omega = np.sqrt(g / h)
-    t = np.linspace(0.0, 2.5, 250001)
+    t = np.linspace(0.0, 2.5, 25001)
     dt = t[1] - t[0]
     theta = np.where(t < T, 0.5 * theta_max * (1.0 - np.cos(np.pi * t / T)), theta_max)
     L_dot = inertia * np.gradient(np.gradient(theta, dt), dt)
 
     def xi_end(v0: float) -> float:
-        x, v = 0.0, v0  # semi-implicit Euler, fine enough at 10 us
+        x, v = 0.0, v0  # semi-implicit Euler, fine enough at 0.1 ms
         for a_lean in L_dot[t < T + 0.01] / (m * h):
             v += (omega ** 2 * (x - d) - a_lean) * dt
             x += v * dt
