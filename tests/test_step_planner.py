@@ -46,9 +46,14 @@ def test_a_push_of_80_percent_of_the_bound_never_triggers():
     m omega d leaves xi 0.2 d inside the edge, in every direction."""
     for angle in np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False):
         u = np.array([math.cos(angle), math.sin(angle)])
-        # distance from the CoM to the support edge along u
-        d = min(t for t in np.linspace(0.0, 0.5, 50001)
-                if needs_step(COM[:2] + (t + 1e-4) * u, BOTH, 0.0))
+        # distance from the CoM to the support edge along u, bisected to
+        # 1e-8 m (the polygon is convex and holds the CoM: one crossing)
+        lo, hi = 0.0, 0.5
+        assert needs_step(COM[:2] + (hi + 1e-4) * u, BOTH, 0.0)
+        while hi - lo > 1e-8:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if needs_step(COM[:2] + (mid + 1e-4) * u, BOTH, 0.0) else (mid, hi)
+        d = hi
         v = 0.8 * MASS * OMEGA * d / MASS * u
         xi = capture_point(COM, np.append(v, 0.0), OMEGA)
         assert not needs_step(xi, BOTH, 0.01), angle
