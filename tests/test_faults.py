@@ -69,10 +69,12 @@ FAULTS = {
 
 @pytest.mark.parametrize("fault", FAULTS)
 def test_hip_push_is_recovered_under_fault(fault):
-    """Shortened hip push (1 s standing, the push, 2.5 s after it)."""
+    """Shortened hip push (1 s standing, the push, 1.5 s after it). Measured
+    over 4 s, the CoM was back within 1 cm by 0.16 s after the push in every
+    fault and within 1.8 mm from 1 s after it on: 3 s ends well settled."""
     text = FAULTS[fault]
     sc = scenario("hip_push.yaml", text)
-    sc.duration = 4.0
+    sc.duration = 3.0
     report = run(scenario=sc, base_dir=SCENARIOS, where=fault, progress=False).report
     assert not report["fell"], fault
     assert report["final_com_horizontal_error_m"] < 0.01, fault
