@@ -84,9 +84,12 @@ def test_hip_push_is_recovered_under_fault(fault):
 def test_a_foot_losing_its_contact_unannounced():
     """scenarios/trapdoor.yaml: the platform under the left foot drops 2 cm at
     t = 2 s. The contact is lost, the leg yields down to the floor (no contact
-    sensing), and balance holds."""
-    result = run(scenario=scenario("trapdoor.yaml"), base_dir=SCENARIOS, where="trapdoor",
-                 progress=False)
+    sensing), and balance holds. 4 s of the scenario's 6: over all 6, the sole
+    was down and the foot carried its share again by 2.07 s, and in each last
+    second from 3.5 s to 6 s the sole's height, the foot's force and the CoM
+    error (4.7 to 5.0 mm) stayed as they are at 4 s."""
+    result = run(scenario=scenario("trapdoor.yaml", "{duration: 4.0}"), base_dir=SCENARIOS,
+                 where="trapdoor", progress=False)
     log, report = result.log, result.report
     assert not report["fell"]
     weight = report["mass_kg"] * 9.81

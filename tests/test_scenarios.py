@@ -35,8 +35,10 @@ def test_stand_ten_seconds_quietly():
 
 
 def test_hip_push_is_recovered():
-    report = run(scenario=scenario("hip_push.yaml"), base_dir=SCENARIOS, where="hip_push.yaml",
-                 progress=False).report
+    # 3 s of the scenario's 6: the push ends at 1.5 s, and over all 6 the CoM
+    # was within 1 cm from 1.59 s on and within 1.1 mm from 2.5 s on.
+    report = run(scenario=scenario("hip_push.yaml", "{duration: 3.0}"), base_dir=SCENARIOS,
+                 where="hip_push.yaml", progress=False).report
     assert not report["fell"]
     assert report["max_com_horizontal_error_m"] > 0.005  # the push really moved the robot
     assert report["final_com_horizontal_error_m"] < 0.01
