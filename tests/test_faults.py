@@ -69,10 +69,12 @@ FAULTS = {
 
 @pytest.mark.parametrize("fault", FAULTS)
 def test_hip_push_is_recovered_under_fault(fault):
-    """Shortened hip push (1 s standing, the push, 2.5 s after it)."""
+    """Shortened hip push (1 s standing, the push, 1.5 s after it). Measured
+    over 4 s, the CoM was back within 1 cm by 0.16 s after the push in every
+    fault and within 1.8 mm from 1 s after it on: 3 s ends well settled."""
     text = FAULTS[fault]
     sc = scenario("hip_push.yaml", text)
-    sc.duration = 4.0
+    sc.duration = 3.0
     report = run(scenario=sc, base_dir=SCENARIOS, where=fault, progress=False).report
     assert not report["fell"], fault
     assert report["final_com_horizontal_error_m"] < 0.01, fault
@@ -82,9 +84,12 @@ def test_hip_push_is_recovered_under_fault(fault):
 def test_a_foot_losing_its_contact_unannounced():
     """scenarios/trapdoor.yaml: the platform under the left foot drops 2 cm at
     t = 2 s. The contact is lost, the leg yields down to the floor (no contact
-    sensing), and balance holds."""
-    result = run(scenario=scenario("trapdoor.yaml"), base_dir=SCENARIOS, where="trapdoor",
-                 progress=False)
+    sensing), and balance holds. 4 s of the scenario's 6: over all 6, the sole
+    was down and the foot carried its share again by 2.07 s, and in each last
+    second from 3.5 s to 6 s the sole's height, the foot's force and the CoM
+    error (4.7 to 5.0 mm) stayed as they are at 4 s."""
+    result = run(scenario=scenario("trapdoor.yaml", "{duration: 4.0}"), base_dir=SCENARIOS,
+                 where="trapdoor", progress=False)
     log, report = result.log, result.report
     assert not report["fell"]
     weight = report["mass_kg"] * 9.81
