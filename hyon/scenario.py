@@ -250,10 +250,20 @@ class SteppingConfig:
     # The swing foot's task-space spring-damper, per contact point.
     stiffness: float = nonnegative(15000.0, 1.0e6, "N/m")
     damping: float = nonnegative(424.0, 1.0e5, "N s/m")
+    # "points": those springs on each point; "centre": on the footprint's
+    # centre, the foot's orientation with its own gains [N m/rad], [N m s/rad].
+    swing_law: str = one_of("points", ("points", "centre"))
+    rotation_stiffness: float = nonnegative(300.0, 1.0e5, "N m/rad")
+    rotation_damping: float = nonnegative(2.0, 1.0e4, "N m s/rad")
     # While a foot swings: a rotational spring-damper between the base and
     # the stance foot, through the stance leg's joints [N m/rad], [N m s/rad].
     stance_stiffness: float = nonnegative(300.0, 1.0e5, "N m/rad")
     stance_damping: float = nonnegative(60.0, 1.0e4, "N m s/rad")
+    # "relative": the hold on the stance foot's turning relative to the base;
+    # "base": on the base's turning in the world, its moment cut where the CoP
+    # it adds would come closer than hold_margin to the stance foot's edge [m].
+    stance_hold: str = one_of("relative", ("relative", "base"))
+    hold_margin: float = nonnegative(0.01, 0.5, "m")
     # Touch-down: every swing point within this height of the stance foot's [m].
     touchdown_height: float = positive(0.004, 0.5, "m")
 

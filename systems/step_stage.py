@@ -39,6 +39,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, InputPort, LeafSystem, OutputPort
 
 from systems.step_planner import capture_point, needs_step, plan_step
+from systems.step_torques import (
+    angular_jacobian,
+    centre_spring_torques,
+    hold_within_cop,
+    rotation_between,
+    spring_torques,
+    stance_hold_torques,
+)
 from systems.support_polygon import contains, convex_hull
 
 MARKERS = 8  # step_markers: capture point (2), ground z, planned landing (2), swing target (3)
@@ -57,10 +65,19 @@ class StepSettings:
     replan_before: float = 0.1  # [s] before touch-down the landing point stays put
     stiffness: float = 15000.0  # [N/m] per swing point
     damping: float = 424.0  # [N s/m] per swing point
+    # "points": the per-point springs above; "centre": they act on the
+    # footprint's centre, and the foot's orientation has its own gains
+    swing_law: str = "points"
+    rotation_stiffness: float = 300.0  # [N m/rad] of the swing foot's orientation ("centre")
+    rotation_damping: float = 2.0  # [N m s/rad]
     touchdown_height: float = 0.004  # [m] above the stance foot's points
     press_depth: float = 0.01  # [m] the target sinks below the ground after the swing
     stance_stiffness: float = 300.0  # [N m/rad] base to stance foot, while a foot swings
     stance_damping: float = 60.0  # [N m s/rad]
+    # "relative": the hold on the stance foot's turning relative to the base;
+    # "base": on the base's turning in the world, cut to the stance foot's CoP
+    stance_hold: str = "relative"
+    hold_margin: float = 0.01  # [m] ("base") the hold's CoP kept this far inside the stance foot
     gravity: float = 9.81
 
 
@@ -94,6 +111,9 @@ class StepState:
     # trigger times when a step was needed but the episode had none left
     refused: tuple[float, ...] = ()
     episode_start: float = math.nan  # first trigger of the episode, NaN between episodes
+    stance_start: np.ndarray | None = None  # (k, 3) the stance foot's points at the trigger
+    stance_last: np.ndarray | None = None  # (k, 3) ... at the last tick
+    stance_rate: np.ndarray | None = None  # (3,) its angular velocity, from the last two ticks
 
 
 def swing_targets(start: np.ndarray, landing: np.ndarray, stance_z: float, s: float,
@@ -127,36 +147,6 @@ def own_jacobian(J_swing: np.ndarray, J_stance: np.ndarray) -> np.ndarray:
     return own.reshape(J_swing.shape)
 
 
-def angular_jacobian(J_points: np.ndarray, p_WS: np.ndarray) -> np.ndarray:
-    """The angular velocity Jacobian (3 x n) of a rigid foot from its points'
-    own translational Jacobians (3k x n, k >= 3 not collinear): v_i - v_mean =
-    w x r_i = -[r_i]x w, solved in the least-squares sense."""
-    r = p_WS - p_WS.mean(axis=0)
-    skew = np.vstack([[[0.0, r_i[2], -r_i[1]], [-r_i[2], 0.0, r_i[0]],
-                       [r_i[1], -r_i[0], 0.0]] for r_i in r])  # -[r_i]x
-    rows = J_points.reshape(len(r), 3, -1)
-    relative = (rows - rows.mean(axis=0)).reshape(J_points.shape)
-    return np.linalg.lstsq(skew, relative, rcond=None)[0]
-
-
-def stance_hold_torques(J_w: np.ndarray, dq: np.ndarray, qdot: np.ndarray, k: float,
-                        d: float) -> np.ndarray:
-    """tau = -J_w^T (K J_w dq + D J_w qdot): a rotational spring-damper
-    between the stance foot and the base, through the stance leg's joints
-    (J_w: the foot's angular velocity Jacobian on them). The foot on the
-    ground takes the moment, and its reaction turns the base back to its
-    orientation at the trigger: in single support nothing else holds it
-    (the stance torques -J_C^T f_P set only the CoM's force)."""
-    return -J_w.T @ (k * (J_w @ dq) + d * (J_w @ qdot))
-
-
-def spring_torques(J: np.ndarray, p: np.ndarray, targets: np.ndarray, qdot: np.ndarray,
-                   k: float, d: float) -> np.ndarray:
-    """sum_i J_i^T (K (p_i* - p_i) - D J_i qdot), J stacked (3k x n)."""
-    f = k * (targets - p).reshape(-1) - d * (J @ qdot)
-    return J.T @ f
-
-
 def settled(p_WC: np.ndarray, xi: np.ndarray, p_WS: np.ndarray, tolerance: float) -> bool:
     """The episode is over: the CoM within ``tolerance`` of the centre of
     the contact points and the capture point inside their polygon."""
@@ -175,8 +165,9 @@ def foot_tilt(points: np.ndarray) -> float:
 class StepStage(LeafSystem):
     """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
     ``contact_jacobian`` (J_S row-major), ``joint_positions``,
-    ``joint_velocities``, and the support's ``support_active_contacts`` and
-    ``support_com_target_weights``; outputs ``active_contacts`` and
+    ``joint_velocities``, the support's ``support_active_contacts`` and
+    ``support_com_target_weights``, and the CoP clamp's ``desired_gaf`` and
+    ``desired_cop`` (the stance hold's budget); outputs ``active_contacts`` and
     ``com_target_weights`` (the support's, overridden while stepping),
     ``swing_torque`` (n, added to the torque mapping's), ``step_markers``
     (what Meshcat draws: see _calc_markers), ``steps`` (the
@@ -192,6 +183,7 @@ class StepStage(LeafSystem):
         self._K_q = np.asarray(posture_stiffness, float)
         self._q0 = np.asarray(q0, float)
         self._s = settings
+        self._period = period
         a, n = self._alpha, num_joints
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._com_velocity = self.DeclareVectorInputPort("com_velocity", 3)
@@ -201,6 +193,8 @@ class StepStage(LeafSystem):
         self._joint_velocities = self.DeclareVectorInputPort("joint_velocities", n)
         self._support_active = self.DeclareVectorInputPort("support_active_contacts", a)
         self._support_weights = self.DeclareVectorInputPort("support_com_target_weights", a)
+        self._desired_gaf = self.DeclareVectorInputPort("desired_gaf", 3)
+        self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
         self._state = self.DeclareAbstractState(AbstractValue.Make(StepState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._tick)
         state_only = {self.abstract_state_ticket(self._state)}
@@ -275,8 +269,13 @@ class StepStage(LeafSystem):
             if old.refused and old.refused[-1] >= start:
                 return old
             return dataclasses.replace(old, episode_start=start, refused=old.refused + (t,))
+        # a step of the same episode swings another foot than the last one: the
+        # foot that just landed carries the CoP now (and would not land again)
+        swing = None
+        if old.episode_steps > 0 and old.steps and len(self._feet) == 2:
+            swing = 1 - old.steps[-1].foot
         plan = plan_step(xi, self._feet_xy(p_WS), omega, s.swing_time, s.max_step_length,
-                         s.clearance)
+                         s.clearance, swing=swing)
         stance = np.concatenate([f for k, f in enumerate(self._feet) if k != plan.swing])
         step = Step(t, plan.swing, tuple(float(x) for x in plan.landing), plan.reach,
                     plan.capturable)
@@ -286,9 +285,19 @@ class StepStage(LeafSystem):
             stance_z=float(p_WS[stance, 2].mean()),
             q_ref=self._joint_positions.Eval(context).copy(), landed=None,
             steps=old.steps + (step,), episode_steps=old.episode_steps + 1,
-            episode_start=start)
+            episode_start=start, stance_start=p_WS[stance].copy(),
+            stance_last=p_WS[stance].copy(), stance_rate=np.zeros(3))
 
     def _swing_tick(self, context, old: StepState, t: float, p_WS, p_WC, v_WC) -> StepState:
+        new = self._swing_phase(context, old, t, p_WS, p_WC, v_WC)
+        if not new.swinging or self._s.stance_hold != "base":
+            return new
+        # the stance foot's own turning, so the hold damps the base's, not the foot's
+        stance = p_WS[np.concatenate([f for k, f in enumerate(self._feet) if k != new.foot])]
+        rate = rotation_between(old.stance_last, stance) / self._period
+        return dataclasses.replace(new, stance_last=stance.copy(), stance_rate=rate)
+
+    def _swing_phase(self, context, old: StepState, t: float, p_WS, p_WC, v_WC) -> StepState:
         s = self._s
         elapsed = t - old.t0
         points = p_WS[self._feet[old.foot]]
@@ -298,7 +307,8 @@ class StepStage(LeafSystem):
                 float(x) for x in points[:, :2].mean(axis=0)),
                 tilt_deg=math.degrees(foot_tilt(points)))
             return dataclasses.replace(
-                old, swinging=False, foot=-1, start=None, landing=None,
+                old, swinging=False, foot=-1, start=None, landing=None, stance_start=None,
+                stance_last=None, stance_rate=None,
                 q_ref=self._joint_positions.Eval(context).copy(), landed=points.copy(),
                 steps=old.steps[:-1] + (last,))
         if elapsed < s.swing_time - s.replan_before:
@@ -351,16 +361,41 @@ class StepStage(LeafSystem):
                                     s.press_depth)
             qdot = self._joint_velocities.Eval(context)
             if np.all(np.isfinite(J)) and np.all(np.isfinite(qdot)):
-                tau = tau + spring_torques(J, p, targets, qdot, s.stiffness, s.damping)
+                if s.swing_law == "centre":
+                    tau = tau + centre_spring_torques(J, p, targets, qdot, s.stiffness,
+                                                      s.damping, s.rotation_stiffness,
+                                                      s.rotation_damping)
+                else:
+                    tau = tau + spring_torques(J, p, targets, qdot, s.stiffness, s.damping)
                 if s.stance_stiffness > 0.0 or s.stance_damping > 0.0:
                     J_own = own_jacobian(J_S[stance].reshape(-1, self._n),
                                          J_S[self._feet[st.foot]].reshape(-1, self._n))
                     p_stance = self._contact_positions.Eval(context).reshape(-1, 3)[stance]
                     J_w = angular_jacobian(J_own, p_stance)
                     dq = self._joint_positions.Eval(context) - st.q_ref
-                    tau = tau + stance_hold_torques(J_w, dq, qdot, s.stance_stiffness,
-                                                    s.stance_damping)
+                    if s.stance_hold == "base":
+                        tau = tau - J_w.T @ self._base_hold(context, st, J_w, dq, qdot,
+                                                            p_stance)
+                    else:
+                        tau = tau + stance_hold_torques(J_w, dq, qdot, s.stance_stiffness,
+                                                        s.stance_damping)
         out.SetFromVector(tau)
+
+    def _base_hold(self, context, st: StepState, J_w: np.ndarray, dq: np.ndarray,
+                   qdot: np.ndarray, p_stance: np.ndarray) -> np.ndarray:
+        """The "base" hold's moment m on the base: -K theta_B - D w_B, the base's
+        turning in the world since the trigger (the stance foot's, less its
+        turning relative to the base J_w dq) and its rate, cut to what the
+        stance foot's CoP can carry (``hold_within_cop``). A rocking foot is
+        then no part of the loop: on its small inertia, damping its rotation
+        relative to the base is far too stiff for the control tick."""
+        s = self._s
+        m = (s.stance_stiffness * (J_w @ dq - rotation_between(st.stance_start, p_stance))
+             + s.stance_damping * (J_w @ qdot - st.stance_rate))
+        f_P, r_P = self._desired_gaf.Eval(context), self._desired_cop.Eval(context)
+        if not (np.all(np.isfinite(f_P)) and np.all(np.isfinite(r_P))):
+            return 0.0 * m
+        return hold_within_cop(m, f_P, r_P, p_stance[:, :2], s.hold_margin)
 
     def _calc_markers(self, context, out) -> None:
         """[xi (2), the ground's z under it, planned landing (2), swing target

@@ -3,6 +3,7 @@ it overrides, and the step_push scenario with stepping on and off."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import math
 
@@ -13,6 +14,7 @@ from pydrake.systems.analysis import Simulator
 from hyon.loading import load_scenario
 from hyon.recovery_map import standing_geometry
 from hyon.run import run
+from hyon.scenario import SteppingConfig
 from hyon.stepping import steps_lines
 from systems.step_stage import (
     StepSettings,
@@ -22,6 +24,12 @@ from systems.step_stage import (
     settled,
     stance_hold_torques,
     swing_targets,
+)
+from systems.step_torques import (
+    centre_spring_torques,
+    hold_within_cop,
+    rotation_between,
+    spring_torques,
 )
 from tests.conftest import SCENARIOS, scenario
 
@@ -128,6 +136,8 @@ def test_episode_takes_at_most_max_steps_then_says_no_step():
         steps = stage.GetOutputPort("steps").Eval(context)
         refused = stage.GetOutputPort("steps_refused").Eval(context)
         assert len(steps) == max_steps
+        if max_steps == 2:  # the landed foot carries the CoP: the other foot swings
+            assert steps[1].foot != steps[0].foot
         for s in steps:  # each touches down min_swing_time after its trigger, no sooner
             assert s.touchdown_time == pytest.approx(s.time + 0.01)
         assert len(refused) == 1 and refused[0] > steps[-1].touchdown_time
@@ -160,6 +170,70 @@ def test_stance_hold_turns_the_base_back_through_the_stance_leg():
     assert stance_hold_torques(J_w, zero, dq, 300.0, 60.0) @ dq < 0.0  # damping
 
 
+def _rigid_points_jacobian(rng, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Own Jacobians (3k x 5) of rigid points p: v_i = J_v qdot + w x p_i."""
+    J_v, J_w = rng.normal(size=(3, 5)), rng.normal(size=(3, 5))
+    return np.vstack([J_v - np.cross(p_i, J_w.T).T for p_i in p]), J_v, J_w
+
+
+def test_scenario_defaults_are_the_stages():
+    """Every stepping key the stage takes has the stage's default: stepping
+    on with no other key runs the stage's own settings (the new laws off)."""
+    config = dataclasses.asdict(SteppingConfig())
+    for f in dataclasses.fields(StepSettings):
+        if f.name in config:
+            assert config[f.name] == getattr(StepSettings(), f.name), f.name
+    assert StepSettings().swing_law == "points" and StepSettings().stance_hold == "relative"
+
+
+def test_rotation_between_recovers_a_small_turn_of_rigid_points():
+    p = FEET[LEFT] + [0.0, 0.0, 0.07]
+    theta = np.array([0.002, -0.003, 0.001])
+    turned = p + np.cross(theta, p - p.mean(axis=0)) + [0.01, 0.0, 0.0]
+    assert rotation_between(p, turned) == pytest.approx(theta, abs=1e-12)
+
+
+def test_centre_law_is_the_points_law_for_a_shift_and_turns_the_foot_with_its_own_gains():
+    """A shift of the footprint: the centre law's torque is the per-point
+    springs' (their resultant acts at the centre). A turn about the centre:
+    the per-point springs give K sum r_i^2-like torques, the centre law
+    J_w^T K_r theta alone."""
+    rng = np.random.default_rng(3)
+    p = FEET[LEFT] + [0.0, 0.0, 0.07]
+    J, J_v, J_w = _rigid_points_jacobian(rng, p)
+    zero = np.zeros(5)
+    shift = p + [0.02, -0.01, 0.03]
+    assert centre_spring_torques(J, p, shift, zero, 15000.0, 100.0, 300.0, 2.0) == \
+        pytest.approx(spring_torques(J, p, shift, zero, 15000.0, 0.0))
+    theta = np.array([0.0, 0.01, 0.0])
+    turned = p + np.cross(theta, p - p.mean(axis=0))
+    assert centre_spring_torques(J, p, turned, zero, 15000.0, 100.0, 300.0, 2.0) == \
+        pytest.approx(J_w.T @ (300.0 * theta), rel=1e-9, abs=1e-9)
+    qdot = rng.normal(size=5)  # damping: the centre's velocity and the foot's rate
+    J_c = J.reshape(4, 3, 5).mean(axis=0)
+    assert centre_spring_torques(J, p, p, qdot, 0.0, 100.0, 0.0, 2.0) == pytest.approx(
+        -4 * 100.0 * J_c.T @ (J_c @ qdot) - 2.0 * J_w.T @ (J_w @ qdot))
+
+
+def test_hold_within_cop_keeps_what_the_stance_foot_can_carry_and_cuts_the_rest():
+    """m on the base; the ground gives the foot m back, moving the CoP of f_P
+    by (m_y, -m_x) / f_Pz. Within the foot shrunk by the margin it stays;
+    past the edge its roll and pitch are scaled to the edge, its yaw kept."""
+    foot = FEET[RIGHT][:, :2]  # x in [-0.07, 0.15], y in [-0.15, -0.05]
+    f_P = np.array([0.0, 0.0, -900.0])
+    r_P = np.array([0.04, -0.1, 0.0])
+    small = np.array([4.5, 9.0, 2.0])  # CoP moves by (-0.01, 0.005)
+    assert hold_within_cop(small, f_P, r_P, foot, 0.01) == pytest.approx(small)
+    big = np.array([0.0, -180.0, 5.0])  # would move the CoP 0.2 m forward
+    cut = hold_within_cop(big, f_P, r_P, foot, 0.01)
+    assert cut[2] == 5.0 and cut[0] == 0.0
+    assert r_P[0] + cut[1] / f_P[2] == pytest.approx(0.15 - 0.01)  # at the shrunk toe
+    # an edge CoP already: nothing outward is left, inward is all kept
+    toe = np.array([0.14, -0.1, 0.0])
+    assert hold_within_cop(big, f_P, toe, foot, 0.01)[:2] == pytest.approx([0.0, 0.0])
+    assert hold_within_cop(-big, f_P, toe, foot, 0.01) == pytest.approx(-big)
+
+
 def test_step_push_falls_without_the_step_and_recovers_with_one():
     runs = {}
     for on in (False, True):
@@ -176,6 +250,27 @@ def test_step_push_falls_without_the_step_and_recovers_with_one():
     assert step["slide_m"] < 0.005  # and not sliding after touch-down
     assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0  # standing 2 s after
     assert report["final_com_horizontal_error_m"] < 0.005  # the CoM settled
+
+
+def test_base_hold_keeps_the_stance_foot_loaded_through_the_swing():
+    """step_push with the hold on the base's turning in the world, cut to the
+    stance foot's CoP, and the swing foot's centre law: the stance foot's
+    measured vertical force stays above a fifth of the weight from just
+    after the trigger to touch-down (with the default relative hold it
+    falls to 0 N: the foot rocks on its edge, docs/sweeps.md)."""
+    text = ("{duration: 1.0, controller: {stepping: {swing_law: centre, stance_hold: base, "
+            "damping: 100.0, stance_damping: 0.0}}}")
+    result = run(scenario=scenario("step_push.yaml", text), base_dir=SCENARIOS,
+                 where="step_push.yaml", progress=False, drop_chunks=False)
+    report, log = result.report, result.log
+    assert not report["fell"]
+    (step,) = report["steps"]
+    stance = "right_foot" if step["foot"] == "left_foot" else "left_foot"
+    swing = (log.t > step["time_s"] + 0.02) & (log.t < step["touchdown_time_s"])
+    assert swing.sum() > 200  # a swing of more than 0.2 s, sampled
+    weight = result.station.mass * 9.81
+    assert log[f"fz_measured.{stance}"][swing].min() > 0.2 * weight
+    assert step["tilt_deg"] < 2.0
 
 
 def _pushed(name: str, impulse: float, direction_deg: float, stepping: bool,
