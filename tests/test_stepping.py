@@ -267,7 +267,7 @@ def test_base_hold_keeps_the_stance_foot_loaded_through_the_swing():
     (step,) = report["steps"]
     stance = "right_foot" if step["foot"] == "left_foot" else "left_foot"
     swing = (log.t > step["time_s"] + 0.02) & (log.t < step["touchdown_time_s"])
-    assert swing.sum() > 200  # a swing of more than 0.2 s, sampled
+    assert np.ptp(log.t[swing]) > 0.2 and swing.sum() > 100  # the swing, sampled
     weight = result.station.mass * 9.81
     assert log[f"fz_measured.{stance}"][swing].min() > 0.2 * weight
     assert step["tilt_deg"] < 2.0
