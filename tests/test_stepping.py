@@ -274,10 +274,11 @@ def test_base_hold_keeps_the_stance_foot_loaded_through_the_swing():
 
 
 def _pushed(name: str, impulse: float, direction_deg: float, stepping: bool,
-            base_dir=SCENARIOS) -> dict:
+            base_dir=SCENARIOS, duration: float = 3.0) -> dict:
     a = math.radians(direction_deg)
     force = [impulse / 0.1 * math.cos(a), impulse / 0.1 * math.sin(a), 0.0]
-    text = (f"{{duration: 3.0, controller: {{stepping: {{enabled: {str(stepping).lower()}}}}}, "
+    on = str(stepping).lower()
+    text = (f"{{duration: {duration}, controller: {{stepping: {{enabled: {on}}}}}, "
             f"pushes: [{{body: pelvis, force: {force}, start: 0.5, duration: 0.1}}]}}")
     return run(scenario=load_scenario(base_dir / name, text), base_dir=base_dir, where=name,
                progress=False).report
@@ -286,12 +287,14 @@ def _pushed(name: str, impulse: float, direction_deg: float, stepping: bool,
 def test_pushes_of_80_percent_of_the_bound_never_step():
     """80 % of m omega d, forward and diagonally (the robot is mirror
     symmetric): no step, and the run is the standing one to the last digit
-    (the stage adds exactly zero until it triggers)."""
+    (the stage adds exactly zero until it triggers). 2 s: from 1.5 s on the
+    capture point of these runs stays within 7 mm of the support's centre
+    (measured to 3 s), far from a trigger 3 cm outside the polygon."""
     geometry = standing_geometry(scenario("hip_push.yaml"), SCENARIOS, "hip_push.yaml")
     for direction in (0.0, 45.0):
         impulse = 0.8 * geometry.bound(direction)
-        on = _pushed("hip_push.yaml", impulse, direction, True)
-        off = _pushed("hip_push.yaml", impulse, direction, False)
+        on = _pushed("hip_push.yaml", impulse, direction, True, duration=2.0)
+        off = _pushed("hip_push.yaml", impulse, direction, False, duration=2.0)
         assert on["steps"] == [] and on["steps_refused_s"] == [], direction
         assert not on["fell"] and "steps" not in off
         assert on["max_com_horizontal_error_m"] == off["max_com_horizontal_error_m"]
