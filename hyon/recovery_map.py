@@ -9,6 +9,10 @@ where d(u) is the distance from the CoM's ground projection to the polygon's
 edge along u. The impulse bound is therefore ``m omega d(u)`` [N s]. The
 polygon is the convex hull of the preset contact points in the robot's
 initial standing posture.
+
+Axes besides the direction's are variants (e.g. a strategy off and on): the
+map has one curve per variant, each against its own model's bound, and a
+table of each variant's change against the first.
 """
 
 from __future__ import annotations
@@ -95,6 +99,7 @@ class MapRow:
     largest_recovered_Ns: float | None
     smallest_fallen_Ns: float | None
     steps_at_largest: int | None = None  # steps taken there (stepping on), else None
+    variant: str = ""  # the other axes' values ("" with the direction axis alone)
 
     @property
     def ratio(self) -> float | None:
@@ -103,30 +108,57 @@ class MapRow:
         return self.largest_recovered_Ns / self.bound_Ns
 
 
-def map_rows(geometry: StandingGeometry, searches: list[dict],
-             axis: str = DIRECTION_AXIS) -> list[MapRow]:
+def map_rows(geometry: StandingGeometry | dict[str, StandingGeometry], searches: list[dict],
+             axis: str = DIRECTION_AXIS, variant_axes: tuple[str, ...] = ()) -> list[MapRow]:
+    """The map's rows from a search table; ``geometry`` by variant label
+    (``variant_label``) when there are ``variant_axes``."""
     rows = []
     for s in searches:
         d = float(s[axis])
-        rows.append(MapRow(d, geometry.edge_distance(d), geometry.bound(d),
+        label = variant_label({k: s[k] for k in variant_axes})
+        g = geometry[label] if isinstance(geometry, dict) else geometry
+        rows.append(MapRow(d, g.edge_distance(d), g.bound(d),
                            s["largest_recovered"], s["smallest_fallen"],
-                           s.get("steps_at_largest")))
-    return sorted(rows, key=lambda r: r.direction_deg % 360.0)
+                           s.get("steps_at_largest"), label))
+    order = {label: i for i, label in enumerate(dict.fromkeys(r.variant for r in rows))}
+    return sorted(rows, key=lambda r: (order[r.variant], r.direction_deg % 360.0))
+
+
+def variant_label(values: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in values.items())
+
+
+def variants(rows: list[MapRow]) -> list[str]:
+    """The rows' variant labels, in the sweep's order."""
+    return list(dict.fromkeys(r.variant for r in rows))
 
 
 def markdown_table(rows: list[MapRow], geometry: StandingGeometry) -> str:
+    """One table per variant, and with several a table of each one's largest
+    recovered impulse and its change against the first's."""
+    labels = variants(rows)
     lines = [
         f"m = {geometry.mass:.1f} kg, CoM height z = {geometry.height:.3f} m, "
         f"omega = sqrt(g / z) = {geometry.omega:.3f} 1/s",
-        "",
+    ]
+    for label in labels:
+        lines += ["", f"variant {label}:"] if len(labels) > 1 else [""]
+        lines += _variant_table([r for r in rows if r.variant == label])
+    if len(labels) > 1:
+        lines += ["", _comparison_table(rows, labels)]
+    return "\n".join(lines)
+
+
+def _variant_table(rows: list[MapRow]) -> list[str]:
+    lines = [
         "| direction | d to the edge [m] | bound m omega d [N s] | largest recovered [N s] "
         "| fell at [N s] | ratio |",
         "| ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     stepping = any(r.steps_at_largest is not None for r in rows)
     if stepping:  # the steps taken at the largest recovered impulse
-        lines[2] += " steps there |"
-        lines[3] += " ---: |"
+        lines[0] += " steps there |"
+        lines[1] += " ---: |"
     for r in rows:
         lines.append(
             f"| {r.direction_deg:g} deg | {r.edge_distance_m:.3f} | {r.bound_Ns:.1f} | "
@@ -134,6 +166,24 @@ def markdown_table(rows: list[MapRow], geometry: StandingGeometry) -> str:
             f"{'-' if r.ratio is None else f'{r.ratio:.2f}'} |"
             + (f" {'-' if r.steps_at_largest is None else r.steps_at_largest} |"
                if stepping else ""))
+    return lines
+
+
+def _comparison_table(rows: list[MapRow], labels: list[str]) -> str:
+    """Largest recovered impulse per direction and variant, and each later
+    variant's change against the first, in per cent."""
+    by = {(r.variant, r.direction_deg): r.largest_recovered_Ns for r in rows}
+    first, rest = labels[0], labels[1:]
+    lines = ["| direction | " + " | ".join(f"{v} [N s]" for v in labels) + " | "
+             + " | ".join(f"{v}: change" for v in rest) + " |",
+             "| ---: |" + " ---: |" * (len(labels) + len(rest))]
+    for d in dict.fromkeys(r.direction_deg for r in rows if r.variant == first):
+        base = by.get((first, d))
+        cells = [_num(by.get((v, d))) for v in labels]
+        for v in rest:
+            x = by.get((v, d))
+            cells.append("-" if x is None or not base else f"{100.0 * (x / base - 1.0):+.1f} %")
+        lines.append(f"| {d:g} deg | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -158,16 +208,22 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
     theta = np.radians(degrees)
     ax.plot(theta, bound, color="0.2", lw=1.5, label="capture-point bound m omega d")
     ax.plot(theta, 0.8 * bound, color="0.5", lw=1.0, ls="--", label="80 % of the bound")
-    done = [r for r in rows if r.largest_recovered_Ns is not None]
-    if done:
-        t = np.radians([r.direction_deg for r in done] + [done[0].direction_deg])
-        v = [r.largest_recovered_Ns for r in done] + [done[0].largest_recovered_Ns]
-        ax.plot(t, v, color="tab:blue", marker="o", lw=1.5, label="largest recovered")
-    fallen = [r for r in rows if r.smallest_fallen_Ns is not None]
-    if fallen:
-        ax.plot(np.radians([r.direction_deg for r in fallen]),
-                [r.smallest_fallen_Ns for r in fallen], ls="none", marker="x",
-                color="tab:red", label="smallest fallen")
+    labels = variants(rows)
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
+    for i, label in enumerate(labels):
+        color = colors[i % len(colors)]
+        name = f" ({label})" if len(labels) > 1 else ""
+        done = [r for r in rows if r.variant == label and r.largest_recovered_Ns is not None]
+        if done:
+            t = np.radians([r.direction_deg for r in done] + [done[0].direction_deg])
+            v = [r.largest_recovered_Ns for r in done] + [done[0].largest_recovered_Ns]
+            ax.plot(t, v, color=color, marker="o", lw=1.5, label=f"largest recovered{name}")
+        fallen = [r for r in rows if r.variant == label and r.smallest_fallen_Ns is not None]
+        if fallen:
+            ax.plot(np.radians([r.direction_deg for r in fallen]),
+                    [r.smallest_fallen_Ns for r in fallen], ls="none", marker="x",
+                    color="tab:red" if len(labels) == 1 else color,
+                    label=f"smallest fallen{name}")
     ax.set_xticks(np.radians(np.arange(0, 360, 45)))
     ax.set_xticklabels(["forward +x", "45", "left +y", "135", "back", "225", "right",
                         "315"])
@@ -190,12 +246,15 @@ def cmd_recovery_map(args) -> int:
     axis = args.direction_axis
     if sweep.spec.search is None:
         raise ScenarioError(f"{sweep.path}: key 'search' is required for a recovery map")
-    if sweep.axis_names != [axis]:
-        raise ScenarioError(f"{sweep.path}: key 'axes': a recovery map needs exactly one axis, "
-                            f"{axis!r} (--direction-axis, degrees); got {sweep.axis_names}")
-    if not all(isinstance(v, float | int) for v in sweep.axis_values[0]):
-        raise ScenarioError(f"{sweep.path}: key 'axes[0].values': directions must be numbers "
-                            "[deg]")
+    if axis not in sweep.axis_names:
+        raise ScenarioError(f"{sweep.path}: key 'axes': a recovery map needs the direction "
+                            f"axis {axis!r} (--direction-axis, degrees); got "
+                            f"{sweep.axis_names}")
+    index = sweep.axis_names.index(axis)
+    if not all(isinstance(v, float | int) for v in sweep.axis_values[index]):
+        raise ScenarioError(f"{sweep.path}: key 'axes[{index}].values': directions must be "
+                            "numbers [deg]")
+    variant_axes = tuple(n for n in sweep.axis_names if n != axis)
     png = Path(args.png) if args.png is not None else out / "recovery_map.png"
     if args.png is not None:
         check_output(args.png, "--png", plot_formats(), sweep_inputs(sweep), allow_empty=False)
@@ -203,23 +262,42 @@ def cmd_recovery_map(args) -> int:
     if args.dry_run:
         print(plan_text(sweep))
         return 0
-    first = sweep.task({axis: sweep.axis_values[0][0], sweep.spec.search.name:
-                        sweep.spec.search.lo})
-    loaded = read_task(first)
-    geometry = standing_geometry(loaded.scenario, Path(first.scenario).parent, loaded.where)
+    geometries = variant_geometries(sweep, axis, variant_axes)
+    geometry = next(iter(geometries.values()))
     outcome = run_sweep_for(args, sweep, out)
-    rows = map_rows(geometry, outcome.table.searches, axis)
+    rows = map_rows(geometries, outcome.table.searches, axis, variant_axes)
     plot_map(png, rows, geometry, title=f"Push-recovery map: {sweep.path.name}")
     summary = {
         "spec": str(sweep.path), "mass_kg": geometry.mass, "com_height_m": geometry.height,
         "omega_per_s": geometry.omega, "support_polygon": geometry.hull,
         "directions": [{**r.__dict__, "ratio": r.ratio} for r in rows],
     }
+    if variant_axes:
+        summary["variants"] = {label: {"mass_kg": g.mass, "com_height_m": g.height,
+                                       "omega_per_s": g.omega, "support_polygon": g.hull}
+                               for label, g in geometries.items()}
     write_json(out / "recovery_map.json", summary, indent=1, option="--out")
     print(summary_text(outcome))
     print(markdown_table(rows, geometry))
     print(f"figure: {png}")
     return 0
+
+
+def variant_geometries(sweep, axis: str, variant_axes: tuple[str, ...]
+                       ) -> dict[str, StandingGeometry]:
+    """Each variant's standing geometry, by label, in the sweep's order
+    (a variant may change the model, hence its bound)."""
+    search = sweep.spec.search
+    geometries: dict[str, StandingGeometry] = {}
+    for point in sweep.grid():
+        label = variant_label({k: point[k] for k in variant_axes})
+        if label in geometries:
+            continue
+        task = sweep.task({**point, search.name: search.lo})
+        loaded = read_task(task)
+        geometries[label] = standing_geometry(loaded.scenario, Path(task.scenario).parent,
+                                              loaded.where)
+    return geometries
 
 
 def register(subparsers) -> None:

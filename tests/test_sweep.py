@@ -394,6 +394,42 @@ def test_recovery_map_table_counts_the_steps_only_with_stepping(geometry):
     assert rows[0].endswith("| 1 |") and rows[1].endswith("| 0 |")
 
 
+def test_recovery_map_tables_each_variant_and_its_change(tmp_path, geometry):
+    """Axes besides the direction are variants: rows by variant, in the
+    sweep's order, each against its own geometry's bound, and a table of
+    each later variant's change against the first."""
+    searches = [{"upper_body": v, "direction_deg": d, "largest_recovered": x,
+                 "smallest_fallen": x + 0.4}
+                for v, xs in (("false", (40.0, 50.0)), ("true", (44.0, 49.0)))
+                for d, x in zip((90, 0), xs, strict=True)]
+    geometries = {"upper_body=false": geometry, "upper_body=true": geometry}
+    rows = map_rows(geometries, searches, variant_axes=("upper_body",))
+    assert [(r.variant, r.direction_deg) for r in rows] == [
+        ("upper_body=false", 0.0), ("upper_body=false", 90.0),
+        ("upper_body=true", 0.0), ("upper_body=true", 90.0)]
+    assert rows[0].bound_Ns == pytest.approx(geometry.bound(0.0))
+    text = markdown_table(rows, geometry)
+    assert "variant upper_body=false:" in text and "variant upper_body=true:" in text
+    comparison = text.split("\n\n")[-1].splitlines()
+    assert comparison[0].startswith("| direction | upper_body=false [N s] |")
+    assert comparison[2] == "| 0 deg | 50.0 | 49.0 | -2.0 % |"
+    assert comparison[3] == "| 90 deg | 40.0 | 44.0 | +10.0 % |"
+    png = tmp_path / "map.png"
+    plot_map(png, rows, geometry)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_shipped_upper_body_map_runs_the_strategy_off_and_on_in_one_sweep(capsys):
+    spec = SCENARIOS / "sweeps" / "recovery_map_upper_body.sweep.yaml"
+    code, out, _ = cli(capsys, "recovery-map", spec, "--dry-run")
+    assert code == 0 and "16 grid point(s)" in out
+    sweep = sw.load_sweep(spec)
+    for value, enabled in (("false", False), ("true", True)):
+        task = sweep.task({"upper_body": value, "direction_deg": 0.0, "impulse_Ns": 30.0})
+        controller = load_scenario(task.scenario, task.overrides).controller
+        assert controller.upper_body.enabled is enabled and controller.trunk.enabled is enabled
+
+
 def test_shipped_recovery_map_spec_is_sound(capsys):
     code, out, _ = cli(capsys, "recovery-map", RECOVERY_MAP, "--dry-run")
     assert code == 0 and "8 grid point(s)" in out
