@@ -419,6 +419,17 @@ def test_recovery_map_tables_each_variant_and_its_change(tmp_path, geometry):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_recovery_map_without_the_direction_axis_says_so_in_one_line(tmp_path, capsys):
+    text = (SCENARIOS / "sweeps" / "recovery_map_upper_body.sweep.yaml").read_text()
+    spec = tmp_path / "no_direction.sweep.yaml"
+    spec.write_text(text.replace("name: direction_deg", "name: heading")
+                    .replace("../hip_push.yaml", str(SCENARIOS / "hip_push.yaml"))
+                    .replace("(direction_deg)", "(heading)"))
+    code, _, err = cli(capsys, "recovery-map", spec, "--dry-run")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "'axes'" in err and "direction_deg" in err and "heading" in err, err
+
+
 def test_shipped_upper_body_map_runs_the_strategy_off_and_on_in_one_sweep(capsys):
     spec = SCENARIOS / "sweeps" / "recovery_map_upper_body.sweep.yaml"
     code, out, _ = cli(capsys, "recovery-map", spec, "--dry-run")
