@@ -55,9 +55,9 @@ def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, 
     builder.Connect(support["active_contacts"], stage.get_support_active_contacts_input_port())
     builder.Connect(support["com_target_weights"],
                     stage.get_support_com_target_weights_input_port())
-    cop_clamp = builder.GetSubsystemByName("cop_clamp")
-    for port in ("desired_gaf", "desired_cop"):
-        builder.Connect(cop_clamp.GetOutputPort(port), stage.GetInputPort(port))
+    cop_clamp = builder.GetSubsystemByName("cop_clamp")  # the stance hold's CoP budget
+    builder.Connect(cop_clamp.get_desired_gaf_output_port(), stage.get_desired_gaf_input_port())
+    builder.Connect(cop_clamp.get_desired_cop_output_port(), stage.get_desired_cop_input_port())
     total = builder.AddNamedSystem("swing_torque_sum", Adder(2, n))
     builder.Connect(desired_torque, total.get_input_port(0))
     builder.Connect(stage.get_swing_torque_output_port(), total.get_input_port(1))

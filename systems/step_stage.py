@@ -276,7 +276,7 @@ class StepStage(LeafSystem):
             swing = 1 - old.steps[-1].foot
         plan = plan_step(xi, self._feet_xy(p_WS), omega, s.swing_time, s.max_step_length,
                          s.clearance, swing=swing)
-        stance = np.concatenate([f for k, f in enumerate(self._feet) if k != plan.swing])
+        stance = self._stance_rows(plan.swing)
         step = Step(t, plan.swing, tuple(float(x) for x in plan.landing), plan.reach,
                     plan.capturable)
         return dataclasses.replace(
@@ -288,12 +288,16 @@ class StepStage(LeafSystem):
             episode_start=start, stance_start=p_WS[stance].copy(),
             stance_last=p_WS[stance].copy(), stance_rate=np.zeros(3))
 
+    def _stance_rows(self, swing: int) -> np.ndarray:
+        """The contact points' rows of every foot but the swinging one."""
+        return np.concatenate([f for k, f in enumerate(self._feet) if k != swing])
+
     def _swing_tick(self, context, old: StepState, t: float, p_WS, p_WC, v_WC) -> StepState:
         new = self._swing_phase(context, old, t, p_WS, p_WC, v_WC)
         if not new.swinging or self._s.stance_hold != "base":
             return new
         # the stance foot's own turning, so the hold damps the base's, not the foot's
-        stance = p_WS[np.concatenate([f for k, f in enumerate(self._feet) if k != new.foot])]
+        stance = p_WS[self._stance_rows(new.foot)]
         rate = rotation_between(old.stance_last, stance) / self._period
         return dataclasses.replace(new, stance_last=stance.copy(), stance_rate=rate)
 
@@ -352,7 +356,7 @@ class StepStage(LeafSystem):
         if st.swinging:
             s = self._s
             J_S = self._contact_jacobian.Eval(context).reshape(self._alpha, 3, self._n)
-            stance = np.concatenate([f for k, f in enumerate(self._feet) if k != st.foot])
+            stance = self._stance_rows(st.foot)
             J = own_jacobian(J_S[self._feet[st.foot]].reshape(-1, self._n),
                              J_S[stance].reshape(-1, self._n))
             p = self._contact_positions.Eval(context).reshape(-1, 3)[self._feet[st.foot]]
@@ -394,7 +398,7 @@ class StepStage(LeafSystem):
              + s.stance_damping * (J_w @ qdot - st.stance_rate))
         f_P, r_P = self._desired_gaf.Eval(context), self._desired_cop.Eval(context)
         if not (np.all(np.isfinite(f_P)) and np.all(np.isfinite(r_P))):
-            return 0.0 * m
+            return np.zeros(3)
         return hold_within_cop(m, f_P, r_P, p_stance[:, :2], s.hold_margin)
 
     def _calc_markers(self, context, out) -> None:
@@ -439,3 +443,9 @@ class StepStage(LeafSystem):
 
     def get_support_com_target_weights_input_port(self) -> InputPort:
         return self.GetInputPort("support_com_target_weights")
+
+    def get_desired_gaf_input_port(self) -> InputPort:
+        return self.GetInputPort("desired_gaf")
+
+    def get_desired_cop_input_port(self) -> InputPort:
+        return self.GetInputPort("desired_cop")
