@@ -10,9 +10,10 @@ edge along u. The impulse bound is therefore ``m omega d(u)`` [N s]. The
 polygon is the convex hull of the preset contact points in the robot's
 initial standing posture.
 
-Axes besides the direction's are variants (e.g. a strategy off and on): the
-map has one curve per variant, each against its own model's bound, and a
-table of each variant's change against the first.
+Axes besides the direction's are variants (e.g. a strategy off and on): each
+variant's rows have its own model's bound, the figure a curve per variant
+(over the first variant's bound), and a table gives each variant's change
+against the first.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from hyon.sweep.cli import (
     sweep_inputs,
 )
 from hyon.sweep.models import check_models
+from hyon.sweep.spec import describe
 from hyon.sweep.validation import read_task
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
@@ -71,11 +73,15 @@ class StandingGeometry:
 
 
 def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> StandingGeometry:
-    """Builds the station and reads the ``kinematics`` stage's outputs in the
-    default (initial standing) context."""
+    """Builds the station and reads its standing geometry (``geometry_of``)."""
     from hyon.assembly import make_assembly
 
-    station = make_assembly(scenario, base_dir, where)
+    return geometry_of(make_assembly(scenario, base_dir, where), where)
+
+
+def geometry_of(station, where: str) -> StandingGeometry:
+    """A built station's ``kinematics`` stage outputs in the default (initial
+    standing) context."""
     context = station.diagram.CreateDefaultContext()
     kinematics = station.stage("kinematics")
     k_context = kinematics.GetMyContextFromRoot(context)
@@ -120,12 +126,13 @@ def map_rows(geometry: StandingGeometry | dict[str, StandingGeometry], searches:
         rows.append(MapRow(d, g.edge_distance(d), g.bound(d),
                            s["largest_recovered"], s["smallest_fallen"],
                            s.get("steps_at_largest"), label))
-    order = {label: i for i, label in enumerate(dict.fromkeys(r.variant for r in rows))}
+    order = {label: i for i, label in enumerate(variants(rows))}
     return sorted(rows, key=lambda r: (order[r.variant], r.direction_deg % 360.0))
 
 
 def variant_label(values: dict) -> str:
-    return ", ".join(f"{k}={v}" for k, v in values.items())
+    """The variant's axes and values ("" with the direction axis alone)."""
+    return describe(values) if values else ""
 
 
 def variants(rows: list[MapRow]) -> list[str]:

@@ -43,7 +43,7 @@ from pydrake.multibody.tree import BodyIndex
 from hyon.assembly import make_assembly
 from hyon.errors import ScenarioError
 from hyon.loading import load_scenario
-from hyon.recovery_map import standing_geometry
+from hyon.recovery_map import geometry_of
 
 
 def ramp_factor(x: float) -> float:
@@ -58,15 +58,20 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--lean", type=float, default=0.3, help="max lean [rad]")
     parser.add_argument("--rate", type=float, default=2.0, help="max lean rate [rad/s]")
     args = parser.parse_args(argv)
+    if not (0.0 < args.lean < math.inf and 0.0 < args.rate < math.inf):
+        print(f"lean_bound: --lean ({args.lean}) and --rate ({args.rate}) must be positive "
+              "and finite", file=sys.stderr)
+        return 2
 
     try:
         scenario = load_scenario(args.scenario)
         base_dir = Path(args.scenario).resolve().parent
-        geometry = standing_geometry(scenario, base_dir, args.scenario)
-        plant = make_assembly(scenario, base_dir, args.scenario).controller_plant
+        station = make_assembly(scenario, base_dir, args.scenario)
+        geometry = geometry_of(station, args.scenario)
     except ScenarioError as error:
         print(f"lean_bound: {error}", file=sys.stderr)
         return 2
+    plant = station.controller_plant
     revolute = sorted(plant.get_joint(j).name() for j in plant.GetJointIndices()
                       if plant.get_joint(j).type_name() == "revolute")
     unknown = [n for a in args.joints for n in a.lstrip("~").split(",") if n not in revolute]
