@@ -72,7 +72,7 @@ class Controller(Diagram):
             robot.hold_damping, c.null_space_damping))
         support = add_support_sources(builder, scenario, robot, where)
         support, desired_torque = add_stepping(
-            builder, scenario, robot, kinematics, support,
+            builder, scenario, robot, (plant, instance), kinematics, support,
             torque_mapping.get_desired_torque_output_port(), where)
 
         connect = builder.Connect

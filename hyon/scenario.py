@@ -248,8 +248,8 @@ class SteppingConfig:
     # The landing point is re-planned until this long before touch-down [s].
     replan_before: float = nonnegative(0.1, 5.0, "s")
     # The swing foot's task-space spring-damper, per contact point.
-    stiffness: float = nonnegative(15000.0, 1.0e6, "N/m")
-    damping: float = nonnegative(424.0, 1.0e5, "N s/m")
+    stiffness: float = nonnegative(6000.0, 1.0e6, "N/m")
+    damping: float = nonnegative(100.0, 1.0e5, "N s/m")
     # "points": those springs on each point; "centre": on the footprint's
     # centre, the foot's orientation with its own gains [N m/rad], [N m s/rad].
     swing_law: str = one_of("points", ("points", "centre"))

@@ -5,15 +5,25 @@ added and the controller is exactly the standing one)."""
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Adder
 
 from hyon.errors import ScenarioError, choices, located
 from hyon.robot import RobotInfo
 from hyon.scenario import Scenario
+from systems.kinematics import ContactSet
 from systems.step_stage import StepSettings, StepStage
+
+log = logging.getLogger("hyon.model")
+
+# A damper applied once per control tick on an inertia I is stable while
+# D dt / I < 2 (explicit, its velocity scaled by 1 - D dt / I each tick).
+TICK_DAMPING_LIMIT = 2.0
 
 KINEMATICS_PORTS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
                     "joint_positions", "joint_velocities")
@@ -32,9 +42,54 @@ def step_settings(scenario: Scenario) -> StepSettings:
                         **{k: v for k, v in dataclasses.asdict(c).items() if k in fields})
 
 
-def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, kinematics,
-                 support: dict, desired_torque: OutputPort, where: str
-                 ) -> tuple[dict, OutputPort]:
+def swing_damping_ratios(plant: MultibodyPlant, instance: ModelInstanceIndex,
+                         contact_sets: list[ContactSet], damping: float, period: float
+                         ) -> list[tuple[str, str, float, float]]:
+    """For each foot, the per-point swing dampers' D_rot dt / I about the
+    joint that carries the foot: D_rot = D sum_i |a x (p_i - o)|^2 (a, o the
+    joint's axis and origin in the foot), I the foot's inertia about that
+    axis. Returns (foot, joint, ratio, damping at the limit) per foot."""
+    context = plant.CreateDefaultContext()
+    out = []
+    for contact in contact_sets:
+        foot = plant.GetBodyByName(contact.body, instance)
+        joint = next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
+                      if plant.get_joint(j).child_body().index() == foot.index()), None)
+        if joint is None or joint.type_name() != "revolute":
+            continue
+        X_BJ = joint.frame_on_child().CalcPoseInBodyFrame(context)
+        a_B = X_BJ.rotation().matrix() @ np.asarray(joint.revolute_axis())
+        p_BJ = X_BJ.translation()
+        inertia = foot.CalcSpatialInertiaInBodyFrame(context).Shift(p_BJ)
+        I_a = float(a_B @ inertia.CalcRotationalInertia().CopyToFullMatrix3() @ a_B)
+        levers = sum(float(np.sum(np.cross(a_B, p - p_BJ) ** 2)) for p in contact.p_BS)
+        if I_a <= 0.0 or levers <= 0.0:
+            continue
+        ratio = damping * levers * period / I_a
+        out.append((contact.body, joint.name(), ratio, TICK_DAMPING_LIMIT * I_a
+                    / (levers * period)))
+    return out
+
+
+def note_swing_damping(plant: MultibodyPlant, instance: ModelInstanceIndex,
+                       contact_sets: list[ContactSet], scenario: Scenario) -> None:
+    """A note when the control tick cannot carry the swing dampers on some
+    foot (the worst one named): a robot of its own may have lighter feet."""
+    c = scenario.controller
+    ratios = swing_damping_ratios(plant, instance, contact_sets, c.stepping.damping, c.period)
+    if c.stepping.swing_law != "points" or not ratios:
+        return
+    foot, joint, ratio, limit = max(ratios, key=lambda r: r[2])
+    if ratio >= TICK_DAMPING_LIMIT:
+        log.info(f"controller.stepping.damping: {c.stepping.damping:g} N s/m turns {foot} "
+                 f"about {joint} at D dt / I = {ratio:.1f} per control tick (stable under "
+                 f"{TICK_DAMPING_LIMIT:g}; over it the swing ankle chatters): keep it under "
+                 f"{limit:.0f} N s/m for this robot")
+
+
+def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo,
+                 model: tuple[MultibodyPlant, ModelInstanceIndex], kinematics, support: dict,
+                 desired_torque: OutputPort, where: str) -> tuple[dict, OutputPort]:
     """With stepping on: a ``stepping`` stage between the support sources and
     the stages (it overrides the active set and the CoM target while a step
     is on), and its swing torque added to ``desired_torque``. Returns the
@@ -46,6 +101,7 @@ def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo, 
                             "key 'controller.stepping.enabled': a step needs at "
                             f"least two contact bodies (feet); the robot has "
                             f"{len(robot.contact_labels)}: {choices(robot.contact_labels)}")
+    note_swing_damping(*model, robot.contact_sets, scenario)
     n = len(robot.joint_names)
     stage = builder.AddNamedSystem("stepping", StepStage(
         feet_points(robot), n, robot.posture_stiffness, robot.q0, step_settings(scenario),

@@ -6,10 +6,13 @@ the balancer aims the CoM at the stance foot, and the swing foot is driven
 by a task-space spring-damper on each of its contact points through their
 own Jacobians J_i (``own_jacobian``, from their rows of J_S):
 
-    tau_swing = sum_i J_i^T (K (p_i* - p_i) - D J_i qdot)
+    tau_swing = sum_i J_i^T (K (p_i* - p_i) + D (v_i* - J_i qdot))
 
 along a lift, a swing to the landing point and a set-down, the landing
-point re-planned until ``replan_before`` seconds before touch-down.
+point re-planned until ``replan_before`` seconds before touch-down. The
+damper acts on the error to the targets' own velocity v_i*: damping the
+foot's velocity to zero while its target moves makes the spring drag the
+leg, and the torque it needs saturates the servos.
 
 Gravity is compensated once: the swing foot's rows of J_S stay in the
 torque mapping, but its points are inactive and carry f = 0, while the
@@ -63,8 +66,8 @@ class StepSettings:
     clearance: float = 0.15  # [m] swing foot centre outboard of the stance foot's
     lift_height: float = 0.06  # [m] of the swing foot at mid-swing
     replan_before: float = 0.1  # [s] before touch-down the landing point stays put
-    stiffness: float = 15000.0  # [N/m] per swing point
-    damping: float = 424.0  # [N s/m] per swing point
+    stiffness: float = 6000.0  # [N/m] per swing point
+    damping: float = 100.0  # [N s/m] per swing point
     # "points": the per-point springs above; "centre": they act on the
     # footprint's centre, and the foot's orientation has its own gains
     swing_law: str = "points"
@@ -129,6 +132,20 @@ def swing_targets(start: np.ndarray, landing: np.ndarray, stance_z: float, s: fl
     z = lift * math.sin(math.pi * s) if s < 1.0 else -press * min(1.0, (s - 1.0) / 0.2)
     targets[:, 2] = ground + z
     return targets
+
+
+def swing_target_velocities(start: np.ndarray, landing: np.ndarray, s: float, lift: float,
+                            press: float, swing_time: float) -> np.ndarray:
+    """d/dt of ``swing_targets`` at phase s (the landing point held)."""
+    shift = np.append(landing - start[:, :2].mean(axis=0), 0.0)
+    b = s / 0.8
+    rate = 6.0 * b * (1.0 - b) / 0.8 if 0.0 < b < 1.0 else 0.0  # of the smoothstep blend
+    v = np.tile(rate * shift, (len(start), 1))
+    if s < 1.0:
+        v[:, 2] = lift * math.pi * math.cos(math.pi * s)
+    elif s < 1.2:
+        v[:, 2] = -press / 0.2
+    return v / swing_time
 
 
 def own_jacobian(J_swing: np.ndarray, J_stance: np.ndarray) -> np.ndarray:
@@ -363,14 +380,17 @@ class StepStage(LeafSystem):
             phase = (context.get_time() - st.t0) / s.swing_time
             targets = swing_targets(st.start, st.landing, st.stance_z, phase, s.lift_height,
                                     s.press_depth)
+            v_ref = swing_target_velocities(st.start, st.landing, phase, s.lift_height,
+                                            s.press_depth, s.swing_time)
             qdot = self._joint_velocities.Eval(context)
             if np.all(np.isfinite(J)) and np.all(np.isfinite(qdot)):
                 if s.swing_law == "centre":
-                    tau = tau + centre_spring_torques(J, p, targets, qdot, s.stiffness,
+                    tau = tau + centre_spring_torques(J, p, targets, v_ref, qdot, s.stiffness,
                                                       s.damping, s.rotation_stiffness,
                                                       s.rotation_damping)
                 else:
-                    tau = tau + spring_torques(J, p, targets, qdot, s.stiffness, s.damping)
+                    tau = tau + spring_torques(J, p, targets, v_ref, qdot, s.stiffness,
+                                               s.damping)
                 if s.stance_stiffness > 0.0 or s.stance_damping > 0.0:
                     J_own = own_jacobian(J_S[stance].reshape(-1, self._n),
                                          J_S[self._feet[st.foot]].reshape(-1, self._n))

@@ -56,27 +56,29 @@ def hold_within_cop(m: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, stance_xy: 
     return np.array([t * m[0], t * m[1], m[2]])
 
 
-def spring_torques(J: np.ndarray, p: np.ndarray, targets: np.ndarray, qdot: np.ndarray,
-                   k: float, d: float) -> np.ndarray:
-    """sum_i J_i^T (K (p_i* - p_i) - D J_i qdot), J stacked (3k x n)."""
-    f = k * (targets - p).reshape(-1) - d * (J @ qdot)
+def spring_torques(J: np.ndarray, p: np.ndarray, targets: np.ndarray, v_ref: np.ndarray,
+                   qdot: np.ndarray, k: float, d: float) -> np.ndarray:
+    """sum_i J_i^T (K (p_i* - p_i) + D (v_i* - J_i qdot)), J stacked (3k x n),
+    the targets p_i* moving at v_i*."""
+    f = k * (targets - p).reshape(-1) + d * (v_ref.reshape(-1) - J @ qdot)
     return J.T @ f
 
 
 def centre_spring_torques(J: np.ndarray, p: np.ndarray, targets: np.ndarray,
-                          qdot: np.ndarray, k: float, d: float, k_r: float,
+                          v_ref: np.ndarray, qdot: np.ndarray, k: float, d: float, k_r: float,
                           d_r: float) -> np.ndarray:
     """The swing foot's spring-damper, J its points' own Jacobians stacked
-    (3k x n): on the footprint's centre J_c^T (k (K (p_c* - p_c) - D J_c
-    qdot)) (the k per-point springs' resultant), and on its orientation
+    (3k x n): on the footprint's centre J_c^T (k (K (p_c* - p_c) + D (v_c* -
+    J_c qdot))) (the k per-point springs' resultant), and on its orientation
     J_w^T (K_r theta - D_r J_w qdot), theta the small rotation taking the
-    points to their targets. Per-point springs would turn the foot about the
-    ankle with K and D times the points' squared distances, too stiff for a
-    foot's small inertia at the control tick: the ankle chatters."""
+    points to their targets (which translate only). Per-point springs turn
+    the foot about the ankle with K and D times the points' squared
+    distances, which must stay within what the foot's small inertia allows
+    at the control tick, or the ankle chatters."""
     k_pts = len(p)
     J_c = J.reshape(k_pts, 3, -1).mean(axis=0)
     e = targets - p
-    f = k_pts * (k * e.mean(axis=0) - d * (J_c @ qdot))
+    f = k_pts * (k * e.mean(axis=0) + d * (v_ref.mean(axis=0) - J_c @ qdot))
     J_w = angular_jacobian(J, p)
     theta = rotation_between(p, targets)
     return J_c.T @ f + J_w.T @ (k_r * theta - d_r * (J_w @ qdot))

@@ -5,17 +5,19 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.metadata
+import logging
 import math
 
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from hyon.assembly import make_assembly
 from hyon.loading import load_scenario
 from hyon.recovery_map import standing_geometry
 from hyon.run import run
 from hyon.scenario import SteppingConfig
-from hyon.stepping import steps_lines
+from hyon.stepping import steps_lines, swing_damping_ratios
 from systems.step_stage import (
     StepSettings,
     StepStage,
@@ -23,6 +25,7 @@ from systems.step_stage import (
     own_jacobian,
     settled,
     stance_hold_torques,
+    swing_target_velocities,
     swing_targets,
 )
 from systems.step_torques import (
@@ -201,18 +204,49 @@ def test_centre_law_is_the_points_law_for_a_shift_and_turns_the_foot_with_its_ow
     rng = np.random.default_rng(3)
     p = FEET[LEFT] + [0.0, 0.0, 0.07]
     J, J_v, J_w = _rigid_points_jacobian(rng, p)
-    zero = np.zeros(5)
+    zero, still = np.zeros(5), np.zeros_like(p)
     shift = p + [0.02, -0.01, 0.03]
-    assert centre_spring_torques(J, p, shift, zero, 15000.0, 100.0, 300.0, 2.0) == \
-        pytest.approx(spring_torques(J, p, shift, zero, 15000.0, 0.0))
+    assert centre_spring_torques(J, p, shift, still, zero, 15000.0, 100.0, 300.0, 2.0) == \
+        pytest.approx(spring_torques(J, p, shift, still, zero, 15000.0, 0.0))
     theta = np.array([0.0, 0.01, 0.0])
     turned = p + np.cross(theta, p - p.mean(axis=0))
-    assert centre_spring_torques(J, p, turned, zero, 15000.0, 100.0, 300.0, 2.0) == \
+    assert centre_spring_torques(J, p, turned, still, zero, 15000.0, 100.0, 300.0, 2.0) == \
         pytest.approx(J_w.T @ (300.0 * theta), rel=1e-9, abs=1e-9)
     qdot = rng.normal(size=5)  # damping: the centre's velocity and the foot's rate
     J_c = J.reshape(4, 3, 5).mean(axis=0)
-    assert centre_spring_torques(J, p, p, qdot, 0.0, 100.0, 0.0, 2.0) == pytest.approx(
-        -4 * 100.0 * J_c.T @ (J_c @ qdot) - 2.0 * J_w.T @ (J_w @ qdot))
+    assert centre_spring_torques(J, p, p, still, qdot, 0.0, 100.0, 0.0, 2.0) == \
+        pytest.approx(-4 * 100.0 * J_c.T @ (J_c @ qdot) - 2.0 * J_w.T @ (J_w @ qdot))
+
+
+def test_swing_dampers_act_on_the_error_to_the_targets_velocity():
+    """A foot moving with its targets (p = p*, J qdot = v*) gets no torque from
+    either law; a still foot under moving targets is pulled along them."""
+    rng = np.random.default_rng(5)
+    p = FEET[LEFT] + [0.0, 0.0, 0.07]
+    J, _, J_w = _rigid_points_jacobian(rng, p)
+    qdot = np.linalg.svd(J_w)[2][-1]  # the foot translates without turning
+    v_ref = (J @ qdot).reshape(4, 3)
+    assert np.ptp(v_ref, axis=0) == pytest.approx(np.zeros(3), abs=1e-12)
+    assert np.linalg.norm(v_ref[0]) > 0.1
+    for torque in (spring_torques(J, p, p, v_ref, qdot, 15000.0, 150.0),
+                   centre_spring_torques(J, p, p, v_ref, qdot, 15000.0, 150.0, 300.0, 2.0)):
+        assert torque == pytest.approx(np.zeros(5), abs=1e-9)
+    assert spring_torques(J, p, p, v_ref, np.zeros(5), 0.0, 150.0) == \
+        pytest.approx(J.T @ (150.0 * v_ref.reshape(-1)))
+
+
+def test_swing_target_velocities_are_the_targets_rate():
+    """Central differences of swing_targets through the lift, the move, the
+    set-down and the press, against the analytic rate."""
+    start, landing, T = FEET[LEFT], np.array([0.3, 0.1]), 0.2
+    h = 1e-6
+    for s in (0.05, 0.3, 0.5, 0.79, 0.9, 1.1):
+        numeric = (swing_targets(start, landing, 0.0, s + h, 0.06, 0.01)
+                   - swing_targets(start, landing, 0.0, s - h, 0.06, 0.01)) / (2 * h * T)
+        assert swing_target_velocities(start, landing, s, 0.06, 0.01, T) == \
+            pytest.approx(numeric, rel=1e-6, abs=1e-6), s
+    assert swing_target_velocities(start, landing, 1.3, 0.06, 0.01, T) == \
+        pytest.approx(np.zeros((4, 3)))
 
 
 def test_hold_within_cop_keeps_what_the_stance_foot_can_carry_and_cuts_the_rest():
@@ -232,6 +266,34 @@ def test_hold_within_cop_keeps_what_the_stance_foot_can_carry_and_cuts_the_rest(
     toe = np.array([0.14, -0.1, 0.0])
     assert hold_within_cop(big, f_P, toe, foot, 0.01)[:2] == pytest.approx([0.0, 0.0])
     assert hold_within_cop(-big, f_P, toe, foot, 0.01) == pytest.approx(-big)
+
+
+def test_swing_dampers_within_the_tick_on_the_shipped_and_g1_feet(caplog):
+    """D_rot dt / I of the per-point swing dampers about the ankle joint that
+    carries each foot: the defaults on the shipped humanoid and the G1
+    scenario's own are under 2 (explicit damping's limit at the tick), and
+    the former default 424 N s/m gets a note naming the foot and the limit."""
+    geometry = {}
+    for name, base in (("step_push.yaml", SCENARIOS),
+                       ("g1_step_push.yaml", SCENARIOS / "robots")):
+        if name.startswith("g1") and not _has_example_robot_data():
+            continue
+        for text in ("{}", "{controller: {stepping: {damping: 424.0}}}"):
+            caplog.clear()
+            with caplog.at_level(logging.INFO, logger="hyon"):
+                assembly = make_assembly(load_scenario(base / name, text), base, name)
+            notes = [r.getMessage() for r in caplog.records if "D dt / I" in r.getMessage()]
+            c = load_scenario(base / name, text).controller
+            robot = assembly.robot
+            ratios = swing_damping_ratios(assembly.plant, robot.instance, robot.contact_sets,
+                                          c.stepping.damping, c.period)
+            assert len(ratios) == 2
+            geometry[name, text] = max(r[2] for r in ratios)
+            assert (geometry[name, text] >= 2.0) == bool(notes), (name, text)
+    assert geometry["step_push.yaml", "{}"] == pytest.approx(1.0, abs=0.05)
+    assert geometry["step_push.yaml", "{controller: {stepping: {damping: 424.0}}}"] > 4.0
+    if ("g1_step_push.yaml", "{}") in geometry:
+        assert geometry["g1_step_push.yaml", "{}"] < 1.0
 
 
 def test_step_push_falls_without_the_step_and_recovers_with_one():

@@ -15,5 +15,9 @@ controller:
     clearance: 0.2
     stance_stiffness: 300.0
     stance_damping: 60.0
+    # Its leg and foot are lighter: softer swing springs, and dampers that
+    # turn its foot (0.0004 kg m^2 about the ankle roll) within the tick.
+    stiffness: 1200.0
+    damping: 40.0
 pushes:
   - {body: pelvis, p_BQ: [0.0, 0.0, 0.0], force: [127.5, 0.0, 0.0], start: 0.5, duration: 0.1}
