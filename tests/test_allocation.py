@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from systems.allocation_closed_form import pseudo_inverse_allocation
@@ -203,12 +203,21 @@ def test_feasible_allocation_matches_general_qp(problem) -> None:
     np.testing.assert_allclose(result.f_S, expected, rtol=0, atol=1e-6 * np.linalg.norm(f_P))
 
 
+# Two points 2.6 mm apart: the forces reach 6e4 N for a 991 N request.
+NEAR_PAIR = (np.array([[-1.63006653, -1.32015336], [-1.66036649, -1.08591288],
+                       [-1.66289784, -1.08528323]]), np.array([-0.0, 0.0, -991.32997549]),
+             np.array([-1.79157624, -1.20732778]), 1.0, None, "feet_subset")
+
+
 @settings(max_examples=200, deadline=None)
 @given(problems())
+@example(NEAR_PAIR)
 def test_pseudo_inverse_is_the_paper_rule(problem) -> None:
     """Eqs 22-24 with A^# = W^-1 A^T (A W^-1 A^T)^-1 on points that span the
     plane; on any support set, the minimum-norm least-squares solution of
-    the rows written relative to the weighted centroid."""
+    the rows written relative to the weighted centroid. Both ways round off
+    in proportion to the forces, which near-coincident points make far
+    larger than the request."""
     p, f_P, r_P, _, weights, geometry = problem
     k = len(p)
     w = np.ones(k) if weights is None else weights
@@ -223,7 +232,8 @@ def test_pseudo_inverse_is_the_paper_rule(problem) -> None:
                                 (1, np.vstack([y, one]), [r_P[1], 1.0])):
             b = np.array(target) * f_P[axis]
             expected = Winv @ A.T @ np.linalg.solve(A @ Winv @ A.T, b)
-            np.testing.assert_allclose(f[:, axis], expected, rtol=0, atol=1e-8 * scale)
+            np.testing.assert_allclose(f[:, axis], expected, rtol=0,
+                                       atol=1e-8 * max(scale, np.abs(expected).max()))
     c = (p / w[:, None]).sum(axis=0) / (1 / w).sum()
     d = p - c
     Wh = np.sqrt(Winv)
