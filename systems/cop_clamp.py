@@ -54,8 +54,7 @@ def desired_gaf_and_cop(
     cx, cy = float(p_WCm[0]), float(p_WCm[1])
     hull = sp.convex_hull(points)
     # the hull's edges moved inward by the margin
-    planes = [(ax, ay, b - margin) for ax, ay, b in sp.half_planes(hull)] \
-        if len(hull) >= 3 else []
+    planes = sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
     if fz >= 0.0 or not planes or any(ax * cx + ay * cy > b for ax, ay, b in planes):
         x, y = sp.nearest_point(sp.shrink(hull, margin), (cx, cy))
         return np.array([0.0, 0.0, min(fz, 0.0)]), np.array([x, y, z_ground]), 0.0
@@ -65,21 +64,34 @@ def desired_gaf_and_cop(
             s)
 
 
+def moment_fraction(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
+                    support: np.ndarray, margin: float) -> float:
+    """How much (t in [0, 1]) of the ground-applied moment N's roll and pitch
+    about the CoM the CoP of f_P can give: N moves the CoP from r_P by
+    (-N_y, N_x) / f_Pz (GAF sign: (r - r_P) x f_P = N in its x and y rows),
+    and the CoP stays in the polygon of the ``support`` points (x, y first)
+    shrunk by ``margin``. 0 when f_P has no vertical push or the support no
+    area."""
+    fz = float(f_P[2])
+    hull = sp.convex_hull(support.tolist())
+    if fz >= 0.0 or len(hull) < 3:
+        return 0.0
+    return sp.ray_exit_fraction_planes(sp.inward_half_planes(hull, margin),
+                                       (float(r_P[0]), float(r_P[1])),
+                                       (-float(N[1]) / fz, float(N[0]) / fz))
+
+
 def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.ndarray,
                    margin: float) -> np.ndarray:
     """The desired CoP moved so that f_P there also gives the ground-applied
-    moment N's roll and pitch about the CoM: (r - r_P) x f_P = N in its x
-    and y rows, r - r_P = (-N_y, N_x) / f_Pz (GAF sign). Force first: the
-    shift is cut where it would leave the support polygon (shrunk by the
-    margin), and dropped when f_P has no vertical push."""
-    fz = float(f_P[2])
-    hull = sp.convex_hull(p_WS.tolist())
-    if fz >= 0.0 or len(hull) < 3:
+    moment N's roll and pitch about the CoM. Force first: the shift is cut
+    where it would leave the support polygon (shrunk by the margin), and
+    dropped when f_P has no vertical push (``moment_fraction``)."""
+    t = moment_fraction(f_P, r_P, N, p_WS, margin)
+    if t == 0.0:
         return r_P
-    planes = [(ax, ay, b - margin) for ax, ay, b in sp.half_planes(hull)]
-    dx, dy = -float(N[1]) / fz, float(N[0]) / fz
-    t = sp.ray_exit_fraction_planes(planes, (float(r_P[0]), float(r_P[1])), (dx, dy))
-    return np.array([r_P[0] + t * dx, r_P[1] + t * dy, r_P[2]])
+    fz = float(f_P[2])
+    return np.array([r_P[0] - t * float(N[1]) / fz, r_P[1] + t * float(N[0]) / fz, r_P[2]])
 
 
 def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float) -> np.ndarray:

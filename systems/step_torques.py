@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from systems.support_polygon import convex_hull, half_planes, ray_exit_fraction_planes
+from systems.cop_clamp import moment_fraction
 
 
 def angular_jacobian(J_points: np.ndarray, p_WS: np.ndarray) -> np.ndarray:
@@ -41,18 +41,14 @@ def stance_hold_torques(J_w: np.ndarray, dq: np.ndarray, qdot: np.ndarray, k: fl
 def hold_within_cop(m: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, stance_xy: np.ndarray,
                     margin: float) -> np.ndarray:
     """The hold's moment m on the base, cut to what the stance foot's CoP can
-    carry. The foot takes -m and the ground must give it back: the ground-
-    applied moment N = -m moves the CoP of f_P from r_P by (-N_y, N_x) / f_Pz
-    (systems.cop_clamp.cop_for_moment); past the stance foot's polygon shrunk
-    by ``margin`` the ground cannot, and the foot rolls onto its edge. The
-    roll and pitch are scaled down to the polygon; the yaw (friction) stays."""
-    fz = float(f_P[2])
-    hull = convex_hull(stance_xy)
-    if fz >= 0.0 or len(hull) < 3:
+    carry. The foot takes -m and the ground must give it back as the ground-
+    applied moment N = -m (``moment_fraction``); past the stance foot's
+    polygon shrunk by ``margin`` the ground cannot, and the foot rolls onto
+    its edge. The roll and pitch are scaled down to the polygon; the yaw
+    (friction) stays."""
+    t = moment_fraction(f_P, r_P, -m, stance_xy, margin)
+    if t == 0.0:
         return np.array([0.0, 0.0, m[2]])
-    planes = [(ax, ay, b - margin) for ax, ay, b in half_planes(hull)]
-    shift = (float(m[1]) / fz, -float(m[0]) / fz)
-    t = ray_exit_fraction_planes(planes, (float(r_P[0]), float(r_P[1])), shift)
     return np.array([t * m[0], t * m[1], m[2]])
 
 

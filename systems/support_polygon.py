@@ -48,12 +48,18 @@ def half_planes(hull: Sequence[Point]) -> list[tuple[float, float, float]]:
     return planes
 
 
+def inward_half_planes(hull: Sequence[Point], margin: float
+                       ) -> list[tuple[float, float, float]]:
+    """``half_planes`` with every edge moved inward by ``margin``."""
+    return [(ax, ay, b - margin) for ax, ay, b in half_planes(hull)]
+
+
 def shrink(hull: Sequence[Point], margin: float) -> list[Point]:
     """The hull with every edge moved inward by ``margin``; if that empties the
     polygon (or it has fewer than 3 vertices) the hull is returned unchanged."""
     if len(hull) < 3 or margin <= 0.0:
         return list(hull)
-    planes = [(ax, ay, b - margin) for ax, ay, b in half_planes(hull)]
+    planes = inward_half_planes(hull, margin)
     out: list[Point] = []
     n = len(planes)
     for i in range(n):
