@@ -85,6 +85,12 @@ def one_dof_joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
             if plant.get_joint(j).num_velocities() == 1]
 
 
+def inboard_joint(plant: MultibodyPlant, instance: ModelInstanceIndex, body):
+    """The joint whose child is ``body`` (None for a root)."""
+    return next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
+                 if plant.get_joint(j).child_body().index() == body.index()), None)
+
+
 def free_root_bodies(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:
     """Bodies that float freely after Finalize (the roots of the model's trees)."""
     roots = [plant.get_body(b) for b in plant.GetBodyIndices(instance)
@@ -146,8 +152,7 @@ def chain_joints(plant: MultibodyPlant, base: str, foot: str, instance) -> list:
     body = plant.GetBodyByName(foot, instance)
     joints = []
     while body.name() != base:
-        joint = next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                      if plant.get_joint(j).child_body().index() == body.index()), None)
+        joint = inboard_joint(plant, instance, body)
         if joint is None:
             return []
         if joint.num_velocities() == 1:
@@ -313,8 +318,7 @@ def _limb_root(plant: MultibodyPlant, instance, body, base_index) -> str | None:
     """The first one-dof joint below the base on the path to ``body``."""
     first = None
     while body.index() != base_index:
-        joint = next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                      if plant.get_joint(j).child_body().index() == body.index()), None)
+        joint = inboard_joint(plant, instance, body)
         if joint is None:
             return None
         if joint.num_velocities() == 1:

@@ -15,6 +15,7 @@ from pydrake.systems.primitives import Adder
 
 from hyon.errors import ScenarioError, choices, located
 from hyon.robot import RobotInfo
+from hyon.robot_survey import inboard_joint
 from hyon.scenario import Scenario
 from systems.kinematics import ContactSet
 from systems.step_stage import StepSettings, StepStage
@@ -53,8 +54,7 @@ def swing_damping_ratios(plant: MultibodyPlant, instance: ModelInstanceIndex,
     out = []
     for contact in contact_sets:
         foot = plant.GetBodyByName(contact.body, instance)
-        joint = next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                      if plant.get_joint(j).child_body().index() == foot.index()), None)
+        joint = inboard_joint(plant, instance, foot)
         if joint is None or joint.type_name() != "revolute":
             continue
         X_BJ = joint.frame_on_child().CalcPoseInBodyFrame(context)
@@ -76,8 +76,10 @@ def note_swing_damping(plant: MultibodyPlant, instance: ModelInstanceIndex,
     """A note when the control tick cannot carry the swing dampers on some
     foot (the worst one named): a robot of its own may have lighter feet."""
     c = scenario.controller
+    if c.stepping.swing_law != "points":
+        return
     ratios = swing_damping_ratios(plant, instance, contact_sets, c.stepping.damping, c.period)
-    if c.stepping.swing_law != "points" or not ratios:
+    if not ratios:
         return
     foot, joint, ratio, limit = max(ratios, key=lambda r: r[2])
     if ratio >= TICK_DAMPING_LIMIT:
