@@ -52,6 +52,10 @@ from systems.step_torques import (
 )
 from systems.support_polygon import contains, convex_hull
 
+# Phases of a swing, in units of swing_time: the footprint is over the landing
+# point by MOVED, and after touch-down's phase 1 the target sinks for PRESSING.
+MOVED, PRESSING = 0.8, 0.2
+
 MARKERS = 8  # step_markers: capture point (2), ground z, planned landing (2), swing target (3)
 
 
@@ -122,14 +126,14 @@ class StepState:
 def swing_targets(start: np.ndarray, landing: np.ndarray, stance_z: float, s: float,
                   lift: float, press: float) -> np.ndarray:
     """The swing points' targets at phase s = t / swing_time: the footprint
-    moves with a smooth blend to the landing point by s = 0.8, lifted by
+    moves with a smooth blend to the landing point by s = MOVED, lifted by
     lift sin(pi s) (lift, set-down), then pressed ``press`` below the ground."""
     shift = np.append(landing - start[:, :2].mean(axis=0), 0.0)
-    b = min(1.0, max(0.0, s / 0.8))
+    b = min(1.0, max(0.0, s / MOVED))
     blend = b * b * (3.0 - 2.0 * b)
     targets = start + blend * shift
     ground = stance_z + (start[:, 2] - start[:, 2].mean())  # keep the footprint's shape
-    z = lift * math.sin(math.pi * s) if s < 1.0 else -press * min(1.0, (s - 1.0) / 0.2)
+    z = lift * math.sin(math.pi * s) if s < 1.0 else -press * min(1.0, (s - 1.0) / PRESSING)
     targets[:, 2] = ground + z
     return targets
 
@@ -138,13 +142,13 @@ def swing_target_velocities(start: np.ndarray, landing: np.ndarray, s: float, li
                             press: float, swing_time: float) -> np.ndarray:
     """d/dt of ``swing_targets`` at phase s (the landing point held)."""
     shift = np.append(landing - start[:, :2].mean(axis=0), 0.0)
-    b = s / 0.8
-    rate = 6.0 * b * (1.0 - b) / 0.8 if 0.0 < b < 1.0 else 0.0  # of the smoothstep blend
+    b = s / MOVED
+    rate = 6.0 * b * (1.0 - b) / MOVED if 0.0 < b < 1.0 else 0.0  # of the smoothstep blend
     v = np.tile(rate * shift, (len(start), 1))
     if s < 1.0:
         v[:, 2] = lift * math.pi * math.cos(math.pi * s)
-    elif s < 1.2:
-        v[:, 2] = -press / 0.2
+    elif s < 1.0 + PRESSING:
+        v[:, 2] = -press / PRESSING
     return v / swing_time
 
 
@@ -374,9 +378,11 @@ class StepStage(LeafSystem):
             s = self._s
             J_S = self._contact_jacobian.Eval(context).reshape(self._alpha, 3, self._n)
             stance = self._stance_rows(st.foot)
-            J = own_jacobian(J_S[self._feet[st.foot]].reshape(-1, self._n),
-                             J_S[stance].reshape(-1, self._n))
-            p = self._contact_positions.Eval(context).reshape(-1, 3)[self._feet[st.foot]]
+            J_swing_rows = J_S[self._feet[st.foot]].reshape(-1, self._n)
+            J_stance_rows = J_S[stance].reshape(-1, self._n)
+            J = own_jacobian(J_swing_rows, J_stance_rows)
+            p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+            p = p_WS[self._feet[st.foot]]
             phase = (context.get_time() - st.t0) / s.swing_time
             targets = swing_targets(st.start, st.landing, st.stance_z, phase, s.lift_height,
                                     s.press_depth)
@@ -392,9 +398,8 @@ class StepStage(LeafSystem):
                     tau = tau + spring_torques(J, p, targets, v_ref, qdot, s.stiffness,
                                                s.damping)
                 if s.stance_stiffness > 0.0 or s.stance_damping > 0.0:
-                    J_own = own_jacobian(J_S[stance].reshape(-1, self._n),
-                                         J_S[self._feet[st.foot]].reshape(-1, self._n))
-                    p_stance = self._contact_positions.Eval(context).reshape(-1, 3)[stance]
+                    J_own = own_jacobian(J_stance_rows, J_swing_rows)
+                    p_stance = p_WS[stance]
                     J_w = angular_jacobian(J_own, p_stance)
                     dq = self._joint_positions.Eval(context) - st.q_ref
                     if s.stance_hold == "base":
