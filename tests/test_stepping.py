@@ -273,27 +273,27 @@ def test_swing_dampers_within_the_tick_on_the_shipped_and_g1_feet(caplog):
     carries each foot: the defaults on the shipped humanoid and the G1
     scenario's own are under 2 (explicit damping's limit at the tick), and
     the former default 424 N s/m gets a note naming the foot and the limit."""
-    geometry = {}
+    worst = {}
     for name, base in (("step_push.yaml", SCENARIOS),
                        ("g1_step_push.yaml", SCENARIOS / "robots")):
         if name.startswith("g1") and not _has_example_robot_data():
             continue
         for text in ("{}", "{controller: {stepping: {damping: 424.0}}}"):
+            loaded = load_scenario(base / name, text)
             caplog.clear()
             with caplog.at_level(logging.INFO, logger="hyon"):
-                assembly = make_assembly(load_scenario(base / name, text), base, name)
+                assembly = make_assembly(loaded, base, name)
             notes = [r.getMessage() for r in caplog.records if "D dt / I" in r.getMessage()]
-            c = load_scenario(base / name, text).controller
-            robot = assembly.robot
+            c, robot = loaded.controller, assembly.robot
             ratios = swing_damping_ratios(assembly.plant, robot.instance, robot.contact_sets,
                                           c.stepping.damping, c.period)
             assert len(ratios) == 2
-            geometry[name, text] = max(r[2] for r in ratios)
-            assert (geometry[name, text] >= 2.0) == bool(notes), (name, text)
-    assert geometry["step_push.yaml", "{}"] == pytest.approx(1.0, abs=0.05)
-    assert geometry["step_push.yaml", "{controller: {stepping: {damping: 424.0}}}"] > 4.0
-    if ("g1_step_push.yaml", "{}") in geometry:
-        assert geometry["g1_step_push.yaml", "{}"] < 1.0
+            worst[name, text] = max(r[2] for r in ratios)
+            assert (worst[name, text] >= 2.0) == bool(notes), (name, text)
+    assert worst["step_push.yaml", "{}"] == pytest.approx(1.0, abs=0.05)
+    assert worst["step_push.yaml", "{controller: {stepping: {damping: 424.0}}}"] > 4.0
+    if ("g1_step_push.yaml", "{}") in worst:
+        assert worst["g1_step_push.yaml", "{}"] < 1.0
 
 
 def test_step_push_falls_without_the_step_and_recovers_with_one():
