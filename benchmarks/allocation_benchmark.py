@@ -22,10 +22,10 @@ import time
 
 import numpy as np
 
-from systems.allocation_closed_form import pseudo_inverse_allocation
-from systems.allocation_feasible import AllocationKind, feasible_allocation
-from systems.allocation_reference import reference_allocation
-from systems.allocation_yaw import yaw_moment
+from systems.allocation.closed_form import pseudo_inverse_allocation
+from systems.allocation.feasible import AllocationKind, feasible_allocation
+from systems.allocation.reference import reference_allocation
+from systems.allocation.yaw import yaw_moment
 
 MASS = 93.7
 G = 9.81

@@ -36,8 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from systems.allocation_closed_form import pseudo_inverse_allocation  # noqa: E402
-from systems.allocation_feasible import feasible_allocation  # noqa: E402
+from systems.allocation.closed_form import pseudo_inverse_allocation  # noqa: E402
+from systems.allocation.feasible import feasible_allocation  # noqa: E402
 
 TOLERANCE = 1e-12
 FOOT_LENGTH = 0.22

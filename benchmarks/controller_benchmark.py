@@ -10,7 +10,7 @@ Prints, from one run on this machine, wall seconds per simulated second of
   clamped at the stall torques by a ``Saturation``), no logs; the run fails
   unless the robot stood throughout;
 - the full diagram exactly as ``hyon run --report`` builds and runs it
-  (``hyon.run.run``; its report's ``wall_time_s``), with the controller at
+  (``hyon.sim.run.run``; its report's ``wall_time_s``), with the controller at
   1 ms and at 2 ms (the plant stays at the scenario's step);
 
 and the ratios full / floor, each the median of ``--repeats`` runs with the
@@ -42,10 +42,10 @@ from pydrake.systems.primitives import AffineSystem, Saturation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hyon.loading import load_scenario  # noqa: E402
-from hyon.robot import add_robot, finalize_robot  # noqa: E402
-from hyon.run import run  # noqa: E402
-from hyon.station import add_ground  # noqa: E402
+from hyon.model.loader import add_robot, finalize_robot  # noqa: E402
+from hyon.scenario.loading import load_scenario  # noqa: E402
+from hyon.sim.run import run  # noqa: E402
+from hyon.sim.station import add_ground  # noqa: E402
 
 # The floor's joint PD: stiff enough to hold the initial posture like a statue.
 FLOOR_KP = 3000.0  # [N m/rad]

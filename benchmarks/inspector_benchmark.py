@@ -1,4 +1,4 @@
-"""Cost of one publication of the live inspector (hyon.inspector) on the
+"""Cost of one publication of the live inspector (hyon.view.inspector) on the
 stand scenario, live.
 
     .venv/bin/python benchmarks/inspector_benchmark.py [--repeats 50]
@@ -25,10 +25,10 @@ from pydrake.systems.analysis import Simulator
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hyon.inspector import Inspector  # noqa: E402
-from hyon.live import LiveOptions, Viewer, quiet_meshcat  # noqa: E402
-from hyon.loading import load_scenario  # noqa: E402
-from hyon.station import make_station  # noqa: E402
+from hyon.scenario.loading import load_scenario  # noqa: E402
+from hyon.sim.station import make_station  # noqa: E402
+from hyon.view.inspector import Inspector  # noqa: E402
+from hyon.view.live import LiveOptions, Viewer, quiet_meshcat  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "stand.yaml"
 

@@ -21,8 +21,8 @@ from pydrake.systems.framework import EventStatus
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hyon.assembly import make_assembly  # noqa: E402
-from hyon.loading import load_scenario  # noqa: E402
+from hyon.scenario.loading import load_scenario  # noqa: E402
+from hyon.sim.build import make_assembly  # noqa: E402
 
 PUSH_SCENARIOS = ("hip_push.yaml", "torso_push.yaml", "sustained_push.yaml")
 

@@ -4,7 +4,7 @@ and interleaved.
     PYTHONPATH=$PWD .venv/bin/python benchmarks/tick_breakdown.py \
         [--scenario scenarios/stand.yaml] [--samples 200] [--rounds 5]
 
-Builds the full diagram as ``hyon run`` does (``hyon.assembly.make_assembly``),
+Builds the full diagram as ``hyon run`` does (``hyon.sim.build.make_assembly``),
 simulates it with the controller at 2 ms and records, at ``--samples`` ticks,
 the controller's input (the measured robot state) and the simulated plant's
 state. Then, per round, in this process's CPU time per call:
@@ -38,8 +38,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hyon.assembly import make_assembly  # noqa: E402
-from hyon.loading import load_scenario  # noqa: E402
+from hyon.scenario.loading import load_scenario  # noqa: E402
+from hyon.sim.build import make_assembly  # noqa: E402
 
 START_S = 0.5  # [s] simulated before the first recorded tick
 PERIOD_S = 0.002  # [s] the controller period of the recorded run

@@ -5,7 +5,7 @@ figures do not depend on what else the machine is doing.
         [--scenario scenarios/stand.yaml] [--period 0.001] [--ticks 40]
 
 Needs ``valgrind`` (Debian's package). Builds the full diagram as ``hyon run``
-does (``hyon.run.make_simulation``), simulates 0.12 s uncounted, then counts
+does (``hyon.sim.run.make_simulation``), simulates 0.12 s uncounted, then counts
 ``--ticks`` plant steps under Callgrind with its cache model: instruction
 and data caches of this machine, and a last level set to a 512 KB, 8-way
 cache (one core's L2 on the AMD EPYC of docs/performance.md), so that a
@@ -45,8 +45,8 @@ EVENTS = ("Ir", "I1mr", "D1mr", "D1mw", "ILmr", "DLmr", "DLmw")
 def child(scenario: str, period: float, ticks: int) -> None:
     """Runs under Callgrind: simulates, counting only the ``ticks`` steps."""
     sys.path.insert(0, str(ROOT))
-    from hyon.loading import load_scenario
-    from hyon.run import make_simulation
+    from hyon.scenario.loading import load_scenario
+    from hyon.sim.run import make_simulation
 
     path = Path(scenario)
     loaded = load_scenario(path, f"{{duration: 5, controller: {{period: {period}}}}}")
@@ -97,8 +97,8 @@ def main() -> None:
     if args.ticks < 1 or not args.period > 0.0:
         parser.error("--ticks must be at least 1 and --period positive")
     sys.path.insert(0, str(ROOT))
-    from hyon.errors import ScenarioError
-    from hyon.loading import load_scenario
+    from hyon.scenario.errors import ScenarioError
+    from hyon.scenario.loading import load_scenario
     try:  # a bad scenario is said here, in one line, before Valgrind starts
         load_scenario(Path(args.scenario))
     except ScenarioError as e:

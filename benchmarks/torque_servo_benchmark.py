@@ -8,7 +8,7 @@ velocities, Gaussian sensor noise) and a ZeroOrderHold that reads its torque
 every 1 ms tick, as the plant does. Printed: the wall time per tick of that
 diagram minus the same diagram with an Adder in place of the servo (best of
 several runs). ``--module`` loads ``TorqueServo`` from another file, e.g. an
-earlier version (``git show REV:systems/torque_servo.py > old.py``).
+earlier version (``git show REV:systems/plant/torque_servo.py > old.py``).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ PERIOD = 0.001
 
 def load_servo_class(module: str | None):
     if module is None:
-        from systems.torque_servo import TorqueServo
+        from systems.plant.torque_servo import TorqueServo
 
         return TorqueServo
     spec = importlib.util.spec_from_file_location("servo_under_test", module)

@@ -9,11 +9,9 @@ import sys
 from pathlib import Path
 
 from hyon import __version__
-from hyon.errors import ScenarioError
-from hyon.live import add_run_arguments, finish_viewer, viewer_for
-from hyon.loading import read_scenario
-from hyon.logs import RunLog, check_log_path
-from hyon.notes import show_notes
+from hyon.measure.logs import RunLog, check_log_path
+from hyon.measure.report import outcome_line, write_json
+from hyon.model.notes import show_notes
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,
     HTML_FORMATS,
@@ -26,8 +24,10 @@ from hyon.outputs import (
     write_all,
     write_output,
 )
-from hyon.report import outcome_line, write_json
-from hyon.stepping import steps_lines
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.loading import read_scenario
+from hyon.sim.stepping import steps_lines
+from hyon.view.live import add_run_arguments, finish_viewer, viewer_for
 
 
 def _summary(report: dict) -> str:
@@ -64,7 +64,7 @@ def check_run_outputs(args: argparse.Namespace, inputs: list[Path]) -> dict:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from hyon.run import run
+    from hyon.sim.run import run
 
     loaded = read_scenario(args.scenario, args.scenario_text)
     scenario, path = loaded.scenario, Path(args.scenario)
@@ -74,7 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     # with an output on standard output, the messages for people go to stderr
     say = sys.stderr if any(o is not None and o.stdout for o in
                             [outs["report"], outs["graphviz"]]) else sys.stdout
-    viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.live)
+    viewer = viewer_for(args, scenario)  # --meshcat, --html (hyon.view.live)
     result = run(scenario=scenario, base_dir=path.resolve().parent, where=loaded.where,
                  progress=not args.quiet, stop_on_fall=not args.meshcat, viewer=viewer,
                  log_paths=[o.path for o in outs["log"]])  # written as the run goes
@@ -103,7 +103,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def write_figure(out: Output, log: RunLog, name: str, duration: float,
                  steps: list[dict] | tuple = ()) -> None:
-    from hyon.plots import run_title, write_plot
+    from hyon.measure.plots import run_title, write_plot
 
     write_plot(out.path, log, title=run_title(name, duration, log.pushes), option=out.option,
                steps=steps)
@@ -170,18 +170,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
     add_run_arguments(run)  # --meshcat, --html and the live controls' settings
     run.set_defaults(func=cmd_run)
-    from hyon.recovery_map import register as register_recovery_map_command
+    from hyon.commands.recovery_map import register as register_recovery_map_command
     from hyon.sweep.cli import register as register_sweep_command
 
     register_sweep_command(sub)  # hyon sweep
     register_recovery_map_command(sub)  # hyon recovery-map
-    from hyon.diagram import register as register_diagram_command
+    from hyon.commands.diagram import register as register_diagram_command
 
     register_diagram_command(sub)  # hyon diagram
-    from hyon.results import add_parser as register_results_command
+    from hyon.commands.results import add_parser as register_results_command
 
     register_results_command(sub)  # hyon results
-    from hyon.robot_command import register as register_robot_command
+    from hyon.commands.robot import register as register_robot_command
 
     register_robot_command(sub)  # hyon robot
     return parser

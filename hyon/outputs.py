@@ -9,7 +9,7 @@ end. The rules:
   mount or a root user's missing folder is caught as well as permissions);
 - the path must not be a folder, a device node, a FIFO or a socket, and not
   one of the run's inputs (the files the loader read: scenario layers, the
-  model file; hyon.loading.LoadedScenario.inputs), or a sweep spec;
+  model file; hyon.scenario.loading.LoadedScenario.inputs), or a sweep spec;
 - its suffix must name a format the writer can produce;
 - ``-`` is standard output, where the option allows it; an empty path
   writes nothing.
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from hyon.errors import ScenarioError, choices
+from hyon.scenario.errors import ScenarioError, choices
 
 STDOUT = "-"
 

@@ -40,10 +40,10 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.tree import BodyIndex
 
-from hyon.assembly import make_assembly
-from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
-from hyon.recovery_map import geometry_of
+from hyon.commands.recovery_map import geometry_of
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.loading import load_scenario
+from hyon.sim.build import make_assembly
 
 
 def ramp_factor(x: float) -> float:

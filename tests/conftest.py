@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from hyon.assembly import make_assembly
-from hyon.loading import load_scenario
+from hyon.scenario.loading import load_scenario
+from hyon.sim.build import make_assembly
 
 # On CI the property tests draw the same examples every run, so a result
 # never depends on the draw; locally each run explores new ones.

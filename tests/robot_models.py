@@ -18,8 +18,8 @@ import numpy as np
 import yaml
 from pydrake.geometry import Role
 
-from hyon.assembly import make_assembly
-from hyon.loading import read_scenario
+from hyon.scenario.loading import read_scenario
+from hyon.sim.build import make_assembly
 
 INERTIA = '<inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/>'
 

@@ -1,5 +1,5 @@
-"""Tests of the contact-force allocation (systems.allocation_closed_form,
-systems.allocation_feasible).
+"""Tests of the contact-force allocation (systems.allocation.closed_form,
+systems.allocation.feasible).
 
 The feasible allocation is checked for its constraints on random support
 sets and against the same lexicographic problem, (V) then (H), solved by a
@@ -14,10 +14,10 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from systems.allocation_closed_form import pseudo_inverse_allocation
-from systems.allocation_feasible import AllocationKind, AllocationResult, feasible_allocation
-from systems.allocation_reference import reference_allocation
-from systems.allocation_yaw import yaw_moment
+from systems.allocation.closed_form import pseudo_inverse_allocation
+from systems.allocation.feasible import AllocationKind, AllocationResult, feasible_allocation
+from systems.allocation.reference import reference_allocation
+from systems.allocation.yaw import yaw_moment
 
 MASS = 93.7
 G = 9.81

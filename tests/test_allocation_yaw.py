@@ -1,4 +1,4 @@
-"""Tests of the feasible allocation's yaw row (systems.allocation_yaw): the
+"""Tests of the feasible allocation's yaw row (systems.allocation.yaw): the
 yaw moment about the vertical through the CoP is the one asked for, checked
 against the same problem solved by a general QP solver (Clarabel through
 MathematicalProgram), on one and two feet in random poses."""
@@ -9,10 +9,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from systems.allocation_closed_form import pseudo_inverse_allocation
-from systems.allocation_feasible import AllocationKind, feasible_allocation
-from systems.allocation_reference import ReferenceInfeasibleError, reference_allocation
-from systems.allocation_yaw import yaw_moment
+from systems.allocation.closed_form import pseudo_inverse_allocation
+from systems.allocation.feasible import AllocationKind, feasible_allocation
+from systems.allocation.reference import ReferenceInfeasibleError, reference_allocation
+from systems.allocation.yaw import yaw_moment
 from tests.test_allocation import FOOT_LENGTH, FOOT_WIDTH, MASS, G, two_feet
 
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import yaml
 
-from hyon.loading import load_scenario
-from hyon.run import run
+from hyon.scenario.loading import load_scenario
+from hyon.sim.run import run
 from tests.conftest import ROOT, SCENARIOS
 
 SHIPPED_URDF = ROOT / "models" / "hyon_humanoid" / "hyon_humanoid.urdf"
@@ -132,7 +132,7 @@ def test_a_different_biped_in_sdformat_stands(tmp_path):
 def test_systems_name_no_part_of_the_shipped_model():
     names = set(re.findall(r'(?:link|joint|frame) name="([^"]+)"', SHIPPED_URDF.read_text()))
     assert len(names) > 60
-    for source in (ROOT / "systems").glob("*.py"):
+    for source in (ROOT / "systems").rglob("*.py"):
         text = source.read_text()
         for name in names:
             assert not re.search(rf"\b{re.escape(name)}\b", text), (source.name, name)

@@ -1,4 +1,4 @@
-"""Tests of the box-constrained least-norm QP (systems.box_qp) against the same
+"""Tests of the box-constrained least-norm QP (systems.allocation.box_qp) against the same
 problem solved by a general QP solver (MathematicalProgram with Clarabel at
 tight tolerances), with and without the primal-dual sweeps that normally
 precede the Goldfarb-Idnani iteration."""
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
-from systems import box_qp
-from systems.box_qp import InfeasibleError, cholesky3, solve3, solve_box_qp
+from systems.allocation import box_qp
+from systems.allocation.box_qp import InfeasibleError, cholesky3, solve3, solve_box_qp
 
 
 def general_qp(v: np.ndarray, A: np.ndarray, c: np.ndarray, lower: np.ndarray,

@@ -10,14 +10,14 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
-import systems.allocator
+import systems.allocation.allocator
 import systems.balancer
 import systems.cop_clamp
 import systems.torque_mapping
-from hyon.controller import FAULT_STAGES, STAGE_NAMES, TELEMETRY, make_controller
-from hyon.robot import add_robot, finalize_robot
-from hyon.support import point_allocation_settings
-from systems.allocator import allocate
+from hyon.model.loader import add_robot, finalize_robot
+from hyon.sim.controller import FAULT_STAGES, STAGE_NAMES, TELEMETRY, make_controller
+from hyon.sim.support import point_allocation_settings
+from systems.allocation.allocator import allocate
 from systems.balancer import balancer_user_force, support_center
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import multi_contact_jacobian
@@ -111,7 +111,7 @@ def test_every_output_costs_each_law_one_call(stand, monkeypatch):
 
     for stage, module, name in (("balancer", systems.balancer, "balancer_user_force"),
                                 ("cop_clamp", systems.cop_clamp, "desired_gaf_and_cop"),
-                                ("allocator", systems.allocator, "allocate"),
+                                ("allocator", systems.allocation.allocator, "allocate"),
                                 ("torque_mapping", systems.torque_mapping, "contact_torques")):
         monkeypatch.setattr(module, name, counting(getattr(module, name), stage))
     context = controller.CreateDefaultContext()

@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from hyon.cli import main
-from hyon.controller import STAGE_NAMES
+from hyon.sim.controller import STAGE_NAMES
 from tests.conftest import SCENARIOS
 
 STAND = str(SCENARIOS / "stand.yaml")

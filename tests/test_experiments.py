@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 
 from hyon.cli import main
-from hyon.experiments import (
+from hyon.measure.logs import RunLog, read_log
+from hyon.measure.metrics import (
     ExperimentStats,
     Settling,
     experiment_report,
     settling_time,
     support_height,
 )
-from hyon.logs import RunLog, read_log
-from hyon.plots import PANEL_TITLES, fig6
-from hyon.report import BalanceStats
-from hyon.run import run
+from hyon.measure.plots import PANEL_TITLES, fig6
+from hyon.measure.report import BalanceStats
+from hyon.sim.run import run
 from tests.conftest import SCENARIOS, scenario
 
 GRAVITY = 9.81
@@ -252,8 +252,8 @@ def test_support_height_is_the_highest_step_under_a_point():
 
 
 def test_results_summary_from_a_report(session, tmp_path):
-    from hyon.experiments import plotted_ranges
-    from hyon.results import EXPERIMENTS, write_summary
+    from hyon.commands.results import EXPERIMENTS, write_summary
+    from hyon.measure.metrics import plotted_ranges
 
     report = {**session.report, "allocation_method": "feasible",
               "plotted_ranges": plotted_ranges(session.log)}

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hyon.run import run
+from hyon.sim.run import run
 from tests.conftest import SCENARIOS, scenario
 
 NAN = math.nan

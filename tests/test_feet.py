@@ -1,4 +1,4 @@
-"""Contact points from a foot's own collision geometry (hyon.feet)."""
+"""Contact points from a foot's own collision geometry (hyon.model.feet)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from hyon.feet import sole_points
+from hyon.model.feet import sole_points
 
 FOOT_URDF = """<?xml version="1.0"?>
 <robot name="feet">

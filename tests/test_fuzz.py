@@ -25,8 +25,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hyon.cli import main
-from hyon.scenario import Scenario
-from hyon.yaml_schema import schema_fields as fields_of
+from hyon.scenario.schema import Scenario
+from hyon.scenario.yaml_schema import schema_fields as fields_of
 from tests.conftest import SCENARIOS
 
 STAND = str(SCENARIOS / "stand.yaml")

@@ -15,10 +15,9 @@ import pytest
 from pydrake.common.yaml import yaml_dump_typed
 
 from hyon.cli import main
-from hyon.errors import ScenarioError
-from hyon.scenario import Scenario
-from hyon.sweep.spec import SweepSpec
-from hyon.yaml_schema import (
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.schema import Scenario
+from hyon.scenario.yaml_schema import (
     OneOf,
     Range,
     field_checks,
@@ -26,6 +25,7 @@ from hyon.yaml_schema import (
     parse_yaml,
     schema_fields,
 )
+from hyon.sweep.spec import SweepSpec
 from tests.conftest import SCENARIOS
 
 STAND = str(SCENARIOS / "stand.yaml")
@@ -158,12 +158,12 @@ HOSTILE = [
 
 @pytest.mark.parametrize("text,key", HOSTILE)
 def test_hostile_value_is_one_line_before_anything_runs(capsys, monkeypatch, text, key):
-    import hyon.run
+    import hyon.sim.run
 
     def no_simulation(**_):
         raise AssertionError("a simulation started")
 
-    monkeypatch.setattr(hyon.run, "run", no_simulation)
+    monkeypatch.setattr(hyon.sim.run, "run", no_simulation)
     code = main(["run", STAND, "--quiet", "--scenario-text", text])
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
@@ -290,7 +290,7 @@ def test_a_key_names_the_layer_of_the_chain_that_gave_it(tmp_path, capsys):
 def test_the_layer_of_each_key_reaches_a_sweep_worker():
     import pickle
 
-    from hyon.loading import read_scenario
+    from hyon.scenario.loading import read_scenario
 
     where = read_scenario(STAND, "{robot: {floating_base: x}}").where
     again = pickle.loads(pickle.dumps(where))
@@ -467,7 +467,7 @@ def test_a_value_the_model_lacks_is_refused_before_any_run(tmp_path, monkeypatch
 def test_jobs_bound_is_four_per_usable_cpu():
     import os
 
-    from hyon.jobs import check_jobs, max_jobs
+    from hyon.commands.jobs import check_jobs, max_jobs
 
     assert max_jobs() == 4 * len(os.sched_getaffinity(0))
     check_jobs(max_jobs())  # the bound itself is allowed

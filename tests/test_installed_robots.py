@@ -9,9 +9,9 @@ import importlib.metadata
 import pytest
 import yaml
 
-from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
-from hyon.run import run
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.loading import load_scenario
+from hyon.sim.run import run
 from tests.robot_models import build, collected_notes
 
 try:

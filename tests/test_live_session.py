@@ -19,12 +19,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Gain
 
-import hyon.inspector as inspector_module
-from hyon.assembly import make_assembly
-from hyon.inspector import STAGE_NAMES, Inspector, inspected_systems, walk
-from hyon.live import LiveOptions, viewer_for
-from hyon.live_session import RESET_BUTTON, RESET_KEY
-from hyon.run import make_simulation, run
+import hyon.view.inspector as inspector_module
+from hyon.sim.build import make_assembly
+from hyon.sim.run import make_simulation, run
+from hyon.view.inspector import STAGE_NAMES, Inspector, inspected_systems, walk
+from hyon.view.live import LiveOptions, viewer_for
+from hyon.view.session import RESET_BUTTON, RESET_KEY
 from tests.browser import KEY_CODES, Page, chromium_or_skip
 from tests.conftest import SCENARIOS, scenario
 
@@ -46,7 +46,7 @@ def start(text: str = "{}", **changes):
 
 
 def initialized(sc, viewer=None):
-    """The station and its simulator, initialized as hyon.run.run does."""
+    """The station and its simulator, initialized as hyon.sim.run.run does."""
     return make_simulation(sc, SCENARIOS, "stand.yaml", viewer)
 
 
@@ -279,7 +279,7 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
     context = session.simulator.get_context()
     assert session.stopped == "fell" and report["fell"]
     # Stopped within one poll (10 ms) of the report's fall time, long before the end.
-    # The fall as the run's logs show it (hyon.report.fall_time on every sample).
+    # The fall as the run's logs show it (hyon.measure.report.fall_time on every sample).
     fell_at, why = report["fall_time_s"], report["fall_reason"]
     assert fell_at is not None and why in ("CoM height", "base tilt")
     assert report["sim_time_s"] == pytest.approx(fell_at, abs=0.012)

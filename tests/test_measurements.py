@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
 
-from hyon.logs import DecimatedLog, LogWriter, RunLog, collect_log, read_log, write_log
-from hyon.monitor import MeasuredChunk, Measurements, MonitorLayout
-from hyon.recorder import RunRecorder
-from hyon.report import FallWatch, fall_time
-from hyon.run import make_simulation, run
+from hyon.measure.logs import DecimatedLog, LogWriter, RunLog, collect_log, read_log, write_log
+from hyon.measure.monitor import MeasuredChunk, Measurements, MonitorLayout
+from hyon.measure.recorder import RunRecorder
+from hyon.measure.report import FallWatch, fall_time
+from hyon.sim.run import make_simulation, run
 from tests.conftest import SCENARIOS, scenario
 
 PUSHED = ("{duration: 0.2, pushes: [{body: pelvis, p_BQ: [0.05, 0.02, 0.1], "

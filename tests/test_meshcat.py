@@ -26,10 +26,9 @@ import pytest
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
-from hyon.assembly import Assembly, make_assembly
 from hyon.cli import main
-from hyon.live import LiveOptions, Viewer, quiet_meshcat
-from hyon.live_controls import (
+from hyon.sim.build import Assembly, make_assembly
+from hyon.view.controls import (
     DAMPING_SLIDER,
     KD_SLIDER,
     KP_SLIDER,
@@ -37,14 +36,15 @@ from hyon.live_controls import (
     PUSH_DURATION_SLIDER,
     PUSH_FORCE_SLIDER,
 )
-from hyon.live_session import RESET_BUTTON
-from hyon.step_visualization import STEP_MARKER_PATHS
-from hyon.visualization import (
+from hyon.view.live import LiveOptions, Viewer, quiet_meshcat
+from hyon.view.markers import (
     MARKER_PATHS,
     ROBOT_PATH,
     VisualizationParams,
     contact_point_forces,
 )
+from hyon.view.session import RESET_BUTTON
+from hyon.view.step_markers import STEP_MARKER_PATHS
 from systems.balancer import balancer_user_force, support_center
 from tests.browser import (
     KEY_CODES,

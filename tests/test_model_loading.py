@@ -15,7 +15,7 @@ import yaml
 from pydrake.geometry import Role
 
 from hyon.cli import main
-from hyon.errors import ScenarioError
+from hyon.scenario.errors import ScenarioError
 from tests.robot_models import (
     biped_urdf,
     build,
@@ -268,8 +268,8 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     the forces f_S the robot puts on it) balance in every row, base included."""
     from pydrake.multibody.tree import JacobianWrtVariable
 
-    from hyon import standing_checks
-    from hyon.scenario import ControllerConfig
+    from hyon.model import standing_checks
+    from hyon.scenario.schema import ControllerConfig
 
     (tmp_path / "biped.urdf").write_text(biped_urdf())
     station = build(write_scenario(tmp_path))

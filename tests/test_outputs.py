@@ -16,14 +16,14 @@ import pytest
 
 import hyon.outputs
 import hyon.progress
-import hyon.run
-from hyon import plots
+import hyon.sim.run
 from hyon.cli import main
-from hyon.errors import ScenarioError
-from hyon.loading import load_scenario, read_scenario
+from hyon.measure import plots
+from hyon.measure.report import outcome_line
 from hyon.outputs import check_output, write_output
 from hyon.progress import Progress
-from hyon.report import outcome_line
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.loading import load_scenario, read_scenario
 from tests.conftest import SCENARIOS
 
 STAND = str(SCENARIOS / "stand.yaml")
@@ -41,8 +41,8 @@ def no_simulation(monkeypatch):
     """Fails the test if anything is built or simulated."""
     def refuse(*args, **kwargs):
         raise AssertionError("the run started although an output was refused")
-    monkeypatch.setattr(hyon.run, "run", refuse)
-    monkeypatch.setattr("hyon.assembly.make_assembly", refuse)
+    monkeypatch.setattr(hyon.sim.run, "run", refuse)
+    monkeypatch.setattr("hyon.sim.build.make_assembly", refuse)
     monkeypatch.setattr("hyon.cli.viewer_for", refuse)
 
 
@@ -337,7 +337,7 @@ def test_progress_on_a_terminal_redraws_one_line():
 
 
 def test_a_run_logged_to_a_file_gets_plain_progress_lines(capsys, monkeypatch):
-    monkeypatch.setattr(hyon.run, "PROGRESS_AFTER_S", 0.0)
+    monkeypatch.setattr(hyon.sim.run, "PROGRESS_AFTER_S", 0.0)
     code, _, err = run_cli(capsys, "run", STAND, "--scenario-text", "{duration: 0.3}")
     assert code == 0 and "\r" not in err
     lines = [line for line in err.splitlines() if "s sim" in line]
@@ -360,7 +360,7 @@ def test_the_summary_is_written_for_people():
 def synthetic_log(push_start: float = 1.0):
     """A log with two identical hip traces and one push, as a symmetric
     lateral push gives."""
-    from hyon.logs import RunLog
+    from hyon.measure.logs import RunLog
 
     t = np.linspace(0.0, 3.0, 301)
     bump = np.exp(-((t - 1.3) / 0.2) ** 2)

@@ -14,8 +14,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from hyon.cli import main
-from hyon.loading import load_scenario
-from hyon.run import run
+from hyon.scenario.loading import load_scenario
+from hyon.sim.run import run
 
 SOLE = {"center": (0.04, 0.0, -0.06), "size": (0.22, 0.1, 0.02)}  # box, in the foot frame
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hyon.run import run
+from hyon.sim.run import run
 from tests.conftest import SCENARIOS, scenario
 
 SHIPPED = sorted(p.name for p in SCENARIOS.glob("*.yaml") if not p.name.endswith(".sweep.yaml"))

@@ -12,10 +12,10 @@ import pytest
 import yaml
 
 from hyon.cli import main
-from hyon.errors import ScenarioError
-from hyon.loading import load_scenario
-from hyon.recovery_map import standing_geometry
-from hyon.run import run
+from hyon.commands.recovery_map import standing_geometry
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.loading import load_scenario
+from hyon.sim.run import run
 from tests.conftest import SCENARIOS
 
 try:

@@ -9,7 +9,7 @@ from pydrake.systems.analysis import Simulator
 
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
-from systems.pushes import PushSchedule, PushSource
+from systems.plant.pushes import PushSchedule, PushSource
 
 MASS = 93.7
 G = np.array([0.0, 0.0, -9.81])

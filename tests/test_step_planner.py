@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from hyon.scenario import SteppingConfig
-from systems.step_planner import (
+from hyon.scenario.schema import SteppingConfig
+from systems.stepping.planner import (
     capture_point,
     capture_point_at,
     headroom,
@@ -18,7 +18,7 @@ from systems.step_planner import (
     pendulum_frequency,
     plan_step,
 )
-from systems.step_stage import StepSettings
+from systems.stepping.stage import StepSettings
 from systems.support_polygon import convex_hull
 
 # Two feet 0.2 m apart, points from x = -0.07 to 0.15, 0.1 m wide.

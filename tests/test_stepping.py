@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from hyon.assembly import make_assembly
-from hyon.loading import load_scenario
-from hyon.recovery_map import standing_geometry
-from hyon.run import run
-from hyon.scenario import SteppingConfig
-from hyon.stepping import steps_lines, swing_damping_ratios
-from systems.step_stage import (
+from hyon.commands.recovery_map import standing_geometry
+from hyon.scenario.loading import load_scenario
+from hyon.scenario.schema import SteppingConfig
+from hyon.sim.build import make_assembly
+from hyon.sim.run import run
+from hyon.sim.stepping import steps_lines, swing_damping_ratios
+from systems.stepping.stage import (
     StepSettings,
     StepStage,
     angular_jacobian,
@@ -28,7 +28,7 @@ from systems.step_stage import (
     swing_target_velocities,
     swing_targets,
 )
-from systems.step_torques import (
+from systems.stepping.torques import (
     centre_spring_torques,
     hold_within_cop,
     rotation_between,

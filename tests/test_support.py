@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hyon.run import run
-from systems.allocator import Allocator
+from hyon.sim.run import run
+from systems.allocation.allocator import Allocator
 from systems.support_schedule import SupportPhase, phase_values
 from systems.torque_mapping import null_space_torques
 from tests.conftest import SCENARIOS, scenario

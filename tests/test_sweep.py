@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-import hyon.run
+import hyon.sim.run
 from hyon import sweep as sw
 from hyon.cli import main
-from hyon.loading import load_scenario
-from hyon.recovery_map import MapRow, map_rows, markdown_table, plot_map, standing_geometry
+from hyon.commands.recovery_map import MapRow, map_rows, markdown_table, plot_map, standing_geometry
+from hyon.scenario.loading import load_scenario
 from tests.conftest import SCENARIOS, scenario
 
 STAND = SCENARIOS / "stand.yaml"
@@ -151,7 +151,7 @@ def fake_run(threshold: float, calls: list, step_above: float | None = None):
                   "max_com_horizontal_error_m": impulse / 1000.0}
         if step_above is not None:
             report["steps"] = [{"time_s": 0.25}] if impulse > step_above else []
-        return hyon.run.RunResult(station=None, report=report)
+        return hyon.sim.run.RunResult(station=None, report=report)
     return run
 
 
@@ -170,7 +170,7 @@ template: |
 
 def test_bisection_finds_the_threshold_and_resumes(tmp_path, monkeypatch):
     calls: list = []
-    monkeypatch.setattr(hyon.run, "run", fake_run(37.3, calls))
+    monkeypatch.setattr(hyon.sim.run, "run", fake_run(37.3, calls))
     sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
     out = tmp_path / "out"
     outcome = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
@@ -196,7 +196,7 @@ def test_bisection_counts_the_steps_at_the_largest_recovered_impulse(tmp_path, m
     """With stepping on, each row has the number of steps its run took, and
     each search the steps at the largest recovered impulse."""
     calls: list = []
-    monkeypatch.setattr(hyon.run, "run", fake_run(37.3, calls, step_above=33.0))
+    monkeypatch.setattr(hyon.sim.run, "run", fake_run(37.3, calls, step_above=33.0))
     sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
     outcome = sw.run_sweep(sweep, tmp_path / "out", sw.SerialExecutor(), progress=False)
     rows = outcome.table.sorted_rows()
@@ -214,13 +214,13 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(**kwargs)
 
-    monkeypatch.setattr(hyon.run, "run", flaky)
+    monkeypatch.setattr(hyon.sim.run, "run", flaky)
     sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
     assert len(json.loads((out / "results.json").read_text())["rows"]) == 5
-    monkeypatch.setattr(hyon.run, "run", real)
+    monkeypatch.setattr(hyon.sim.run, "run", real)
     outcome = sw.run_sweep(sweep, out, sw.SerialExecutor(), progress=False)
     assert outcome.resumed == 5
 
@@ -229,7 +229,7 @@ def test_error_inside_the_simulation_is_a_fallen_row(tmp_path, monkeypatch):
     def broken(**_):
         raise RuntimeError("SAP solver failed to converge")
 
-    monkeypatch.setattr(hyon.run, "run", broken)
+    monkeypatch.setattr(hyon.sim.run, "run", broken)
     sweep = sw.load_sweep(write_spec(tmp_path, SEARCH))
     outcome = sw.run_sweep(sweep, tmp_path / "out", sw.SerialExecutor(), progress=False)
     rows = outcome.table.sorted_rows()

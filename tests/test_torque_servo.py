@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from systems.torque_servo import TorqueServo, lag_coefficient, servo_step, velocity_limited
+from systems.plant.torque_servo import TorqueServo, lag_coefficient, servo_step, velocity_limited
 
 DT = 0.001
 

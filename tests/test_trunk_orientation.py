@@ -8,10 +8,10 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
-from hyon.assembly import make_assembly
-from hyon.errors import ScenarioError
-from systems.allocation_yaw import yaw_moment
-from systems.allocator import Allocator
+from hyon.scenario.errors import ScenarioError
+from hyon.sim.build import make_assembly
+from systems.allocation.allocator import Allocator
+from systems.allocation.yaw import yaw_moment
 from systems.cop_clamp import centroidal_moment_pivot, cop_for_moment, desired_gaf_and_cop
 from systems.trunk_orientation import rotation_error, trunk_joint_torques, trunk_moment
 from tests.conftest import SCENARIOS, scenario

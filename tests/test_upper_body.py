@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from hyon.assembly import make_assembly
-from hyon.errors import ScenarioError
-from hyon.run import run
+from hyon.scenario.errors import ScenarioError
+from hyon.sim.build import make_assembly
+from hyon.sim.run import run
 from scripts.lean_bound import ramp_factor
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.upper_body import lean_allowance, upper_body_gaf

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hyon.jobs import check_jobs
+from hyon.commands.jobs import check_jobs
 from hyon.outputs import check_output_folder
 from hyon.sweep.executors import make_executor
 from hyon.sweep.models import check_models

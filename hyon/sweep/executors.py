@@ -11,8 +11,8 @@ import multiprocessing
 import time
 from pathlib import Path
 
-from hyon.errors import ScenarioError
-from hyon.jobs import usable_cpus
+from hyon.commands.jobs import usable_cpus
+from hyon.scenario.errors import ScenarioError
 from hyon.sweep.spec import Task
 from hyon.sweep.validation import naming, read_task
 
@@ -26,7 +26,7 @@ CONNECT_TIMEOUT = "20s"  # to a Dask scheduler
 def run_task(task: Task) -> dict:
     """Simulates one run (in a worker process). A run that fails inside the
     simulation counts as fallen, with the error; bad input raises."""
-    from hyon import run as running  # the simulation stack, in the worker alone
+    from hyon.sim import run as running  # the simulation stack, in the worker alone
 
     loaded = read_task(task)
     start = time.perf_counter()

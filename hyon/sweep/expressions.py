@@ -7,7 +7,7 @@ import ast
 import math
 from collections.abc import Callable, Iterable
 
-from hyon.errors import ScenarioError, choices
+from hyon.scenario.errors import ScenarioError, choices
 
 MAX_EXPRESSION_CHARS = 500
 

@@ -2,7 +2,7 @@
 
 A scenario's robot-dependent checks (the names of bodies, joints and
 contacts, the standing posture's joint limits and torques, ...) are made as
-its run is built (``hyon.run.build_run``), not as it is loaded: a bad value
+its run is built (``hyon.sim.run.build_run``), not as it is loaded: a bad value
 would otherwise stop the sweep only when its run starts, after the runs
 before it have simulated. Every distinct model configuration is built once,
 simulating nothing: runs whose override layers differ only in keys that no
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from hyon.errors import ScenarioError
+from hyon.scenario.errors import ScenarioError
 from hyon.sweep.spec import Sweep, Task
 from hyon.sweep.validation import naming, read_task
 
@@ -85,7 +85,7 @@ def check_models(sweep: Sweep) -> int:
     """Builds every distinct model configuration's first run as the run
     would be built, simulating nothing; a bad one raises the ScenarioError
     its run would (naming the run). Returns the number built."""
-    from hyon.run import build_run  # the simulation stack, once the spec is sound
+    from hyon.sim.run import build_run  # the simulation stack, once the spec is sound
 
     runs = model_runs(sweep)
     for task in runs:

@@ -8,8 +8,8 @@ import math
 from collections.abc import Generator
 from pathlib import Path
 
-from hyon.errors import ScenarioError
 from hyon.progress import Progress
+from hyon.scenario.errors import ScenarioError
 from hyon.sweep.executors import PROCESS_DIED, RESULT_FIELDS, recovered
 from hyon.sweep.spec import Sweep, Task
 from hyon.sweep.table import ResultsTable

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import yaml
 
-from hyon.errors import ScenarioError, choices
-from hyon.loading import absolutize_paths
-from hyon.scenario import MAX_DURATION_S, Scenario
+from hyon.scenario.errors import ScenarioError, choices
+from hyon.scenario.loading import absolutize_paths
+from hyon.scenario.schema import MAX_DURATION_S, Scenario
+from hyon.scenario.yaml_schema import finite, merge, parse_yaml, ranged
 from hyon.sweep.expressions import evaluate
-from hyon.yaml_schema import finite, merge, parse_yaml, ranged
 
 MAX_RUNS = 100_000  # a grid larger than this is surely a mistake
 MAX_AXIS_VALUES = 10_000

@@ -9,7 +9,7 @@ import io
 import json
 from pathlib import Path
 
-from hyon.report import write_atomically, write_json
+from hyon.measure.report import write_atomically, write_json
 from hyon.sweep.executors import PROCESS_DIED, RESULT_FIELDS
 from hyon.sweep.spec import Sweep, Task
 

@@ -9,9 +9,10 @@ import math
 import string
 from pathlib import Path
 
-from hyon.errors import ScenarioError, choices
-from hyon.loading import LoadedScenario, load_scenario, read_scenario, read_text
-from hyon.scenario import Scenario
+from hyon.scenario.errors import ScenarioError, choices
+from hyon.scenario.loading import LoadedScenario, load_scenario, read_scenario, read_text
+from hyon.scenario.schema import Scenario
+from hyon.scenario.yaml_schema import key_schema, load_typed, parse_checked, require
 from hyon.sweep.expressions import CONSTANTS, FUNCTIONS, check_expression, parse_expression
 from hyon.sweep.spec import (
     MAX_AXIS_VALUES,
@@ -23,7 +24,6 @@ from hyon.sweep.spec import (
     SweepSpec,
     Task,
 )
-from hyon.yaml_schema import key_schema, load_typed, parse_checked, require
 
 
 def load_sweep(filename: str | Path) -> Sweep:
@@ -135,7 +135,7 @@ def _validate(spec: SweepSpec, path: Path) -> Sweep:
 
 
 def read_task(task: Task) -> LoadedScenario:
-    """The run's scenario as loaded (hyon.loading.read_scenario); a bad one
+    """The run's scenario as loaded (hyon.scenario.loading.read_scenario); a bad one
     raises a ScenarioError naming the run."""
     with naming(task):
         return read_scenario(task.scenario, task.overrides, text_where=task.where)

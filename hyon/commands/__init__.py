@@ -1,0 +1,1 @@
+"""The commands besides ``run``: robot, diagram, results, recovery-map."""

@@ -1,0 +1,1 @@
+"""What a run measures: the monitor, the recorder, logs, report, metrics and plots."""

@@ -1,0 +1,113 @@
+"""What a run keeps of its measurements, in memory that does not grow with it.
+
+The station's C++ log (hyon.measure.monitor) is read after each chunk of simulation
+and then cleared. Each chunk's measurements are reduced into the
+report's running statistics (hyon.measure.report, hyon.measure.metrics), appended to the
+``--log`` files (hyon.measure.logs.LogWriter) and kept, decimated once the run is
+long, for the figure (hyon.measure.logs.DecimatedLog); then the chunk is dropped.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hyon.measure.logs import PLOT_SAMPLES, DecimatedLog, LogColumns, LogWriter, RunLog
+from hyon.measure.metrics import ExperimentStats
+from hyon.measure.monitor import MeasuredChunk, Measurements
+from hyon.measure.report import BalanceStats, FallWatch, StatusStats
+from hyon.outputs import OutputError
+from hyon.scenario.schema import Scenario
+from hyon.sim.controller import FAULT_STAGES
+
+
+class RunRecorder:
+    """Reduces, writes and keeps a run's measurements chunk by chunk. With
+    ``drop_chunks`` (the default) it reads the station's logs after every
+    chunk and clears them; without, the logs keep the whole run and are read
+    once, at ``finish``, as one chunk (the reference the chunked run equals).
+    ``log_paths`` are streamed to as the run goes (``.npz`` / ``.csv``)."""
+
+    def __init__(self, station, scenario: Scenario, log_paths=(), drop_chunks: bool = True,
+                 plot_samples: int = PLOT_SAMPLES):
+        self._station, self._scenario, self._drop = station, scenario, drop_chunks
+        self.measurements = Measurements(station, drop_logs=drop_chunks)
+        self._columns = LogColumns(station, scenario, self.measurements)
+        meta = self._columns.meta
+        self._fall = self._fall_watch()
+        self._balance = BalanceStats(meta["feet"], scenario.report.settle_time)
+        self._experiments = ExperimentStats(meta)
+        self._status = StatusStats(FAULT_STAGES)
+        self._plot = DecimatedLog(plot_samples, expected_samples=round(
+            scenario.duration / scenario.report.sample_period) + 1)
+        self._writers: list[LogWriter] = []
+        self.failed_outputs: list[str] = []  # one line per log file not written
+        self.written_logs: list[str] = []  # the log files written, as given
+        try:
+            each_once = {Path(p).resolve(): p for p in reversed(list(log_paths))}
+            for path in reversed(each_once.values()):
+                self._writers.append(LogWriter(path, meta))
+        except BaseException:
+            self.abort()
+            raise
+
+    def update(self, root_context) -> float | None:
+        """Takes in the samples logged since the last call (the simulator's
+        mutable context: the logs are cleared); returns the time of the
+        robot's first fall, if it fell. Without ``drop_chunks`` only checks
+        for the fall."""
+        chunk = self.measurements.update(root_context)
+        if self._drop:
+            self._add(chunk)
+            return self._fall.when
+        return self._fall.add(chunk)
+
+    def finish(self, root_context) -> None:
+        """Takes in the rest of the run and completes the log files."""
+        if self._drop:
+            self.update(root_context)
+        else:  # the whole run at once
+            self._fall = self._fall_watch()
+            self._add(Measurements(self._station).update(root_context))
+        for writer in self._writers:  # a failure keeps the other files
+            try:
+                writer.close()
+            except OutputError as e:
+                self.failed_outputs.append(str(e))
+            else:
+                self.written_logs.append(str(writer.path))
+        self._writers = []
+
+    def _fall_watch(self) -> FallWatch:
+        r = self._scenario.report
+        return FallWatch(self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
+
+    def abort(self) -> None:
+        """Removes the partial log files (an existing file stays as it was)."""
+        for writer in self._writers:
+            writer.abort()
+        self._writers = []
+
+    def _add(self, chunk: MeasuredChunk) -> None:
+        self._fall.add(chunk)
+        log = self._columns.log(chunk)
+        for writer in self._writers:
+            writer.write(log)
+        self._balance.add(log)
+        self._experiments.add(log)
+        self._plot.add(log)
+        self._status.add_allocation(chunk.allocation_status)
+        self._status.add_faults(chunk.faults)
+
+    @property
+    def fall(self) -> tuple[float | None, str]:
+        """When the robot first fell and why (None, "" if it did not)."""
+        return self._fall.when, self._fall.why
+
+    def report(self) -> dict:
+        """The report's measured sections, in the report's order."""
+        return {**self._balance.result(), "allocation": self._status.allocation(),
+                "faults": self._status.faults(), **self._experiments.result()}
+
+    def log(self) -> RunLog | None:
+        """Every signal by name; decimated if the run was long (DecimatedLog)."""
+        return self._plot.log()

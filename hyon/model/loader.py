@@ -1,0 +1,223 @@
+"""Loading the user's robot into a MultibodyPlant from the scenario alone.
+
+Everything robot-specific (file, packages, base, contact points, welds,
+posture, joint groups) comes from the scenario; the model file is used as
+its authors ship it (hyon.model.parsing). In ``collision: contact_points``
+mode the model's collision geometry is dropped after parsing and a small
+sphere is put at every contact point instead. Every driven joint gets an
+actuator (hyon.model.joints); before the run the posture, the mass matrix and the
+effort limits are checked (hyon.model.standing_checks).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import AddContactMaterial, ProximityProperties, Sphere
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import PackageMap, Parser
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+
+from hyon.model.feet import sole_points
+from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
+from hyon.model.notes import hold_notes, release_notes
+from hyon.model.packages import populate_packages, resolve_model_path
+from hyon.model.parsing import add_couplers, drop_collision_geometry, parse_model, report_parse
+from hyon.model.standing_checks import (
+    check_mass_matrix,
+    check_posture_limits,
+    check_static_torques,
+    static_torques,
+)
+from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.names import check_names, unknown_name
+from hyon.scenario.schema import ContactPoint, ControllerConfig, JointGroup, Robot
+from systems.kinematics import ContactSet
+
+log = logging.getLogger("hyon.model")
+
+
+@dataclass
+class RobotInfo:
+    """What the application knows about the loaded robot (actuator order)."""
+
+    instance: ModelInstanceIndex
+    joint_names: list[str]
+    contact_sets: list[ContactSet]
+    contact_labels: list[str]  # one per contact body ("left_foot")
+    point_labels: list[str]  # one per contact point ("left_foot/front_outer")
+    q0: np.ndarray
+    damping: np.ndarray
+    posture_stiffness: np.ndarray
+    tau_max: np.ndarray  # stall torque of each actuator [N m]
+    qdot_max: np.ndarray  # no-load speed [rad/s] (inf: not limited)
+    friction: np.ndarray  # actuator viscous friction [N m s/rad]
+    velocity_indices: np.ndarray  # of each actuated joint in the robot state [q; v]
+    hold_stiffness: np.ndarray  # local position servo gains (P7)
+    hold_damping: np.ndarray
+
+
+def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
+                      notes: bool) -> None:
+    """Contacts given without points get their body's sole (hyon.model.feet),
+    read before the collision geometry is dropped."""
+    for i, contact in enumerate(robot.contacts):
+        if contact.points:
+            continue
+        scene_graph = Parser(plant).scene_graph()
+        if scene_graph is None:
+            raise ScenarioError(f"{located(where, f'robot.contacts[{i}].points')}: "
+                                f"key 'robot.contacts[{i}].points': no points "
+                                "given and no geometry to take them from")
+        inspector = scene_graph.model_inspector()
+        p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
+        if p_BS is None:
+            raise ScenarioError(
+                f"{located(where, f'robot.contacts[{i}].points')}: "
+                f"key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
+                "or sphere collision geometry to take its sole from; give the points "
+                "(p_BS, body frame) of its sole's corners")
+        contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
+                          for k, p in enumerate(p_BS)]
+        if notes:
+            log.info(f"{contact.name or contact.body}: contact points from its collision "
+                     f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
+
+
+def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
+              friction: float | None = None, notes: bool = True) -> ModelInstanceIndex:
+    """Parses the robot into ``plant`` (not yet finalized): drops what the
+    collision mode drops, welds ``robot.welds``, actuates every driven joint,
+    fills contact points taken from geometry into ``robot.contacts`` and,
+    with ``friction`` given and ``collision: contact_points``, registers the
+    contact spheres. ``notes``: log what was dropped or added (once per run)."""
+    if notes:
+        hold_notes()  # printed once the checks before the run have passed
+    path = resolve_model_path(robot, base_dir, where)
+    package_map = PackageMap.MakeEmpty()
+    populate_packages(package_map, robot, base_dir, where, path)
+    parsed = parse_model(plant, package_map, path, where,
+                         drop_collision=robot.collision == "contact_points",
+                         welds=robot.welds)
+    if notes:
+        report_parse(parsed, path)
+    instance = parsed.instance
+    check_names(plant, robot, instance, where)
+    _fill_sole_points(plant, robot, instance, where, notes)
+    drop_collision_geometry(plant, parsed, world_only=robot.collision != "contact_points")
+    welded = weld_joints(plant, robot, instance, where)
+    add_couplers(plant, parsed)
+    added = actuate_joints(plant, robot, instance, parsed.efforts)
+    if notes and welded:
+        log.info(f"welded {len(welded)} joints: {', '.join(welded)}")
+    if notes and added:
+        log.info(f"added actuators to {len(added)} joints the model declares none for: "
+                 f"{', '.join(added)}")
+    for name, angle in robot.initial_posture.items():
+        if name not in welded:
+            plant.GetJointByName(name, instance).set_default_positions([angle])
+    if friction is not None and robot.collision == "contact_points":
+        props = ProximityProperties()
+        AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
+        for contact in robot.contacts:
+            body = plant.GetBodyByName(contact.body, instance)
+            for i, point in enumerate(contact.points):
+                plant.RegisterCollisionGeometry(
+                    body, RigidTransform(np.array(point.p_BS)),
+                    Sphere(robot.contact_sphere_radius),
+                    f"contact_{contact.name or contact.body}_{point.name or i}", props)
+    return instance
+
+
+def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> None:
+    bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
+    for i, push in enumerate(pushes):
+        if push.body not in bodies:
+            raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
+
+
+def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
+                   controller: ControllerConfig | None = None) -> RobotInfo:
+    """After Finalize: the floating base's default pose (feet on the ground),
+    the robot's actuator-ordered tables and the checks before a run (the
+    static torques only with ``controller`` given)."""
+    supply_pressure = (controller or ControllerConfig()).torque_servo.supply_pressure
+    base = plant.GetBodyByName(robot.floating_base, instance)
+    if not base.is_floating_base_body():
+        raise ScenarioError(f"{located(where, 'robot.floating_base')}: "
+                            f"key 'robot.floating_base': body {base.name()!r} is "
+                            "not free (it is attached by a joint); name the root body")
+    contact_sets = [ContactSet(c.body, np.array([p.p_BS for p in c.points], dtype=float))
+                    for c in robot.contacts]
+    X_WB = _standing_base_pose(plant, robot, instance, base, contact_sets)
+    plant.SetDefaultFloatingBaseBodyPose(base, X_WB)
+
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(instance)]
+    joint_names = [a.joint().name() for a in actuators]
+    n = len(actuators)
+    damping, stiffness, friction = np.zeros(n), np.zeros(n), np.zeros(n)
+    ungrouped = JointGroup()  # joints in no group: the group defaults
+    hold_kp = np.full(n, ungrouped.hold_stiffness)
+    hold_kd = np.full(n, ungrouped.hold_damping)
+    tau_max = np.array([a.effort_limit() for a in actuators])  # hyon.model.joints set them
+    qdot_max = np.full(n, np.inf)
+    index = {name: i for i, name in enumerate(joint_names)}
+    for group_name, group in robot.joint_groups.items():
+        for name in group.joints:
+            if name not in index:  # welded, or not a one-dof joint
+                key = f"robot.joint_groups.{group_name}.joints"
+                error = unknown_name(where, key, "actuated joint", name, joint_names)
+                raise ScenarioError(f"{error} (welds and fixed joints have no actuator)")
+            i = index[name]
+            damping[i] = group.damping
+            stiffness[i] = group.posture_stiffness
+            cylinder = group.actuator
+            lever = cylinder.piston_area * cylinder.moment_arm  # [m^3]
+            if lever > 0.0:
+                tau_max[i] = supply_pressure * lever
+                if cylinder.valve_flow > 0.0:
+                    qdot_max[i] = cylinder.valve_flow / lever
+            friction[i] = cylinder.viscous_friction
+            hold_kp[i], hold_kd[i] = group.hold_stiffness, group.hold_damping
+    q0 = np.array([a.joint().default_positions()[0] for a in actuators])
+    velocities = sorted(v for j in plant.GetJointIndices(instance)
+                        for v in range(plant.get_joint(j).velocity_start(),
+                                       plant.get_joint(j).velocity_start()
+                                       + plant.get_joint(j).num_velocities()))
+    in_state = {v: plant.num_positions(instance) + i for i, v in enumerate(velocities)}
+    velocity_indices = np.array([in_state[a.joint().velocity_start()] for a in actuators])
+    labels = [c.name or c.body for c in robot.contacts]
+    point_labels = [f"{label}/{p.name or i}" for label, c in zip(labels, robot.contacts,
+                                                                 strict=True)
+                    for i, p in enumerate(c.points)]
+    check_posture_limits(plant, robot, joint_names, instance, where)
+    context = plant.CreateDefaultContext()
+    check_mass_matrix(plant, context, instance, where)
+    if controller is not None:
+        tau = static_torques(plant, context, instance, contact_sets, joint_names, controller)
+        check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
+        release_notes()
+    return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
+                     damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
+                     hold_kp, hold_kd)
+
+
+def _standing_base_pose(plant, robot: Robot, instance, base, contact_sets) -> RigidTransform:
+    """Base pose with the contact points' lowest sphere just touching z = 0."""
+    context = plant.CreateDefaultContext()
+    X_WB = RigidTransform(RollPitchYaw(0.0, 0.0, robot.base_yaw),
+                          [robot.base_xy[0], robot.base_xy[1], 0.0])
+    plant.SetFreeBodyPose(context, base, X_WB)
+    z_min = math.inf
+    W = plant.world_frame()
+    for contact in contact_sets:
+        frame = plant.GetBodyByName(contact.body, instance).body_frame()
+        p_WS = plant.CalcPointsPositions(context, frame, contact.p_BS.T, W)
+        z_min = min(z_min, float(p_WS[2].min()))
+    lift = robot.contact_sphere_radius if robot.collision == "contact_points" else 0.0
+    return RigidTransform(X_WB.rotation(), X_WB.translation() + [0.0, 0.0, lift - z_min])

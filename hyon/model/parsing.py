@@ -1,0 +1,223 @@
+"""Parsing the user's model file into a plant, as its authors ship it.
+
+The model is parsed from its own file (relative meshes, MJCF includes and
+Drake's error labels stay right wherever it is installed). Only where Drake
+would refuse the file as written (hyon.model.corrections) is a corrected
+copy parsed, with every relative file reference made absolute so it
+resolves as from the original; one line says what was corrected. Drake's
+parser warnings are summarised in one line (all of them at DEBUG level:
+``hyon run --verbose``, hyon.model.notes). The collision geometry the scenario
+does not keep is dropped after parsing, before the plant is finalized.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.geometry import Role
+from pydrake.multibody.parsing import PackageMap, Parser
+from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+
+from hyon.model.corrections import (
+    corrections,
+    file_references,
+    make_references_absolute,
+    reference,
+)
+from hyon.model.efforts import joint_efforts
+from hyon.model.packages import discover_by_folder_name, package_names
+from hyon.scenario.errors import model_error
+
+log = logging.getLogger("hyon.model")
+
+
+@dataclass
+class ParsedModel:
+    instance: ModelInstanceIndex
+    warnings: list[str] = field(default_factory=list)
+    # One phrase per correction made to a copy before parsing ("dropped ...").
+    dropped: list[str] = field(default_factory=list)
+    # Proximity geometries the parse registered (the robot's and the world's).
+    collision_ids: list = field(default_factory=list)
+    # Joint name -> the effort limit the model writes (hyon.model.efforts).
+    efforts: dict[str, float] = field(default_factory=dict)
+    # URDF mimics taken out of the parse to be re-added once joints are welded.
+    couplers: list[tuple[str, str, float, float]] = field(default_factory=list)
+
+
+class _Collect(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def drake_warnings() -> Iterator[list[str]]:
+    """Collects Drake's log messages instead of printing them."""
+    logger = logging.getLogger("drake")
+    handler, propagate = _Collect(), logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler.messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+
+
+def _format(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix == ".xml":
+        return "mjcf"
+    return suffix.lstrip(".")
+
+
+def _read_xml(path: Path, where: str) -> ET.ElementTree:
+    try:
+        return ET.parse(path)
+    except (ET.ParseError, OSError) as e:
+        raise model_error(path, where, f"not valid XML: {e}") from None
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    return " ".join(text.split())[:limit]
+
+
+def declared_masses(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
+    """Each link's mass as the model file declares it (URDF ``<mass value>``,
+    SDFormat ``<mass>``, MJCF ``mass=`` of a body's inertial or geom); links
+    that declare none are left out."""
+    masses: dict[str, float] = {}
+    if fmt == "urdf":
+        found = ((link.get("name", "?"), link.find("inertial/mass"))
+                 for link in tree.iter("link"))
+        items = [(name, m.get("value")) for name, m in found if m is not None]
+    elif fmt == "sdf":
+        found = ((link.get("name", "?"), link.find("inertial/mass"))
+                 for link in tree.iter("link"))
+        items = [(name, m.text) for name, m in found if m is not None]
+    else:  # MJCF: explicit masses only (the rest come from geometry and density)
+        items = [(body.get("name", "?"), e.get("mass")) for body in tree.iter("body")
+                 for e in [*body.findall("inertial"), *body.findall("geom")]
+                 if e.get("mass") is not None]
+    for name, text in items:
+        try:
+            masses[name] = masses.get(name, 0.0) + float(text)
+        except (TypeError, ValueError):
+            continue  # Drake's parser reports what it cannot read
+    return masses
+
+
+def check_declared_masses(tree: ET.ElementTree, fmt: str, model_path: Path,
+                          where: str) -> None:
+    """A negative mass, or a model whose every declared mass is zero, is an
+    error before parsing: Drake would silently take each as 1 kg."""
+    masses = declared_masses(tree, fmt)
+    negative = [f"{name} ({m:g} kg)" for name, m in masses.items() if m < 0.0]
+    if negative:
+        more = f" and {len(negative) - 5} more" if len(negative) > 5 else ""
+        raise model_error(model_path, where,
+                          f"declares negative masses: {', '.join(negative[:5])}{more}")
+    if masses and fmt != "mjcf" and all(m == 0.0 for m in masses.values()):
+        raise model_error(model_path, where, f"every link declares zero mass ({len(masses)} "
+                          "links): there is no robot to balance")
+
+
+def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path,
+                where: str, drop_collision: bool, welds: list[str]) -> ParsedModel:
+    """Parses the model into ``plant`` (with its scene graph). Raises
+    ScenarioError on a model Drake cannot take, or holding other than one
+    model."""
+    fmt = _format(model_path)
+    tree = _read_xml(model_path, where)
+    check_declared_masses(tree, fmt, model_path, where)
+    efforts = joint_efforts(tree, fmt)
+    uris = [reference(e, a) for e, a in file_references(tree, fmt)]
+    discover_by_folder_name(package_map, package_names(
+        "package://" + u[len("package:///"):] if u.startswith("package:///") else u
+        for u in uris), model_path)
+    dropped, couplers = corrections(tree, fmt, package_map, model_path, drop_collision,
+                                     welds, where)
+    parser = Parser(plant)
+    has_geometry = parser.scene_graph() is not None
+    inspector = parser.scene_graph().model_inspector() if has_geometry else None
+    before = set(inspector.GetAllGeometryIds(Role.kProximity)) if has_geometry else set()
+    parser.package_map().AddMap(package_map)
+    with drake_warnings() as warnings, tempfile.TemporaryDirectory() as folder:
+        source = model_path
+        if dropped or couplers:  # a corrected copy, its references made absolute
+            make_references_absolute(tree, fmt, model_path)
+            source = Path(folder) / model_path.name
+            tree.write(source, encoding="unicode", xml_declaration=True)
+        try:
+            instances = parser.AddModels(str(source))
+        except Exception as e:  # Drake's parser raises RuntimeError or ValueError
+            message = str(e).replace(str(source), model_path.name) \
+                .replace(str(model_path), model_path.name)
+            hint = "; map the package in robot.packages" if "unknown package" in message \
+                else "; or use robot.collision: contact_points" if "MakeConvexHull" in message \
+                else ""
+            raise model_error(model_path, where, f"Drake cannot parse {model_path.name}: "
+                              f"{_one_line(message)}{hint}") from None
+        warnings[:] = [m.replace(str(source), str(model_path)) for m in warnings]
+    if len(instances) != 1:
+        raise model_error(model_path, where, f"holds {len(instances)} models; exactly one "
+                          "robot is expected")
+    new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
+        if has_geometry else []
+    return ParsedModel(instances[0], list(warnings), dropped, new, efforts, couplers)
+
+
+def add_couplers(plant: MultibodyPlant, parsed: ParsedModel) -> None:
+    """Re-adds the model's mimics (q = multiplier q_other + offset) where the
+    plant supports couplers, as Drake's parser would have."""
+    if plant.time_step() == 0.0 or plant.get_discrete_contact_solver() != \
+            DiscreteContactSolver.kSap:
+        return
+    for name, other, multiplier, offset in parsed.couplers:
+        plant.AddCouplerConstraint(plant.GetJointByName(name, parsed.instance),
+                                   plant.GetJointByName(other, parsed.instance),
+                                   multiplier, offset)
+
+
+def drop_collision_geometry(plant: MultibodyPlant, parsed: ParsedModel,
+                            world_only: bool) -> int:
+    """Removes the proximity role of the geometry the model brought (all of
+    it, or only what it put on the world, such as an MJCF floor), before the
+    plant is finalized. Returns how many were dropped."""
+    if not parsed.collision_ids:
+        return 0
+    scene_graph = Parser(plant).scene_graph()
+    inspector = scene_graph.model_inspector()
+    world = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+    count = 0
+    for geometry_id in parsed.collision_ids:
+        if world_only and inspector.GetFrameId(geometry_id) != world:
+            continue
+        scene_graph.RemoveRole(plant.get_source_id(), geometry_id, Role.kProximity)
+        if inspector.GetFrameId(geometry_id) == world:  # not drawn either
+            for role in (Role.kIllustration, Role.kPerception):
+                scene_graph.RemoveRole(plant.get_source_id(), geometry_id, role)
+        count += 1
+    return count
+
+
+def report_parse(parsed: ParsedModel, model_path: Path) -> None:
+    """One line per correction and one for Drake's warnings (each at DEBUG)."""
+    for phrase in parsed.dropped:
+        log.info(f"{model_path.name}: {phrase}")
+    if parsed.warnings:
+        log.info(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
+                 "--verbose shows them")
+        for message in parsed.warnings:
+            log.debug(f"drake: {_one_line(message, 10_000)}")

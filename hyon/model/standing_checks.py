@@ -1,0 +1,129 @@
+"""Checks on the finalized plant in its initial posture, before any run.
+
+- every driven joint starts within its position limits;
+- the mass matrix is positive definite (Drake cannot step a body of zero
+  inertia on a revolute joint): the joints whose own inertia is zero are
+  named, with ``robot.welds`` as the remedy;
+- each actuator's effort limit covers 1.2 times its static standing torque
+  (eq 25 with the contact forces that carry the weight, computed by the
+  stages' own laws), unless the scenario sets it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
+
+from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.schema import ControllerConfig, Robot
+from systems.allocation.allocator import allocate
+from systems.cop_clamp import desired_gaf_and_cop
+from systems.kinematics import ContactSet, multi_contact_jacobian
+from systems.torque_mapping import contact_torques
+
+STATIC_TORQUE_MARGIN = 1.2
+# A joint whose velocity's diagonal mass-matrix entry is below this fraction
+# of the largest one moves no inertia.
+ZERO_INERTIA = 1.0e-12
+
+
+def check_posture_limits(plant: MultibodyPlant, robot: Robot, joint_names: list[str],
+                         instance: ModelInstanceIndex, where: str) -> None:
+    for name in joint_names:
+        joint = plant.GetJointByName(name, instance)
+        q = float(joint.default_positions()[0])
+        low, high = float(joint.position_lower_limits()[0]), \
+            float(joint.position_upper_limits()[0])
+        if low <= q <= high:
+            continue
+        key = f"robot.initial_posture.{name}"
+        given = "" if name in robot.initial_posture else " (not given, so 0)"
+        raise ScenarioError(f"{located(where, key)}: "
+                            f"key '{key}': {q:g} rad{given} is outside the joint's "
+                            f"limits [{low:g}, {high:g}]; give an angle within them")
+
+
+def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
+                      where: str) -> None:
+    """A one-line error naming the joints that move no inertia: those whose
+    own mass-matrix diagonal is zero, else those spanning its null space."""
+    M = plant.CalcMassMatrix(context)
+    try:
+        np.linalg.cholesky(M)
+        return
+    except np.linalg.LinAlgError:
+        pass
+    scale = float(np.max(np.diag(M)))
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+              if plant.get_joint(j).num_velocities() > 0]
+
+    def rows(joint) -> range:
+        return range(joint.velocity_start(), joint.velocity_start() + joint.num_velocities())
+
+    singular = [j for j in joints if any(M[v, v] <= ZERO_INERTIA * scale for v in rows(j))]
+    if not singular:
+        values, vectors = np.linalg.eigh(M)
+        weight = np.abs(vectors[:, values <= ZERO_INERTIA * scale]).max(axis=1, initial=0.0)
+        singular = [j for j in joints if any(weight[v] > 0.1 for v in rows(j))]
+    names = [j.name() for j in singular] or ["(a combination of joints)"]
+    weldable = [j.name() for j in singular if j.num_velocities() == 1][:8] \
+        or ["*finger*", "*hand*"]
+    raise ScenarioError(
+        f"{located(where, 'robot.welds')}: "
+        "key 'robot.welds': the mass matrix is not positive definite in the "
+        f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
+        f"e.g. robot.welds: {weldable}")
+
+
+def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
+                   contact_sets: list[ContactSet], actuated_joints: list[str],
+                   controller: ControllerConfig) -> np.ndarray:
+    """tau = J_S^T f_S (25) at rest in the initial posture, with the contact
+    forces the CoP clamp and the allocator give the robot's weight: the
+    torques that hold it statically on those forces (what the controller
+    commands once the CoM has settled over its target)."""
+    W = plant.world_frame()
+    p_WS, J_WS = [], []
+    for contact in contact_sets:
+        frame = plant.GetBodyByName(contact.body, instance).body_frame()
+        p_WS.append(plant.CalcPointsPositions(context, frame, contact.p_BS.T, W).T)
+        J_WS.append(plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, frame, contact.p_BS.T, W, W))
+    p_WS, J_WS = np.vstack(p_WS), np.vstack(J_WS)
+    J_WCm = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+        context, [instance], JacobianWrtVariable.kV, W, W)
+    columns = np.array([plant.GetJointByName(n, instance).velocity_start()
+                        for n in actuated_joints])
+    J_S = multi_contact_jacobian(J_WS, J_WCm, columns)
+    p_WCm = plant.CalcCenterOfMassPositionInWorld(context, [instance])
+    mass = plant.CalcTotalMass(context, [instance]) * controller.model_error.mass_scale
+    gravity = plant.gravity_field().gravity_vector()
+    # At rest with no CoM error the balancer's force is zero (D.7-D.8): the
+    # GAF is the weight and the CoP the CoM's projection (P3, D.6).
+    f_u = np.zeros(3)
+    f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, mass, gravity, controller.cop_margin)
+    f_S = allocate(controller.allocation, p_WS, f_P, r_P, controller.friction_coefficient)[0]
+    n = len(actuated_joints)
+    q0 = np.zeros(n)
+    return contact_torques(J_S, f_S.reshape(-1), q0, q0, np.zeros(n), np.zeros(n), q0)
+
+
+def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list[str],
+                         overridden: set[str], where: str) -> None:
+    for name, torque, limit in zip(joint_names, tau, tau_max, strict=True):
+        if name in overridden or not math.isfinite(limit):
+            continue
+        if limit < STATIC_TORQUE_MARGIN * abs(torque):
+            raise ScenarioError(
+                f"{located(where, 'robot.joint_groups')}: "
+                f"key 'robot.joint_groups': joint {name!r} has an effort limit of "
+                f"{limit:.3g} N m, below {STATIC_TORQUE_MARGIN} x its static standing torque "
+                f"{abs(torque):.3g} N m; set the limit of its joint group "
+                "(robot.joint_groups.NAME.effort_limit or a hydraulic actuator)")
+
+
+# The controller's first tick once the CoM is over its target is the same.
+first_tick_torques = static_torques

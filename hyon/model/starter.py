@@ -1,0 +1,139 @@
+"""The starter scenario ``hyon robot MODEL -o FILE`` writes: the model, its
+feet and sole points, the welds, joint groups by name and a bent standing
+posture whose CoM is over the centre of the feet (see hyon.model.survey)."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+from pathlib import Path
+
+from hyon.model.packages import DIST_SCHEME
+from hyon.model.survey import GROUP_SETTINGS
+
+DURATION = 5.0  # [s] the starter's run
+
+
+def _q(text: str) -> str:
+    """A YAML scalar for a name (JSON strings are valid YAML)."""
+    return json.dumps(text)
+
+
+def _relative_to(path: str, output: Path) -> str:
+    """Plain paths are written relative to the starter file, as scenarios read them."""
+    if "://" in path:
+        return path
+    return os.path.relpath(Path(path).resolve(), output.resolve().parent)
+
+
+def distribution_uri(folder: Path, names: list[str]) -> str | None:
+    """``dist://DISTRIBUTION/PATH`` for a folder an installed Python
+    distribution holds (``names`` tried first), else None."""
+    folder = folder.resolve()
+    candidates = [*names, *(d.metadata["Name"] for d in importlib.metadata.distributions())]
+    for name in dict.fromkeys(candidates):
+        try:
+            dist = importlib.metadata.distribution(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        root = Path(str(dist.locate_file(""))).resolve()
+        if not folder.is_relative_to(root):
+            continue
+        rel = folder.relative_to(root).as_posix()
+        if any(str(f).startswith(rel + "/") for f in dist.files or []):
+            return f"{DIST_SCHEME}{name}/{rel}"
+    return None
+
+
+def model_and_packages(loaded, model: str, given: dict[str, str],
+                       output: Path) -> tuple[str, dict[str, str]]:
+    """``robot.model`` and ``robot.packages`` as the starter writes them: the
+    model as a package:// URL where it lies in a package it uses, each package
+    as given, else as an installed distribution's folder, else relative."""
+    hint = [model[len(DIST_SCHEME):].partition("/")[0]] if model.startswith(DIST_SCHEME) else []
+    used = [n for n in loaded.package_names if n in loaded.packages]
+    packages = {}
+    for name in used:
+        if name in given:
+            packages[name] = _relative_to(given[name], output)
+        else:
+            folder = Path(loaded.packages[name])
+            packages[name] = distribution_uri(folder, hint) or _relative_to(str(folder), output)
+    written = _relative_to(str(loaded.path), output)
+    for name in used:
+        folder = Path(loaded.packages[name]).resolve()
+        if loaded.path.resolve().is_relative_to(folder):
+            written = f"package://{name}/{loaded.path.resolve().relative_to(folder).as_posix()}"
+            break
+    return written, packages
+
+
+def _vector(values) -> str:
+    return "[" + ", ".join(f"{float(v):.4f}" for v in values) + "]"
+
+
+def _point_names(points) -> list[str]:
+    """front/back and outer/inner where the points are a sole's four corners."""
+    if len(points) != 4:
+        return [f"p{i}" for i in range(len(points))]
+    names = []
+    x_mid = sum(p[0] for p in points) / 4
+    y_mid = sum(p[1] for p in points) / 4
+    for p in points:
+        names.append(("front" if p[0] > x_mid else "back") + "_"
+                     + ("left" if p[1] > y_mid else "right"))
+    return names if len(set(names)) == 4 else [f"p{i}" for i in range(4)]
+
+
+def starter_text(analysis, model: str, packages: dict[str, str], output: Path) -> str:
+    """The YAML text of the starter scenario (comments say what to check)."""
+    survey, posture = analysis.survey, analysis.posture
+    written_model, written_packages = model_and_packages(analysis.loaded, model, packages,
+                                                         output)
+    lines = [
+        f"# Starter scenario for {Path(model.split('://')[-1]).name}, written by hyon robot.",
+        f"# Mass {survey.mass:.2f} kg. Check the feet, the welds and the joint groups, then:",
+        f"#   hyon run {output.name}",
+        f"duration: {DURATION}",
+        "robot:",
+        f"  model: {_q(written_model)}",
+    ]
+    if written_packages:
+        lines.append("  packages:")
+        lines.extend(f"    {_q(name)}: {_q(value)}" for name, value in written_packages.items())
+    lines.append(f"  floating_base: {_q(analysis.base or '')}")
+    if not survey.floating_bases:
+        lines.append("  # the model has no free root body: name the body that should float")
+    if survey.welds:
+        lines.append("  # hands, fingers and massless links, held at their initial angles")
+        lines.append("  welds: [" + ", ".join(_q(n) for n in survey.welds) + "]")
+    lines.append("  contacts:")
+    for foot in analysis.feet:
+        lines.append(f"    - name: {_q(foot.label)}")
+        lines.append(f"      body: {_q(foot.body)}")
+        if foot.points is None:
+            lines.append(f"      # {foot.body}'s collision is not a box or spheres: add the")
+            lines.append(f"      # sole's corner points, in the {foot.body} frame [m]:")
+            lines.append("      # points:")
+            lines.append("      #   - {name: front_left, p_BS: [x, y, z]}  # one per corner")
+        else:
+            lines.append("      # from its collision geometry's lowest points")
+            lines.append("      points:")
+            for name, p in zip(_point_names(foot.points), foot.points, strict=True):
+                lines.append(f"        - {{name: {name}, p_BS: {_vector(p)}}}")
+    if not analysis.feet:
+        lines.append("    []  # no feet found: give each foot body and its sole's corners")
+    if posture is not None:
+        lines.append(f"  # knees bent, CoM over the feet's centre (offset "
+                     f"{1e3 * posture.com_offset[0]:.2f}, {1e3 * posture.com_offset[1]:.2f} mm)")
+        lines.append("  initial_posture:")
+        lines.extend(f"    {_q(name)}: {angle:.4f}" for name, angle in posture.angles.items())
+    lines.append("  joint_groups:")
+    for group, names in analysis.groups.items():
+        settings = GROUP_SETTINGS.get(group, GROUP_SETTINGS["other"])
+        lines.append(f"    {group}:")
+        lines.append("      joints: [" + ", ".join(_q(n) for n in names) + "]")
+        lines.append(f"      damping: {settings['damping']}")
+        lines.append(f"      posture_stiffness: {settings['posture_stiffness']}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""The scenario: its typed schema, YAML layering, the one error type and name checks."""

@@ -1,0 +1,44 @@
+"""Errors for names the model does not have: the closest names, not all."""
+
+from __future__ import annotations
+
+import difflib
+
+from hyon.scenario.errors import ScenarioError, located
+
+CLOSEST = 5
+
+
+def unknown_name(where: str, key: str, kind: str, name: str, names,
+                 also: str = "") -> ScenarioError:
+    """``where: key 'key': unknown body 'x'; closest of the model's N bodies: ...``"""
+    names = sorted(set(names))
+    plural = "bodies" if kind == "body" else f"{kind}s"
+    close = difflib.get_close_matches(name, names, n=CLOSEST, cutoff=0.0)
+    return ScenarioError(f"{located(where, key)}: "
+                         f"key '{key}': unknown {kind} {name!r}; closest of the "
+                         f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}{also}")
+
+
+def check_names(plant, robot, instance, where: str) -> None:
+    """Bodies and joints the scenario names exist in the model."""
+    bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
+    joints = [plant.get_joint(i).name() for i in plant.GetJointIndices(instance)]
+    movable = [plant.get_joint(i).name() for i in plant.GetJointIndices(instance)
+               if plant.get_joint(i).num_velocities() == 1]
+    if robot.floating_base not in bodies:
+        children = {plant.get_joint(i).child_body().name() for i in plant.GetJointIndices(instance)}
+        roots = [b for b in bodies if b not in children]
+        raise unknown_name(where, "robot.floating_base", "body", robot.floating_base, bodies,
+                           f"; root bodies (not moved by a joint): {', '.join(roots)}")
+    for i, contact in enumerate(robot.contacts):
+        if contact.body not in bodies:
+            raise unknown_name(where, f"robot.contacts[{i}].body", "body", contact.body, bodies)
+    for name in robot.initial_posture:
+        if name not in movable:
+            raise unknown_name(where, f"robot.initial_posture.{name}", "joint", name, movable)
+    for group_name, group in robot.joint_groups.items():
+        for name in group.joints:
+            if name not in joints:
+                raise unknown_name(where, f"robot.joint_groups.{group_name}.joints", "joint",
+                                   name, movable)

@@ -1,0 +1,1 @@
+"""The simulation: the station, the controller, the one build and the run."""

@@ -1,0 +1,1 @@
+"""Meshcat: the live viewer, its controls and session, the inspector, the markers."""

@@ -1,0 +1,234 @@
+"""Meshcat for a run: the live view with its controls, and recorded replays.
+
+``Viewer`` is what ``hyon run --meshcat`` and ``--html`` hand to the station:
+it adds the robot and the balance markers (hyon.view.markers) and, live,
+the Meshcat buttons (and keys) that push the robot's base, the sliders
+that retune the running controller, the reset control and the inspector's
+page of the controller's port values (hyon.view.session, hyon.view.inspector).
+
+The buttons and sliders are hyon.view.controls; the monitor of a live run,
+its reset and its status are hyon.view.session; the page of the
+controller's port values is hyon.view.inspector.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.geometry import Meshcat
+from pydrake.multibody.plant import (
+    ExternallyAppliedSpatialForceMultiplexer,
+    MultibodyPlant,
+)
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+
+from hyon.model.loader import RobotInfo
+from hyon.outputs import write_output
+from hyon.scenario.errors import ScenarioError
+from hyon.scenario.schema import Robot, Scenario
+from hyon.view.controls import (
+    PUSH_BUTTONS,
+    PUSH_DURATION_SLIDER,
+    PUSH_FORCE_SLIDER,
+    LiveControls,
+    LivePushes,
+)
+from hyon.view.inspector import Inspector
+from hyon.view.markers import (
+    VisualizationParams,
+    add_balance_visualization,
+    set_default_camera,
+)
+from hyon.view.session import FallCriterion, LiveSession
+from hyon.view.step_markers import add_step_visualization
+
+
+@dataclass
+class LiveOptions:
+    realtime_rate: float = 1.0  # target simulated / wall time
+    push_force: float = 150.0  # [N], the buttons' initial force
+    push_duration: float = 0.2  # [s]
+    poll_period: float = 0.01  # [s] between reads of the buttons
+    duration: float = math.inf  # [s] of a run, the scenario's
+    fall: FallCriterion = field(default_factory=FallCriterion)  # the scenario's report's
+
+
+@dataclass
+class Viewer:
+    """Meshcat for one run. ``live``: buttons, sliders and real time;
+    ``record``: keep an animation for ``write_html``; ``inspector``: live,
+    the page of the controller's port values."""
+
+    meshcat: Meshcat
+    live: bool = False
+    record: bool = False
+    options: LiveOptions = field(default_factory=LiveOptions)
+    params: VisualizationParams = field(default_factory=VisualizationParams)
+    controls: LiveControls | None = None
+    inspector: Inspector | None = None
+    session: LiveSession | None = None
+
+    @property
+    def url(self) -> str:
+        return self.meshcat.web_url()
+
+    @property
+    def stopped(self) -> bool:
+        """Live, whether the run stopped early (a fall, or the reset control)."""
+        return self.session is not None and bool(self.session.stopped)
+
+    def add_pushes(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: Robot,
+                   instance, scheduled: OutputPort) -> OutputPort:
+        """The scheduled pushes, joined live by the buttons' pushes on the base."""
+        if not self.live:
+            return scheduled
+        m, o = self.meshcat, self.options
+        for name, (key, _) in PUSH_BUTTONS.items():
+            m.AddButton(name, key)
+        m.AddSlider(PUSH_FORCE_SLIDER, 0.0, max(1000.0, o.push_force), 10.0, o.push_force)
+        m.AddSlider(PUSH_DURATION_SLIDER, 0.05, max(2.0, o.push_duration), 0.05,
+                    o.push_duration)
+        base = plant.GetBodyByName(robot.floating_base, instance)
+        live = builder.AddNamedSystem("live_pushes", LivePushes(
+            m, base.index(), robot.base_yaw, o.poll_period))
+        combined = builder.AddNamedSystem("applied_forces",
+                                          ExternallyAppliedSpatialForceMultiplexer(2))
+        builder.Connect(scheduled, combined.get_input_port(0))
+        builder.Connect(live.get_spatial_forces_output_port(), combined.get_input_port(1))
+        return combined.get_output_port()
+
+    def add_visuals(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
+                    contact_forces: OutputPort, desired_cop: OutputPort,
+                    desired_moment: OutputPort, spatial_forces: OutputPort) -> None:
+        add_balance_visualization(builder, self.meshcat, plant, robot, contact_forces,
+                                  desired_cop, desired_moment, spatial_forces, self.params)
+
+    def add_step_markers(self, builder: DiagramBuilder, step_markers: OutputPort) -> None:
+        add_step_visualization(builder, self.meshcat, step_markers, self.params)
+
+    def prepare(self, simulator: Simulator, station) -> None:
+        """Before Initialize: camera, recording and, live, the sliders, the
+        live session (the simulator's monitor: sliders, reset, fall, the
+        inspector's snapshots; it keeps a copy of this Context for the reset),
+        the inspector's diagram and the real-time rate."""
+        plant = station.plant
+        set_default_camera(self.meshcat, plant.CalcCenterOfMassPositionInWorld(
+            plant.GetMyContextFromRoot(simulator.get_context()), [station.robot.instance]))
+        if self.record:
+            self.meshcat.StartRecording(1.0 / self.params.publish_period)
+        if self.live:
+            balancer = station.stage("balancer")
+            self.controls = LiveControls(self.meshcat, balancer, station.stage("torque_mapping"),
+                                         station.robot.damping.copy())
+            self.controls.add_sliders(*balancer.get_gains(
+                balancer.GetMyContextFromRoot(simulator.get_context())))
+            o = self.options
+            self.session = LiveSession(self.meshcat, simulator, station, self.controls,
+                                       o.duration, o.fall, o.poll_period, self.inspector)
+            if self.inspector is not None:
+                self.inspector.attach(station.diagram)
+            simulator.set_monitor(self.session.monitor)
+            simulator.set_target_realtime_rate(o.realtime_rate)
+
+    def write_html(self, path: str | Path) -> int:
+        """Publishes the recording and writes the standalone replay; returns its size."""
+        if self.record:
+            self.meshcat.StopRecording()
+            self.meshcat.PublishRecording()
+        html = self.meshcat.StaticHtml()
+        write_output(path, html, "--html")
+        return len(html)
+
+    def serve_forever(self) -> None:
+        """Says why the run stopped, then keeps the pages up (and runs again
+        on every reset) until Ctrl+C."""
+        self.session.after_run()
+        print("serving until Ctrl+C (the reset control runs the scenario again)", flush=True)
+        try:
+            self.session.serve()
+        finally:
+            if self.inspector is not None:
+                self.inspector.close()
+
+
+def quiet_meshcat() -> Meshcat:
+    """Meshcat, without Drake's "Meshcat listening for connections" line
+    (hyon prints the URL where it serves, and nothing where it does not)."""
+    logger = logging.getLogger("drake")
+    level = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        return Meshcat()
+    finally:
+        logger.setLevel(level)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """``hyon run``'s Meshcat options."""
+    o = LiveOptions()
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the run live in Meshcat (prints its URL), at real time, "
+                        "with push buttons and gain sliders; keeps serving until Ctrl+C")
+    parser.add_argument("--html", metavar="FILE.html",
+                        help="record the run and write Meshcat's standalone replay")
+    parser.add_argument("--realtime-rate", type=float, default=o.realtime_rate, metavar="R",
+                        help=f"with --meshcat: simulated seconds per wall second, 0 for as "
+                        f"fast as possible (default {o.realtime_rate:g})")
+    parser.add_argument("--push-force", type=float, default=o.push_force, metavar="N",
+                        help=f"with --meshcat: the push buttons' force [N] (default "
+                        f"{o.push_force:g}; a slider in the page)")
+    parser.add_argument("--push-duration", type=float, default=o.push_duration, metavar="S",
+                        help=f"with --meshcat: the push buttons' duration [s] (default "
+                        f"{o.push_duration:g}; a slider in the page)")
+
+
+def viewer_for(args: argparse.Namespace, scenario: Scenario | None = None) -> Viewer | None:
+    """The Viewer that ``hyon run``'s options ask for (None for neither
+    --meshcat nor --html); checks the options and, live, starts the inspector
+    and prints the two URLs. ``scenario`` gives a live run its duration and
+    fall criterion."""
+    defaults = LiveOptions()
+    for name in ("realtime_rate", "push_force", "push_duration"):
+        value = getattr(args, name)
+        if not args.meshcat and value != getattr(defaults, name):
+            option = f"--{name.replace('_', '-')}"
+            raise ScenarioError(f"{option} {value:g}: works only with --meshcat (a live run); "
+                                "add --meshcat or leave it out")
+    if not (args.meshcat or args.html):
+        return None
+    if args.html and not Path(args.html).resolve().parent.is_dir():
+        raise ScenarioError(f"--html {args.html}: the folder does not exist")
+    checks = (("realtime-rate", args.realtime_rate, 0.0, "must be >= 0"),
+              ("push-force", args.push_force, 0.0, "must be >= 0"),
+              ("push-duration", args.push_duration, 1e-9, "must be positive"))
+    for name, value, least, message in checks:
+        if not (math.isfinite(value) and value >= least):
+            raise ScenarioError(f"--{name} {value:g}: {message}")
+    options = LiveOptions(realtime_rate=args.realtime_rate, push_force=args.push_force,
+                          push_duration=args.push_duration)
+    if scenario is not None:
+        r = scenario.report
+        options.duration = scenario.duration
+        options.fall = FallCriterion(r.fall_height_fraction, r.fall_tilt)
+    viewer = Viewer(quiet_meshcat(), live=args.meshcat, record=bool(args.html),
+                    options=options, inspector=Inspector() if args.meshcat else None)
+    if viewer.live:
+        print(f"Meshcat: {viewer.url}  (push the robot with the arrow keys or the buttons "
+              "under Open Controls)", flush=True)
+        print(f"diagram: {viewer.inspector.url}  (click a stage to see its port values, "
+              "live)", flush=True)
+    return viewer
+
+
+def finish_viewer(viewer: Viewer, args: argparse.Namespace) -> None:
+    """After the run: the replay file, then (live) serving until Ctrl+C."""
+    if args.html:
+        size = viewer.write_html(args.html)
+        print(f"wrote {args.html} ({size / 1e6:.1f} MB)", flush=True)
+    if viewer.live:
+        viewer.serve_forever()

@@ -1,0 +1,1 @@
+"""The station's own systems: the hydraulic torque servo and the pushes."""

@@ -1,0 +1,1 @@
+"""The capture-point step stage: its planner and its torque laws."""
