@@ -11,6 +11,7 @@ from pathlib import Path
 from hyon import __version__
 from hyon.measure.logs import RunLog, check_log_path
 from hyon.measure.report import outcome_line, write_json
+from hyon.measure.steps import steps_lines
 from hyon.model.notes import show_notes
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,
@@ -26,7 +27,6 @@ from hyon.outputs import (
 )
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import read_scenario
-from hyon.sim.stepping import steps_lines
 from hyon.view.live import add_run_arguments, finish_viewer, viewer_for
 
 
@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"wrote {written}", file=say, flush=True)
     writes = [
         (outs["graphviz"], lambda o: write_output(
-            o.path, result.station.diagram.GetGraphvizString(max_depth=2), o.option)),
+            o.path, result.assembly.diagram.GetGraphvizString(max_depth=2), o.option)),
         (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
         (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration,
                                               result.report.get("steps", []))),

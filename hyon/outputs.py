@@ -3,7 +3,8 @@
 Every command checks each of its outputs with ``check_output`` (or
 ``check_output_folder``) before it builds or simulates anything, so a typo
 in an output path costs nothing; ``write_output`` then writes one at the
-end. The rules:
+end. An output that must be a new file unless ``--force`` is checked by
+``check_new_output`` and written by ``write_new_output``. The rules:
 
 - the folder must exist and take a new file (really tried, so a read-only
   mount or a root user's missing folder is caught as well as permissions);
@@ -181,6 +182,25 @@ def check_output(path: str | Path | None, option: str, formats: Sequence[str],
     return Output(option, path, fmt)
 
 
+def check_new_output(path: str | Path, option: str, formats: Sequence[str],
+                     inputs: Iterable[str | Path] = (), force: bool = False) -> Path:
+    """The checked path of an output that must be a new file unless
+    ``force``: refused if it is a folder, if its folder does not exist, if it
+    exists and ``force`` is not given, and as ``check_output`` refuses one
+    (a device, a FIFO, one of ``inputs``, a suffix not in ``formats``)."""
+    p = Path(path)
+    label = _label(option, str(path))
+    if p.is_dir():
+        raise OutputError(f"{label}: is a folder; give a file name ending in "
+                          f"{choices('.' + f for f in formats)}")
+    if not p.resolve().parent.is_dir():
+        raise OutputError(f"{label}: the folder does not exist")
+    if p.exists() and not force:
+        raise OutputError(f"{label}: the file exists; add --force to replace it")
+    check_output(path, option, formats, inputs, allow_empty=False)
+    return p
+
+
 def check_output_folder(path: str | Path, option: str, inputs: Iterable[str | Path] = (),
                         create: bool = True, files: Iterable[str] = ()) -> Path:
     """The folder ``path`` for a command's outputs: an existing folder that
@@ -283,6 +303,33 @@ def write_output(path: str | Path, data: str | bytes | Writer, option: str = "")
                 os.unlink(tmp)
             except OSError:
                 pass
+
+
+def write_new_output(path: str | Path, data: str | bytes | Writer, option: str,
+                     force: bool = False) -> None:
+    """Writes ``data`` atomically: with ``force`` as ``write_output`` does,
+    without it never replacing a file that appeared since the check (the
+    complete file is linked into place, which fails if the name is taken)."""
+    if force:
+        write_output(path, data, option)
+        return
+    path = Path(path)
+    label = _label(option, str(path))
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.resolve().parent, prefix=f".{path.name[:64]}.",
+                                   suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            _write_to(f, data)
+        os.chmod(tmp, new_file_mode())
+        os.link(tmp, path)
+    except FileExistsError:
+        raise OutputError(f"{label}: the file exists; add --force to replace it") from None
+    except OSError as e:
+        raise OutputError(f"{label}: cannot write: {e.strerror or e}") from None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _write_to(f: IO[bytes], data: str | bytes | Writer) -> None:

@@ -19,6 +19,10 @@ import numpy as np
 
 RELATIVE = 1e-9
 IGNORED = {"wall_time_s", "realtime_factor"}
+# Keys a later report may have that an earlier one lacks (docs/architecture.md,
+# "The stage catalogue"): the fault counts of stages whose fault is now wired.
+NEW_KEYS = {"faults.stage_fault_samples.trunk_orientation",
+            "faults.stage_fault_samples.upper_body_strategy"}
 # (suffix, absolute tolerance); the first suffix that matches counts.
 REPORT_UNITS = (("_Ns", 1e-6), ("_N", 1e-6), ("_m", 1e-9), ("_rad", 1e-9),
                 ("_deg", math.degrees(1e-9)), ("_s", 1e-6))
@@ -33,8 +37,9 @@ def report_tolerance(key: str) -> float:
 def compare_reports(a, b, key: str = "", path: str = "") -> list[str]:
     """Every disagreement between two report values, by its path."""
     if isinstance(a, dict) and isinstance(b, dict):
-        problems = [f"{path}: keys {sorted(set(a) ^ set(b))} in one report only"] \
-            if set(a) != set(b) else []
+        only = {k for k in set(a) ^ set(b)
+                if not (k in b and (f"{path}.{k}" if path else k) in NEW_KEYS)}
+        problems = [f"{path}: keys {sorted(only)} in one report only"] if only else []
         for k in sorted(set(a) & set(b)):
             if k not in IGNORED:
                 problems += compare_reports(a[k], b[k], k, f"{path}.{k}" if path else k)

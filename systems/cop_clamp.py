@@ -32,7 +32,6 @@ from systems.leaf_utils import (
     declare_cached,
     declare_signals_output,
 )
-from systems.upper_body import upper_body_gaf
 
 
 def desired_gaf_and_cop(
@@ -111,13 +110,10 @@ def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float)
 class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
     [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input
-    ``desired_moment`` N (see ``cop_for_moment``); ``lean_budget`` (max lean
-    [rad], max rate [rad/s], max decel [rad/s^2]) the upper-body strategy
-    (systems.upper_body): the input ``trunk_lean`` and [N_u (3)] appended to ``signals``."""
+    ``desired_moment`` N (see ``cop_for_moment``)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False,
-                 lean_budget: tuple[float, float, float] | None = None):
+                 margin: float, with_moment: bool = False):
         super().__init__()
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
@@ -129,29 +125,13 @@ class CopClampLaw(LeafSystem):
         self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
         self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
             else None
-        self._budget = lean_budget
-        self._lean = None if lean_budget is None else \
-            self.DeclareVectorInputPort("trunk_lean", 6)
         # The active set changes with the support phase only, not every tick.
         self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
                                           lambda c: ActiveSet.of(self._active.Eval(c)),
                                           {self._active.ticket()})
-        declare_signals_output(self, 7 if lean_budget is None else 10, self._calc)
+        declare_signals_output(self, 7, self._calc)
 
     def _calc(self, context) -> np.ndarray:
-        if self._lean is None:
-            return self._calc_clamp(context)
-        signals = self._calc_clamp(context)
-        lean = self._lean.Eval(context)
-        if signals[6] or not all_finite(lean):
-            return np.concatenate([signals, np.zeros(3)])
-        f_u = self._user_force.Eval(context)
-        f_full = f_u + self._mass * self._gravity  # P3, before D.9
-        f_P, N_u = upper_body_gaf(f_full, signals[:3], signals[3:6],
-                                  self._com_position.Eval(context), lean, *self._budget)
-        return np.concatenate([f_P, signals[3:7], N_u])
-
-    def _calc_clamp(self, context) -> np.ndarray:
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
@@ -178,17 +158,14 @@ class CopClamp(SplitStage):
     ``active_contacts`` (P4: the support polygon is that of the active points);
     outputs ``desired_gaf`` f_P (3), ``desired_cop`` r_P (3, on the mean
     contact height) and ``fault``; ``with_moment``: also the input
-    ``desired_moment`` N, carried by moving the CoP; ``lean_budget``: the
-    upper-body strategy, input ``trunk_lean``, output ``strategy_moment``."""
+    ``desired_moment`` N, carried by moving the CoP. The upper-body strategy,
+    past D.9's cut, is the next stage (systems.upper_body.UpperBodyStrategy)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False,
-                 lean_budget: tuple[float, float, float] | None = None):
-        outputs = {"desired_gaf": 3, "desired_cop": 3, "fault": 1}
-        if lean_budget is not None:
-            outputs["strategy_moment"] = 3
-        super().__init__("cop_clamp_law", CopClampLaw(mass, gravity, num_contacts, margin,
-                                                      with_moment, lean_budget), outputs)
+                 margin: float, with_moment: bool = False):
+        super().__init__("cop_clamp_law",
+                         CopClampLaw(mass, gravity, num_contacts, margin, with_moment),
+                         {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
 
     def get_user_force_input_port(self) -> InputPort:
         return self.GetInputPort("user_force")

@@ -32,6 +32,10 @@ the moment reverses and brakes the lean (the horizontal force drops below
 D.9's by |g| f_cut, never so far that it changes direction: g_min =
 -min(1, s / (1 - s)), s the share D.9 kept). The trunk-orientation term
 brings B back once the CoM is recovered.
+
+The strategy is its own stage (``UpperBodyStrategy``) between the CoP clamp
+and the allocator: it reads the clamp's f_P, r_P and fault, and hands on the
+f_P with the kept share of the cut force.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
+
+from systems.leaf_utils import SplitStage, all_finite, declare_signals_output
 
 # Past the budget the reversal grows this much faster than the fade inside it:
 # the whole reversal at 10 % over, so the lean does not hover beyond the budget.
@@ -82,6 +88,94 @@ def upper_body_gaf(f_full: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, p_WCm: 
     g = lean_allowance(N_full, trunk_lean[:3], trunk_lean[3:], max_lean, max_rate,
                        max_decel, g_min)
     return f_P + g * f_cut, g * N_full
+
+
+def strategy_gaf(f_u: np.ndarray, f_P: np.ndarray, r_P: np.ndarray, p_WCm: np.ndarray,
+                 trunk_lean: np.ndarray, clamp_fault: float, mass: float,
+                 gravity: np.ndarray, max_lean: float, max_rate: float,
+                 max_decel: float = math.inf) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(f_P handed on, N_u, fault): ``upper_body_gaf`` on the CoP clamp's
+    f_P and r_P. While the clamp reports a fault its f_P is not a D.9 cut of
+    f_u + M g, so it passes as it is with N_u = 0. On non-finite inputs:
+    the fault, the clamp's f_P if finite (else M g) and N_u = 0."""
+    if not (math.isfinite(clamp_fault) and all_finite(f_u, f_P, r_P, p_WCm, trunk_lean)):
+        return (f_P if all_finite(f_P) else mass * gravity), np.zeros(3), True
+    if clamp_fault != 0.0:
+        return f_P, np.zeros(3), False
+    f_full = f_u + mass * gravity  # P3, before D.9
+    f_kept, N_u = upper_body_gaf(f_full, f_P, r_P, p_WCm, trunk_lean, max_lean, max_rate,
+                                 max_decel)
+    return f_kept, N_u, False
+
+
+class UpperBodyStrategyLaw(LeafSystem):
+    """The strategy's law: inputs as ``UpperBodyStrategy``'s; output
+    ``signals`` = [f_P (3); N_u (3); fault (1)]."""
+
+    def __init__(self, mass: float, gravity: np.ndarray, max_lean: float, max_rate: float,
+                 max_decel: float = math.inf):
+        super().__init__()
+        self._mass = float(mass)
+        self._gravity = np.asarray(gravity, dtype=float).copy()
+        self._budget = (float(max_lean), float(max_rate), float(max_decel))
+        self._user_force = self.DeclareVectorInputPort("user_force", 3)
+        self._clamped_gaf = self.DeclareVectorInputPort("clamped_gaf", 3)
+        self._desired_cop = self.DeclareVectorInputPort("desired_cop", 3)
+        self._com_position = self.DeclareVectorInputPort("com_position", 3)
+        self._trunk_lean = self.DeclareVectorInputPort("trunk_lean", 6)
+        self._clamp_fault = self.DeclareVectorInputPort("clamp_fault", 1)
+        declare_signals_output(self, 7, self._calc)
+
+    def _calc(self, context) -> np.ndarray:
+        f_P, N_u, fault = strategy_gaf(
+            self._user_force.Eval(context), self._clamped_gaf.Eval(context),
+            self._desired_cop.Eval(context), self._com_position.Eval(context),
+            self._trunk_lean.Eval(context), float(self._clamp_fault.Eval(context)[0]),
+            self._mass, self._gravity, *self._budget)
+        return np.concatenate([f_P, N_u, [1.0 if fault else 0.0]])
+
+
+class UpperBodyStrategy(SplitStage):
+    """Inputs ``user_force`` f_u (the balancer's), ``clamped_gaf`` f_P and
+    ``desired_cop`` r_P (the CoP clamp's, after D.9), ``com_position``,
+    ``trunk_lean`` [e_R; w_WB] (the trunk-orientation stage's) and
+    ``clamp_fault`` (the CoP clamp's); outputs ``desired_gaf`` f_P (3, for the
+    allocator), ``strategy_moment`` N_u (3, for the trunk's joints) and
+    ``fault``. The lean budget: ``max_lean`` [rad], ``max_rate`` [rad/s],
+    ``max_decel`` [rad/s^2] (module doc)."""
+
+    def __init__(self, mass: float, gravity: np.ndarray, max_lean: float, max_rate: float,
+                 max_decel: float = math.inf):
+        super().__init__("upper_body_strategy_law",
+                         UpperBodyStrategyLaw(mass, gravity, max_lean, max_rate, max_decel),
+                         {"desired_gaf": 3, "strategy_moment": 3, "fault": 1})
+
+    def get_user_force_input_port(self) -> InputPort:
+        return self.GetInputPort("user_force")
+
+    def get_clamped_gaf_input_port(self) -> InputPort:
+        return self.GetInputPort("clamped_gaf")
+
+    def get_desired_cop_input_port(self) -> InputPort:
+        return self.GetInputPort("desired_cop")
+
+    def get_com_position_input_port(self) -> InputPort:
+        return self.GetInputPort("com_position")
+
+    def get_trunk_lean_input_port(self) -> InputPort:
+        return self.GetInputPort("trunk_lean")
+
+    def get_clamp_fault_input_port(self) -> InputPort:
+        return self.GetInputPort("clamp_fault")
+
+    def get_desired_gaf_output_port(self) -> OutputPort:
+        return self.GetOutputPort("desired_gaf")
+
+    def get_strategy_moment_output_port(self) -> OutputPort:
+        return self.GetOutputPort("strategy_moment")
+
+    def get_fault_output_port(self) -> OutputPort:
+        return self.GetOutputPort("fault")
 
 
 def trunk_torques_for(J_wB: np.ndarray, N: np.ndarray) -> np.ndarray:

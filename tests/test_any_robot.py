@@ -39,7 +39,7 @@ def test_user_urdf_with_bad_collision_meshes_and_no_actuators(tmp_path):
     scenario = load_scenario(SCENARIOS / "stand.yaml",
                              yaml.safe_dump({"duration": 1.5, "robot": {"model": str(model)}}))
     result = run(scenario=scenario, base_dir=tmp_path, where="user", progress=False)
-    plant = result.station.plant
+    plant = result.assembly.plant
     assert plant.num_actuators() == 34  # one added per joint
     assert not result.report["fell"]
     assert result.report["max_com_horizontal_error_m"] < 0.005
@@ -120,7 +120,7 @@ def test_a_different_biped_in_sdformat_stands(tmp_path):
     scenario = load_scenario(tmp_path / "biped.yaml")
     result = run(scenario=scenario, base_dir=tmp_path, where="biped.yaml", progress=False)
     report = result.report
-    assert result.station.plant.num_actuators() == 12
+    assert result.assembly.plant.num_actuators() == 12
     assert not report["fell"]
     assert report["final_com_horizontal_error_m"] < 0.002  # balanced over its feet
     assert abs(report["mass_kg"] - 51.8) < 1e-9

@@ -10,7 +10,8 @@ import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from systems.allocation import box_qp
-from systems.allocation.box_qp import InfeasibleError, cholesky3, solve3, solve_box_qp
+from systems.allocation.box_qp import InfeasibleError
+from systems.allocation.box_qp_three_rows import cholesky3, solve3, solve_box_qp
 
 
 def general_qp(v: np.ndarray, A: np.ndarray, c: np.ndarray, lower: np.ndarray,

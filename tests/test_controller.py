@@ -15,7 +15,8 @@ import systems.balancer
 import systems.cop_clamp
 import systems.torque_mapping
 from hyon.model.loader import add_robot, finalize_robot
-from hyon.sim.controller import FAULT_STAGES, STAGE_NAMES, TELEMETRY, make_controller
+from hyon.sim.catalogue import TELEMETRY
+from hyon.sim.controller import make_controller
 from hyon.sim.support import point_allocation_settings
 from systems.allocation.allocator import allocate
 from systems.balancer import balancer_user_force, support_center
@@ -23,6 +24,8 @@ from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import multi_contact_jacobian
 from systems.torque_mapping import contact_torques
 from tests.conftest import SCENARIOS, scenario
+
+LAWS = ("balancer", "cop_clamp", "allocator", "torque_mapping")  # one call each per tick
 
 
 @pytest.fixture(scope="module")
@@ -85,11 +88,11 @@ def test_controller_is_its_stages_laws_chained(stand):
 
     assert abs(f_u[1]) > 1.0 and np.abs(tau).max() > 1.0  # the case is not trivial
     out = {name: controller.GetOutputPort(name).Eval(context)
-           for name in ("desired_torque", *TELEMETRY)}
+           for name in ("desired_torque", "com_target_weights", *TELEMETRY)}
     assert out["desired_torque"] == pytest.approx(tau, rel=1e-9, abs=1e-9)
     assert out["contact_forces"] == pytest.approx(f_S.reshape(-1), rel=1e-9, abs=1e-9)
     assert out["desired_cop"] == pytest.approx(r_P, rel=1e-9, abs=1e-12)
-    assert np.all(out["faults"] == 0.0) and len(out["faults"]) == len(FAULT_STAGES)
+    assert np.all(out["faults"] == 0.0) and len(out["faults"]) == len(controller.fault_names)
     assert out["allocation_status"][0] == kind
     assert out["allocation_status"][2] == pytest.approx(f_S[:, 2].max())
     assert np.all(out["com_target_weights"] == 1.0)
@@ -101,7 +104,7 @@ def test_every_output_costs_each_law_one_call(stand, monkeypatch):
     """The fault flags and the allocation status ride in the stages' main
     outputs: reading every port computes each law once."""
     _, plant, _, controller = stand
-    calls = dict.fromkeys(STAGE_NAMES[1:], 0)
+    calls = dict.fromkeys(LAWS, 0)
 
     def counting(law, stage: str):
         def counted(*args):
@@ -118,7 +121,7 @@ def test_every_output_costs_each_law_one_call(stand, monkeypatch):
     controller.get_state_input_port().FixValue(context, standing_state(plant))
     for name in ("desired_torque", *TELEMETRY, "faults", "desired_torque"):
         controller.GetOutputPort(name).Eval(context)
-    assert calls == dict.fromkeys(STAGE_NAMES[1:], 1)
+    assert calls == dict.fromkeys(LAWS, 1)
 
 
 def test_non_finite_state_is_flagged_and_the_command_stays_finite(stand):

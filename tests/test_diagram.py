@@ -8,8 +8,11 @@ import shutil
 import pytest
 
 from hyon.cli import main
-from hyon.sim.controller import STAGE_NAMES
+from hyon.sim.catalogue import STAGES
 from tests.conftest import SCENARIOS
+
+# The stages of a standing scenario: every one that is not optional.
+STAGE_NAMES = tuple(s.name for s in STAGES if s.side == "controller" and not s.optional)
 
 STAND = str(SCENARIOS / "stand.yaml")
 

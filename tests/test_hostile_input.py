@@ -467,7 +467,7 @@ def test_a_value_the_model_lacks_is_refused_before_any_run(tmp_path, monkeypatch
 def test_jobs_bound_is_four_per_usable_cpu():
     import os
 
-    from hyon.commands.jobs import check_jobs, max_jobs
+    from hyon.sweep.jobs import check_jobs, max_jobs
 
     assert max_jobs() == 4 * len(os.sched_getaffinity(0))
     check_jobs(max_jobs())  # the bound itself is allowed

@@ -21,12 +21,16 @@ from pydrake.systems.primitives import ConstantVectorSource, Gain
 
 import hyon.view.inspector as inspector_module
 from hyon.sim.build import make_assembly
+from hyon.sim.catalogue import STAGES
 from hyon.sim.run import make_simulation, run
-from hyon.view.inspector import STAGE_NAMES, Inspector, inspected_systems, walk
+from hyon.view.inspector import Inspector, inspected_systems, walk
 from hyon.view.live import LiveOptions, viewer_for
 from hyon.view.session import RESET_BUTTON, RESET_KEY
 from tests.browser import KEY_CODES, Page, chromium_or_skip
 from tests.conftest import SCENARIOS, scenario
+
+# The stages of a standing run: every one that is not optional.
+STAGE_NAMES = tuple(s.name for s in STAGES if not s.optional)
 
 
 def live_args(**changes) -> argparse.Namespace:
@@ -79,7 +83,8 @@ def shown(page: Page) -> dict:
 
 def stage_paths(station) -> dict[str, str]:
     """Each stage's path in the diagram tree (as the page names it), by name."""
-    return {path.rsplit("/", 1)[-1]: path for path in inspected_systems(station.diagram)[1]}
+    return {path.rsplit("/", 1)[-1]: path for path in inspected_systems(
+        station.diagram, STAGE_NAMES)[1]}
 
 
 def system_names(diagram) -> set[str]:
@@ -198,8 +203,9 @@ def test_nothing_is_added_when_not_live(tmp_path):
     live, live_station, _ = start()
     names = system_names(station.diagram)
     live_names = system_names(live_station.diagram)
-    # Live adds the buttons' pushes, and the inspector no system.
-    assert live_names - names == {"live_pushes", "applied_forces"}
+    # Live, the buttons' pushes take the place of the empty list of forces;
+    # the inspector adds no system.
+    assert live_names - names == {"live_pushes"} and names - live_names == {"no_live_pushes"}
     live.inspector.close()
 
 
@@ -285,16 +291,16 @@ def test_a_fall_stops_the_live_run_above_the_floor(capsys):
     assert report["sim_time_s"] == pytest.approx(fell_at, abs=0.012)
     assert report["sim_time_s"] < 2.0
     # Nothing has gone through the floor: every body's origin is above it.
-    plant = result.station.plant
+    plant = result.assembly.plant
     plant_context = plant.GetMyContextFromRoot(context)
     z = [plant.EvalBodyPoseInWorld(plant_context, plant.get_body(i)).translation()[2]
-         for i in plant.GetBodyIndices(result.station.robot.instance)]
+         for i in plant.GetBodyIndices(result.assembly.robot.instance)]
     assert min(z) > 0.0, min(z)
     session.after_run()
     # Drawn as it stopped: the CoM marker where the CoM is, not a frame before.
     packed = msgpack.unpackb(viewer.meshcat._GetPackedTransform("/hyon/com"))
     p_WCm = plant.CalcCenterOfMassPositionInWorld(plant_context,
-                                                  [result.station.robot.instance])
+                                                  [result.assembly.robot.instance])
     np.testing.assert_allclose(np.array(packed["matrix"]).reshape(4, 4).T[:3, 3], p_WCm,
                                atol=1e-6)
     line = f"fell at {report['sim_time_s']:.2f} s ({why}): stopped"
@@ -376,12 +382,12 @@ def nested_controller_diagram():
 
 def test_inspector_finds_the_stages_inside_a_controller_diagram():
     root = nested_controller_diagram()
-    controller, systems = inspected_systems(root)
+    controller, systems = inspected_systems(root, STAGE_NAMES)
     assert controller is not None and controller.get_name() == "controller"
     assert list(systems) == ["controller/balancer", "controller/allocator", "torque_servo"]
     inspector = Inspector()
     try:
-        inspector.attach(root)
+        inspector.attach(root, STAGE_NAMES)
         with urllib.request.urlopen(inspector.url, timeout=10) as reply:
             page = reply.read().decode()
         if shutil.which("dot"):  # the controller's own Graphviz, its stages clickable
@@ -408,7 +414,7 @@ def test_inspector_page_without_graphviz_lists_the_stages(monkeypatch):
     monkeypatch.setattr(inspector_module.shutil, "which", lambda name: None)
     inspector = Inspector()
     try:
-        inspector.attach(nested_controller_diagram())
+        inspector.attach(nested_controller_diagram(), STAGE_NAMES)
         with urllib.request.urlopen(inspector.url, timeout=10) as reply:
             page = reply.read().decode()
         assert "<svg" not in page and "dot is not installed" in page

@@ -108,7 +108,7 @@ def test_collision_model_keeps_the_robot_geometry_but_not_the_mjcf_floor(tmp_pat
 def test_the_effort_limits_each_format_writes():
     import xml.etree.ElementTree as ET
 
-    from hyon.model.efforts import joint_efforts
+    from hyon.model.parsing import joint_efforts
 
     sdf = ET.ElementTree(ET.fromstring(
         "<sdf><model name='m'>"

@@ -269,7 +269,7 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     from pydrake.multibody.tree import JacobianWrtVariable
 
     from hyon.model import standing_checks
-    from hyon.scenario.schema import ControllerConfig
+    from hyon.scenario.controller_config import ControllerConfig
 
     (tmp_path / "biped.urdf").write_text(biped_urdf())
     station = build(write_scenario(tmp_path))

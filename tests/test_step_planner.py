@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hyon.scenario.schema import SteppingConfig
+from hyon.scenario.controller_config import SteppingConfig
 from systems.stepping.planner import (
     capture_point,
     capture_point_at,
@@ -18,7 +18,7 @@ from systems.stepping.planner import (
     pendulum_frequency,
     plan_step,
 )
-from systems.stepping.stage import StepSettings
+from systems.stepping.records import StepSettings
 from systems.support_polygon import convex_hull
 
 # Two feet 0.2 m apart, points from x = -0.07 to 0.15, 0.1 m wide.

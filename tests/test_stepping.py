@@ -13,21 +13,15 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from hyon.commands.recovery_map import standing_geometry
+from hyon.measure.steps import steps_lines
+from hyon.scenario.controller_config import SteppingConfig
 from hyon.scenario.loading import load_scenario
-from hyon.scenario.schema import SteppingConfig
 from hyon.sim.build import make_assembly
 from hyon.sim.run import run
-from hyon.sim.stepping import steps_lines, swing_damping_ratios
-from systems.stepping.stage import (
-    StepSettings,
-    StepStage,
-    angular_jacobian,
-    own_jacobian,
-    settled,
-    stance_hold_torques,
-    swing_target_velocities,
-    swing_targets,
-)
+from hyon.sim.stepping import swing_damping_ratios
+from systems.stepping.records import StepSettings
+from systems.stepping.stage import StepStage, angular_jacobian, settled, stance_hold_torques
+from systems.stepping.swing import own_jacobian, swing_target_velocities, swing_targets
 from systems.stepping.torques import (
     centre_spring_torques,
     hold_within_cop,
@@ -330,7 +324,7 @@ def test_base_hold_keeps_the_stance_foot_loaded_through_the_swing():
     stance = "right_foot" if step["foot"] == "left_foot" else "left_foot"
     swing = (log.t > step["time_s"] + 0.02) & (log.t < step["touchdown_time_s"])
     assert np.ptp(log.t[swing]) > 0.2 and swing.sum() > 100  # the swing, sampled
-    weight = result.station.mass * 9.81
+    weight = result.assembly.mass * 9.81
     assert log[f"fz_measured.{stance}"][swing].min() > 0.2 * weight
     assert step["tilt_deg"] < 2.0
 

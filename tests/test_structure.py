@@ -1,6 +1,7 @@
 """The code's shape: imports point one way (``hyon`` -> ``systems`` ->
-pydrake/numpy), no import cycle, no module reaching into another's private
-names, and small files."""
+pydrake/numpy, and between hyon's folders as ``MAY_IMPORT`` says), no import
+cycle, no module reaching into another's private names, small files and
+folders (docs/architecture.md, "The house")."""
 
 from __future__ import annotations
 
@@ -10,7 +11,39 @@ from pathlib import Path
 from tests.conftest import ROOT
 
 PACKAGES = ("hyon", "systems")
-MAX_LINES = 500
+MAX_LINES = 400
+MAX_MODULES_PER_FOLDER = 12  # .py files, __init__.py included
+MAX_TOP_LEVEL_MODULES = 6  # in hyon/ besides its subpackages, __init__.py included
+
+# Which part of the application may import which (besides itself and systems):
+# the scenario is read first, the model loaded from it, the simulation built
+# from both, measured and viewed; the commands drive all of it. The one pair
+# that goes both ways: reading a scenario checks that its model's files and
+# packages exist (hyon.model.packages), and the model reads the scenario's keys.
+BASE = {"hyon.scenario", "hyon.outputs", "hyon.progress"}
+MAY_IMPORT = {
+    "hyon.scenario": {"hyon.model"},
+    "hyon.outputs": {"hyon.scenario"},
+    "hyon.progress": set(),
+    "hyon.model": BASE,
+    "hyon.measure": BASE | {"hyon.model"},
+    "hyon.view": BASE | {"hyon.model", "hyon.measure"},
+    "hyon.sim": BASE | {"hyon.model", "hyon.measure", "hyon.view"},
+    "hyon.sweep": BASE | {"hyon.model", "hyon.measure", "hyon.sim"},
+    "hyon.commands": BASE | {"hyon.model", "hyon.measure", "hyon.view", "hyon.sim",
+                             "hyon.sweep"},
+    "hyon.cli": BASE | {"hyon", "hyon.model", "hyon.measure", "hyon.view", "hyon.sim",
+                        "hyon.sweep", "hyon.commands"},
+    "hyon.__main__": {"hyon.cli"},
+    "hyon": set(),
+}
+
+
+def part(module: str) -> str:
+    """The part of the application a module belongs to: ``systems``, a
+    subpackage of hyon (``hyon.sim``) or a top-level module (``hyon.cli``)."""
+    parts = module.split(".")
+    return "systems" if parts[0] == "systems" else ".".join(parts[:2])
 
 
 def _modules() -> dict[str, Path]:
@@ -54,6 +87,11 @@ def test_imports_point_one_way_without_cycles_or_private_names():
         for target, names in _imports(path, modules):
             if name.startswith("systems") and target.startswith("hyon"):
                 problems.append(f"{name} imports {target} (systems must not import hyon)")
+            source_part, target_part = part(name), part(target)
+            if name.startswith("hyon") and target_part not in (source_part, "systems") \
+                    and target_part not in MAY_IMPORT[source_part]:
+                problems.append(f"{name} imports {target} ({source_part} may import "
+                                f"{sorted(MAY_IMPORT[source_part])})")
             private = [n for n in names if n.startswith("_") and not n.startswith("__")]
             if private and target != name:
                 problems.append(f"{name} imports private {private} from {target}")
@@ -80,3 +118,18 @@ def test_no_file_over_the_size_limit():
     long = {str(p.relative_to(ROOT)): n for p in _modules().values()
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, long
+
+
+def test_folders_stay_small():
+    top = [p.name for p in (ROOT / "hyon").glob("*.py")]
+    assert len(top) <= MAX_TOP_LEVEL_MODULES, sorted(top)
+    for package in PACKAGES:
+        for folder in [ROOT / package, *(p for p in (ROOT / package).rglob("*") if p.is_dir()
+                                         and p.name != "__pycache__")]:
+            files = list(folder.glob("*.py"))
+            assert len(files) <= MAX_MODULES_PER_FOLDER, (str(folder), len(files))
+
+
+def test_every_part_of_hyon_has_its_rule():
+    parts = {part(name) for name in _modules() if name.startswith("hyon")}
+    assert parts == set(MAY_IMPORT), sorted(parts ^ set(MAY_IMPORT))

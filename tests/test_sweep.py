@@ -151,7 +151,7 @@ def fake_run(threshold: float, calls: list, step_above: float | None = None):
                   "max_com_horizontal_error_m": impulse / 1000.0}
         if step_above is not None:
             report["steps"] = [{"time_s": 0.25}] if impulse > step_above else []
-        return hyon.sim.run.RunResult(station=None, report=report)
+        return hyon.sim.run.RunResult(assembly=None, report=report)
     return run
 
 

@@ -6,19 +6,54 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
 
 from hyon.scenario.errors import ScenarioError
 from hyon.sim.build import make_assembly
 from hyon.sim.run import run
 from scripts.lean_bound import ramp_factor
-from systems.cop_clamp import desired_gaf_and_cop
-from systems.upper_body import lean_allowance, upper_body_gaf
+from systems.cop_clamp import CopClamp, desired_gaf_and_cop
+from systems.upper_body import UpperBodyStrategy, lean_allowance, strategy_gaf, upper_body_gaf
 from tests.conftest import SCENARIOS, scenario
 
 FEET = np.array([[0.15, 0.15, 0.0], [0.15, -0.15, 0.0], [-0.07, 0.15, 0.0],
                  [-0.07, -0.15, 0.0]])
 GRAVITY = np.array([0.0, 0.0, -9.81])
 UPRIGHT = np.zeros(6)
+MASS = 90.0
+BUDGET = (0.3, 2.0, 20.0)  # max lean [rad], max rate [rad/s], max decel [rad/s^2]
+
+
+def fixed(system, **inputs):
+    context = system.CreateDefaultContext()
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, value)
+    return context
+
+
+def out(system, context, name):
+    return system.GetOutputPort(name).Eval(context)
+
+
+def clamp_then_strategy():
+    """The CoP clamp feeding the strategy, as in the controller; inputs the
+    clamp's and ``trunk_lean``, outputs the strategy's."""
+    builder = DiagramBuilder()
+    clamp = builder.AddNamedSystem("cop_clamp", CopClamp(MASS, GRAVITY, len(FEET), 0.01))
+    strategy = builder.AddNamedSystem("upper_body_strategy",
+                                      UpperBodyStrategy(MASS, GRAVITY, *BUDGET))
+    for clamp_out, strategy_in in (("desired_gaf", "clamped_gaf"),
+                                   ("desired_cop", "desired_cop"), ("fault", "clamp_fault")):
+        builder.Connect(clamp.GetOutputPort(clamp_out), strategy.GetInputPort(strategy_in))
+    for name in ("user_force", "com_position"):
+        builder.ExportInput(clamp.GetInputPort(name), name)
+        builder.ConnectInput(name, strategy.GetInputPort(name))
+    for name in ("contact_positions", "active_contacts"):
+        builder.ExportInput(clamp.GetInputPort(name), name)
+    builder.ExportInput(strategy.GetInputPort("trunk_lean"), "trunk_lean")
+    for name in ("desired_gaf", "strategy_moment", "fault"):
+        builder.ExportOutput(strategy.GetOutputPort(name), name)
+    return builder.Build()
 
 
 def test_cut_force_is_kept_and_its_moment_is_the_ground_reactions_miss():
@@ -71,10 +106,80 @@ def test_wired_when_on():
     controller = station.controller
     assert controller.HasSubsystemNamed("upper_body_torque")
     context = station.diagram.CreateDefaultContext()
-    clamp = controller.stage("cop_clamp")
+    strategy = controller.GetSubsystemByName("upper_body_strategy")
     # standing still: no cut, no strategy moment
-    moment = clamp.GetOutputPort("strategy_moment").Eval(clamp.GetMyContextFromRoot(context))
+    moment = strategy.get_strategy_moment_output_port().Eval(
+        strategy.GetMyContextFromRoot(context))
     np.testing.assert_array_equal(moment, np.zeros(3))
+
+
+def test_stage_after_the_clamp_is_upper_body_gaf_exactly():
+    """Fed the clamp's outputs, the stage gives upper_body_gaf's f_P and N_u
+    on the clamp's f_P and r_P, to the bit."""
+    diagram = clamp_then_strategy()
+    context = diagram.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    strategy_used = 0
+    for _ in range(40):
+        f_u = np.array([rng.normal(scale=400.0), rng.normal(scale=400.0),
+                        rng.normal(scale=100.0)])
+        p_WCm = np.array([rng.normal(0.04, 0.05), rng.normal(0.0, 0.08), rng.uniform(0.7, 1.0)])
+        lean = np.concatenate([rng.normal(scale=0.2, size=3), rng.normal(scale=1.5, size=3)])
+        inputs = dict(user_force=f_u, com_position=p_WCm, contact_positions=FEET.reshape(-1),
+                      active_contacts=np.ones(len(FEET)), trunk_lean=lean)
+        for name, value in inputs.items():
+            diagram.GetInputPort(name).FixValue(context, value)
+        f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, FEET, MASS, GRAVITY, 0.01)
+        f_kept, N_u = upper_body_gaf(f_u + MASS * GRAVITY, f_P, r_P, p_WCm, lean, *BUDGET)
+        assert out(diagram, context, "desired_gaf").tobytes() == f_kept.tobytes()
+        assert out(diagram, context, "strategy_moment").tobytes() == N_u.tobytes()
+        assert out(diagram, context, "fault")[0] == 0.0
+        strategy_used += bool(N_u.any())
+    assert strategy_used >= 10  # the cases are not all inside the support
+
+
+def cut_inputs() -> dict:
+    """A forward push D.9 cuts: the strategy would keep some of it."""
+    p_WCm = np.array([0.05, 0.0, 0.88])
+    f_u = np.array([500.0, 100.0, 0.0])
+    f_P, r_P, s = desired_gaf_and_cop(f_u, p_WCm, FEET, MASS, GRAVITY, 0.01)
+    assert s < 1.0
+    return dict(user_force=f_u, clamped_gaf=f_P, desired_cop=r_P, com_position=p_WCm,
+                trunk_lean=UPRIGHT, clamp_fault=[0.0])
+
+
+def test_clamp_fault_passes_the_clamps_gaf_through_with_no_moment():
+    strategy = UpperBodyStrategy(MASS, GRAVITY, *BUDGET)
+    inputs = cut_inputs()
+    context = fixed(strategy, **inputs)
+    assert out(strategy, context, "strategy_moment").any()  # on, without the fault
+    strategy.GetInputPort("clamp_fault").FixValue(context, [1.0])
+    np.testing.assert_array_equal(out(strategy, context, "desired_gaf"), inputs["clamped_gaf"])
+    np.testing.assert_array_equal(out(strategy, context, "strategy_moment"), np.zeros(3))
+    assert out(strategy, context, "fault")[0] == 0.0  # the clamp's fault, not this stage's
+
+
+@pytest.mark.parametrize("name", ["user_force", "clamped_gaf", "desired_cop", "com_position",
+                                  "trunk_lean", "clamp_fault"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_input_raises_the_fault_with_finite_outputs(name: str, bad: float):
+    strategy = UpperBodyStrategy(MASS, GRAVITY, *BUDGET)
+    inputs = cut_inputs()
+    value = np.array(inputs[name], dtype=float)
+    value[-1] = bad
+    inputs[name] = value
+    context = fixed(strategy, **inputs)
+    f_P = out(strategy, context, "desired_gaf")
+    assert out(strategy, context, "fault")[0] == 1.0
+    np.testing.assert_array_equal(out(strategy, context, "strategy_moment"), np.zeros(3))
+    # the clamp's f_P when it is usable, else gravity compensation
+    expected = MASS * GRAVITY if name == "clamped_gaf" else inputs["clamped_gaf"]
+    np.testing.assert_array_equal(f_P, expected)
+    # the same law without Drake
+    law = strategy_gaf(*(np.asarray(inputs[k], dtype=float) for k in list(inputs)[:5]),
+                       float(inputs["clamp_fault"][0]), MASS, GRAVITY, *BUDGET)
+    np.testing.assert_array_equal(law[0], expected)
+    assert law[2]
 
 
 def test_lean_is_braked_before_it_would_overrun_the_budget():

@@ -57,16 +57,10 @@ def titled(source: str, title: str) -> str:
     return re.sub(r"^digraph _\d+ \{", lambda _: f'digraph "{quoted}" {{', source, count=1)
 
 
-def check_output(output: str | Path, inputs=(), option: str = "-o") -> str:
-    """The format that ``output``'s suffix names, once the path is checked
-    (hyon.outputs: folder, kind of file, not an input); raises ScenarioError."""
-    return outputs.check_output(output, option, FORMATS, inputs, allow_empty=False).format
-
-
 def render(source: str, output: str | Path, option: str = "-o") -> None:
     """Writes ``source`` to ``output`` (atomically) in the format its suffix names."""
     output = Path(output)
-    fmt = check_output(output, option=option)
+    fmt = outputs.check_output(output, option, FORMATS, allow_empty=False).format
     if fmt == "dot":
         outputs.write_output(output, source, option)
         return
@@ -89,7 +83,7 @@ def cmd_diagram(args: argparse.Namespace) -> int:
         raise ScenarioError("--meshcat: works only with --all (the controller alone has no "
                             "Meshcat systems); add --all or leave it out")
     loaded = read_scenario(args.scenario, args.scenario_text)
-    check_output(args.output, loaded.inputs)
+    outputs.check_output(args.output, "-o", FORMATS, loaded.inputs, allow_empty=False)
     render(diagram_source(args.scenario, args.scenario_text, args.depth, args.meshcat,
                           whole=args.all, loaded=loaded), args.output)
     print(f"wrote {args.output}")

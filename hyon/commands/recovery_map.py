@@ -73,27 +73,27 @@ class StandingGeometry:
 
 
 def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> StandingGeometry:
-    """Builds the station and reads its standing geometry (``geometry_of``)."""
+    """Builds the assembly and reads its standing geometry (``geometry_of``)."""
     from hyon.sim.build import make_assembly
 
     return geometry_of(make_assembly(scenario, base_dir, where), where)
 
 
-def geometry_of(station, where: str) -> StandingGeometry:
-    """A built station's ``kinematics`` stage outputs in the default (initial
+def geometry_of(assembly, where: str) -> StandingGeometry:
+    """A built assembly's ``kinematics`` stage outputs in the default (initial
     standing) context."""
-    context = station.diagram.CreateDefaultContext()
-    kinematics = station.stage("kinematics")
+    context = assembly.diagram.CreateDefaultContext()
+    kinematics = assembly.stage("kinematics")
     k_context = kinematics.GetMyContextFromRoot(context)
     com = np.array(kinematics.get_com_position_output_port().Eval(k_context))
     p_WS = np.array(kinematics.get_contact_positions_output_port().Eval(k_context))
     p_WS = p_WS.reshape(-1, 3)
-    gravity = float(np.linalg.norm(station.controller_plant.gravity_field().gravity_vector()))
+    gravity = float(np.linalg.norm(assembly.controller_plant.gravity_field().gravity_vector()))
     height = float(com[2] - p_WS[:, 2].mean())
     if not height > 0.0:
         raise ScenarioError(f"{where}: the CoM is not above the contact points "
                             f"(height {height:.3f} m): no capture-point bound")
-    return StandingGeometry(station.mass, gravity, com, height,
+    return StandingGeometry(assembly.mass, gravity, com, height,
                             convex_hull(p_WS[:, :2].tolist()))
 
 

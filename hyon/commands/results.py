@@ -14,7 +14,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from hyon.commands.jobs import check_jobs, usable_cpus
 from hyon.measure.report import outcome_line
 from hyon.outputs import (
     OutputError,
@@ -22,6 +21,7 @@ from hyon.outputs import (
     write_output,
 )
 from hyon.scenario.errors import ScenarioError
+from hyon.sweep.jobs import check_jobs, usable_cpus
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 GRAVITY = 9.81

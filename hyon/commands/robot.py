@@ -1,7 +1,8 @@
 """``hyon robot MODEL``: what a user needs to write a scenario for a model,
 and with ``-o`` a starter scenario that stands.
 
-The model is loaded the way a scenario loads it (packages, mimic joints,
+The model is loaded by the one loader ``hyon run`` uses
+(``hyon.model.loader.survey_robot``: packages, corrections, mimic joints,
 actuators, sole geometry) and analysed on the finalized plant
 (``hyon.model.survey``): mass, height, free root bodies, joints with their
 limits and effort limits, feet and their sole points, and a slightly bent
@@ -11,37 +12,19 @@ standing posture whose CoM is over the centre of the feet.
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import math
-import os
-import re
-import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import PackageMap
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import DiagramBuilder
 
 from hyon import outputs
-from hyon.model.feet import sole_points
-from hyon.model.joints import actuate_joints
-from hyon.model.packages import (
-    DIST_SCHEME,
-    discover_by_folder_name,
-    populate_packages,
-    resolve_model_path,
-)
-from hyon.model.parsing import add_couplers, parse_model
+from hyon.model.feet import Foot, find_feet
+from hyon.model.loader import LoadedRobot, survey_robot
 from hyon.model.standing_checks import STATIC_TORQUE_MARGIN, static_torques
 from hyon.model.survey import (
     KNEE_BEND,
-    Foot,
     com_offset,
-    find_feet,
     find_leg,
     joint_groups,
     outside_limits,
@@ -49,127 +32,15 @@ from hyon.model.survey import (
     standing_posture,
     survey,
 )
-from hyon.scenario.errors import ScenarioError
+from hyon.scenario.controller_config import ControllerConfig
+from hyon.scenario.errors import ScenarioError, Where
 from hyon.scenario.loading import read_scenario
-from hyon.scenario.schema import ContactBody, ControllerConfig, Robot
+from hyon.scenario.schema import ContactBody, Robot
 from systems.kinematics import ContactSet
 
 GRAVITY = 9.81  # [m/s^2] for omega in the summary
 SCENARIO_SUFFIXES = (".yaml", ".yml")
-
-
-@dataclass
-class LoadedModel:
-    plant: MultibodyPlant  # finalized
-    instance: ModelInstanceIndex
-    path: Path
-    packages: dict[str, str]  # package name -> folder, as resolved
-    sole_points: dict[str, np.ndarray | None]  # body -> p_BS of its box/sphere soles
-    notes: list[str] = field(default_factory=list)  # what the loader changed
-    package_names: list[str] = field(default_factory=list)  # used by the model's URLs
-
-
-def _package_names(path: Path) -> list[str]:
-    """The package names the model's package:// URLs use, in order."""
-    text = path.read_text(errors="replace")
-    return list(dict.fromkeys(re.findall(r"package://([^/\s\"'<>]+)/", text)))
-
-
-def distribution_package(name: str, rest: str) -> str | None:
-    """``dist://NAME/PATH`` for the shallowest folder called ``name`` holding
-    the file ``rest`` that an installed Python distribution of the same name
-    installed, else None."""
-    try:
-        files = importlib.metadata.distribution(name).files or []
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    paths = {f.as_posix() for f in files}
-    folders = [Path(*f.parts[:i + 1]) for f in files for i, part in enumerate(f.parts[:-1])
-               if part == name and f"{Path(*f.parts[:i + 1]).as_posix()}/{rest}" in paths]
-    if not folders:
-        return None
-    return f"{DIST_SCHEME}{name}/{min(folders, key=lambda f: len(f.parts)).as_posix()}"
-
-
-def load_model(model: str, packages: dict[str, str], base_dir: Path) -> LoadedModel:
-    """Parses MODEL as a scenario would (collision meshes Drake cannot load
-    dropped, actuators added with the model's effort limits) and finalizes.
-    ``packages`` gains the package of a package:// MODEL found installed."""
-    if model.startswith("package://"):
-        name, _, rest = model[len("package://"):].partition("/")
-        if name not in packages and (found := distribution_package(name, rest)) is not None:
-            packages[name] = found
-    robot = Robot(model=model, packages=dict(packages))
-    path = resolve_model_path(robot, base_dir, model)
-    package_map = PackageMap.MakeEmpty()
-    populate_packages(package_map, robot, base_dir, "--package", path)
-    resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
-    discover_by_folder_name(package_map, set(_package_names(path)), path)
-    discovered = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()
-                  if name not in resolved}
-    missing = [n for n in _package_names(path) if not package_map.Contains(n)]
-    if missing:
-        raise ScenarioError(f"{model}: unknown packages {', '.join(missing)}; give each as "
-                            "--package NAME=FOLDER (or NAME=dist://DISTRIBUTION/PATH)")
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.001), builder)
-    parsed = parse_model(plant, package_map, path, model, drop_collision=True, welds=[])
-    inspector = scene_graph.model_inspector()
-    soles = {plant.get_body(b).name(): sole_points(plant, plant.get_body(b), inspector)
-             for b in plant.GetBodyIndices(parsed.instance)}
-    add_couplers(plant, parsed)
-    added = actuate_joints(plant, robot, parsed.instance, parsed.efforts)
-    plant.Finalize()
-    notes = list(parsed.dropped)  # one phrase per correction the loader made
-    if parsed.warnings:
-        notes.append(f"Drake's parser gave {len(parsed.warnings)} warnings")
-    if added:
-        notes.append(f"added actuators to {len(added)} joints the model declares none for "
-                     f"(effort limit: the model's <limit effort>, else "
-                     f"{robot.default_effort_limit:g} N m)")
-    for name, folder in discovered.items():
-        notes.append(f"package {name}: the folder above the model named so ({folder})")
-    return LoadedModel(plant, parsed.instance, path, {**resolved, **discovered}, soles, notes,
-                       _package_names(path))
-
-
-def check_output(output: str, force: bool, inputs=()) -> Path:
-    """The starter's path: refused if it is a folder, if its folder does not
-    exist, if it exists and ``force`` is not given, and as hyon.outputs
-    refuses an output (a device, a FIFO, one of ``inputs``, a suffix other
-    than .yaml); checked before any work."""
-    path = Path(output)
-    if path.is_dir():
-        raise ScenarioError(f"-o {output}: is a folder; give a file name, e.g. starter.yaml")
-    if not path.resolve().parent.is_dir():
-        raise ScenarioError(f"-o {output}: the folder does not exist")
-    if path.exists() and not force:
-        raise ScenarioError(f"-o {output}: the file exists; add --force to replace it")
-    outputs.check_output(output, "-o", tuple(s.lstrip(".") for s in SCENARIO_SUFFIXES),
-                         inputs, allow_empty=False)
-    return path
-
-
-def write_new(path: Path, text: str, force: bool) -> None:
-    """Writes atomically; with ``force`` through hyon.outputs (through a
-    symbolic link, never over a device or FIFO), without it never replacing
-    a file that appeared meanwhile (the complete file is linked into place)."""
-    if force:
-        outputs.write_output(path, text, "-o")
-        return
-    fd, tmp = tempfile.mkstemp(dir=path.resolve().parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, outputs.new_file_mode())
-        try:
-            os.link(tmp, path)
-        except FileExistsError:
-            raise ScenarioError(f"-o {path}: the file exists; add --force to replace "
-                                "it") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+STARTER_FORMATS = tuple(s.lstrip(".") for s in SCENARIO_SUFFIXES)
 
 
 def _fmt_limit(value: float) -> str:
@@ -185,7 +56,7 @@ def _fmt_effort(value: float | None) -> str:
 class Analysis:
     """The survey, the legs, the feet and the starter's posture of one model."""
 
-    def __init__(self, loaded: LoadedModel, contacts: list[ContactBody] | None = None,
+    def __init__(self, loaded: LoadedRobot, contacts: list[ContactBody] | None = None,
                  scenario_posture: dict[str, float] | None = None):
         """``contacts``: a scenario's feet (points given or from geometry)
         instead of the lowest bodies; ``scenario_posture``: its
@@ -324,6 +195,7 @@ def register(sub) -> None:
                         help="a package:// name and its folder (or dist://...); may be repeated")
     parser.add_argument("-o", "--output", metavar="FILE.yaml", help="write a starter scenario")
     parser.add_argument("--force", action="store_true", help="replace an existing -o file")
+    parser.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
     parser.set_defaults(func=cmd_robot)
 
 
@@ -337,11 +209,20 @@ def _packages(items: list[str]) -> dict[str, str]:
     return packages
 
 
+def _load(robot: Robot, base_dir: Path) -> LoadedRobot:
+    """The survey's load; errors name the model, and --package for a package."""
+    return survey_robot(robot, base_dir, Where(robot.model, {"robot.packages": "--package"}))
+
+
 def cmd_robot(args: argparse.Namespace) -> int:
     if not args.model:
         raise ScenarioError("the model path is empty; give a URDF, SDFormat or MJCF file, "
                             "package://NAME/PATH, dist://DISTRIBUTION/PATH or a scenario .yaml")
-    output = check_output(args.output, args.force) if args.output else None
+
+    def check(inputs=()) -> Path:
+        return outputs.check_new_output(args.output, "-o", STARTER_FORMATS, inputs, args.force)
+
+    output = check() if args.output else None
     packages = _packages(args.package)
     model = args.model
     if Path(model).suffix.lower() in SCENARIO_SUFFIXES:
@@ -351,18 +232,19 @@ def cmd_robot(args: argparse.Namespace) -> int:
         # with --force (a starter written again from itself)
         inputs = list(scenario.inputs[1:])
         if output is not None:
-            check_output(args.output, args.force, inputs)
+            check(inputs)
         robot = scenario.scenario.robot
         model, packages = robot.model, {**robot.packages, **packages}
-        loaded = load_model(model, packages, Path(args.model).resolve().parent)
+        loaded = _load(Robot(model=model, packages=packages, package_paths=robot.package_paths),
+                       Path(args.model).resolve().parent)
     else:
         inputs = [Path(model)] if "://" not in model else []
         if output is not None:  # a local model before it is parsed
-            check_output(args.output, args.force, inputs)
-        loaded = load_model(model, packages, Path.cwd())
+            check(inputs)
+        loaded = _load(Robot(model=model, packages=packages), Path.cwd())
         robot = None
     if output is not None:  # and the file a package:// or dist:// model names
-        check_output(args.output, args.force, [*inputs, loaded.path])
+        check([*inputs, loaded.path])
     analysis = Analysis(loaded, robot.contacts, robot.initial_posture) if robot else \
         Analysis(loaded)
     print(summary(analysis))
@@ -370,7 +252,7 @@ def cmd_robot(args: argparse.Namespace) -> int:
         from hyon.model.starter import starter_text
 
         text = starter_text(analysis, model, packages, output)
-        write_new(output, text, args.force)
+        outputs.write_new_output(output, text, "-o", args.force)
         print(f"wrote {output}")
         for foot in analysis.feet_without_points:
             print(f"{output}: add the sole's corner points of {foot.body} under "

@@ -86,13 +86,13 @@ class RunLog:
 
 
 class LogColumns:
-    """Names the rows of a station's measurements (hyon.measure.monitor) as the log's
+    """Names the rows of a assembly's measurements (hyon.measure.monitor) as the log's
     columns; ``log`` turns a ``MeasuredChunk`` into a ``RunLog`` of views."""
 
-    def __init__(self, station, scenario: Scenario, measurements: Measurements):
-        self.meta = log_meta(station, scenario)
+    def __init__(self, assembly, scenario: Scenario, measurements: Measurements):
+        self.meta = log_meta(assembly, scenario)
         L, S = measurements.layout, measurements.signal_layout
-        robot = station.robot
+        robot = assembly.robot
         rows: dict[str, tuple[str, int]] = {}  # column: (array, row), in the files' order
         for k, a in enumerate("xyz"):
             rows[f"com_{a}"] = "monitor", L.com.start + k
@@ -129,11 +129,11 @@ class LogColumns:
                       self.meta)
 
 
-def log_meta(station, scenario: Scenario) -> dict:
+def log_meta(assembly, scenario: Scenario) -> dict:
     """What a run's columns describe: joint and contact labels, pushes, plot choices, mass."""
-    robot = station.robot
+    robot = assembly.robot
     return {
-        "mass_kg": float(station.mass),
+        "mass_kg": float(assembly.mass),
         "feet": list(robot.contact_labels),
         "points": [p.replace("/", ".") for p in robot.point_labels],
         "joints": list(robot.joint_names),
@@ -151,10 +151,10 @@ def log_meta(station, scenario: Scenario) -> dict:
     }
 
 
-def collect_log(station, context, scenario: Scenario) -> RunLog:
-    """Every sample still held in a simulated ``station``'s logs, by name."""
-    measurements = Measurements(station)
-    return LogColumns(station, scenario, measurements).log(measurements.update(context))
+def collect_log(assembly, context, scenario: Scenario) -> RunLog:
+    """Every sample still held in a simulated ``assembly``'s logs, by name."""
+    measurements = Measurements(assembly)
+    return LogColumns(assembly, scenario, measurements).log(measurements.update(context))
 
 
 PLOT_SAMPLES = 1 << 15  # a log longer than this (65 s at 2 ms) is kept decimated

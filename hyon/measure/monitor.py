@@ -196,17 +196,17 @@ class MeasuredChunk:
 
 
 class Measurements:
-    """The monitor's and the signals' arrays of a simulated station (rows as
+    """The monitor's and the signals' arrays of a simulated assembly (rows as
     ``layout`` and ``signal_layout`` name them, one column per logged sample),
-    rebuilt from the station's logs chunk by chunk: ``update`` rebuilds the
+    rebuilt from the assembly's logs chunk by chunk: ``update`` rebuilds the
     samples logged since its last call, so a running simulation can be
     checked, reduced and written as it goes. With ``drop_logs`` it then
     clears the logs, so that they hold at most one chunk (the root context
     must then be the simulator's mutable one)."""
 
-    def __init__(self, station, drop_logs: bool = False):
-        plant, robot = station.plant, station.robot
-        logs: MeasurementLogs = station.measurement_logs
+    def __init__(self, assembly, drop_logs: bool = False):
+        plant, robot = assembly.plant, assembly.robot
+        logs: MeasurementLogs = assembly.measurement_logs
         self._plant, self._logs = plant, logs
         self._drop_logs = drop_logs
         self._context = plant.CreateDefaultContext()

@@ -1,6 +1,6 @@
 """What a run keeps of its measurements, in memory that does not grow with it.
 
-The station's C++ log (hyon.measure.monitor) is read after each chunk of simulation
+The assembly's C++ log (hyon.measure.monitor) is read after each chunk of simulation
 and then cleared. Each chunk's measurements are reduced into the
 report's running statistics (hyon.measure.report, hyon.measure.metrics), appended to the
 ``--log`` files (hyon.measure.logs.LogWriter) and kept, decimated once the run is
@@ -17,26 +17,25 @@ from hyon.measure.monitor import MeasuredChunk, Measurements
 from hyon.measure.report import BalanceStats, FallWatch, StatusStats
 from hyon.outputs import OutputError
 from hyon.scenario.schema import Scenario
-from hyon.sim.controller import FAULT_STAGES
 
 
 class RunRecorder:
     """Reduces, writes and keeps a run's measurements chunk by chunk. With
-    ``drop_chunks`` (the default) it reads the station's logs after every
+    ``drop_chunks`` (the default) it reads the assembly's logs after every
     chunk and clears them; without, the logs keep the whole run and are read
     once, at ``finish``, as one chunk (the reference the chunked run equals).
     ``log_paths`` are streamed to as the run goes (``.npz`` / ``.csv``)."""
 
-    def __init__(self, station, scenario: Scenario, log_paths=(), drop_chunks: bool = True,
+    def __init__(self, assembly, scenario: Scenario, log_paths=(), drop_chunks: bool = True,
                  plot_samples: int = PLOT_SAMPLES):
-        self._station, self._scenario, self._drop = station, scenario, drop_chunks
-        self.measurements = Measurements(station, drop_logs=drop_chunks)
-        self._columns = LogColumns(station, scenario, self.measurements)
+        self._assembly, self._scenario, self._drop = assembly, scenario, drop_chunks
+        self.measurements = Measurements(assembly, drop_logs=drop_chunks)
+        self._columns = LogColumns(assembly, scenario, self.measurements)
         meta = self._columns.meta
         self._fall = self._fall_watch()
         self._balance = BalanceStats(meta["feet"], scenario.report.settle_time)
         self._experiments = ExperimentStats(meta)
-        self._status = StatusStats(FAULT_STAGES)
+        self._status = StatusStats(assembly.controller.fault_names)
         self._plot = DecimatedLog(plot_samples, expected_samples=round(
             scenario.duration / scenario.report.sample_period) + 1)
         self._writers: list[LogWriter] = []
@@ -67,7 +66,7 @@ class RunRecorder:
             self.update(root_context)
         else:  # the whole run at once
             self._fall = self._fall_watch()
-            self._add(Measurements(self._station).update(root_context))
+            self._add(Measurements(self._assembly).update(root_context))
         for writer in self._writers:  # a failure keeps the other files
             try:
                 writer.close()

@@ -1,20 +1,28 @@
-"""Contact points read from a foot's own collision geometry.
+"""The feet: contact points read from a foot's own collision geometry, and
+which bodies of a model are its feet (hyon robot).
 
 A scenario may name a contact body without its points; the points are then
 the lowest points of the body's primitive collision geometry: the four bottom
 corners of a box sole, or the bottoms of the spheres a model places at its
 sole's corners. Meshes are not read (their lowest points are not known before
 Drake loads them), so a foot whose collision is a mesh needs explicit points.
+A model's feet, before a scenario names them, are the lowest body of each
+limb (``find_feet``).
 """
 
 from __future__ import annotations
 
 import itertools
+import re
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, SceneGraphInspector, Sphere
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
+
+from hyon.model.survey import inboard_joint
 
 # Points within this height of the lowest one belong to the sole [m].
 SOLE_TOLERANCE = 1.0e-3
@@ -65,3 +73,76 @@ def sole_points(plant: MultibodyPlant, body: RigidBody, inspector: SceneGraphIns
     # remove the parser's floating-point noise.
     order = np.lexsort((-lowest[:, 1], -lowest[:, 0]))
     return np.round(lowest[order], 9)
+
+
+@dataclass
+class Foot:
+    label: str  # "left_foot" / "right_foot"
+    body: str
+    points: np.ndarray | None  # p_BS (k x 3) from the body's geometry; None: a mesh sole
+
+
+def _limb_root(plant: MultibodyPlant, instance, body, base_index) -> str | None:
+    """The first one-dof joint below the base on the path to ``body``."""
+    first = None
+    while body.index() != base_index:
+        joint = inboard_joint(plant, instance, body)
+        if joint is None:
+            return None
+        if joint.num_velocities() == 1:
+            first = joint.name()
+        body = joint.parent_body()
+    return first
+
+
+def _side(name: str) -> str | None:
+    """"left" or "right" where a body name says so (left_foot, l_sole, LFoot)."""
+    if re.search(r"left|^l_|_l$|_l_|^L[A-Z_]", name) and not re.search(r"right", name, re.I):
+        return "left"
+    if re.search(r"right|^r_|_r$|_r_|^R[A-Z_]", name) and not re.search(r"left", name, re.I):
+        return "right"
+    return None
+
+
+def find_feet(plant: MultibodyPlant, instance, base: str,
+              sole_points: dict[str, np.ndarray]) -> list[Foot]:
+    """The lowest body of each limb in the zero posture (base upright at the
+    origin), preferring bodies with sole geometry, then bodies named sole or
+    foot; left (+y) first."""
+    context = plant.CreateDefaultContext()
+    base_body = plant.GetBodyByName(base, instance)
+    plant.SetFreeBodyPose(context, base_body, RigidTransform())
+    W = plant.world_frame()
+    lows = {}
+    for b in plant.GetBodyIndices(instance):
+        body = plant.get_body(b)
+        if body.index() == base_body.index():
+            continue
+        points = sole_points.get(body.name())
+        p = (plant.CalcPointsPositions(context, body.body_frame(), points.T, W).T
+             if points is not None else body.EvalPoseInWorld(context).translation()[None])
+        lows[body.name()] = p[np.argmin(p[:, 2])]
+    if not lows:
+        return []
+    z_min = min(p[2] for p in lows.values())
+    limbs: dict[str, list[str]] = {}
+    for name, p in lows.items():
+        if p[2] <= z_min + 0.1:
+            limb = _limb_root(plant, instance, plant.GetBodyByName(name, instance),
+                              base_body.index())
+            if limb is not None:
+                limbs.setdefault(limb, []).append(name)
+
+    def preference(name: str) -> tuple:
+        return (name not in sole_points, not re.search(r"sole|foot", name, re.I),
+                lows[name][2])
+
+    chosen = [min(names, key=preference) for names in limbs.values()]
+    chosen = [n for n in chosen if lows[n][2] <= z_min + 0.05]
+    chosen.sort(key=lambda n: -lows[n][1])  # +y first, unless the names say otherwise
+    if len(chosen) == 2 and [_side(n) for n in chosen] == ["right", "left"]:
+        chosen.reverse()
+    labels = (["left_foot", "right_foot"] if len(chosen) == 2
+              else [f"foot_{i}" for i in range(len(chosen))])
+    return [Foot(label, name, sole_points.get(name)) for label, name in zip(labels, chosen,
+                                                                           strict=True)]

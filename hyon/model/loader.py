@@ -1,42 +1,69 @@
-"""Loading the user's robot into a MultibodyPlant from the scenario alone.
+"""The one loading sequence of a robot into a MultibodyPlant: ``hyon run``'s
+(from the scenario) and ``hyon robot``'s (the survey), differing only by
+explicit options (LoadOptions).
 
 Everything robot-specific (file, packages, base, contact points, welds,
 posture, joint groups) comes from the scenario; the model file is used as
-its authors ship it (hyon.model.parsing). In ``collision: contact_points``
-mode the model's collision geometry is dropped after parsing and a small
-sphere is put at every contact point instead. Every driven joint gets an
-actuator (hyon.model.joints); before the run the posture, the mass matrix and the
+its authors ship it (hyon.model.parsing), its packages found as
+hyon.model.packages says. In ``collision: contact_points`` mode the model's
+collision geometry is dropped after parsing and a small sphere is put at
+every contact point instead. Every driven joint gets an actuator
+(hyon.model.joints); before the run the posture, the mass matrix and the
 effort limits are checked (hyon.model.standing_checks).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import AddContactMaterial, ProximityProperties, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import PackageMap, Parser
-from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
 from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import DiagramBuilder
 
 from hyon.model.feet import sole_points
 from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes, release_notes
-from hyon.model.packages import populate_packages, resolve_model_path
-from hyon.model.parsing import add_couplers, drop_collision_geometry, parse_model, report_parse
+from hyon.model.packages import (
+    DIST_SCHEME,
+    discover_packages,
+    found_packages_note,
+    package_names,
+    populate_packages,
+    resolve_model_path,
+)
+from hyon.model.parsing import (
+    PACKAGE_HINT,
+    add_couplers,
+    drop_collision_geometry,
+    log_parser_warnings,
+    parse_model,
+    parse_notes,
+    read_model,
+)
 from hyon.model.standing_checks import (
     check_mass_matrix,
     check_posture_limits,
     check_static_torques,
     static_torques,
 )
+from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, located
 from hyon.scenario.names import check_names, unknown_name
-from hyon.scenario.schema import ContactPoint, ControllerConfig, JointGroup, Robot
+from hyon.scenario.schema import ContactPoint, JointGroup, Robot
 from systems.kinematics import ContactSet
 
 log = logging.getLogger("hyon.model")
@@ -62,8 +89,51 @@ class RobotInfo:
     hold_damping: np.ndarray
 
 
+# How the survey (hyon robot) maps a package nothing else maps.
+SURVEY_PACKAGE_HINT = (f"give each as --package NAME=FOLDER (or "
+                       f"NAME={DIST_SCHEME}DISTRIBUTION/PATH)")
+
+
+@dataclass(frozen=True)
+class LoadOptions:
+    """What one load does differently from another; the sequence is one."""
+
+    # The names the scenario gives exist in the model (the survey names no
+    # floating base or feet yet).
+    scenario_names: bool = True
+    # Every body's sole points read before the collision is dropped (the
+    # survey's candidate feet), not only those of contacts given without points.
+    every_sole: bool = False
+    # With ``collision: contact_points``: a sphere of this friction at every
+    # contact point (None: none, as on the survey's and the controller's plants).
+    friction: float | None = None
+    # The notes logged to hyon.model as they come (hyon.model.notes), else
+    # only returned; Drake's parser warnings are logged at DEBUG either way.
+    log_notes: bool = True
+    # How to map a package the model uses that nothing maps (the error's hint).
+    package_hint: str = PACKAGE_HINT
+
+
+SURVEY = LoadOptions(scenario_names=False, every_sole=True, log_notes=False,
+                     package_hint=SURVEY_PACKAGE_HINT)
+
+
+@dataclass
+class LoadedRobot:
+    """What a load put in its plant and found on the way."""
+
+    plant: MultibodyPlant
+    instance: ModelInstanceIndex
+    path: Path  # the model file
+    packages: dict[str, str]  # package name -> folder, as resolved
+    package_names: list[str]  # the packages the model's URLs use, in order
+    # Body -> p_BS of its box/sphere soles, or None (LoadOptions.every_sole).
+    sole_points: dict[str, np.ndarray | None] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # what the loader changed or found
+
+
 def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
-                      notes: bool) -> None:
+                      note: Callable[[str], None]) -> None:
     """Contacts given without points get their body's sole (hyon.model.feet),
     read before the collision geometry is dropped."""
     for i, contact in enumerate(robot.contacts):
@@ -84,54 +154,108 @@ def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
                 "(p_BS, body frame) of its sole's corners")
         contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
                           for k, p in enumerate(p_BS)]
-        if notes:
-            log.info(f"{contact.name or contact.body}: contact points from its collision "
-                     f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
+        note(f"{contact.name or contact.body}: contact points from its collision "
+             f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
+
+
+def _every_sole(plant: MultibodyPlant, instance) -> dict[str, np.ndarray | None]:
+    inspector = Parser(plant).scene_graph().model_inspector()
+    return {plant.get_body(b).name(): sole_points(plant, plant.get_body(b), inspector)
+            for b in plant.GetBodyIndices(instance)}
+
+
+def _add_contact_spheres(plant: MultibodyPlant, robot: Robot, instance,
+                         friction: float) -> None:
+    props = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
+    for contact in robot.contacts:
+        body = plant.GetBodyByName(contact.body, instance)
+        for i, point in enumerate(contact.points):
+            plant.RegisterCollisionGeometry(
+                body, RigidTransform(np.array(point.p_BS)), Sphere(robot.contact_sphere_radius),
+                f"contact_{contact.name or contact.body}_{point.name or i}", props)
+
+
+def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
+               options: LoadOptions = LoadOptions()) -> LoadedRobot:
+    """Loads ``robot`` into ``plant`` (not yet finalized), in this order: the
+    model file and its packages (hyon.model.packages), the parse with its
+    corrections (hyon.model.parsing), the scenario's names checked, the sole
+    points of contacts given without points (filled into ``robot.contacts``)
+    and of every body with ``options.every_sole``, the collision the mode
+    drops, ``robot.welds``, the mimics as couplers, an actuator on every
+    driven joint, the initial posture and, with ``options.friction``, the
+    contact spheres. Each note is one line."""
+    notes: list[str] = []
+
+    def note(line: str | None) -> None:
+        if line:
+            notes.append(line)
+            if options.log_notes:
+                log.info(line)
+
+    path = resolve_model_path(robot, base_dir, where)
+    package_map = PackageMap.MakeEmpty()
+    populate_packages(package_map, robot, base_dir, where, path)
+    resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
+    model = read_model(path, where)
+    uris = [robot.model, *model.uris]
+    found = discover_packages(package_map, uris, path)
+    note(found_packages_note(found))
+    collision = robot.collision == "contact_points"
+    parsed = parse_model(plant, package_map, model, where, drop_collision=collision,
+                         welds=robot.welds, package_hint=options.package_hint)
+    for line in parse_notes(parsed, path):
+        note(line)
+    log_parser_warnings(parsed)
+    instance = parsed.instance
+    if options.scenario_names:
+        check_names(plant, robot, instance, where)
+    _fill_sole_points(plant, robot, instance, where, note)
+    soles = _every_sole(plant, instance) if options.every_sole else {}
+    drop_collision_geometry(plant, parsed, world_only=not collision)
+    welded = weld_joints(plant, robot, instance, where)
+    add_couplers(plant, parsed)
+    added = actuate_joints(plant, robot, instance, parsed.efforts)
+    if welded:
+        note(f"welded {len(welded)} joints: {', '.join(welded)}")
+    if added:
+        note(f"added actuators to {len(added)} joints the model declares none for (effort "
+             f"limit: the model's, else {robot.default_effort_limit:g} N m): "
+             f"{', '.join(added)}")
+    for name, angle in robot.initial_posture.items():
+        if name not in welded:
+            plant.GetJointByName(name, instance).set_default_positions([angle])
+    if options.friction is not None and collision:
+        _add_contact_spheres(plant, robot, instance, options.friction)
+    packages = {**resolved, **{name: package_map.GetPath(name) for name in found}}
+    return LoadedRobot(plant, instance, path, packages, package_names(uris), soles, notes)
 
 
 def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
               friction: float | None = None, notes: bool = True) -> ModelInstanceIndex:
-    """Parses the robot into ``plant`` (not yet finalized): drops what the
-    collision mode drops, welds ``robot.welds``, actuates every driven joint,
-    fills contact points taken from geometry into ``robot.contacts`` and,
-    with ``friction`` given and ``collision: contact_points``, registers the
-    contact spheres. ``notes``: log what was dropped or added (once per run)."""
+    """``load_robot`` for a run: parses the robot into ``plant`` (not yet
+    finalized), fills contact points taken from geometry into
+    ``robot.contacts`` and, with ``friction`` given and ``collision:
+    contact_points``, registers the contact spheres. ``notes``: log what was
+    dropped, added or found (once per run), held until the checks before the
+    run have passed (finalize_robot)."""
     if notes:
-        hold_notes()  # printed once the checks before the run have passed
-    path = resolve_model_path(robot, base_dir, where)
-    package_map = PackageMap.MakeEmpty()
-    populate_packages(package_map, robot, base_dir, where, path)
-    parsed = parse_model(plant, package_map, path, where,
-                         drop_collision=robot.collision == "contact_points",
-                         welds=robot.welds)
-    if notes:
-        report_parse(parsed, path)
-    instance = parsed.instance
-    check_names(plant, robot, instance, where)
-    _fill_sole_points(plant, robot, instance, where, notes)
-    drop_collision_geometry(plant, parsed, world_only=robot.collision != "contact_points")
-    welded = weld_joints(plant, robot, instance, where)
-    add_couplers(plant, parsed)
-    added = actuate_joints(plant, robot, instance, parsed.efforts)
-    if notes and welded:
-        log.info(f"welded {len(welded)} joints: {', '.join(welded)}")
-    if notes and added:
-        log.info(f"added actuators to {len(added)} joints the model declares none for: "
-                 f"{', '.join(added)}")
-    for name, angle in robot.initial_posture.items():
-        if name not in welded:
-            plant.GetJointByName(name, instance).set_default_positions([angle])
-    if friction is not None and robot.collision == "contact_points":
-        props = ProximityProperties()
-        AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
-        for contact in robot.contacts:
-            body = plant.GetBodyByName(contact.body, instance)
-            for i, point in enumerate(contact.points):
-                plant.RegisterCollisionGeometry(
-                    body, RigidTransform(np.array(point.p_BS)),
-                    Sphere(robot.contact_sphere_radius),
-                    f"contact_{contact.name or contact.body}_{point.name or i}", props)
-    return instance
+        hold_notes()
+    options = LoadOptions(friction=friction, log_notes=notes)
+    return load_robot(plant, robot, base_dir, where, options).instance
+
+
+def survey_robot(robot: Robot, base_dir: Path, where: str) -> LoadedRobot:
+    """``load_robot`` for the survey (hyon robot) on a plant of its own,
+    finalized: every body's sole points read, then all of the model's
+    collision dropped; no contact spheres, no names checked."""
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.001), builder)
+    robot = dataclasses.replace(robot, collision="contact_points")
+    loaded = load_robot(plant, robot, base_dir, where, SURVEY)
+    plant.Finalize()
+    return loaded
 
 
 def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> None:

@@ -1,16 +1,23 @@
-"""Package names of the model's package:// URLs, mapped to folders.
+"""Packages and ``dist://`` in every direction: the package names of a
+model's package:// URLs mapped to folders, and an installed Python
+distribution's files named as ``dist://DISTRIBUTION/PATH`` (PATH relative to
+where pip installed it).
 
-From, in this order: the scenario's ``robot.packages`` (a folder, or an
-installed Python distribution's files as ``dist://DISTRIBUTION/PATH``), the
+A package name is mapped from, in this order: the scenario's
+``robot.packages`` (a folder, or ``dist://DISTRIBUTION/PATH``), the
 package.xml files in the folders above the scenario and above the model
-file, and every package.xml under ``robot.package_paths``. Drake's own
-PackageMap does the resolving.
+file, every package.xml under ``robot.package_paths``, and, for a name none
+of those map, the nearest folder of that name above the model file, else
+the folder of that name in the installed distribution of that name (a
+package installed without a package.xml of its name, as example-robot-data
+is). Drake's own PackageMap does the resolving.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
@@ -19,6 +26,7 @@ from hyon.scenario.errors import ScenarioError, choices, located
 from hyon.scenario.schema import Robot
 
 DIST_SCHEME = "dist://"
+PACKAGE_SCHEME = "package://"
 # The pip command that installs the distributions the shipped scenarios use.
 INSTALL_HINTS = {"example-robot-data": "pip install 'hyon[robots]'"}
 MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")
@@ -39,6 +47,42 @@ def distribution_folder(value: str, where: str, key: str) -> Path:
         raise ScenarioError(f"{where}: key '{key}': {name} {distribution.version} has no "
                             f"folder {rest!r} (looked in {folder})")
     return folder
+
+
+def distribution_package(name: str, rest: str) -> str | None:
+    """``dist://NAME/PATH`` for the shallowest folder called ``name`` holding
+    the file ``rest`` that an installed Python distribution of the same name
+    installed, else None: where package ``name`` is when nothing maps it."""
+    try:
+        files = importlib.metadata.distribution(name).files or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    paths = {f.as_posix() for f in files}
+    folders = [Path(*f.parts[:i + 1]) for f in files for i, part in enumerate(f.parts[:-1])
+               if part == name and f"{Path(*f.parts[:i + 1]).as_posix()}/{rest}" in paths]
+    if not folders:
+        return None
+    return f"{DIST_SCHEME}{name}/{min(folders, key=lambda f: len(f.parts)).as_posix()}"
+
+
+def distribution_uri(folder: Path, names: Iterable[str] = ()) -> str | None:
+    """``dist://DISTRIBUTION/PATH`` for a folder an installed Python
+    distribution holds (the distributions ``names`` tried first), else None:
+    a folder written so names no machine path."""
+    folder = folder.resolve()
+    candidates = [*names, *(d.metadata["Name"] for d in importlib.metadata.distributions())]
+    for name in dict.fromkeys(candidates):
+        try:
+            dist = importlib.metadata.distribution(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        root = Path(str(dist.locate_file(""))).resolve()
+        if not folder.is_relative_to(root):
+            continue
+        rel = folder.relative_to(root).as_posix()
+        if any(str(f).startswith(rel + "/") for f in dist.files or []):
+            return f"{DIST_SCHEME}{name}/{rel}"
+    return None
 
 
 def package_folder(value: str, base_dir: Path, where: str, key: str) -> Path:
@@ -86,18 +130,70 @@ def populate_packages(package_map: PackageMap, robot: Robot, base_dir: Path, whe
         package_map.PopulateFromFolder(str(path))
 
 
+def _split(uri: str) -> tuple[str, str]:
+    """(package, path in it) of a package:// URI (``package:///name/...``
+    too, whose empty host the loader fills)."""
+    package, _, rest = uri[len(PACKAGE_SCHEME):].lstrip("/").partition("/")
+    return package, rest
+
+
+def package_names(uris: Iterable[str]) -> list[str]:
+    """The package names the package:// URIs in ``uris`` use, in order."""
+    names = (_split(u)[0] for u in uris if u.startswith(PACKAGE_SCHEME))
+    return list(dict.fromkeys(n for n in names if n))
+
+
+def discover_packages(package_map: PackageMap, uris: Iterable[str],
+                      model_path: Path) -> dict[str, str]:
+    """Maps each package ``uris`` use that ``package_map`` lacks to the
+    nearest folder of that name above the model, else to the folder of that
+    name an installed distribution of that name holds the URI's file in.
+    Package name -> where it was found, for the loader's note."""
+    first = {}
+    for uri in uris:
+        if uri.startswith(PACKAGE_SCHEME):
+            package, rest = _split(uri)
+            first.setdefault(package, rest)
+    found = {}
+    for name in sorted(first):
+        if not name or package_map.Contains(name):
+            continue
+        folder = next((f for f in model_path.parents if f.name == name), None)
+        if folder is not None:
+            package_map.Add(name, str(folder))
+            found[name] = f"the folder above the model named so ({folder})"
+            continue
+        uri = distribution_package(name, first[name])
+        if uri is not None:
+            package_map.Add(name, str(distribution_folder(uri, str(model_path), "robot.packages")))
+            found[name] = f"the installed distribution {name} ({uri})"
+    return found
+
+
+def found_packages_note(found: dict[str, str]) -> str | None:
+    """The one line saying where the packages nothing mapped were found."""
+    if not found:
+        return None
+    return "; ".join(f"package {name}: {how}" for name, how in found.items())
+
+
 def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
-    """The model file ``robot.model`` names (a path or a package:// URL)."""
+    """The model file ``robot.model`` names: a path; a package:// URL, its
+    package mapped from the scenario's side (the model is not yet known),
+    else the installed distribution of its name; or a dist:// file."""
     model_where = located(where, "robot.model")
-    if robot.model.startswith("package://"):
+    if robot.model.startswith(PACKAGE_SCHEME):
         package_map = PackageMap.MakeEmpty()
         populate_packages(package_map, robot, base_dir, where)
-        package, _, rest = robot.model[len("package://"):].partition("/")
-        if not package_map.Contains(package):
+        package, rest = _split(robot.model)
+        if package_map.Contains(package):
+            path = Path(package_map.GetPath(package)) / rest
+        elif (found := distribution_package(package, rest)) is not None:
+            path = distribution_folder(found, where, "robot.model") / rest
+        else:
             raise ScenarioError(
                 f"{model_where}: key 'robot.model': unknown package {package!r}; map it in "
                 f"robot.packages; known packages: {choices(package_map.GetPackageNames())}")
-        path = Path(package_map.GetPath(package)) / rest
     elif robot.model.startswith(DIST_SCHEME):
         distribution, _, rest = robot.model[len(DIST_SCHEME):].partition("/")
         folder = distribution_folder(f"{DIST_SCHEME}{distribution}/{Path(rest).parent}",
@@ -129,26 +225,10 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
     return path
 
 
-def package_names(uris) -> set[str]:
-    """The package names the package:// URIs in ``uris`` use."""
-    return {u[len("package://"):].partition("/")[0] for u in uris if u.startswith("package://")}
-
-
-def discover_by_folder_name(package_map: PackageMap, names: set[str], model_path: Path) -> None:
-    """Maps each unknown package name to the nearest folder above the model
-    of that name (a package installed without a package.xml of that name)."""
-    for name in sorted(names):
-        if not name or package_map.Contains(name):
-            continue
-        folder = next((f for f in model_path.parents if f.name == name), None)
-        if folder is not None:
-            package_map.Add(name, str(folder))
-
-
 def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | None:
     """The file a URI inside the model names, or None where it does not resolve."""
-    if uri.startswith("package://"):
-        package, _, rest = uri[len("package://"):].partition("/")
+    if uri.startswith(PACKAGE_SCHEME):
+        package, _, rest = uri[len(PACKAGE_SCHEME):].partition("/")
         if not package_map.Contains(package):
             return None
         return Path(package_map.GetPath(package)) / rest

@@ -1,4 +1,5 @@
-"""Parsing the user's model file into a plant, as its authors ship it.
+"""Reading the user's model file and parsing it into a plant, as its
+authors ship it.
 
 The model is parsed from its own file (relative meshes, MJCF includes and
 Drake's error labels stay right wherever it is installed). Only where Drake
@@ -6,8 +7,14 @@ would refuse the file as written (hyon.model.corrections) is a corrected
 copy parsed, with every relative file reference made absolute so it
 resolves as from the original; one line says what was corrected. Drake's
 parser warnings are summarised in one line (all of them at DEBUG level:
-``hyon run --verbose``, hyon.model.notes). The collision geometry the scenario
-does not keep is dropped after parsing, before the plant is finalized.
+``--verbose``, hyon.model.notes). The collision geometry the scenario does
+not keep is dropped after parsing, before the plant is finalized.
+
+The effort limits are read as the model writes them, before Drake reads it:
+URDF and SDFormat joints' ``<limit effort>`` (0, or SDFormat's -1: not
+given), and MJCF actuators' ``forcerange`` or ``ctrlrange`` times ``gear``
+(through the model's default classes): Drake's actuators keep only the
+control range.
 """
 
 from __future__ import annotations
@@ -31,11 +38,24 @@ from hyon.model.corrections import (
     make_references_absolute,
     reference,
 )
-from hyon.model.efforts import joint_efforts
-from hyon.model.packages import discover_by_folder_name, package_names
+from hyon.model.packages import DIST_SCHEME, package_names
 from hyon.scenario.errors import model_error
 
 log = logging.getLogger("hyon.model")
+
+# How a scenario maps a package the model uses that nothing else maps.
+PACKAGE_HINT = f"map each in robot.packages (a folder or {DIST_SCHEME}DISTRIBUTION/PATH)"
+
+
+@dataclass
+class ModelFile:
+    """A model file as read before parsing."""
+
+    path: Path
+    tree: ET.ElementTree
+    fmt: str  # "urdf", "sdf" or "mjcf"
+    efforts: dict[str, float]  # joint name -> the effort limit the model writes
+    uris: list[str]  # its file references, package:// URLs among them
 
 
 @dataclass
@@ -46,7 +66,7 @@ class ParsedModel:
     dropped: list[str] = field(default_factory=list)
     # Proximity geometries the parse registered (the robot's and the world's).
     collision_ids: list = field(default_factory=list)
-    # Joint name -> the effort limit the model writes (hyon.model.efforts).
+    # Joint name -> the effort limit the model writes (joint_efforts).
     efforts: dict[str, float] = field(default_factory=dict)
     # URDF mimics taken out of the parse to be re-added once joints are welded.
     couplers: list[tuple[str, str, float, float]] = field(default_factory=list)
@@ -93,6 +113,81 @@ def _one_line(text: str, limit: int = 300) -> str:
     return " ".join(text.split())[:limit]
 
 
+def joint_efforts(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
+    """Each joint's effort limit as the model writes it (0 or absent: none)."""
+    efforts = {}
+    for joint in tree.iter("joint"):
+        name = joint.get("name")
+        if fmt == "urdf":
+            limit = joint.find("limit")
+            text = limit.get("effort") if limit is not None else None
+        elif fmt == "sdf":
+            text = joint.findtext("axis/limit/effort")
+        else:
+            continue
+        try:
+            # 0 or absent: not given; SDFormat writes -1 for "no limit"
+            value = float(text) if text is not None else 0.0
+        except ValueError:
+            value = 0.0
+        if name and value > 0.0:
+            efforts[name] = value
+    if fmt == "mjcf":
+        efforts.update(_mjcf_actuator_efforts(tree))
+    return efforts
+
+
+def _numbers(text: str | None) -> list[float]:
+    try:
+        return [abs(float(v)) for v in (text or "").split()]
+    except ValueError:
+        return []
+
+
+def _mjcf_defaults(tree: ET.ElementTree) -> dict[str, dict[str, dict[str, str]]]:
+    """Default class -> element tag -> attributes, each class holding its
+    parents' defaults (the top <default> is class "main")."""
+    classes: dict[str, dict[str, dict[str, str]]] = {}
+
+    def visit(default: ET.Element, inherited: dict[str, dict[str, str]]) -> None:
+        own = {tag: dict(attrs) for tag, attrs in inherited.items()}
+        for child in default:
+            if child.tag != "default":
+                own[child.tag] = {**own.get(child.tag, {}), **child.attrib}
+        classes[default.get("class", "main")] = own
+        for child in default:
+            if child.tag == "default":
+                visit(child, own)
+
+    for top in tree.getroot().findall("default"):
+        visit(top, {})
+    return classes
+
+
+def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
+    """Joint -> the torque an MJCF actuator can give: the joint torque is
+    gear x actuator force, the force limited by ``forcerange`` and, for a
+    ``motor`` (force = control), by ``ctrlrange``."""
+    classes = _mjcf_defaults(tree)
+    efforts = {}
+    for group in tree.getroot().iter("actuator"):
+        for actuator in group:
+            attrs = {**classes.get(actuator.get("class", "main"), {}).get(actuator.tag, {}),
+                     **actuator.attrib}
+            limits = []
+            force = _numbers(attrs.get("forcerange"))
+            if force and attrs.get("forcelimited") != "false":
+                limits.append(max(force))
+            ctrl = _numbers(attrs.get("ctrlrange"))
+            if actuator.tag == "motor" and ctrl and attrs.get("ctrllimited") != "false":
+                limits.append(max(ctrl))
+            gear = (_numbers(attrs.get("gear")) or [1.0])[0]
+            joint = attrs.get("joint")
+            if joint and limits and min(limits) * gear > 0.0:
+                efforts[joint] = min(limits) * gear
+    return efforts
+
+
 def declared_masses(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
     """Each link's mass as the model file declares it (URDF ``<mass value>``,
     SDFormat ``<mass>``, MJCF ``mass=`` of a body's inertial or geom); links
@@ -133,21 +228,32 @@ def check_declared_masses(tree: ET.ElementTree, fmt: str, model_path: Path,
                           "links): there is no robot to balance")
 
 
-def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path,
-                where: str, drop_collision: bool, welds: list[str]) -> ParsedModel:
-    """Parses the model into ``plant`` (with its scene graph). Raises
-    ScenarioError on a model Drake cannot take, or holding other than one
-    model."""
+def read_model(model_path: Path, where: str) -> ModelFile:
+    """The model file's XML, checked for masses Drake would misread, with its
+    effort limits and file references (the packages it needs are found from
+    these before it is parsed)."""
     fmt = _format(model_path)
     tree = _read_xml(model_path, where)
     check_declared_masses(tree, fmt, model_path, where)
-    efforts = joint_efforts(tree, fmt)
     uris = [reference(e, a) for e, a in file_references(tree, fmt)]
-    discover_by_folder_name(package_map, package_names(
-        "package://" + u[len("package:///"):] if u.startswith("package:///") else u
-        for u in uris), model_path)
+    return ModelFile(model_path, tree, fmt, joint_efforts(tree, fmt), uris)
+
+
+def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile,
+                where: str, drop_collision: bool, welds: list[str],
+                package_hint: str = PACKAGE_HINT) -> ParsedModel:
+    """Parses the model into ``plant`` (with its scene graph). Raises
+    ScenarioError on a model Drake cannot take, on one using a package
+    ``package_map`` lacks (``package_hint``: how to map it), or holding
+    other than one model."""
+    model_path, tree, fmt = model.path, model.tree, model.fmt
     dropped, couplers = corrections(tree, fmt, package_map, model_path, drop_collision,
                                      welds, where)
+    unknown = [n for n in package_names(reference(e, a) for e, a in file_references(tree, fmt))
+               if not package_map.Contains(n)]
+    if unknown:
+        raise model_error(model_path, where, f"uses unknown packages {', '.join(unknown)}; "
+                          f"{package_hint}")
     parser = Parser(plant)
     has_geometry = parser.scene_graph() is not None
     inspector = parser.scene_graph().model_inspector() if has_geometry else None
@@ -164,7 +270,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
         except Exception as e:  # Drake's parser raises RuntimeError or ValueError
             message = str(e).replace(str(source), model_path.name) \
                 .replace(str(model_path), model_path.name)
-            hint = "; map the package in robot.packages" if "unknown package" in message \
+            hint = f"; {package_hint}" if "unknown package" in message \
                 else "; or use robot.collision: contact_points" if "MakeConvexHull" in message \
                 else ""
             raise model_error(model_path, where, f"Drake cannot parse {model_path.name}: "
@@ -175,7 +281,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model_path: Path
                           "robot is expected")
     new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
         if has_geometry else []
-    return ParsedModel(instances[0], list(warnings), dropped, new, efforts, couplers)
+    return ParsedModel(instances[0], list(warnings), dropped, new, model.efforts, couplers)
 
 
 def add_couplers(plant: MultibodyPlant, parsed: ParsedModel) -> None:
@@ -212,12 +318,16 @@ def drop_collision_geometry(plant: MultibodyPlant, parsed: ParsedModel,
     return count
 
 
-def report_parse(parsed: ParsedModel, model_path: Path) -> None:
-    """One line per correction and one for Drake's warnings (each at DEBUG)."""
-    for phrase in parsed.dropped:
-        log.info(f"{model_path.name}: {phrase}")
+def parse_notes(parsed: ParsedModel, model_path: Path) -> list[str]:
+    """One line per correction and one for Drake's warnings."""
+    notes = [f"{model_path.name}: {phrase}" for phrase in parsed.dropped]
     if parsed.warnings:
-        log.info(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
-                 "--verbose shows them")
-        for message in parsed.warnings:
-            log.debug(f"drake: {_one_line(message, 10_000)}")
+        notes.append(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
+                     "--verbose shows them")
+    return notes
+
+
+def log_parser_warnings(parsed: ParsedModel) -> None:
+    """Each of Drake's parser warnings at DEBUG level (``--verbose``)."""
+    for message in parsed.warnings:
+        log.debug(f"drake: {_one_line(message, 10_000)}")

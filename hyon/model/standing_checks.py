@@ -17,8 +17,9 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 
+from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, located
-from hyon.scenario.schema import ControllerConfig, Robot
+from hyon.scenario.schema import Robot
 from systems.allocation.allocator import allocate
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import ContactSet, multi_contact_jacobian

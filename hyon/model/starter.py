@@ -4,12 +4,11 @@ posture whose CoM is over the centre of the feet (see hyon.model.survey)."""
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import os
 from pathlib import Path
 
-from hyon.model.packages import DIST_SCHEME
+from hyon.model.packages import DIST_SCHEME, distribution_uri
 from hyon.model.survey import GROUP_SETTINGS
 
 DURATION = 5.0  # [s] the starter's run
@@ -27,25 +26,6 @@ def _relative_to(path: str, output: Path) -> str:
     return os.path.relpath(Path(path).resolve(), output.resolve().parent)
 
 
-def distribution_uri(folder: Path, names: list[str]) -> str | None:
-    """``dist://DISTRIBUTION/PATH`` for a folder an installed Python
-    distribution holds (``names`` tried first), else None."""
-    folder = folder.resolve()
-    candidates = [*names, *(d.metadata["Name"] for d in importlib.metadata.distributions())]
-    for name in dict.fromkeys(candidates):
-        try:
-            dist = importlib.metadata.distribution(name)
-        except importlib.metadata.PackageNotFoundError:
-            continue
-        root = Path(str(dist.locate_file(""))).resolve()
-        if not folder.is_relative_to(root):
-            continue
-        rel = folder.relative_to(root).as_posix()
-        if any(str(f).startswith(rel + "/") for f in dist.files or []):
-            return f"{DIST_SCHEME}{name}/{rel}"
-    return None
-
-
 def model_and_packages(loaded, model: str, given: dict[str, str],
                        output: Path) -> tuple[str, dict[str, str]]:
     """``robot.model`` and ``robot.packages`` as the starter writes them: the
@@ -59,7 +39,8 @@ def model_and_packages(loaded, model: str, given: dict[str, str],
             packages[name] = _relative_to(given[name], output)
         else:
             folder = Path(loaded.packages[name])
-            packages[name] = distribution_uri(folder, hint) or _relative_to(str(folder), output)
+            packages[name] = distribution_uri(folder, [*hint, name]) \
+                or _relative_to(str(folder), output)
     written = _relative_to(str(loaded.path), output)
     for name in used:
         folder = Path(loaded.packages[name]).resolve()

@@ -5,7 +5,8 @@ mass, height, the free root bodies, the joints with their limits and
 actuators, the legs (the joint chains from the base to each foot), joint
 groups by name, the joints to weld (hands, fingers, massless links), and a
 slightly bent standing posture whose CoM projection is over the centre of
-the feet, found by Gauss-Newton on the legs' pitch joints.
+the feet, found by Gauss-Newton on the legs' pitch joints. Which bodies
+are the feet: hyon.model.feet.
 """
 
 from __future__ import annotations
@@ -305,79 +306,6 @@ def outside_limits(plant: MultibodyPlant, instance, angles: dict[str, float]) ->
         if not lower <= angle <= upper:
             lines.append(f"{name} = {angle:.3f} rad is outside [{lower:.3f}, {upper:.3f}]")
     return lines
-
-
-@dataclass
-class Foot:
-    label: str  # "left_foot" / "right_foot"
-    body: str
-    points: np.ndarray | None  # p_BS (k x 3) from the body's geometry; None: a mesh sole
-
-
-def _limb_root(plant: MultibodyPlant, instance, body, base_index) -> str | None:
-    """The first one-dof joint below the base on the path to ``body``."""
-    first = None
-    while body.index() != base_index:
-        joint = inboard_joint(plant, instance, body)
-        if joint is None:
-            return None
-        if joint.num_velocities() == 1:
-            first = joint.name()
-        body = joint.parent_body()
-    return first
-
-
-def _side(name: str) -> str | None:
-    """"left" or "right" where a body name says so (left_foot, l_sole, LFoot)."""
-    if re.search(r"left|^l_|_l$|_l_|^L[A-Z_]", name) and not re.search(r"right", name, re.I):
-        return "left"
-    if re.search(r"right|^r_|_r$|_r_|^R[A-Z_]", name) and not re.search(r"left", name, re.I):
-        return "right"
-    return None
-
-
-def find_feet(plant: MultibodyPlant, instance, base: str,
-              sole_points: dict[str, np.ndarray]) -> list[Foot]:
-    """The lowest body of each limb in the zero posture (base upright at the
-    origin), preferring bodies with sole geometry, then bodies named sole or
-    foot; left (+y) first."""
-    context = plant.CreateDefaultContext()
-    base_body = plant.GetBodyByName(base, instance)
-    plant.SetFreeBodyPose(context, base_body, RigidTransform())
-    W = plant.world_frame()
-    lows = {}
-    for b in plant.GetBodyIndices(instance):
-        body = plant.get_body(b)
-        if body.index() == base_body.index():
-            continue
-        points = sole_points.get(body.name())
-        p = (plant.CalcPointsPositions(context, body.body_frame(), points.T, W).T
-             if points is not None else body.EvalPoseInWorld(context).translation()[None])
-        lows[body.name()] = p[np.argmin(p[:, 2])]
-    if not lows:
-        return []
-    z_min = min(p[2] for p in lows.values())
-    limbs: dict[str, list[str]] = {}
-    for name, p in lows.items():
-        if p[2] <= z_min + 0.1:
-            limb = _limb_root(plant, instance, plant.GetBodyByName(name, instance),
-                              base_body.index())
-            if limb is not None:
-                limbs.setdefault(limb, []).append(name)
-
-    def preference(name: str) -> tuple:
-        return (name not in sole_points, not re.search(r"sole|foot", name, re.I),
-                lows[name][2])
-
-    chosen = [min(names, key=preference) for names in limbs.values()]
-    chosen = [n for n in chosen if lows[n][2] <= z_min + 0.05]
-    chosen.sort(key=lambda n: -lows[n][1])  # +y first, unless the names say otherwise
-    if len(chosen) == 2 and [_side(n) for n in chosen] == ["right", "left"]:
-        chosen.reverse()
-    labels = (["left_foot", "right_foot"] if len(chosen) == 2
-              else [f"foot_{i}" for i in range(len(chosen))])
-    return [Foot(label, name, sole_points.get(name)) for label, name in zip(labels, chosen,
-                                                                           strict=True)]
 
 
 def posture_within_limits(plant: MultibodyPlant, instance, welds: list[str]) -> dict[str, float]:

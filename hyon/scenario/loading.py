@@ -18,7 +18,8 @@ from pathlib import Path
 
 from hyon.model.packages import check_model_sources, validate_robot_keys
 from hyon.scenario.errors import ScenarioError, Where
-from hyon.scenario.schema import MAX_DURATION_S, Scenario
+from hyon.scenario.limits import MAX_DURATION_S
+from hyon.scenario.schema import Scenario
 from hyon.scenario.yaml_schema import load_typed, parse_checked, require
 
 

@@ -1,11 +1,12 @@
-"""The whole diagram of a run: the station and the controller, wired, with the
-logs the report is rebuilt from.
+"""The one build of a run's diagram, top to bottom: the station, the
+controller, their wiring, the held telemetry, the logs the report is rebuilt
+from, then the viewer around them; ``hyon run``, ``diagram``, ``sweep``,
+``recovery-map`` and ``results`` all build through ``make_assembly``.
 
 The controller reads the station's measured robot state and commands its
-torque servo. Its telemetry (contact forces, desired CoP, faults, allocation
-status, desired moment) is held from the last control tick by one C++
-ZeroOrderHold, so logging and drawing never make the controller compute them
-again at another instant.
+torque servo. Its telemetry (hyon.sim.catalogue.TELEMETRY) is held from the
+last control tick by one C++ ZeroOrderHold, so logging and drawing never make
+the controller compute it again at another instant.
 """
 
 from __future__ import annotations
@@ -13,21 +14,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, ZeroOrderHold
+from pydrake.systems.primitives import (
+    ConstantValueSource,
+    Demultiplexer,
+    Multiplexer,
+    ZeroOrderHold,
+)
 
 from hyon.measure.monitor import MeasurementLogs, add_measurement_logs
 from hyon.model.loader import RobotInfo
 from hyon.scenario.schema import Scenario
-from hyon.sim.controller import FAULT_STAGES, STAGE_NAMES, Controller, make_controller
+from hyon.sim.catalogue import TELEMETRY
+from hyon.sim.catalogue import stage_names as catalogue_stage_names
+from hyon.sim.controller import Controller, make_controller
 from hyon.sim.station import Station, make_station
 from hyon.view.live import Viewer
-
-__all__ = ["FAULT_STAGES", "STAGE_NAMES", "TELEMETRY", "Assembly", "make_assembly"]
-
-# The controller's telemetry ports that the logs and the viewer read, held.
-TELEMETRY = ("contact_forces", "desired_cop", "desired_moment", "allocation_status", "faults")
 
 
 @dataclass
@@ -40,8 +44,8 @@ class Assembly:
     mass: float  # what the controller believes
     # What the report measures is rebuilt from (hyon.measure.monitor.Measurements).
     measurement_logs: MeasurementLogs
-    # The holds of the controller's outputs: the telemetry's (TELEMETRY), and
-    # the step markers' when they are drawn.
+    # The holds of the controller's outputs: the telemetry's, and the step
+    # markers' when they are drawn.
     holds: list[ZeroOrderHold]
     # The controller's telemetry, held from the last control tick.
     telemetry: dict[str, OutputPort]
@@ -50,10 +54,14 @@ class Assembly:
     def controller_plant(self) -> MultibodyPlant:
         return self.controller.plant
 
+    @property
+    def stage_names(self) -> list[str]:
+        """The catalogue's stages in this diagram, the controller's first."""
+        return [*self.controller.stage_names, *catalogue_stage_names("station")]
+
     def stage(self, name: str):
-        """A controller stage (STAGE_NAMES), or the station's ``torque_servo``
-        and ``pushes``."""
-        if name in STAGE_NAMES:
+        """A stage of the catalogue, the controller's or the station's."""
+        if name in self.controller.stage_names:
             return self.controller.stage(name)
         return self.station.GetSubsystemByName(name)
 
@@ -69,54 +77,56 @@ class Assembly:
 def make_assembly(scenario: Scenario, base_dir: Path, where: str,
                   viewer: Viewer | None = None) -> Assembly:
     """Builds the whole diagram. ``where`` names the scenario file in errors;
-    ``viewer`` adds Meshcat (hyon.view.live)."""
+    ``viewer`` adds Meshcat (hyon.view.live) around the built station."""
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario, base_dir, where, viewer))
-    robot = station.robot
+    station = builder.AddNamedSystem("station", make_station(scenario, base_dir, where))
     controller = builder.AddNamedSystem("controller", make_controller(
-        scenario, robot, base_dir, where))
-    connect = builder.Connect
-    connect(station.get_state_measured_output_port(), controller.get_state_input_port())
-    connect(controller.get_desired_torque_output_port(),
-            station.get_desired_torque_input_port())
-
-    # One hold samples all the telemetry at the control tick; a Demultiplexer
-    # hands its parts to the logs and the viewer.
-    telemetry_ports = [getattr(controller, f"get_{name}_output_port")() for name in TELEMETRY]
-    sizes = [port.size() for port in telemetry_ports]
-    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
-    for i, port in enumerate(telemetry_ports):
-        connect(port, telemetry.get_input_port(i))
-    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(
-        scenario.controller.period, sum(sizes)))
-    connect(telemetry.get_output_port(), hold.get_input_port())
-    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
-    connect(hold.get_output_port(), split.get_input_port())
-    sampled = {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
-    holds = [hold]
+        scenario, station.robot, base_dir, where))
+    builder.Connect(station.get_state_measured_output_port(), controller.get_state_input_port())
+    builder.Connect(controller.get_desired_torque_output_port(),
+                    station.get_desired_torque_input_port())
+    hold, telemetry = add_telemetry_hold(builder, controller, scenario.controller.period)
     measurement_logs = add_measurement_logs(
-        builder, station.plant, robot, scenario.robot.floating_base, scenario.pushes,
+        builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
         contact_results=station.get_contact_results_output_port(),
-        contact_forces=sampled["contact_forces"], desired_cop=sampled["desired_cop"],
+        contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
         torque=station.get_torque_output_port(),
         push_force=station.get_push_force_output_port(),
         com_target_weights=controller.get_com_target_weights_output_port(),
-        desired_moment=sampled["desired_moment"],
-        allocation_status=sampled["allocation_status"], faults=sampled["faults"],
+        desired_moment=telemetry["desired_moment"],
+        allocation_status=telemetry["allocation_status"], faults=telemetry["faults"],
         period=scenario.report.sample_period)
+    holds = [hold]
     if viewer is not None:
-        for name in ("contact_forces", "desired_cop", "desired_moment"):
-            connect(sampled[name], station.GetInputPort(name))
-        if station.HasInputPort("step_markers"):  # drawn only: a hold of its own
-            markers = controller.GetOutputPort("step_markers")
-            marker_hold = builder.AddNamedSystem("sampled_step_markers", ZeroOrderHold(
-                scenario.controller.period, markers.size()))
-            connect(markers, marker_hold.get_input_port())
-            connect(marker_hold.get_output_port(), station.GetInputPort("step_markers"))
-            holds.append(marker_hold)
-
+        holds += viewer.add_to(builder, station, controller, telemetry, scenario)
+    if viewer is None or not viewer.live:
+        add_no_live_pushes(builder, station)
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
-    return Assembly(diagram, station, controller, station.plant, robot, controller.mass,
-                    measurement_logs, holds, sampled)
+    return Assembly(diagram, station, controller, station.plant, station.robot,
+                    controller.mass, measurement_logs, holds, telemetry)
+
+
+def add_telemetry_hold(builder: DiagramBuilder, controller: Controller, period: float
+                       ) -> tuple[ZeroOrderHold, dict[str, OutputPort]]:
+    """One hold samples all the telemetry at the control tick; a
+    Demultiplexer hands its parts on by name."""
+    ports = [controller.GetOutputPort(name) for name in TELEMETRY]
+    sizes = [port.size() for port in ports]
+    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
+    for i, port in enumerate(ports):
+        builder.Connect(port, telemetry.get_input_port(i))
+    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(period, sum(sizes)))
+    builder.Connect(telemetry.get_output_port(), hold.get_input_port())
+    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
+    builder.Connect(hold.get_output_port(), split.get_input_port())
+    return hold, {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
+
+
+def add_no_live_pushes(builder: DiagramBuilder, station: Station) -> None:
+    """An empty list of forces into the station's ``applied_spatial_force``."""
+    none = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+    none.set_value([])
+    source = builder.AddNamedSystem("no_live_pushes", ConstantValueSource(none))
+    builder.Connect(source.get_output_port(), station.get_applied_spatial_force_input_port())

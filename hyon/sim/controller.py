@@ -1,13 +1,19 @@
-"""The controller as its own Diagram: the five stages and the support sources.
+"""The controller as its own Diagram: the catalogue's controller stages
+(hyon.sim.catalogue) and the support sources.
 
 Input ``state``, the robot state [q; v] as the controller reads it; output
 ``desired_torque`` for the torque servo, and telemetry: ``contact_forces``
-f_S, ``desired_cop`` r_P, ``faults`` (each of FAULT_STAGES' non-finite-input
-flag, in that order), ``allocation_status``, ``com_target_weights`` and
-``desired_moment`` (the trunk term's ground-applied moment N about the CoM
-plus the upper-body strategy's N_u; zero when the trunk term is off). It owns
-its own plant (the model it believes in), so it is built and tested without
-the simulated one.
+f_S, ``desired_cop`` r_P, ``faults`` (the fault flag of each stage in the
+diagram that has one, in the catalogue's order: ``fault_names``),
+``allocation_status``, ``com_target_weights`` and ``desired_moment`` (the
+trunk term's ground-applied moment N about the CoM plus the upper-body
+strategy's N_u; zero when the trunk term is off); with stepping,
+``step_markers``. It owns its own plant (the model it believes in), so it is
+built and tested without the simulated one.
+
+Built in the catalogue's order: kinematics, balancer, trunk term, CoP clamp,
+upper-body strategy, allocator, torque mapping, the support sources and the
+step; an optional stage that is off is not added.
 """
 
 from __future__ import annotations
@@ -20,10 +26,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, Output
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
+from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, located
 from hyon.scenario.names import unknown_name
-from hyon.scenario.schema import ControllerConfig, Scenario
-from hyon.sim.stepping import add_stepping
+from hyon.scenario.schema import Scenario
+from hyon.sim.catalogue import controller_stages, fault_stages
+from hyon.sim.stepping import STEP_KINEMATICS_PORTS, add_stepping
 from hyon.sim.support import add_support_sources, point_allocation_settings
 from systems.allocation.allocator import Allocator
 from systems.balancer import Balancer
@@ -31,17 +39,13 @@ from systems.cop_clamp import CopClamp
 from systems.kinematics import ContactKinematics
 from systems.torque_mapping import TorqueMapping
 from systems.trunk_orientation import TrunkOrientation
-from systems.upper_body import UpperBodyTorque
-
-STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping")
-FAULT_STAGES = STAGE_NAMES
-TELEMETRY = ("contact_forces", "desired_cop", "faults", "allocation_status",
-             "com_target_weights", "desired_moment")
+from systems.upper_body import UpperBodyStrategy, UpperBodyTorque
 
 
 class Controller(Diagram):
     """The controller Diagram (module docstring); ``plant`` is its own model,
-    ``mass`` the mass it believes in, ``stage(name)`` one of STAGE_NAMES."""
+    ``mass`` the mass it believes in, ``stage(name)`` one of its stages,
+    ``stage_names`` and ``fault_names`` the catalogue's stages it holds."""
 
     def __init__(self, scenario: Scenario, robot: RobotInfo, base_dir: Path, where: str):
         super().__init__()
@@ -54,67 +58,105 @@ class Controller(Diagram):
         gravity = plant.gravity_field().gravity_vector()
 
         c = scenario.controller
+        check_upper_body(c, where)
         add = builder.AddNamedSystem
+        connect = builder.Connect
         kinematics = add("kinematics", ContactKinematics(
             plant, instance, robot.contact_sets, c.model_error.mass_scale,
             np.array(c.model_error.com_offset)))
-        mass = kinematics.total_mass
-        alpha = kinematics.num_contacts
+        mass, alpha = kinematics.total_mass, kinematics.num_contacts
+        builder.ExportInput(kinematics.get_state_input_port(), "state")
         balancer = add("balancer", Balancer(mass, alpha, c.balancer.kp, c.balancer.kd))
+        trunk = add_trunk_orientation(builder, c, plant, instance, where)
         cop_clamp = add("cop_clamp", CopClamp(mass, gravity, alpha, c.cop_margin,
-                                              with_moment=c.trunk.enabled,
-                                              lean_budget=_lean_budget(c, where)))
+                                              with_moment=trunk is not None))
+        strategy = add("upper_body_strategy", UpperBodyStrategy(
+            mass, gravity, c.upper_body.max_lean, c.upper_body.max_rate,
+            c.upper_body.max_decel)) if c.upper_body.enabled else None
         weights, fixed = point_allocation_settings(scenario.robot, where)
         allocator = add("allocator", Allocator(alpha, c.allocation, c.friction_coefficient,
-                                               weights, fixed, with_moment=c.trunk.enabled))
+                                               weights, fixed, with_moment=trunk is not None))
         torque_mapping = add("torque_mapping", TorqueMapping(
             robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
             robot.hold_damping, c.null_space_damping))
         support = add_support_sources(builder, scenario, robot, where)
-        support, desired_torque = add_stepping(
-            builder, scenario, robot, (plant, instance), kinematics, support,
-            torque_mapping.get_desired_torque_output_port(), where)
 
-        connect = builder.Connect
         for port in ("com_position", "com_velocity", "contact_positions"):
             connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
         for port in ("com_position", "contact_positions"):
             connect(kinematics.GetOutputPort(port), cop_clamp.GetInputPort(port))
-        connect(kinematics.get_contact_positions_output_port(),
-                allocator.get_contact_positions_input_port())
-        for port in ("contact_jacobian", "joint_positions", "joint_velocities"):
-            connect(kinematics.GetOutputPort(port), torque_mapping.GetInputPort(port))
+        connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
+        desired_gaf = cop_clamp.get_desired_gaf_output_port()
+        desired_cop = cop_clamp.get_desired_cop_output_port()
+        if strategy is not None:  # it takes over what D.9 cut
+            connect(balancer.get_user_force_output_port(), strategy.get_user_force_input_port())
+            connect(desired_gaf, strategy.get_clamped_gaf_input_port())
+            connect(desired_cop, strategy.get_desired_cop_input_port())
+            connect(cop_clamp.get_fault_output_port(), strategy.get_clamp_fault_input_port())
+            connect(kinematics.get_com_position_output_port(),
+                    strategy.get_com_position_input_port())
+            connect(trunk.get_trunk_lean_output_port(), strategy.get_trunk_lean_input_port())
+            desired_gaf = strategy.get_desired_gaf_output_port()
+        stepping = add_stepping(builder, scenario, robot, (plant, instance), where)
+        if stepping is not None:  # it overrides the support while a step is on
+            for port in STEP_KINEMATICS_PORTS:
+                connect(kinematics.GetOutputPort(port), stepping.GetInputPort(port))
+            connect(support["active_contacts"],
+                    stepping.get_support_active_contacts_input_port())
+            connect(support["com_target_weights"],
+                    stepping.get_support_com_target_weights_input_port())
+            connect(desired_gaf, stepping.get_desired_gaf_input_port())  # the hold's CoP budget
+            connect(desired_cop, stepping.get_desired_cop_input_port())
+            support = {**support,
+                       "active_contacts": stepping.get_active_contacts_output_port(),
+                       "com_target_weights": stepping.get_com_target_weights_output_port()}
         connect(support["com_target_weights"], balancer.get_com_target_weights_input_port())
         connect(support["active_contacts"], cop_clamp.get_active_contacts_input_port())
         connect(support["active_contacts"], allocator.get_active_contacts_input_port())
+        connect(kinematics.get_contact_positions_output_port(),
+                allocator.get_contact_positions_input_port())
+        connect(desired_gaf, allocator.get_desired_gaf_input_port())
+        connect(desired_cop, allocator.get_desired_cop_input_port())
+        for port in ("contact_jacobian", "joint_positions", "joint_velocities"):
+            connect(kinematics.GetOutputPort(port), torque_mapping.GetInputPort(port))
         for port in ("active_contacts", "held_joints", "held_angles"):
             connect(support[port], torque_mapping.GetInputPort(port))
-        connect(balancer.get_user_force_output_port(), cop_clamp.get_user_force_input_port())
-        connect(cop_clamp.get_desired_gaf_output_port(), allocator.get_desired_gaf_input_port())
-        connect(cop_clamp.get_desired_cop_output_port(), allocator.get_desired_cop_input_port())
         connect(allocator.get_contact_forces_output_port(),
                 torque_mapping.get_contact_forces_input_port())
 
-        stages = {"kinematics": kinematics, "balancer": balancer, "cop_clamp": cop_clamp,
-                  "allocator": allocator, "torque_mapping": torque_mapping}
-        faults = add("faults", Multiplexer([1] * len(FAULT_STAGES)))
-        for i, name in enumerate(FAULT_STAGES):
-            connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
+        desired_moment = add_desired_moment(builder, trunk, strategy, cop_clamp, allocator)
+        torques = [torque_mapping.get_desired_torque_output_port()]
+        if stepping is not None:
+            torques = [add_sum(builder, "swing_torque_sum",
+                               [*torques, stepping.get_swing_torque_output_port()])]
+        if trunk is not None:
+            torques.append(trunk.get_trunk_torque_output_port())
+        if strategy is not None:
+            upper = add("upper_body_torque", UpperBodyTorque(len(robot.joint_names)))
+            connect(trunk.get_trunk_jacobian_output_port(),
+                    upper.get_trunk_jacobian_input_port())
+            connect(strategy.get_strategy_moment_output_port(),
+                    upper.get_strategy_moment_input_port())
+            torques.append(upper.get_upper_body_torque_output_port())
+        torque = torques[0] if len(torques) == 1 else add_sum(builder, "trunk_torque_sum",
+                                                              torques)
 
-        builder.ExportInput(kinematics.get_state_input_port(), "state")
-        # the step's swing torque (if stepping), then the trunk term's (if on)
-        torque, moment = _add_trunk_orientation(builder, c, plant, instance, where,
-                                                desired_torque)
+        self.stage_names = [s.name for s in controller_stages(scenario)]
+        self.fault_names = fault_stages(scenario)
+        faults = add("faults", Multiplexer([1] * len(self.fault_names)))
+        for i, name in enumerate(self.fault_names):
+            connect(builder.GetSubsystemByName(name).GetOutputPort("fault"),
+                    faults.get_input_port(i))
+
         builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
-        builder.ExportOutput(cop_clamp.get_desired_cop_output_port(), "desired_cop")
+        builder.ExportOutput(desired_cop, "desired_cop")
         builder.ExportOutput(faults.get_output_port(), "faults")
         builder.ExportOutput(allocator.get_allocation_status_output_port(), "allocation_status")
         builder.ExportOutput(support["com_target_weights"], "com_target_weights")
-        builder.ExportOutput(moment, "desired_moment")
-        if builder.HasSubsystemNamed("stepping"):
-            builder.ExportOutput(builder.GetSubsystemByName("stepping")
-                                 .get_step_markers_output_port(), "step_markers")
+        builder.ExportOutput(desired_moment, "desired_moment")
+        if stepping is not None:
+            builder.ExportOutput(stepping.get_step_markers_output_port(), "step_markers")
         builder.BuildInto(self)
         self.set_name("controller")
         self.plant = plant
@@ -123,7 +165,7 @@ class Controller(Diagram):
         self.contact_labels = list(robot.contact_labels)
 
     def stage(self, name: str):
-        """One of STAGE_NAMES, by name."""
+        """One of ``stage_names``, by name."""
         return self.GetSubsystemByName(name)
 
     def get_state_input_port(self) -> InputPort:
@@ -151,58 +193,53 @@ class Controller(Diagram):
         return self.GetOutputPort("desired_moment")
 
 
-def _lean_budget(c: ControllerConfig, where: str) -> tuple[float, float, float] | None:
-    """The upper-body strategy's (max lean, max rate, max decel), None when off."""
-    if not c.upper_body.enabled:
-        return None
-    if not c.trunk.enabled:
-        raise ScenarioError(f"{located(where, 'controller.upper_body.enabled')}: "
-                            "key 'controller.upper_body.enabled': the upper-body "
+def check_upper_body(c: ControllerConfig, where: str) -> None:
+    """The upper-body strategy turns the trunk term's body: it needs the term."""
+    if c.upper_body.enabled and not c.trunk.enabled:
+        key = "controller.upper_body.enabled"
+        raise ScenarioError(f"{located(where, key)}: key '{key}': the upper-body "
                             "strategy turns the trunk term's body; set controller.trunk "
                             "(enabled: true, body: ...)")
-    return c.upper_body.max_lean, c.upper_body.max_rate, c.upper_body.max_decel
 
 
-def _add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig,
-                           plant: MultibodyPlant, instance, where: str,
-                           torque: OutputPort) -> tuple[OutputPort, OutputPort]:
-    """With ``c.trunk.enabled``: the trunk-orientation stage, its moment into
-    the CoP clamp and the allocator, its joint torques added to ``torque``
-    (and, with the upper-body strategy, the strategy's). Returns the desired
-    torque's port (``torque`` itself when off) and the desired moment's (N,
-    plus N_u with the strategy; a constant zero when off)."""
+def add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig, plant: MultibodyPlant,
+                          instance, where: str) -> TrunkOrientation | None:
+    """With ``c.trunk.enabled``: the trunk-orientation stage, reading the state."""
     trunk = c.trunk
     if not trunk.enabled:
-        zero = builder.AddNamedSystem("desired_moment", ConstantVectorSource(np.zeros(3)))
-        return torque, zero.get_output_port()
+        return None
     names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
     if trunk.body not in names:
         raise unknown_name(where, "controller.trunk.body", "body", trunk.body, names)
     stage = builder.AddNamedSystem("trunk_orientation", TrunkOrientation(
         plant, instance, trunk.body, trunk.kp, trunk.kd))
     builder.ConnectInput("state", stage.get_state_input_port())
-    for name in ("cop_clamp", "allocator"):
-        builder.Connect(stage.get_desired_moment_output_port(),
-                        builder.GetSubsystemByName(name).GetInputPort("desired_moment"))
-    torques = [torque, stage.get_trunk_torque_output_port()]
-    moment = stage.get_desired_moment_output_port()
-    if c.upper_body.enabled:
-        cop_clamp = builder.GetSubsystemByName("cop_clamp")
-        builder.Connect(stage.get_trunk_lean_output_port(), cop_clamp.GetInputPort("trunk_lean"))
-        upper = builder.AddNamedSystem("upper_body_torque", UpperBodyTorque(torque.size()))
-        builder.Connect(stage.get_trunk_jacobian_output_port(),
-                        upper.get_trunk_jacobian_input_port())
-        builder.Connect(cop_clamp.GetOutputPort("strategy_moment"),
-                        upper.get_strategy_moment_input_port())
-        torques.append(upper.get_upper_body_torque_output_port())
-        moments = builder.AddNamedSystem("desired_moment", Adder(2, 3))
-        builder.Connect(moment, moments.get_input_port(0))
-        builder.Connect(cop_clamp.GetOutputPort("strategy_moment"), moments.get_input_port(1))
-        moment = moments.get_output_port()
-    total = builder.AddNamedSystem("trunk_torque_sum", Adder(len(torques), torque.size()))
-    for i, port in enumerate(torques):
-        builder.Connect(port, total.get_input_port(i))
-    return total.get_output_port(), moment
+    return stage
+
+
+def add_desired_moment(builder: DiagramBuilder, trunk: TrunkOrientation | None,
+                       strategy: UpperBodyStrategy | None, cop_clamp: CopClamp,
+                       allocator: Allocator) -> OutputPort:
+    """The trunk term's moment N into the CoP clamp and the allocator; returns
+    the moment the telemetry shows: N, plus N_u with the strategy (a
+    constant zero without the trunk term)."""
+    if trunk is None:
+        return builder.AddNamedSystem("desired_moment", ConstantVectorSource(
+            np.zeros(3))).get_output_port()
+    N = trunk.get_desired_moment_output_port()
+    builder.Connect(N, cop_clamp.GetInputPort("desired_moment"))
+    builder.Connect(N, allocator.GetInputPort("desired_moment"))
+    if strategy is None:
+        return N
+    return add_sum(builder, "desired_moment", [N, strategy.get_strategy_moment_output_port()])
+
+
+def add_sum(builder: DiagramBuilder, name: str, ports: list[OutputPort]) -> OutputPort:
+    """A C++ Adder of ``ports``, in their order."""
+    adder = builder.AddNamedSystem(name, Adder(len(ports), ports[0].size()))
+    for i, port in enumerate(ports):
+        builder.Connect(port, adder.get_input_port(i))
+    return adder.get_output_port()
 
 
 def make_controller(scenario: Scenario, robot: RobotInfo, base_dir: Path,

@@ -12,10 +12,10 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from hyon.measure.logs import RunLog
 from hyon.measure.recorder import RunRecorder
+from hyon.measure.steps import stepping_report
 from hyon.progress import Progress
 from hyon.scenario.schema import Scenario
 from hyon.sim.build import Assembly, make_assembly
-from hyon.sim.stepping import stepping_report
 from hyon.view.live import Viewer
 
 PROGRESS_AFTER_S = 3.0  # runs longer than this (simulated) show progress
@@ -25,7 +25,7 @@ MAX_CHUNK_S = 1.0  # simulated seconds between readings of the logs
 
 @dataclass
 class RunResult:
-    station: Assembly  # the whole diagram (hyon.sim.build)
+    assembly: Assembly  # the whole diagram (hyon.sim.build)
     report: dict
     log: RunLog | None = None  # every logged signal by name, decimated if long (hyon.measure.logs)
     # One line per --log file that could not be written (the others were).
@@ -36,21 +36,21 @@ class RunResult:
 def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         progress: bool = True, stop_on_fall: bool = True,
         viewer: Viewer | None = None, log_paths=(), drop_chunks: bool = True) -> RunResult:
-    """Simulates ``scenario`` and returns the station and the report;
+    """Simulates ``scenario`` and returns the assembly and the report;
     ``viewer`` shows it in Meshcat (hyon.view.live); ``log_paths`` (.npz, .csv)
     receive every logged signal as the run goes. The measurements are
     reduced chunk by chunk and dropped (hyon.measure.recorder), unless ``drop_chunks``
     is False: then the logs hold the whole run until its end."""
-    station, simulator = make_simulation(scenario, base_dir, where, viewer)
-    recorder = RunRecorder(station, scenario, log_paths, drop_chunks)
+    assembly, simulator = make_simulation(scenario, base_dir, where, viewer)
+    recorder = RunRecorder(assembly, scenario, log_paths, drop_chunks)
     try:
         report = _simulate(simulator, scenario, recorder, progress, stop_on_fall,
-                           station.mass, viewer)
+                           assembly.mass, viewer)
     except BaseException:
         recorder.abort()
         raise
-    report.update(stepping_report(station.controller, simulator.get_context()))
-    return RunResult(station, {**report, **recorder.report()}, recorder.log(),
+    report.update(stepping_report(assembly.controller, simulator.get_context()))
+    return RunResult(assembly, {**report, **recorder.report()}, recorder.log(),
                      recorder.failed_outputs, recorder.written_logs)
 
 
@@ -58,8 +58,8 @@ def build_run(*, scenario: Scenario, base_dir: Path, where: str = "scenario") ->
     """Builds what ``run`` builds before its first step (the diagram, the
     simulator, the recorder) and simulates nothing: the checks of the
     scenario against the robot model alone (a bad one raises ScenarioError)."""
-    station, _ = make_simulation(scenario, base_dir, where)
-    RunRecorder(station, scenario)
+    assembly, _ = make_simulation(scenario, base_dir, where)
+    RunRecorder(assembly, scenario)
 
 
 def make_simulation(scenario: Scenario, base_dir: Path, where: str,
@@ -69,17 +69,17 @@ def make_simulation(scenario: Scenario, base_dir: Path, where: str,
     the assembly, the scenario's simulator settings, the random seed, the
     holds latched to the first tick, the viewer, then (``initialize``)
     Initialize."""
-    station = make_assembly(scenario, base_dir, where, viewer=viewer)
-    simulator = Simulator(station.diagram)
+    assembly = make_assembly(scenario, base_dir, where, viewer=viewer)
+    simulator = Simulator(assembly.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
-    station.diagram.SetRandomContext(simulator.get_mutable_context(),
-                                     RandomGenerator(scenario.random_seed))
-    station.latch_holds(simulator.get_mutable_context())
+    assembly.diagram.SetRandomContext(simulator.get_mutable_context(),
+                                      RandomGenerator(scenario.random_seed))
+    assembly.latch_holds(simulator.get_mutable_context())
     if viewer is not None:
-        viewer.prepare(simulator, station)
+        viewer.prepare(simulator, assembly)
     if initialize:
         simulator.Initialize()
-    return station, simulator
+    return assembly, simulator
 
 
 def _simulate(simulator: Simulator, scenario: Scenario, recorder: RunRecorder,

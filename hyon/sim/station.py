@@ -4,9 +4,10 @@ the scheduled pushes; a Diagram exporting its ports, named by the robot's
 model instance (manipulation-style), for the controller to be wired to.
 
 Built in the same order every time: plant and scene graph, robot, ground,
-Finalize; the pushes; the sensed state; the servo and its sensors; with
-``hyon run --meshcat`` or ``--html`` the viewer's systems (hyon.view.live), which
-need the scene graph in this builder.
+Finalize; the pushes; the sensed state; the servo and its sensors. Nothing
+here draws: the viewer (hyon.view) is added around a built station, from its
+exported ports, and live pushes come in through its ``applied_spatial_force``
+input.
 """
 
 from __future__ import annotations
@@ -15,25 +16,9 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.geometry import (
-    AddContactMaterial,
-    Box,
-    CollisionFilterDeclaration,
-    GeometrySet,
-    ProximityProperties,
-)
-from pydrake.math import RigidTransform
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
-    CoulombFriction,
     ExternallyAppliedSpatialForceMultiplexer,
-    MultibodyPlant,
-)
-from pydrake.multibody.tree import (
-    FixedOffsetFrame,
-    PrismaticJoint,
-    SpatialInertia,
-    UnitInertia,
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import (
@@ -41,72 +26,16 @@ from pydrake.systems.primitives import (
     ConstantVectorSource,
     Gain,
     MatrixGain,
-    PassThrough,
     RandomSource,
 )
 
 from hyon.measure.signals import check_plot_joints
 from hyon.model.loader import RobotInfo, add_robot, check_push_bodies, finalize_robot
-from hyon.scenario.schema import GroundStep, Scenario, StateNoise, Trapdoor
-from hyon.view.live import Viewer
+from hyon.scenario.controller_config import StateNoise
+from hyon.scenario.schema import Scenario
+from hyon.sim.scene import add_ground, add_trapdoors
 from systems.plant.pushes import PushSchedule, PushSource
 from systems.plant.torque_servo import TorqueServo
-from systems.stepping.stage import MARKERS
-
-
-def add_ground(plant: MultibodyPlant, friction: float,
-               steps: list[GroundStep] | None = None):
-    """The floor and its steps; returns the floor's collision geometry."""
-    props = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
-    world = plant.world_body()
-    # A thick box rather than a HalfSpace: same contact, and no warning from
-    # the deformable-contact engine, which does not support half spaces.
-    X_WG = RigidTransform([0.0, 0.0, -0.5])
-    floor = plant.RegisterCollisionGeometry(world, X_WG, Box(20.0, 20.0, 1.0), "ground",
-                                            props)
-    plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.005]),
-                                 Box(4.0, 4.0, 0.01), "ground", [0.55, 0.55, 0.5, 1.0])
-    for i, step in enumerate(steps or []):
-        X_WStep, box = RigidTransform(np.array(step.center)), Box(*step.size)
-        plant.RegisterCollisionGeometry(world, X_WStep, box, f"step_{i}", props)
-        plant.RegisterVisualGeometry(world, X_WStep, box, f"step_{i}", [0.45, 0.4, 0.35, 1.0])
-    return floor
-
-
-TRAPDOOR_MASS = 5.0  # [kg]
-TRAPDOOR_HOLD = 3000.0  # [N] upward while closed, far above the weight it carries
-
-
-def add_trapdoors(plant: MultibodyPlant, scene_graph, trapdoors: list[Trapdoor],
-                  friction: float, ground_id) -> list[PushSchedule]:
-    """Each trapdoor is a box on a vertical prismatic joint, held against the
-    joint's upper limit until its drop time and then free to fall ``depth``
-    to its lower limit (it passes through the floor, which it does not touch).
-    Returns the holding forces' schedules."""
-    if not trapdoors:
-        return []
-    props = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
-    instance = plant.AddModelInstance("trapdoors")
-    holds, ids = [], []
-    for i, door in enumerate(trapdoors):
-        sx, sy, sz = door.size
-        body = plant.AddRigidBody(f"trapdoor_{i}", instance, SpatialInertia(
-            TRAPDOOR_MASS, np.zeros(3), UnitInertia.SolidBox(sx, sy, sz)))
-        X_BG = RigidTransform([0.0, 0.0, -sz / 2])  # the body frame is on the top face
-        box = Box(sx, sy, sz)
-        ids.append(plant.RegisterCollisionGeometry(body, X_BG, box, f"trapdoor_{i}", props))
-        plant.RegisterVisualGeometry(body, X_BG, box, f"trapdoor_{i}", [0.6, 0.35, 0.3, 1.0])
-        rest = plant.AddFrame(FixedOffsetFrame(
-            f"trapdoor_{i}_rest", plant.world_frame(), RigidTransform(np.array(door.top_center))))
-        plant.AddJoint(PrismaticJoint(f"trapdoor_{i}_slide", rest, body.body_frame(),
-                                      [0.0, 0.0, 1.0], -door.depth, 0.0))
-        holds.append(PushSchedule(body.index(), np.zeros(3),
-                                  np.array([0.0, 0.0, TRAPDOOR_HOLD]), 0.0, door.drop_time))
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeBetween(GeometrySet(ids), GeometrySet(ground_id)))
-    return holds
 
 
 def _connect_servo_sensors(builder, plant, instance, robot: RobotInfo, servo: TorqueServo,
@@ -165,12 +94,14 @@ class Station(Diagram):
       ``<robot>.state_measured`` (as the controller reads it: with the
       scenario's joint noise, if any), ``<robot>.torque`` (delivered),
       ``contact_results``, ``push_force`` (each scheduled push's force);
-    - with a viewer, inputs ``contact_forces``, ``desired_cop`` and
-      ``desired_moment`` (drawn).
+    - input ``applied_spatial_force``: forces on the plant's bodies besides
+      the scheduled ones (the live view's pushes; an empty list without);
+    - outputs ``applied_spatial_force`` (every force applied to the bodies:
+      the scheduled pushes, the trapdoors' holds, the input's) and
+      ``query_object`` (the scene graph's, for drawing).
     """
 
-    def __init__(self, scenario: Scenario, base_dir: Path, where: str,
-                 viewer: Viewer | None = None):
+    def __init__(self, scenario: Scenario, base_dir: Path, where: str):
         super().__init__()
         builder = DiagramBuilder()
         robot_cfg = scenario.robot
@@ -202,9 +133,11 @@ class Station(Diagram):
             connect(spatial_forces, mux.get_input_port(0))
             connect(supports.get_spatial_forces_output_port(), mux.get_input_port(1))
             spatial_forces = mux.get_output_port()
-        if viewer is not None:  # live, the buttons' pushes join the scheduled ones
-            spatial_forces = viewer.add_pushes(builder, plant, robot_cfg, instance,
-                                               spatial_forces)
+        others = builder.AddNamedSystem("applied_forces",
+                                        ExternallyAppliedSpatialForceMultiplexer(2))
+        connect(spatial_forces, others.get_input_port(0))
+        builder.ExportInput(others.get_input_port(1), "applied_spatial_force")
+        spatial_forces = others.get_output_port()
         connect(spatial_forces, plant.get_applied_spatial_force_input_port())
 
         sensed = _sensed_state(builder, plant, instance, robot, c.state_noise, c.period)
@@ -224,19 +157,8 @@ class Station(Diagram):
         builder.ExportOutput(torque_servo.get_torque_output_port(), f"{name}.torque")
         builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
         builder.ExportOutput(pushes.get_push_force_output_port(), "push_force")
-        if viewer is not None:
-            drawn = {}
-            for signal, size in (("contact_forces", 3 * len(robot.point_labels)),
-                                 ("desired_cop", 3), ("desired_moment", 3)):
-                through = builder.AddNamedSystem(f"drawn_{signal}", PassThrough(size))
-                builder.ExportInput(through.get_input_port(), signal)
-                drawn[signal] = through.get_output_port()
-            viewer.add_visuals(builder, plant, robot, drawn["contact_forces"],
-                               drawn["desired_cop"], drawn["desired_moment"], spatial_forces)
-            if c.stepping.enabled:  # the capture point, the planned footstep, the swing
-                through = builder.AddNamedSystem("drawn_step_markers", PassThrough(MARKERS))
-                builder.ExportInput(through.get_input_port(), "step_markers")
-                viewer.add_step_markers(builder, through.get_output_port())
+        builder.ExportOutput(spatial_forces, "applied_spatial_force")
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
         builder.BuildInto(self)
         self.set_name("station")
 
@@ -262,9 +184,17 @@ class Station(Diagram):
     def get_push_force_output_port(self) -> OutputPort:
         return self.GetOutputPort("push_force")
 
+    def get_applied_spatial_force_input_port(self) -> InputPort:
+        return self.GetInputPort("applied_spatial_force")
 
-def make_station(scenario: Scenario, base_dir: Path, where: str,
-                 viewer: Viewer | None = None) -> Station:
+    def get_applied_spatial_force_output_port(self) -> OutputPort:
+        return self.GetOutputPort("applied_spatial_force")
+
+    def get_query_object_output_port(self) -> OutputPort:
+        return self.GetOutputPort("query_object")
+
+
+def make_station(scenario: Scenario, base_dir: Path, where: str) -> Station:
     """The simulated station of ``scenario``. ``where`` names the scenario
-    file in errors; ``viewer`` adds Meshcat (hyon.view.live)."""
-    return Station(scenario, base_dir, where, viewer)
+    file in errors."""
+    return Station(scenario, base_dir, where)

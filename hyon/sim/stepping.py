@@ -1,6 +1,7 @@
-"""The capture-point step stage wired into the controller Diagram, when the
+"""The capture-point step stage for the controller Diagram, when the
 scenario's ``controller.stepping.enabled`` says so (otherwise nothing is
-added and the controller is exactly the standing one)."""
+added and the controller is exactly the standing one), and the note on a
+robot whose feet cannot carry the swing dampers at the control tick."""
 
 from __future__ import annotations
 
@@ -10,15 +11,15 @@ import logging
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import DiagramBuilder, OutputPort
-from pydrake.systems.primitives import Adder
+from pydrake.systems.framework import DiagramBuilder
 
 from hyon.model.loader import RobotInfo
 from hyon.model.survey import inboard_joint
 from hyon.scenario.errors import ScenarioError, choices, located
 from hyon.scenario.schema import Scenario
 from systems.kinematics import ContactSet
-from systems.stepping.stage import StepSettings, StepStage
+from systems.stepping.records import StepSettings
+from systems.stepping.stage import StepStage
 
 log = logging.getLogger("hyon.model")
 
@@ -26,7 +27,8 @@ log = logging.getLogger("hyon.model")
 # D dt / I < 2 (explicit, its velocity scaled by 1 - D dt / I each tick).
 TICK_DAMPING_LIMIT = 2.0
 
-KINEMATICS_PORTS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
+# The kinematics' outputs the step stage reads.
+STEP_KINEMATICS_PORTS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
                     "joint_positions", "joint_velocities")
 
 
@@ -90,70 +92,19 @@ def note_swing_damping(plant: MultibodyPlant, instance: ModelInstanceIndex,
 
 
 def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo,
-                 model: tuple[MultibodyPlant, ModelInstanceIndex], kinematics, support: dict,
-                 desired_torque: OutputPort, where: str) -> tuple[dict, OutputPort]:
-    """With stepping on: a ``stepping`` stage between the support sources and
-    the stages (it overrides the active set and the CoM target while a step
-    is on), and its swing torque added to ``desired_torque``. Returns the
-    support signals and the torque port the stages and the export use."""
+                 model: tuple[MultibodyPlant, ModelInstanceIndex], where: str
+                 ) -> StepStage | None:
+    """With stepping on, the ``stepping`` stage (the controller wires it
+    between the support sources and the stages, and adds its swing torque);
+    None when off."""
     if not scenario.controller.stepping.enabled:
-        return support, desired_torque
+        return None
     if len(robot.contact_labels) < 2:
         raise ScenarioError(f"{located(where, 'controller.stepping.enabled')}: "
                             "key 'controller.stepping.enabled': a step needs at "
                             f"least two contact bodies (feet); the robot has "
                             f"{len(robot.contact_labels)}: {choices(robot.contact_labels)}")
     note_swing_damping(*model, robot.contact_sets, scenario)
-    n = len(robot.joint_names)
-    stage = builder.AddNamedSystem("stepping", StepStage(
-        feet_points(robot), n, robot.posture_stiffness, robot.q0, step_settings(scenario),
-        scenario.controller.period))
-    for port in KINEMATICS_PORTS:
-        builder.Connect(kinematics.GetOutputPort(port), stage.GetInputPort(port))
-    builder.Connect(support["active_contacts"], stage.get_support_active_contacts_input_port())
-    builder.Connect(support["com_target_weights"],
-                    stage.get_support_com_target_weights_input_port())
-    cop_clamp = builder.GetSubsystemByName("cop_clamp")  # the stance hold's CoP budget
-    builder.Connect(cop_clamp.get_desired_gaf_output_port(), stage.get_desired_gaf_input_port())
-    builder.Connect(cop_clamp.get_desired_cop_output_port(), stage.get_desired_cop_input_port())
-    total = builder.AddNamedSystem("swing_torque_sum", Adder(2, n))
-    builder.Connect(desired_torque, total.get_input_port(0))
-    builder.Connect(stage.get_swing_torque_output_port(), total.get_input_port(1))
-    return ({**support, "active_contacts": stage.get_active_contacts_output_port(),
-             "com_target_weights": stage.get_com_target_weights_output_port()},
-            total.get_output_port())
-
-
-def stepping_report(controller, root_context) -> dict:
-    """The report's ``steps``: each step taken (trigger time, foot, planned
-    landing point and reach, touch-down, the landed foot's tilt and slide
-    from the controller's kinematics); nothing when stepping is off."""
-    if not controller.HasSubsystemNamed("stepping"):
-        return {}
-    stage = controller.GetSubsystemByName("stepping")
-    steps = stage.get_steps_output_port().Eval(stage.GetMyContextFromRoot(root_context))
-    labels = controller.contact_labels
-    context = stage.GetMyContextFromRoot(root_context)
-    refused = stage.get_steps_refused_output_port().Eval(context)
-    return {"steps_refused_s": list(refused), "steps": [{
-        "time_s": s.time, "foot": labels[s.foot], "landing_xy_m": list(s.landing),
-        "reach_m": s.reach, "capturable": s.capturable, "touchdown_time_s": s.touchdown_time,
-        "landed_xy_m": None if s.landed is None else list(s.landed),
-        "tilt_deg": s.tilt_deg, "slide_m": s.slide} for s in steps]}
-
-
-def steps_lines(report: dict) -> list[str]:
-    """The run summary's lines for the steps taken and those refused."""
-    lines = []
-    for i, s in enumerate(report.get("steps", []), 1):
-        x, y = s["landing_xy_m"]
-        td = ("no touch-down" if s["touchdown_time_s"] is None
-              else f"touch-down {s['touchdown_time_s']:.3f} s")
-        lines.append(f"step {i}: {s['time_s']:.3f} s, {s['foot']} to ({x:.3f}, {y:.3f}) m, "
-                     f"reach {s['reach_m']:.3f} m, {td}"
-                     + ("" if s["capturable"] else
-                        "; the capture point is not capturable within reach"))
-    for t in report.get("steps_refused_s", []):
-        lines.append(f"at {t:.3f} s the capture point left the support with the "
-                     "episode's steps spent (controller.stepping.max_steps): no step")
-    return lines
+    return builder.AddNamedSystem("stepping", StepStage(
+        feet_points(robot), len(robot.joint_names), robot.posture_stiffness, robot.q0,
+        step_settings(scenario), scenario.controller.period))

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hyon.commands.jobs import check_jobs
 from hyon.outputs import check_output_folder
 from hyon.sweep.executors import make_executor
+from hyon.sweep.jobs import check_jobs
 from hyon.sweep.models import check_models
 from hyon.sweep.search import SweepOutcome, expected_runs, run_sweep
 from hyon.sweep.spec import Sweep, describe

@@ -11,8 +11,8 @@ import multiprocessing
 import time
 from pathlib import Path
 
-from hyon.commands.jobs import usable_cpus
 from hyon.scenario.errors import ScenarioError
+from hyon.sweep.jobs import usable_cpus
 from hyon.sweep.spec import Task
 from hyon.sweep.validation import naming, read_task
 

@@ -21,8 +21,9 @@ from pathlib import Path
 import yaml
 
 from hyon.scenario.errors import ScenarioError, choices
+from hyon.scenario.limits import MAX_DURATION_S
 from hyon.scenario.loading import absolutize_paths
-from hyon.scenario.schema import MAX_DURATION_S, Scenario
+from hyon.scenario.schema import Scenario
 from hyon.scenario.yaml_schema import finite, merge, parse_yaml, ranged
 from hyon.sweep.expressions import evaluate
 

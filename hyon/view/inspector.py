@@ -22,7 +22,7 @@ import shutil
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs
 
@@ -38,9 +38,6 @@ from pydrake.systems.framework import (
 
 from hyon.view.inspector_page import page_html
 
-# The controller's stages, found by name wherever they sit in the diagram tree.
-STAGE_NAMES = ("kinematics", "balancer", "cop_clamp", "allocator", "torque_mapping",
-               "torque_servo")
 CONTROLLER_NAME = "controller"  # a Diagram of the stages, where there is one
 PUBLISH_PERIOD_S = 0.1  # wall time between snapshots
 WANTED_FOR_S = 2.0  # wall time a stage is read for after the page asked for it
@@ -61,15 +58,17 @@ def walk(diagram: Diagram, prefix: str = "") -> Iterator[tuple[str, System]]:
         level = below
 
 
-def inspected_systems(root: Diagram) -> tuple[Diagram | None, dict[str, System]]:
+def inspected_systems(root: Diagram, stage_names: Sequence[str]
+                      ) -> tuple[Diagram | None, dict[str, System]]:
     """The controller Diagram (None where there is none) and the stages of
-    STAGE_NAMES by path, wherever they sit in the tree (the first of each
+    ``stage_names`` (the run's stages of hyon.sim.catalogue) by path,
+    wherever they sit in the tree (the first of each
     name, breadth first)."""
     found = dict(walk(root))
     controller = next((s for s in found.values()
                        if isinstance(s, Diagram) and s.get_name() == CONTROLLER_NAME), None)
     systems: dict[str, System] = {}
-    for name in STAGE_NAMES:
+    for name in stage_names:
         match = next(((p, s) for p, s in found.items() if s.get_name() == name), None)
         if match is not None:
             systems[match[0]] = match[1]
@@ -236,9 +235,9 @@ class Inspector:
         host, port = self._server.server_address[:2]
         return f"http://{host}:{port}/"
 
-    def attach(self, root: Diagram) -> None:
-        """Draws the controller of ``root`` and chooses the systems to read."""
-        controller, systems = inspected_systems(root)
+    def attach(self, root: Diagram, stage_names: Sequence[str]) -> None:
+        """Draws the controller of ``root`` and chooses the stages to read."""
+        controller, systems = inspected_systems(root, stage_names)
         svg = render_svg(stages_graphviz(root, controller, systems))
         nodes = {node_id(s): path for path, s in systems.items()} if svg else {}
         listing = [{"path": path,

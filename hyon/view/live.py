@@ -1,6 +1,6 @@
 """Meshcat for a run: the live view with its controls, and recorded replays.
 
-``Viewer`` is what ``hyon run --meshcat`` and ``--html`` hand to the station:
+``Viewer`` is what ``hyon run --meshcat`` and ``--html`` add around the station:
 it adds the robot and the balance markers (hyon.view.markers) and, live,
 the Meshcat buttons (and keys) that push the robot's base, the sliders
 that retune the running controller, the reset control and the inspector's
@@ -19,15 +19,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.geometry import Meshcat
-from pydrake.multibody.plant import (
-    ExternallyAppliedSpatialForceMultiplexer,
-    MultibodyPlant,
-)
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ZeroOrderHold
 
-from hyon.model.loader import RobotInfo
 from hyon.outputs import write_output
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.schema import Robot, Scenario
@@ -82,56 +78,71 @@ class Viewer:
         """Live, whether the run stopped early (a fall, or the reset control)."""
         return self.session is not None and bool(self.session.stopped)
 
-    def add_pushes(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: Robot,
-                   instance, scheduled: OutputPort) -> OutputPort:
-        """The scheduled pushes, joined live by the buttons' pushes on the base."""
-        if not self.live:
-            return scheduled
+    def add_to(self, builder: DiagramBuilder, station, controller, telemetry: dict,
+               scenario: Scenario) -> list[ZeroOrderHold]:
+        """Adds the view around a built station (hyon.sim.station): the robot
+        from the station's ``query_object``, the balance markers from the
+        held ``telemetry`` (hyon.sim.build), the step markers with a hold of
+        their own when the controller steps and, live, the buttons' pushes
+        into the station's ``applied_spatial_force``. Returns the holds added."""
+        if self.live:
+            self._add_pushes(builder, station, scenario.robot)
+        plant, robot = station.plant, station.robot
+        p = self.params
+        MeshcatVisualizer.AddToBuilder(
+            builder, station.get_query_object_output_port(), self.meshcat,
+            MeshcatVisualizerParams(publish_period=p.publish_period, enable_alpha_slider=True,
+                                    initial_alpha_slider_value=p.robot_alpha))
+        add_balance_visualization(
+            builder, self.meshcat, plant, robot, robot_state=station.get_state_output_port(),
+            contact_results=station.get_contact_results_output_port(),
+            contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
+            desired_moment=telemetry["desired_moment"],
+            spatial_forces=station.get_applied_spatial_force_output_port(), params=p)
+        if not controller.HasOutputPort("step_markers"):
+            return []
+        markers = controller.GetOutputPort("step_markers")  # drawn only: a hold of its own
+        hold = builder.AddNamedSystem("sampled_step_markers", ZeroOrderHold(
+            scenario.controller.period, markers.size()))
+        builder.Connect(markers, hold.get_input_port())
+        add_step_visualization(builder, self.meshcat, hold.get_output_port(), p)
+        return [hold]
+
+    def _add_pushes(self, builder: DiagramBuilder, station, robot: Robot) -> None:
+        """The buttons' pushes on the robot's base, into the station."""
         m, o = self.meshcat, self.options
         for name, (key, _) in PUSH_BUTTONS.items():
             m.AddButton(name, key)
         m.AddSlider(PUSH_FORCE_SLIDER, 0.0, max(1000.0, o.push_force), 10.0, o.push_force)
         m.AddSlider(PUSH_DURATION_SLIDER, 0.05, max(2.0, o.push_duration), 0.05,
                     o.push_duration)
-        base = plant.GetBodyByName(robot.floating_base, instance)
+        base = station.plant.GetBodyByName(robot.floating_base, station.robot.instance)
         live = builder.AddNamedSystem("live_pushes", LivePushes(
             m, base.index(), robot.base_yaw, o.poll_period))
-        combined = builder.AddNamedSystem("applied_forces",
-                                          ExternallyAppliedSpatialForceMultiplexer(2))
-        builder.Connect(scheduled, combined.get_input_port(0))
-        builder.Connect(live.get_spatial_forces_output_port(), combined.get_input_port(1))
-        return combined.get_output_port()
+        builder.Connect(live.get_spatial_forces_output_port(),
+                        station.get_applied_spatial_force_input_port())
 
-    def add_visuals(self, builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
-                    contact_forces: OutputPort, desired_cop: OutputPort,
-                    desired_moment: OutputPort, spatial_forces: OutputPort) -> None:
-        add_balance_visualization(builder, self.meshcat, plant, robot, contact_forces,
-                                  desired_cop, desired_moment, spatial_forces, self.params)
-
-    def add_step_markers(self, builder: DiagramBuilder, step_markers: OutputPort) -> None:
-        add_step_visualization(builder, self.meshcat, step_markers, self.params)
-
-    def prepare(self, simulator: Simulator, station) -> None:
+    def prepare(self, simulator: Simulator, assembly) -> None:
         """Before Initialize: camera, recording and, live, the sliders, the
         live session (the simulator's monitor: sliders, reset, fall, the
         inspector's snapshots; it keeps a copy of this Context for the reset),
         the inspector's diagram and the real-time rate."""
-        plant = station.plant
+        plant = assembly.plant
         set_default_camera(self.meshcat, plant.CalcCenterOfMassPositionInWorld(
-            plant.GetMyContextFromRoot(simulator.get_context()), [station.robot.instance]))
+            plant.GetMyContextFromRoot(simulator.get_context()), [assembly.robot.instance]))
         if self.record:
             self.meshcat.StartRecording(1.0 / self.params.publish_period)
         if self.live:
-            balancer = station.stage("balancer")
-            self.controls = LiveControls(self.meshcat, balancer, station.stage("torque_mapping"),
-                                         station.robot.damping.copy())
+            balancer = assembly.stage("balancer")
+            self.controls = LiveControls(self.meshcat, balancer, assembly.stage("torque_mapping"),
+                                         assembly.robot.damping.copy())
             self.controls.add_sliders(*balancer.get_gains(
                 balancer.GetMyContextFromRoot(simulator.get_context())))
             o = self.options
-            self.session = LiveSession(self.meshcat, simulator, station, self.controls,
+            self.session = LiveSession(self.meshcat, simulator, assembly, self.controls,
                                        o.duration, o.fall, o.poll_period, self.inspector)
             if self.inspector is not None:
-                self.inspector.attach(station.diagram)
+                self.inspector.attach(assembly.diagram, assembly.stage_names)
             simulator.set_monitor(self.session.monitor)
             simulator.set_target_realtime_rate(o.realtime_rate)
 

@@ -26,8 +26,6 @@ from pydrake.geometry import (
     Cylinder,
     Meshcat,
     MeshcatCone,
-    MeshcatVisualizer,
-    MeshcatVisualizerParams,
     Rgba,
     Sphere,
 )
@@ -323,23 +321,17 @@ def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:
 
 
 def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: MultibodyPlant,
-                              robot: RobotInfo, contact_forces: OutputPort,
+                              robot: RobotInfo, *, robot_state: OutputPort,
+                              contact_results: OutputPort, contact_forces: OutputPort,
                               desired_cop: OutputPort, desired_moment: OutputPort,
                               spatial_forces: OutputPort,
                               params: VisualizationParams | None = None) -> BalanceVisualizer:
-    """Adds the robot (MeshcatVisualizer) and the balance markers."""
-    params = params or VisualizationParams()
-    scene_graph = builder.GetSubsystemByName("scene_graph")
-    MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(
-        publish_period=params.publish_period, enable_alpha_slider=True,
-        initial_alpha_slider_value=params.robot_alpha))
+    """Adds the balance markers, drawn from the simulated plant's ports."""
     visualizer = builder.AddNamedSystem("balance_visualizer", BalanceVisualizer(
-        meshcat, plant, robot, params))
-    connect = builder.Connect
-    connect(plant.get_state_output_port(robot.instance), visualizer.GetInputPort("robot_state"))
-    connect(plant.get_contact_results_output_port(), visualizer.GetInputPort("contact_results"))
-    connect(contact_forces, visualizer.GetInputPort("contact_forces"))
-    connect(desired_cop, visualizer.GetInputPort("desired_cop"))
-    connect(desired_moment, visualizer.GetInputPort("desired_moment"))
-    connect(spatial_forces, visualizer.GetInputPort("spatial_forces"))
+        meshcat, plant, robot, params or VisualizationParams()))
+    inputs = {"robot_state": robot_state, "contact_results": contact_results,
+              "contact_forces": contact_forces, "desired_cop": desired_cop,
+              "desired_moment": desired_moment, "spatial_forces": spatial_forces}
+    for name, port in inputs.items():
+        builder.Connect(port, visualizer.GetInputPort(name))
     return visualizer

@@ -50,14 +50,14 @@ class FallCriterion:
 class LiveSession:
     """The live run: its monitor, its status on the page, its restarts."""
 
-    def __init__(self, meshcat: Meshcat, simulator: Simulator, station, controls: LiveControls,
+    def __init__(self, meshcat: Meshcat, simulator: Simulator, assembly, controls: LiveControls,
                  duration: float, fall: FallCriterion, poll_period: float,
                  inspector: Inspector | None = None):
         self.meshcat, self.simulator, self.controls = meshcat, simulator, controls
         self.duration, self.fall, self.poll_period = duration, fall, poll_period
         self.inspector = inspector
-        self.diagram: Diagram = station.diagram
-        self.plant, self.instance = station.plant, station.robot.instance
+        self.diagram: Diagram = assembly.diagram
+        self.plant, self.instance = assembly.plant, assembly.robot.instance
         # What draws the robot and its markers: drawn once more where a run stops.
         self.drawers = [system for _, system in walk(self.diagram)
                         if isinstance(system, (MeshcatVisualizer, BalanceVisualizer))]

@@ -15,13 +15,8 @@ from __future__ import annotations
 import math
 from operator import mul
 
-from systems.allocation.box_qp import (
-    ACTIVE_SET_SWEEPS,
-    InfeasibleError,
-    cholesky3,
-    solve3,
-    solve_box_qp,
-)
+from systems.allocation.box_qp import ACTIVE_SET_SWEEPS, InfeasibleError
+from systems.allocation.box_qp_three_rows import cholesky3, solve3, solve_box_qp
 from systems.allocation.closed_form import SupportGeometry
 from systems.support_polygon import Point, convex_hull
 

@@ -35,13 +35,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, InputPort, LeafSystem, OutputPort
 
 from systems.stepping.planner import capture_point, needs_step, plan_step
+from systems.stepping.records import Step, StepSettings, StepState
+from systems.stepping.swing import own_jacobian, swing_target_velocities, swing_targets
 from systems.stepping.torques import (
     angular_jacobian,
     centre_spring_torques,
@@ -52,120 +53,7 @@ from systems.stepping.torques import (
 )
 from systems.support_polygon import contains, convex_hull
 
-# Phases of a swing, in units of swing_time: the footprint is over the landing
-# point by MOVED, and after touch-down's phase 1 the target sinks for PRESSING.
-MOVED, PRESSING = 0.8, 0.2
-
 MARKERS = 8  # step_markers: capture point (2), ground z, planned landing (2), swing target (3)
-
-
-@dataclass(frozen=True)
-class StepSettings:
-    margin: float = -0.03  # [m] inward margin for the trigger (negative: outside)
-    max_step_length: float = 0.45  # [m] reach of the swing foot's centre
-    swing_time: float = 0.2  # [s] trigger to touch-down
-    max_steps: int = 1  # per episode: from a trigger until the CoM has settled
-    min_swing_time: float = 0.1  # [s] trigger to the earliest touch-down
-    settle_tolerance: float = 0.005  # [m] CoM to the support centre: the episode is over
-    clearance: float = 0.15  # [m] swing foot centre outboard of the stance foot's
-    lift_height: float = 0.06  # [m] of the swing foot at mid-swing
-    replan_before: float = 0.1  # [s] before touch-down the landing point stays put
-    stiffness: float = 6000.0  # [N/m] per swing point
-    damping: float = 100.0  # [N s/m] per swing point
-    # "points": the per-point springs above; "centre": they act on the
-    # footprint's centre, and the foot's orientation has its own gains
-    swing_law: str = "points"
-    rotation_stiffness: float = 300.0  # [N m/rad] of the swing foot's orientation ("centre")
-    rotation_damping: float = 2.0  # [N m s/rad]
-    touchdown_height: float = 0.004  # [m] above the stance foot's points
-    press_depth: float = 0.01  # [m] the target sinks below the ground after the swing
-    stance_stiffness: float = 300.0  # [N m/rad] base to stance foot, while a foot swings
-    stance_damping: float = 60.0  # [N m s/rad]
-    # "relative": the hold on the stance foot's turning relative to the base;
-    # "base": on the base's turning in the world, cut to the stance foot's CoP
-    stance_hold: str = "relative"
-    hold_margin: float = 0.01  # [m] ("base") the hold's CoP kept this far inside the stance foot
-    gravity: float = 9.81
-
-
-@dataclass(frozen=True)
-class Step:
-    """One step, as the report lists it."""
-
-    time: float  # trigger [s]
-    foot: int  # contact set index of the swing foot
-    landing: tuple[float, float]  # planned landing point of the foot's centre [m]
-    reach: float  # [m] planned step length
-    capturable: bool
-    touchdown_time: float | None = None
-    landed: tuple[float, float] | None = None  # the foot's centre at touch-down
-    tilt_deg: float | None = None  # of the landed foot's points' plane, latest
-    slide: float = 0.0  # [m] largest horizontal slide of the foot since touch-down
-
-
-@dataclass(frozen=True)
-class StepState:
-    swinging: bool = False
-    foot: int = -1
-    t0: float = 0.0
-    start: np.ndarray | None = None  # (k, 3) the swing foot's points at the trigger
-    landing: np.ndarray | None = None  # (2,)
-    stance_z: float = 0.0
-    q_ref: np.ndarray | None = None  # posture springs' reference, None: q_0
-    landed: np.ndarray | None = None  # (k, 3) the last step's foot at touch-down
-    steps: tuple[Step, ...] = ()
-    episode_steps: int = 0  # steps since the episode's first trigger
-    # trigger times when a step was needed but the episode had none left
-    refused: tuple[float, ...] = ()
-    episode_start: float = math.nan  # first trigger of the episode, NaN between episodes
-    stance_start: np.ndarray | None = None  # (k, 3) the stance foot's points at the trigger
-    stance_last: np.ndarray | None = None  # (k, 3) ... at the last tick
-    stance_rate: np.ndarray | None = None  # (3,) its angular velocity, from the last two ticks
-
-
-def swing_targets(start: np.ndarray, landing: np.ndarray, stance_z: float, s: float,
-                  lift: float, press: float) -> np.ndarray:
-    """The swing points' targets at phase s = t / swing_time: the footprint
-    moves with a smooth blend to the landing point by s = MOVED, lifted by
-    lift sin(pi s) (lift, set-down), then pressed ``press`` below the ground."""
-    shift = np.append(landing - start[:, :2].mean(axis=0), 0.0)
-    b = min(1.0, max(0.0, s / MOVED))
-    blend = b * b * (3.0 - 2.0 * b)
-    targets = start + blend * shift
-    ground = stance_z + (start[:, 2] - start[:, 2].mean())  # keep the footprint's shape
-    z = lift * math.sin(math.pi * s) if s < 1.0 else -press * min(1.0, (s - 1.0) / PRESSING)
-    targets[:, 2] = ground + z
-    return targets
-
-
-def swing_target_velocities(start: np.ndarray, landing: np.ndarray, s: float, lift: float,
-                            press: float, swing_time: float) -> np.ndarray:
-    """d/dt of ``swing_targets`` at phase s (the landing point held)."""
-    shift = np.append(landing - start[:, :2].mean(axis=0), 0.0)
-    b = s / MOVED
-    rate = 6.0 * b * (1.0 - b) / MOVED if 0.0 < b < 1.0 else 0.0  # of the smoothstep blend
-    v = np.tile(rate * shift, (len(start), 1))
-    if s < 1.0:
-        v[:, 2] = lift * math.pi * math.cos(math.pi * s)
-    elif s < 1.0 + PRESSING:
-        v[:, 2] = -press / PRESSING
-    return v / swing_time
-
-
-def own_jacobian(J_swing: np.ndarray, J_stance: np.ndarray) -> np.ndarray:
-    """The swing points' own translational Jacobians (3k x n) from rows of
-    J_S = d(r_S - r_C)/dq: on every joint a point moves with, the swing
-    points' columns differ from one another (each sits elsewhere on the
-    foot); on those, the stance points' columns are -J_C alone (their foot
-    does not move with the swing leg), so J_swing - J_stance leaves J_WS.
-    Every other column is zero: the spring moves the swing leg only, not
-    the CoM through the trunk and arms."""
-    rows = J_swing.reshape(-1, 3, J_swing.shape[1])
-    moves = np.abs(rows - rows.mean(axis=0)).max(axis=(0, 1)) > 1e-9
-    stance = J_stance.reshape(-1, 3, J_stance.shape[1]).mean(axis=0)
-    own = np.zeros_like(rows)
-    own[:, :, moves] = rows[:, :, moves] - stance[np.newaxis, :, moves]
-    return own.reshape(J_swing.shape)
 
 
 def settled(p_WC: np.ndarray, xi: np.ndarray, p_WS: np.ndarray, tolerance: float) -> bool:
