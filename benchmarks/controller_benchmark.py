@@ -42,10 +42,16 @@ from pydrake.systems.primitives import AffineSystem, Saturation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hyon.model.loader import add_robot, finalize_robot  # noqa: E402
-from hyon.scenario.loading import load_scenario  # noqa: E402
-from hyon.sim.run import run  # noqa: E402
-from hyon.sim.station import add_ground  # noqa: E402
+try:  # the layout in folders
+    from hyon.model.loader import add_robot, finalize_robot
+    from hyon.scenario.loading import load_scenario
+    from hyon.sim.run import run
+    from hyon.sim.scene import add_ground
+except ImportError:  # the modules side by side, before it
+    from hyon.loading import load_scenario
+    from hyon.robot import add_robot, finalize_robot
+    from hyon.run import run
+    from hyon.station import add_ground
 
 # The floor's joint PD: stiff enough to hold the initial posture like a statue.
 FLOOR_KP = 3000.0  # [N m/rad]
