@@ -177,9 +177,10 @@ def test_controller_exports_the_total_desired_moment():
     v = np.random.default_rng(2).normal(scale=0.2, size=plant.num_velocities())
     plant.SetVelocities(plant_context, v)
     stage = controller.GetSubsystemByName("trunk_orientation")
-    clamp = controller.stage("cop_clamp")
+    strategy = controller.stage("upper_body_strategy")
     N = stage.get_desired_moment_output_port().Eval(stage.GetMyContextFromRoot(context))
-    N_u = clamp.GetOutputPort("strategy_moment").Eval(clamp.GetMyContextFromRoot(context))
+    N_u = strategy.get_strategy_moment_output_port().Eval(
+        strategy.GetMyContextFromRoot(context))
     out = controller.get_desired_moment_output_port().Eval(
         controller.GetMyContextFromRoot(context))
     assert np.linalg.norm(N) > 1.0  # the trunk turns: the case is not trivial
