@@ -22,7 +22,7 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
-from hyon.scenario.errors import ScenarioError, choices, located
+from hyon.scenario.errors import ScenarioError, choices, key_error, located
 from hyon.scenario.schema import Robot
 
 DIST_SCHEME = "dist://"
@@ -125,8 +125,7 @@ def populate_packages(package_map: PackageMap, robot: Robot, base_dir: Path, whe
     for folder in robot.package_paths:
         path = (base_dir / folder).resolve()
         if not path.is_dir():
-            raise ScenarioError(f"{located(where, 'robot.package_paths')}: key "
-                                f"'robot.package_paths': no such folder {path}")
+            raise key_error(where, "robot.package_paths", f"no such folder {path}")
         package_map.PopulateFromFolder(str(path))
 
 
@@ -253,9 +252,8 @@ def validate_robot_keys(robot: Robot, where: str) -> None:
     hyon.scenario.schema; the model-dependent checks come at load)."""
     for name, value in robot.packages.items():
         if not name or not value:
-            raise ScenarioError(f"{located(where, f'robot.packages.{name}')}: key "
-                                f"'robot.packages.{name}': give a package name "
-                                f"and a folder or {DIST_SCHEME}DISTRIBUTION/PATH")
+            raise key_error(where, f"robot.packages.{name}", "give a package name and a "
+                            f"folder or {DIST_SCHEME}DISTRIBUTION/PATH")
     for i, pattern in enumerate(robot.welds):
         if not pattern:
             raise ScenarioError(f"{located(where, 'robot.welds')}: key 'robot.welds[{i}]': "

@@ -54,6 +54,12 @@ def located(where: str, key: str) -> str:
     return where.of(key) if isinstance(where, Where) else where
 
 
+def key_error(where: str, key: str, message: str) -> ScenarioError:
+    """The one line for a bad value: the layer that gave ``key`` (``located``),
+    the key, then ``message``."""
+    return ScenarioError(f"{located(where, key)}: key '{key}': {message}")
+
+
 def model_error(model_path, where: str, message: str) -> ScenarioError:
     """An error in the robot model's content: it names the model file first
     (the offending thing is there), then the layer whose ``robot.model``

@@ -27,7 +27,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import key_error
 from hyon.scenario.names import unknown_name
 from hyon.scenario.schema import Scenario
 from hyon.sim.catalogue import controller_stages, fault_stages
@@ -197,9 +197,8 @@ def check_upper_body(c: ControllerConfig, where: str) -> None:
     """The upper-body strategy turns the trunk term's body: it needs the term."""
     if c.upper_body.enabled and not c.trunk.enabled:
         key = "controller.upper_body.enabled"
-        raise ScenarioError(f"{located(where, key)}: key '{key}': the upper-body "
-                            "strategy turns the trunk term's body; set controller.trunk "
-                            "(enabled: true, body: ...)")
+        raise key_error(where, key, "the upper-body strategy turns the trunk term's body; "
+                        "set controller.trunk (enabled: true, body: ...)")
 
 
 def add_trunk_orientation(builder: DiagramBuilder, c: ControllerConfig, plant: MultibodyPlant,

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from hyon.model.loader import RobotInfo
 from hyon.model.survey import inboard_joint
-from hyon.scenario.errors import ScenarioError, choices, located
+from hyon.scenario.errors import choices, key_error
 from hyon.scenario.schema import Scenario
 from systems.kinematics import ContactSet
 from systems.stepping.records import StepSettings
@@ -100,10 +100,9 @@ def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo,
     if not scenario.controller.stepping.enabled:
         return None
     if len(robot.contact_labels) < 2:
-        raise ScenarioError(f"{located(where, 'controller.stepping.enabled')}: "
-                            "key 'controller.stepping.enabled': a step needs at "
-                            f"least two contact bodies (feet); the robot has "
-                            f"{len(robot.contact_labels)}: {choices(robot.contact_labels)}")
+        raise key_error(where, "controller.stepping.enabled", "a step needs at least two "
+                        f"contact bodies (feet); the robot has {len(robot.contact_labels)}: "
+                        f"{choices(robot.contact_labels)}")
     note_swing_damping(*model, robot.contact_sets, scenario)
     return builder.AddNamedSystem("stepping", StepStage(
         feet_points(robot), len(robot.joint_names), robot.posture_stiffness, robot.q0,

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.systems.primitives import AffineSystem
 
 from hyon.model.loader import RobotInfo
-from hyon.scenario.errors import ScenarioError, choices, located
+from hyon.scenario.errors import ScenarioError, choices, key_error, located
 from hyon.scenario.schema import Robot, Scenario
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
@@ -20,8 +20,8 @@ def _points_of(labels: list[str], robot: RobotInfo, key: str, where: str) -> np.
     mask = np.zeros(alpha)
     for label in labels:
         if label not in robot.contact_labels:
-            raise ScenarioError(f"{located(where, key)}: key '{key}': unknown contact {label!r}; "
-                                f"valid choices: {choices(robot.contact_labels)}")
+            raise key_error(where, key, f"unknown contact {label!r}; "
+                            f"valid choices: {choices(robot.contact_labels)}")
         mask += [1.0 if p.startswith(label + "/") else 0.0 for p in robot.point_labels]
     return mask
 
@@ -46,7 +46,7 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str) -> list[Sup
             angles[index[name]] = angle
         if not (np.isfinite(phase.start) and phase.start >= 0.0 and np.isfinite(phase.ramp)
                 and phase.ramp >= 0.0):
-            raise ScenarioError(f"{located(where, key)}: key '{key}': start and ramp must be >= 0")
+            raise key_error(where, key, "start and ramp must be >= 0")
         phases.append(SupportPhase(phase.start, active, target, held, angles, phase.ramp))
         previous_angles = angles
     return phases
