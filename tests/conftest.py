@@ -39,3 +39,16 @@ def notes():
 
     with collected_notes() as messages:
         yield messages
+
+
+def fixed(system, **inputs):
+    """A default Context of ``system`` with its input ports fixed by name."""
+    context = system.CreateDefaultContext()
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, value)
+    return context
+
+
+def out(system, context, name):
+    """The output port ``name`` of ``system``, evaluated."""
+    return system.GetOutputPort(name).Eval(context)

@@ -10,23 +10,13 @@ from pydrake.systems.analysis import Simulator
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
 from systems.plant.pushes import PushSchedule, PushSource
+from tests.conftest import fixed, out
 
 MASS = 93.7
 G = np.array([0.0, 0.0, -9.81])
 # Two 0.22 x 0.10 m feet, centres 0.2 m apart, soles at z = 0.
 FEET = np.array([[x, y, 0.0] for y0 in (0.1, -0.1) for x in (0.15, -0.07)
                  for y in (y0 + 0.05, y0 - 0.05)])
-
-
-def fixed(system, **inputs):
-    context = system.CreateDefaultContext()
-    for name, value in inputs.items():
-        system.GetInputPort(name).FixValue(context, value)
-    return context
-
-
-def out(system, context, name):
-    return system.GetOutputPort(name).Eval(context)
 
 
 def test_balancer_restores_toward_support_center():

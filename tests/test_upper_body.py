@@ -14,7 +14,7 @@ from hyon.sim.run import run
 from scripts.lean_bound import ramp_factor
 from systems.cop_clamp import CopClamp, desired_gaf_and_cop
 from systems.upper_body import UpperBodyStrategy, lean_allowance, strategy_gaf, upper_body_gaf
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import SCENARIOS, fixed, out, scenario
 
 FEET = np.array([[0.15, 0.15, 0.0], [0.15, -0.15, 0.0], [-0.07, 0.15, 0.0],
                  [-0.07, -0.15, 0.0]])
@@ -22,17 +22,6 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 UPRIGHT = np.zeros(6)
 MASS = 90.0
 BUDGET = (0.3, 2.0, 20.0)  # max lean [rad], max rate [rad/s], max decel [rad/s^2]
-
-
-def fixed(system, **inputs):
-    context = system.CreateDefaultContext()
-    for name, value in inputs.items():
-        system.GetInputPort(name).FixValue(context, value)
-    return context
-
-
-def out(system, context, name):
-    return system.GetOutputPort(name).Eval(context)
 
 
 def clamp_then_strategy():
