@@ -27,8 +27,7 @@ from pydrake.systems.primitives import (
 from hyon.measure.monitor import MeasurementLogs, add_measurement_logs
 from hyon.model.loader import RobotInfo
 from hyon.scenario.schema import Scenario
-from hyon.sim.catalogue import TELEMETRY
-from hyon.sim.catalogue import stage_names as catalogue_stage_names
+from hyon.sim import catalogue
 from hyon.sim.controller import Controller, make_controller
 from hyon.sim.station import Station, make_station
 from hyon.view.live import Viewer
@@ -57,7 +56,7 @@ class Assembly:
     @property
     def stage_names(self) -> list[str]:
         """The catalogue's stages in this diagram, the controller's first."""
-        return [*self.controller.stage_names, *catalogue_stage_names("station")]
+        return [*self.controller.stage_names, *catalogue.stage_names("station")]
 
     def stage(self, name: str):
         """A stage of the catalogue, the controller's or the station's."""
@@ -112,7 +111,7 @@ def add_telemetry_hold(builder: DiagramBuilder, controller: Controller, period: 
                        ) -> tuple[ZeroOrderHold, dict[str, OutputPort]]:
     """One hold samples all the telemetry at the control tick; a
     Demultiplexer hands its parts on by name."""
-    ports = [controller.GetOutputPort(name) for name in TELEMETRY]
+    ports = [controller.GetOutputPort(name) for name in catalogue.TELEMETRY]
     sizes = [port.size() for port in ports]
     telemetry = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
     for i, port in enumerate(ports):
@@ -121,7 +120,7 @@ def add_telemetry_hold(builder: DiagramBuilder, controller: Controller, period: 
     builder.Connect(telemetry.get_output_port(), hold.get_input_port())
     split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
     builder.Connect(hold.get_output_port(), split.get_input_port())
-    return hold, {name: split.get_output_port(i) for i, name in enumerate(TELEMETRY)}
+    return hold, {name: split.get_output_port(i) for i, name in enumerate(catalogue.TELEMETRY)}
 
 
 def add_no_live_pushes(builder: DiagramBuilder, station: Station) -> None:

@@ -141,12 +141,15 @@ class Controller(Diagram):
         torque = torques[0] if len(torques) == 1 else add_sum(builder, "trunk_torque_sum",
                                                               torques)
 
+        stages = {"kinematics": kinematics, "balancer": balancer, "trunk_orientation": trunk,
+                  "cop_clamp": cop_clamp, "upper_body_strategy": strategy,
+                  "allocator": allocator, "stepping": stepping,
+                  "torque_mapping": torque_mapping}
         self.stage_names = [s.name for s in controller_stages(scenario)]
         self.fault_names = fault_stages(scenario)
         faults = add("faults", Multiplexer([1] * len(self.fault_names)))
         for i, name in enumerate(self.fault_names):
-            connect(builder.GetSubsystemByName(name).GetOutputPort("fault"),
-                    faults.get_input_port(i))
+            connect(stages[name].get_fault_output_port(), faults.get_input_port(i))
 
         builder.ExportOutput(torque, "desired_torque")
         builder.ExportOutput(allocator.get_contact_forces_output_port(), "contact_forces")
