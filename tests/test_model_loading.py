@@ -268,7 +268,7 @@ def test_the_static_torques_hold_the_robot_at_rest_on_the_allocated_forces(tmp_p
     the forces f_S the robot puts on it) balance in every row, base included."""
     from pydrake.multibody.tree import JacobianWrtVariable
 
-    from hyon.model import standing_checks
+    from hyon.model.checks import standing as standing_checks
     from hyon.scenario.controller_config import ControllerConfig
 
     (tmp_path / "biped.urdf").write_text(biped_urdf())

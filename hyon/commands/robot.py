@@ -19,9 +19,9 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from hyon import outputs
+from hyon.model.checks.standing import STATIC_TORQUE_MARGIN, static_torques
 from hyon.model.feet import Foot, find_feet
 from hyon.model.loader import LoadedRobot, survey_robot
-from hyon.model.standing_checks import STATIC_TORQUE_MARGIN, static_torques
 from hyon.model.survey import (
     KNEE_BEND,
     com_offset,
@@ -101,7 +101,7 @@ class Analysis:
 
     def _static_torques(self) -> dict[str, tuple[float, float]]:
         """Joint -> (|tau|, effort limit) holding the standing posture on the
-        contact forces that carry the weight (hyon.model.standing_checks, eq 25)."""
+        contact forces that carry the weight (hyon.model.checks.standing, eq 25)."""
         plant, instance = self.loaded.plant, self.loaded.instance
         context = plant.CreateDefaultContext()
         plant.SetFreeBodyPose(context, plant.GetBodyByName(self.base, instance),

@@ -9,7 +9,7 @@ hyon.model.packages says. In ``collision: contact_points`` mode the model's
 collision geometry is dropped after parsing and a small sphere is put at
 every contact point instead. Every driven joint gets an actuator
 (hyon.model.joints); before the run the posture, the mass matrix and the
-effort limits are checked (hyon.model.standing_checks).
+effort limits are checked (hyon.model.checks.standing).
 """
 
 from __future__ import annotations
@@ -34,6 +34,12 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from hyon.model.checks.standing import (
+    check_mass_matrix,
+    check_posture_limits,
+    check_static_torques,
+    static_torques,
+)
 from hyon.model.feet import sole_points
 from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes, release_notes
@@ -53,12 +59,6 @@ from hyon.model.parsing import (
     parse_model,
     parse_notes,
     read_model,
-)
-from hyon.model.standing_checks import (
-    check_mass_matrix,
-    check_posture_limits,
-    check_static_torques,
-    static_torques,
 )
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, located
