@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hyon.model.packages import check_model_sources, validate_robot_keys
+from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.errors import ScenarioError, Where
 from hyon.scenario.limits import MAX_DURATION_S
 from hyon.scenario.schema import Scenario
@@ -195,4 +196,4 @@ def validate_settings(scenario: Scenario, where: str) -> None:
         twice = sorted({n for n in names if names.count(n) > 1})
         require(not twice, where, f"robot.contacts[{i}].points",
                 f"names {twice[0] if twice else ''!r} twice; valid: one name per point")
-
+    check_distinct_points(robot, where)

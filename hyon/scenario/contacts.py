@@ -1,0 +1,77 @@
+"""Contact point sets that cannot hold a CoP: refused before a run.
+
+The CoP clamp (D.9) keeps the desired CoP in the support polygon of the
+active points; a polygon of no area (one point, or points on one line) leaves
+it no region, so the robot cannot balance on it. Whether the points of
+several bodies span an area depends on the posture, but a count of each
+body's own dimension bounds it from above whatever the posture: k bodies
+whose points span affine dimensions d_i span at most sum(d_i + 1) - 1, so one
+body on a line or two bodies on one point each never span an area.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from hyon.scenario.errors import key_error
+from hyon.scenario.schema import Robot
+
+# Spread below this fraction of the largest (or of the coordinates'
+# magnitude, for one location) is rounding: the allocator's tolerances.
+RELATIVE_SPREAD = 1e-10
+RELATIVE_MAGNITUDE = 1e-12
+
+
+def affine_dimension(points: np.ndarray) -> int:
+    """0 for one location, 1 for points on a line, 2 for a plane, 3 otherwise."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return -1
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    tolerance = (RELATIVE_SPREAD * float(spread[0])
+                 + RELATIVE_MAGNITUDE * float(np.abs(points).max()))
+    return int(np.count_nonzero(spread > tolerance))
+
+
+SHAPES = {0: "one point", 1: "a line"}
+
+
+def _shape(points: np.ndarray) -> str:
+    dimension = affine_dimension(points)
+    return SHAPES.get(dimension, f"{len(points)} points")
+
+
+def check_support_span(bodies: Sequence[tuple[str, np.ndarray]], where: str, key: str,
+                       what: str) -> None:
+    """Refuses ``bodies`` ((label, p_BS) of the bodies that support at once)
+    when their points can span no area in any posture (module docstring).
+    ``key`` is the key the line blames, ``what`` names the set in it."""
+    bodies = [(label, p) for label, p in bodies if len(p)]
+    if not bodies:
+        return
+    span = sum(affine_dimension(p) + 1 for _, p in bodies) - 1
+    if span >= 2:
+        return
+    shapes = ", ".join(f"{label} is {_shape(p)}" for label, p in bodies)
+    raise key_error(where, key, f"{what} span no area ({shapes}), so no CoP can be held "
+                    "inside them and the robot cannot balance; give a foot at least three "
+                    "points not on one line (its sole's corners), or two feet a line each")
+
+
+def check_distinct_points(robot: Robot, where: str) -> None:
+    """Two points of one body at the same place are one contact counted
+    twice: it would carry twice the load and pull the CoM target (the
+    points' centroid) toward it. A point's ``weight`` sets its share."""
+    for i, contact in enumerate(robot.contacts):
+        seen: dict[tuple[float, ...], int] = {}
+        for j, point in enumerate(contact.points):
+            at = tuple(float(x) for x in point.p_BS)
+            if at in seen:
+                raise key_error(where, f"robot.contacts[{i}].points",
+                                f"points {seen[at]} and {j} are both at {list(at)} on body "
+                                f"{contact.body!r}; give each point once (a point's weight "
+                                "sets its share of the load)")
+            seen[at] = j
+
