@@ -14,15 +14,18 @@ from __future__ import annotations
 import json
 import math
 import sys
+from fnmatch import fnmatchcase
 
 import numpy as np
 
 RELATIVE = 1e-9
 IGNORED = {"wall_time_s", "realtime_factor"}
 # Keys a later report may have that an earlier one lacks (docs/architecture.md,
-# "The stage catalogue"): the fault counts of stages whose fault is now wired.
+# "The stage catalogue"): the fault counts of stages whose fault is now wired,
+# and each contact body's largest lifts (patterns, as fnmatch reads them).
 NEW_KEYS = {"faults.stage_fault_samples.trunk_orientation",
-            "faults.stage_fault_samples.upper_body_strategy"}
+            "faults.stage_fault_samples.upper_body_strategy",
+            "contact_bodies.*.max_lift_m", "contact_bodies.*.max_point_lift_m"}
 # (suffix, absolute tolerance); the first suffix that matches counts.
 REPORT_UNITS = (("_Ns", 1e-6), ("_N", 1e-6), ("_m", 1e-9), ("_rad", 1e-9),
                 ("_deg", math.degrees(1e-9)), ("_s", 1e-6))
@@ -38,7 +41,8 @@ def compare_reports(a, b, key: str = "", path: str = "") -> list[str]:
     """Every disagreement between two report values, by its path."""
     if isinstance(a, dict) and isinstance(b, dict):
         only = {k for k in set(a) ^ set(b)
-                if not (k in b and (f"{path}.{k}" if path else k) in NEW_KEYS)}
+                if not (k in b and any(fnmatchcase(f"{path}.{k}" if path else k, pattern)
+                                       for pattern in NEW_KEYS))}
         problems = [f"{path}: keys {sorted(only)} in one report only"] if only else []
         for k in sorted(set(a) & set(b)):
             if k not in IGNORED:

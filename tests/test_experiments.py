@@ -119,6 +119,10 @@ def test_uneven_ground_foot_ends_flat_on_the_step():
     assert right["flat_on_height_m"] == pytest.approx(0.0)
     assert left["final_point_support_heights_m"]["back_inner"] is None  # it hangs
     assert left["final_point_gaps_m"]["back_inner"] > 0.01
+    # Both feet stay down (their lowest point), while the left one's back
+    # inner point hangs over the step's edge.
+    assert max(left["max_lift_m"], right["max_lift_m"]) < 0.002
+    assert left["max_point_lift_m"] >= left["final_point_gaps_m"]["back_inner"]
 
 
 def test_cli_writes_log_csv_and_plot(tmp_path, capsys):

@@ -202,30 +202,36 @@ def push_windows(pushes: list[dict], tolerance: float) -> list[PushWindow]:
     return windows
 
 
-def support_height(log: RunLog, x: float, y: float) -> float:
-    """Top of the ground (z = 0) or of the highest step under (x, y) [m]."""
-    top = 0.0
+def support_height(log: RunLog, x, y):
+    """Top of the ground (z = 0) or of the highest step under (x, y) [m]; for
+    arrays of points, an array."""
+    top = np.zeros(np.broadcast(x, y).shape)
     for step in log.meta.get("ground_steps", []):
         (cx, cy, cz), (lx, ly, lz) = step["center"], step["size"]
-        if abs(x - cx) <= lx / 2 and abs(y - cy) <= ly / 2:
-            top = max(top, cz + lz / 2)
-    return top
+        under = (np.abs(x - cx) <= lx / 2) & (np.abs(y - cy) <= ly / 2)
+        top = np.where(under, np.maximum(top, cz + lz / 2), top)
+    return float(top) if top.ndim == 0 else top
 
 
 class ContactBodies:
-    """Per contact body at the end of the run: its tilt [deg]; how far it has
-    moved horizontally since the start (slipped or stepped) [m]; for each preset
-    point the height of the surface it rests on (None: hanging more than
-    ``rest_gap`` above it); and ``flat_on_height_m``, the height of the one
-    surface at least three of its points rest on with the body tilted less
-    than ``flat_tilt`` (None if there is no such surface). Keeps the first and
-    the last sample and the largest tilt."""
+    """Per contact body: its largest lift during the run (the height of its
+    lowest preset point above the surface under it, the largest over the
+    samples) [m], and the largest height any of its points reached (a body
+    tilted on one edge lifts its other points); at the end of the run: its
+    tilt [deg]; how far it has moved horizontally since the start (slipped or
+    stepped) [m]; for each preset point the height of the surface it rests on
+    (None: hanging more than ``rest_gap`` above it); and ``flat_on_height_m``,
+    the height of the one surface at least three of its points rest on with
+    the body tilted less than ``flat_tilt`` (None if there is no such
+    surface). Keeps the first and the last sample, the largest tilt and the largest lift."""
 
     def __init__(self, rest_gap: float = 0.005, flat_tilt: float = math.radians(3.0)):
         self._rest_gap, self._flat_tilt = rest_gap, flat_tilt
         self._first: RunLog | None = None
         self._last: RunLog | None = None
         self._max_tilt: dict[str, float] = {}
+        self._max_lift: dict[str, float] = {}
+        self._max_point_lift: dict[str, float] = {}
 
     def add(self, log: RunLog) -> None:
         if log.t.size == 0:
@@ -236,6 +242,19 @@ class ContactBodies:
         for foot in log.feet:
             tilt = float(log[f"tilt.{foot}"].max())
             self._max_tilt[foot] = max(self._max_tilt.get(foot, -math.inf), tilt)
+            heights = self._heights(log, foot)
+            for table, height in ((self._max_lift, heights.min(axis=0)),
+                                  (self._max_point_lift, heights.max(axis=0))):
+                table[foot] = max(table.get(foot, -math.inf), float(height.max()))
+
+    @staticmethod
+    def _heights(log: RunLog, foot: str) -> np.ndarray:
+        """(points, samples): the body's preset points' heights above the
+        surface under each (the contact spheres' radius taken off)."""
+        r = log.meta.get("contact_sphere_radius", 0.0)
+        names = [p for p in log.meta["points"] if p.split(".", 1)[0] == foot]
+        x, y, z = (np.array([log[f"point_{a}.{p}"] for p in names]) for a in "xyz")
+        return z - r - support_height(log, x, y)
 
     def result(self) -> dict:
         first, last = self._first, self._last
@@ -261,6 +280,8 @@ class ContactBodies:
             out[foot] = {
                 "final_tilt_deg": math.degrees(tilt),
                 "max_tilt_deg": math.degrees(self._max_tilt[foot]),
+                "max_lift_m": self._max_lift[foot],
+                "max_point_lift_m": self._max_point_lift[foot],
                 "final_horizontal_displacement_m": float(np.linalg.norm(xy[1][:, -1]
                                                                         - xy[0][:, -1])),
                 "final_point_gaps_m": gaps,

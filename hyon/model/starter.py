@@ -8,10 +8,15 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+
+from hyon.model.checks.gains import damping_limit, joint_inertias, round_down, stiffness_limit
 from hyon.model.packages import DIST_SCHEME, distribution_uri
 from hyon.model.survey import GROUP_SETTINGS
+from hyon.scenario.controller_config import ControllerConfig
 
 DURATION = 5.0  # [s] the starter's run
+PERIOD = ControllerConfig().period  # the control tick the starter's gains are for
 
 
 def _q(text: str) -> str:
@@ -111,10 +116,48 @@ def starter_text(analysis, model: str, packages: dict[str, str], output: Path) -
         lines.append("  initial_posture:")
         lines.extend(f"    {_q(name)}: {angle:.4f}" for name, angle in posture.angles.items())
     lines.append("  joint_groups:")
-    for group, names in analysis.groups.items():
-        settings = GROUP_SETTINGS.get(group, GROUP_SETTINGS["other"])
+    for group, names, damping, stiffness in _groups_the_tick_carries(analysis):
         lines.append(f"    {group}:")
+        if group.endswith(LIGHT):
+            lines.append("      # the group's gains are more than the 1 ms control tick carries on")
+            lines.append("      # these joints' inertia: the most it carries "
+                         "(hyon/model/checks/gains.py)")
         lines.append("      joints: [" + ", ".join(_q(n) for n in names) + "]")
-        lines.append(f"      damping: {settings['damping']}")
-        lines.append(f"      posture_stiffness: {settings['posture_stiffness']}")
+        lines.append(f"      damping: {damping}")
+        lines.append(f"      posture_stiffness: {stiffness}")
     return "\n".join(lines) + "\n"
+
+
+LIGHT = "_light"
+
+
+def _groups_the_tick_carries(analysis) -> list[tuple[str, list[str], str, str]]:
+    """(group, joints, damping, posture stiffness) by name pattern, with the
+    joints whose inertia in the standing posture cannot carry their group's
+    gains at the default control tick moved to ``GROUP_light``, at the least
+    their inertias carry."""
+    loaded, posture = analysis.loaded, analysis.posture
+    names = [n for group in analysis.groups.values() for n in group]
+    inertia = dict(zip(names, joint_inertias(
+        loaded.plant, loaded.instance, names, posture.angles if posture else None),
+        strict=True))
+    out = []
+    for group, joints in analysis.groups.items():
+        settings = GROUP_SETTINGS.get(group, GROUP_SETTINGS["other"])
+        D, K = settings["damping"], settings["posture_stiffness"]
+        inertias = np.array([inertia[n] for n in joints])
+        D_max = damping_limit(inertias, PERIOD, np.zeros_like(inertias))
+        K_max = stiffness_limit(inertias, PERIOD, np.minimum(D, D_max),
+                                np.zeros_like(inertias))
+        light = (D > D_max) | (K > K_max)
+        heavy = [n for n, is_light in zip(joints, light, strict=True) if not is_light]
+        if heavy:
+            out.append((group, heavy, str(D), str(K)))
+        if light.any():
+            D_light = min(D, float(D_max[light].min()))
+            K_light = min(K, float(stiffness_limit(inertias[light], PERIOD, D_light, 0.0).min()))
+            out.append((f"{group}{LIGHT}", [n for n, is_light in zip(joints, light, strict=True)
+                                            if is_light],
+                        round_down(D_light) if D_light < D else str(D),
+                        round_down(K_light) if K_light < K else str(K)))
+    return out

@@ -161,6 +161,12 @@ class ControllerConfig:
     model_error: ModelError = dc.field(default_factory=ModelError)
     # Apply the joint-space damping only in the contact task's null space (26).
     null_space_damping: bool = False
+    # A joint gain over what the control tick carries on the joint's inertia
+    # (hyon/model/checks/gains.py): "note" keeps it and says so; "cap" lowers
+    # it to the limit; "exact" applies every damping as the sampled damper with
+    # the continuous one's decay per tick, (I/dt)(1 - exp(-D dt/I)), and caps
+    # the stiffness.
+    tick_gains: str = one_of("note", ("note", "cap", "exact"))
     # Active contacts and joints over time; empty: everything active throughout.
     support_schedule: list[SupportPhaseConfig] = dc.field(default_factory=list)
     state_noise: StateNoise = dc.field(default_factory=StateNoise)

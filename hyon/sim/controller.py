@@ -25,6 +25,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 
+from hyon.model.checks.gains import TickGains, joint_inertias, note_tick_gains, tick_gains
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
@@ -76,10 +77,11 @@ class Controller(Diagram):
         weights, fixed = point_allocation_settings(scenario.robot, where)
         allocator = add("allocator", Allocator(alpha, c.allocation, c.friction_coefficient,
                                                weights, fixed, with_moment=trunk is not None))
+        gains = checked_gains(plant, instance, robot, scenario)
         torque_mapping = add("torque_mapping", TorqueMapping(
-            robot.damping, robot.posture_stiffness, robot.q0, alpha, robot.hold_stiffness,
-            robot.hold_damping, c.null_space_damping))
-        support = add_support_sources(builder, scenario, robot, where)
+            gains.damping, gains.stiffness, robot.q0, alpha, gains.hold_stiffness,
+            gains.hold_damping, c.null_space_damping))
+        support = add_support_sources(builder, scenario, robot, where, (plant, instance))
 
         for port in ("com_position", "com_velocity", "contact_positions"):
             connect(kinematics.GetOutputPort(port), balancer.GetInputPort(port))
@@ -242,6 +244,20 @@ def add_sum(builder: DiagramBuilder, name: str, ports: list[OutputPort]) -> Outp
     for i, port in enumerate(ports):
         builder.Connect(port, adder.get_input_port(i))
     return adder.get_output_port()
+
+
+def checked_gains(plant: MultibodyPlant, instance, robot: RobotInfo, scenario: Scenario
+                  ) -> TickGains:
+    """The joint gains the torque mapping applies: the scenario's, checked
+    against what the control tick carries on the controller's own model
+    (hyon.model.checks.gains), with a note for each one over its limit."""
+    inertia = joint_inertias(plant, instance, robot.joint_names)
+    gains = tick_gains(inertia, robot.joint_names, scenario.robot, robot.damping,
+                       robot.posture_stiffness, robot.hold_damping, robot.hold_stiffness,
+                       robot.friction, scenario.controller,
+                       scenario.plant_config.time_step)
+    note_tick_gains(gains, inertia, robot.joint_names, scenario.controller)
+    return gains
 
 
 def make_controller(scenario: Scenario, robot: RobotInfo, base_dir: Path,

@@ -23,10 +23,16 @@ robot:
   joint_groups:
     legs:
       joints: [left_hip_pitch_joint, left_hip_roll_joint, left_hip_yaw_joint, left_knee_joint,
-               left_ankle_pitch_joint, left_ankle_roll_joint, right_hip_pitch_joint,
-               right_hip_roll_joint, right_hip_yaw_joint, right_knee_joint,
-               right_ankle_pitch_joint, right_ankle_roll_joint]
+               left_ankle_pitch_joint, right_hip_pitch_joint, right_hip_roll_joint,
+               right_hip_yaw_joint, right_knee_joint, right_ankle_pitch_joint]
       damping: 1.0
+      posture_stiffness: 30.0
+    legs_light:
+      # The ankle rolls turn a 0.4 g m^2 foot: the 1 ms tick carries at most
+      # 0.387 N m s/rad of damping on it (over it the unloaded foot chatters
+      # and, with a fast servo, hops: docs/actuators.md), as `hyon robot` writes.
+      joints: [left_ankle_roll_joint, right_ankle_roll_joint]
+      damping: 0.387
       posture_stiffness: 30.0
     torso:
       joints: [waist_yaw_joint, waist_roll_joint, waist_pitch_joint]

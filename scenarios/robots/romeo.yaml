@@ -48,10 +48,15 @@ robot:
       damping: 2.0
       posture_stiffness: 30.0
     arms:
-      joints: [LShoulderPitch, LShoulderYaw, LElbowRoll, LElbowYaw, LWristRoll, LWristYaw,
-               LWristPitch, RShoulderPitch, RShoulderYaw, RElbowRoll, RElbowYaw, RWristRoll,
-               RWristYaw, RWristPitch]
+      joints: [LShoulderPitch, LShoulderYaw, LElbowRoll, LElbowYaw, LWristYaw, LWristPitch,
+               RShoulderPitch, RShoulderYaw, RElbowRoll, RElbowYaw, RWristYaw, RWristPitch]
       damping: 0.2
+      posture_stiffness: 5.0
+    arms_light:
+      # The wrist rolls turn 0.2 g m^2 hands: the 1 ms tick carries at most
+      # 0.197 N m s/rad of damping on them (docs/actuators.md), as `hyon robot` writes.
+      joints: [LWristRoll, RWristRoll]
+      damping: 0.197
       posture_stiffness: 5.0
     head:
       joints: [NeckYaw, NeckPitch, HeadPitch, HeadRoll]
