@@ -48,7 +48,7 @@ def test_talos_loads_as_shipped_and_stands(tmp_path):
     text = " | ".join(notes)
     assert "filled the empty host of 93 package:/// URIs" in text
     assert "renamed 1 visual materials" in text
-    assert "added actuators to 10 joints" in text
+    assert "added actuators to 8 joints" in text  # those of no SimpleTransmission
     assert not report["fell"]
     assert report["max_com_horizontal_error_m"] < 0.01
     for foot in report["foot_force_z"].values():

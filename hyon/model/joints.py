@@ -35,10 +35,10 @@ def _joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
 
 
 def _actuator_indices(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
-    """The instance's actuators (GetJointActuatorIndices is empty before Finalize)."""
-    return [JointActuatorIndex(k) for k in range(plant.num_actuators())
-            if plant.has_joint_actuator(JointActuatorIndex(k))
-            and plant.get_joint_actuator(JointActuatorIndex(k)).model_instance() == instance]
+    """The instance's actuators: the plant's, by their indices (a removed
+    actuator leaves a gap; the per-instance list is empty before Finalize)."""
+    return [JointActuatorIndex(k) for k in plant.GetJointActuatorIndices()
+            if plant.get_joint_actuator(JointActuatorIndex(k)).model_instance() == instance]
 
 
 def welded_joint_names(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceIndex,
@@ -119,12 +119,17 @@ def actuate_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceI
     """Adds an actuator to every movable one-dof joint without one and sets
     every actuator's effort limit. Returns the names of the joints that got
     an actuator."""
-    declared = {plant.get_joint_actuator(a).joint().index()
-                for a in _actuator_indices(plant, instance)}
+    existing = [plant.get_joint_actuator(a) for a in _actuator_indices(plant, instance)]
+    declared = {a.joint().index() for a in existing}
+    names = {a.name() for a in existing}
     added = []
     for joint in _joints(plant, instance):
         if joint.num_velocities() == 1 and joint.index() not in declared:
-            plant.AddJointActuator(f"{joint.name()}_actuator", joint, math.inf)
+            name, k = f"{joint.name()}_actuator", 2
+            while name in names:  # the model gave the name to another joint's actuator
+                name, k = f"{joint.name()}_actuator_{k}", k + 1
+            names.add(name)
+            plant.AddJointActuator(name, joint, math.inf)
             added.append(joint.name())
     overrides = group_effort_limits(robot)
     for index in _actuator_indices(plant, instance):

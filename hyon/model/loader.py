@@ -34,6 +34,8 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from hyon.model.checks.content import check_actuated, check_parsed
+from hyon.model.checks.files import check_includes
 from hyon.model.checks.standing import (
     check_mass_matrix,
     check_posture_limits,
@@ -45,6 +47,7 @@ from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes, release_notes
 from hyon.model.packages import (
     DIST_SCHEME,
+    check_package_uris,
     discover_packages,
     found_packages_note,
     package_names,
@@ -178,6 +181,20 @@ def _add_contact_spheres(plant: MultibodyPlant, robot: Robot, instance,
 
 def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
                options: LoadOptions = LoadOptions()) -> LoadedRobot:
+    """_load_robot, a failed Drake condition (pydrake raises SystemExit) one
+    line naming the model."""
+    try:
+        return _load_robot(plant, robot, base_dir, where, options)
+    except SystemExit as e:
+        if not isinstance(e.code, str):
+            raise
+        raise ScenarioError(f"{located(where, 'robot.model')}: key 'robot.model': Drake "
+                            f"refused the model {robot.model}: "
+                            f"{' '.join(e.code.split())[:300]}") from None
+
+
+def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
+                options: LoadOptions) -> LoadedRobot:
     """Loads ``robot`` into ``plant`` (not yet finalized), in this order: the
     model file and its packages (hyon.model.packages), the parse with its
     corrections (hyon.model.parsing), the scenario's names checked, the sole
@@ -200,8 +217,10 @@ def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
     model = read_model(path, where)
     uris = [robot.model, *model.uris]
+    check_package_uris(model.uris, path, where)
     found = discover_packages(package_map, uris, path)
     note(found_packages_note(found))
+    check_includes(model.tree, model.fmt, path, package_map, where)
     collision = robot.collision == "contact_points"
     parsed = parse_model(plant, package_map, model, where, drop_collision=collision,
                          welds=robot.welds, package_hint=options.package_hint)
@@ -209,6 +228,7 @@ def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
         note(line)
     log_parser_warnings(parsed)
     instance = parsed.instance
+    check_parsed(plant, instance, path, where)
     if options.scenario_names:
         check_names(plant, robot, instance, where)
     _fill_sole_points(plant, robot, instance, where, note)
@@ -217,6 +237,7 @@ def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     welded = weld_joints(plant, robot, instance, where)
     add_couplers(plant, parsed)
     added = actuate_joints(plant, robot, instance, parsed.efforts)
+    check_actuated(plant, instance, where, welded)
     if welded:
         note(f"welded {len(welded)} joints: {', '.join(welded)}")
     if added:

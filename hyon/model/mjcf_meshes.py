@@ -19,11 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from hyon.model.checks.files import MAX_INCLUDES, parse_xml
 from hyon.scenario.errors import model_error
 
 _BINARY_HEADER = 80
 _BINARY_TRIANGLE = 50  # normal, 3 vertices (12 float32) and a 2-byte attribute
 _DIRECTORY_ATTRIBUTES = ("meshdir", "texturedir", "assetdir")
+MAX_MESH_BYTES = 32 * 2**20  # a binary STL of 670 000 triangles
 _converted: dict[tuple[Path, int], Path] = {}  # (.stl, its mtime) -> its .obj
 
 
@@ -40,6 +42,10 @@ _folder: Path | None = None
 
 def converted_obj(source: Path) -> Path:
     """The .obj conversion of the .stl file ``source`` (made once)."""
+    if not source.is_file():
+        raise ValueError(f"{source} is not a regular file")
+    if source.stat().st_size > MAX_MESH_BYTES:
+        raise ValueError(f"{source} is above the {MAX_MESH_BYTES // 2**20} MiB a mesh may be")
     key = (source, source.stat().st_mtime_ns)
     if key not in _converted:
         target = _conversion_folder() / f"mesh_{len(_converted)}_{source.stem}.obj"
@@ -75,20 +81,34 @@ def write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def _inline_includes(element: ET.Element, model_dir: Path, depth: int = 0) -> None:
+def _inline_includes(element: ET.Element, model_dir: Path, chain: tuple[Path, ...],
+                     count: list[int]) -> None:
     """Replaces each <include file> by the included file's top-level children
-    (paths relative to the main model's folder, as MuJoCo reads them)."""
-    if depth > 20:
-        raise ValueError("MJCF includes nest deeper than 20 levels")
+    (paths relative to the main model's folder, as MuJoCo reads them);
+    ``chain``: the files being inlined, a file among them is a loop."""
     for index, child in enumerate(list(element)):
         if child.tag == "include" and child.get("file"):
-            included = ET.parse(model_dir / child.get("file")).getroot()
-            _inline_includes(included, model_dir, depth + 1)
+            path = (model_dir / child.get("file")).resolve()
+            if path in chain:
+                raise ValueError(f"include loop: {' -> '.join(p.name for p in (*chain, path))}")
+            count[0] += 1
+            if count[0] > MAX_INCLUDES:
+                raise ValueError(f"includes expand to more than {MAX_INCLUDES} files")
+            included = _parse(path)
+            _inline_includes(included, model_dir, (*chain, path), count)
             element.remove(child)
             for offset, grandchild in enumerate(list(included)):
                 element.insert(index + offset, grandchild)
         else:
-            _inline_includes(child, model_dir, depth + 1)
+            _inline_includes(child, model_dir, chain, count)
+
+
+def _parse(path: Path) -> ET.Element:
+    """An included file, within the limits on a model file (ValueError)."""
+    try:
+        return parse_xml(path).getroot()
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
 
 
 def _mesh_folder(root: ET.Element, model_dir: Path) -> Path:
@@ -100,17 +120,23 @@ def _mesh_folder(root: ET.Element, model_dir: Path) -> Path:
 
 
 def has_stl_meshes(tree: ET.ElementTree, model_dir: Path) -> bool:
-    """Whether the model or a file it includes names an .stl mesh."""
-    root = tree.getroot()
-    if any(m.get("file", "").lower().endswith(".stl") for m in root.iter("mesh")):
-        return True
-    for include in root.iter("include"):
-        path = model_dir / include.get("file", "")
-        try:
-            if path.is_file() and has_stl_meshes(ET.parse(path), model_dir):
-                return True
-        except ET.ParseError:
-            return False  # Drake's parser will say what is wrong with it
+    """Whether the model or a file it includes names an .stl mesh (each
+    file read once: an include loop is refused where the loader follows
+    the includes, hyon.model.checks.files)."""
+    pending, seen = [tree.getroot()], set()
+    while pending:
+        root = pending.pop()
+        if any(m.get("file", "").lower().endswith(".stl") for m in root.iter("mesh")):
+            return True
+        for include in root.iter("include"):
+            path = (model_dir / include.get("file", "")).resolve()
+            if path in seen or not path.is_file():
+                continue
+            seen.add(path)
+            try:
+                pending.append(_parse(path))
+            except ValueError:
+                continue  # said where the includes are followed
     return False
 
 
@@ -121,8 +147,8 @@ def convert_stl_meshes(tree: ET.ElementTree, model_path: Path, where: str) -> in
     model_dir = model_path.parent
     root = tree.getroot()
     try:
-        _inline_includes(root, model_dir)
-    except (OSError, ET.ParseError, ValueError) as e:
+        _inline_includes(root, model_dir, (model_path.resolve(),), [0])
+    except (OSError, ValueError) as e:
         raise model_error(model_path, where, f"cannot read an included file: {e}") from None
     mesh_dir = _mesh_folder(root, model_dir)
     for compiler in root.iter("compiler"):

@@ -16,13 +16,14 @@ is). Drake's own PackageMap does the resolving.
 from __future__ import annotations
 
 import importlib.metadata
+import posixpath
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
-from hyon.scenario.errors import ScenarioError, choices, key_error, located
+from hyon.scenario.errors import ScenarioError, choices, key_error, located, model_error
 from hyon.scenario.schema import Robot
 
 DIST_SCHEME = "dist://"
@@ -42,11 +43,44 @@ def distribution_folder(value: str, where: str, key: str) -> Path:
         hint = INSTALL_HINTS.get(name, f"pip install {name}")
         raise ScenarioError(f"{where}: key '{key}': the Python distribution {name!r} is not "
                             f"installed; install it with: {hint}") from None
-    folder = Path(str(distribution.locate_file(rest)))
+    inside = _inside(distribution, rest)
+    if inside is None:
+        raise ScenarioError(f"{where}: key '{key}': {value!r} leaves the files of {name}; "
+                            f"give a folder {name} installed ({DIST_SCHEME}{name}/PATH)")
+    folder = Path(str(distribution.locate_file(inside)))
     if not folder.is_dir():
         raise ScenarioError(f"{where}: key '{key}': {name} {distribution.version} has no "
                             f"folder {rest!r} (looked in {folder})")
     return folder
+
+
+def _inside(distribution: importlib.metadata.Distribution, rest: str) -> str | None:
+    """``rest`` with its ``..`` resolved where it names the distribution's
+    install folder or a folder holding some of its files, else None (a
+    ``dist://`` path never reaches a file the distribution did not install)."""
+    rest = posixpath.normpath(rest.replace("\\", "/") or ".")
+    if rest.startswith("/"):
+        return None
+    files = [posixpath.normpath(f.as_posix()) for f in distribution.files or []]
+    if rest == ".":
+        return rest if not files or any(not f.startswith("../") for f in files) else None
+    if not files:  # no record of its files: at least below where it installed
+        return None if rest == ".." or rest.startswith("../") else rest
+    return rest if any(f.startswith(rest + "/") for f in files) else None
+
+
+def package_escape(uri: str) -> bool:
+    """Whether a package:// URL's path climbs out of its package's folder."""
+    rest = posixpath.normpath(_split(uri)[1] or ".")
+    return rest == ".." or rest.startswith("../") or rest.startswith("/")
+
+
+def check_package_uris(uris: Iterable[str], model_path: Path, where: str) -> None:
+    """The model's package:// URLs stay inside their packages' folders."""
+    for uri in uris:
+        if uri.startswith(PACKAGE_SCHEME) and package_escape(uri):
+            raise model_error(model_path, where, f"{uri!r} climbs out of its package's "
+                              "folder; name a file inside the package")
 
 
 def distribution_package(name: str, rest: str) -> str | None:
@@ -185,6 +219,9 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         package_map = PackageMap.MakeEmpty()
         populate_packages(package_map, robot, base_dir, where)
         package, rest = _split(robot.model)
+        if package_escape(robot.model):
+            raise ScenarioError(f"{model_where}: key 'robot.model': {robot.model!r} climbs out "
+                                f"of the package {package!r}; name a file inside it")
         if package_map.Contains(package):
             path = Path(package_map.GetPath(package)) / rest
         elif (found := distribution_package(package, rest)) is not None:

@@ -32,6 +32,8 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
+from hyon.model.checks.content import check_model_content
+from hyon.model.checks.files import read_xml
 from hyon.model.corrections import (
     corrections,
     file_references,
@@ -100,13 +102,6 @@ def _format(path: Path) -> str:
     if suffix == ".xml":
         return "mjcf"
     return suffix.lstrip(".")
-
-
-def _read_xml(path: Path, where: str) -> ET.ElementTree:
-    try:
-        return ET.parse(path)
-    except (ET.ParseError, OSError) as e:
-        raise model_error(path, where, f"not valid XML: {e}") from None
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -188,53 +183,14 @@ def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
     return efforts
 
 
-def declared_masses(tree: ET.ElementTree, fmt: str) -> dict[str, float]:
-    """Each link's mass as the model file declares it (URDF ``<mass value>``,
-    SDFormat ``<mass>``, MJCF ``mass=`` of a body's inertial or geom); links
-    that declare none are left out."""
-    masses: dict[str, float] = {}
-    if fmt == "urdf":
-        found = ((link.get("name", "?"), link.find("inertial/mass"))
-                 for link in tree.iter("link"))
-        items = [(name, m.get("value")) for name, m in found if m is not None]
-    elif fmt == "sdf":
-        found = ((link.get("name", "?"), link.find("inertial/mass"))
-                 for link in tree.iter("link"))
-        items = [(name, m.text) for name, m in found if m is not None]
-    else:  # MJCF: explicit masses only (the rest come from geometry and density)
-        items = [(body.get("name", "?"), e.get("mass")) for body in tree.iter("body")
-                 for e in [*body.findall("inertial"), *body.findall("geom")]
-                 if e.get("mass") is not None]
-    for name, text in items:
-        try:
-            masses[name] = masses.get(name, 0.0) + float(text)
-        except (TypeError, ValueError):
-            continue  # Drake's parser reports what it cannot read
-    return masses
-
-
-def check_declared_masses(tree: ET.ElementTree, fmt: str, model_path: Path,
-                          where: str) -> None:
-    """A negative mass, or a model whose every declared mass is zero, is an
-    error before parsing: Drake would silently take each as 1 kg."""
-    masses = declared_masses(tree, fmt)
-    negative = [f"{name} ({m:g} kg)" for name, m in masses.items() if m < 0.0]
-    if negative:
-        more = f" and {len(negative) - 5} more" if len(negative) > 5 else ""
-        raise model_error(model_path, where,
-                          f"declares negative masses: {', '.join(negative[:5])}{more}")
-    if masses and fmt != "mjcf" and all(m == 0.0 for m in masses.values()):
-        raise model_error(model_path, where, f"every link declares zero mass ({len(masses)} "
-                          "links): there is no robot to balance")
-
-
 def read_model(model_path: Path, where: str) -> ModelFile:
-    """The model file's XML, checked for masses Drake would misread, with its
-    effort limits and file references (the packages it needs are found from
-    these before it is parsed)."""
+    """The model file's XML, within the limits on a file
+    (hyon.model.checks.files) and its content checked
+    (hyon.model.checks.content), with its effort limits and file references
+    (the packages it needs are found from these before it is parsed)."""
     fmt = _format(model_path)
-    tree = _read_xml(model_path, where)
-    check_declared_masses(tree, fmt, model_path, where)
+    tree = read_xml(model_path, model_path, where)
+    check_model_content(tree, fmt, model_path, where)
     uris = [reference(e, a) for e, a in file_references(tree, fmt)]
     return ModelFile(model_path, tree, fmt, joint_efforts(tree, fmt), uris)
 
@@ -265,8 +221,14 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile
             make_references_absolute(tree, fmt, model_path)
             source = Path(folder) / model_path.name
             tree.write(source, encoding="unicode", xml_declaration=True)
+        joints_before = plant.num_joints()
         try:
             instances = parser.AddModels(str(source))
+        except SystemExit as e:  # a failed Drake condition (a joint's limits)
+            joint = _failed_joint(plant, tree, fmt, joints_before)
+            raise model_error(model_path, where, f"Drake refused {model_path.name}"
+                              f"{f' at joint {joint!r}' if joint else ''}: "
+                              f"{_one_line(_condition(str(e.code)))}; fix the model") from None
         except Exception as e:  # Drake's parser raises RuntimeError or ValueError
             message = str(e).replace(str(source), model_path.name) \
                 .replace(str(model_path), model_path.name)
@@ -282,6 +244,21 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile
     new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
         if has_geometry else []
     return ParsedModel(instances[0], list(warnings), dropped, new, model.efforts, couplers)
+
+
+def _condition(message: str) -> str:
+    """Drake's failed condition without its source path."""
+    _, _, after = message.partition(" in ")
+    return after or message
+
+
+def _failed_joint(plant: MultibodyPlant, tree: ET.ElementTree, fmt: str,
+                  joints_before: int) -> str | None:
+    """The model's first joint the plant did not get: where Drake stopped."""
+    added = {plant.get_joint(j).name() for j in plant.GetJointIndices()[joints_before:]}
+    tag = ".//joint" if fmt != "urdf" else "joint"
+    names = [j.get("name") for j in tree.getroot().findall(tag) if j.get("name")]
+    return next((n for n in names if n not in added), None)
 
 
 def add_couplers(plant: MultibodyPlant, parsed: ParsedModel) -> None:
