@@ -7,7 +7,7 @@ corners of a box sole, or the bottoms of the spheres a model places at its
 sole's corners. Meshes are not read (their lowest points are not known before
 Drake loads them), so a foot whose collision is a mesh needs explicit points.
 A model's feet, before a scenario names them, are the lowest body of each
-limb (``find_feet``).
+limb, the limbs counted from where they branch (``find_feet``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 
-from hyon.model.survey import inboard_joint
+from hyon.model.survey import inboard_joint, leg_branch
 
 # Points within this height of the lowest one belong to the sole [m].
 SOLE_TOLERANCE = 1.0e-3
@@ -70,9 +70,9 @@ def sole_points(plant: MultibodyPlant, body: RigidBody, inspector: SceneGraphIns
     depth = p_BQ @ down_B
     lowest = p_BQ[depth >= depth.max() - SOLE_TOLERANCE]
     # Rows in a stable order (front to back, left to right), rounded to
-    # remove the parser's floating-point noise.
+    # remove the parser's floating-point noise (and -0, which prints so).
     order = np.lexsort((-lowest[:, 1], -lowest[:, 0]))
-    return np.round(lowest[order], 9)
+    return np.round(lowest[order], 9) + 0.0
 
 
 @dataclass
@@ -83,7 +83,7 @@ class Foot:
 
 
 def _limb_root(plant: MultibodyPlant, instance, body, base_index) -> str | None:
-    """The first one-dof joint below the base on the path to ``body``."""
+    """The first one-dof joint below body ``base_index`` on the path to ``body``."""
     first = None
     while body.index() != base_index:
         joint = inboard_joint(plant, instance, body)
@@ -108,7 +108,9 @@ def find_feet(plant: MultibodyPlant, instance, base: str,
               sole_points: dict[str, np.ndarray]) -> list[Foot]:
     """The lowest body of each limb in the zero posture (base upright at the
     origin), preferring bodies with sole geometry, then bodies named sole or
-    foot; left (+y) first."""
+    foot; left (+y) first. A limb starts where it branches from the others
+    (``leg_branch``): with a torso base and the legs on a pelvis below it,
+    each leg is one limb, not both one waist."""
     context = plant.CreateDefaultContext()
     base_body = plant.GetBodyByName(base, instance)
     plant.SetFreeBodyPose(context, base_body, RigidTransform())
@@ -128,8 +130,9 @@ def find_feet(plant: MultibodyPlant, instance, base: str,
     limbs: dict[str, list[str]] = {}
     for name, p in lows.items():
         if p[2] <= z_min + 0.1:
-            limb = _limb_root(plant, instance, plant.GetBodyByName(name, instance),
-                              base_body.index())
+            body = plant.GetBodyByName(name, instance)
+            branch = plant.GetBodyByName(leg_branch(plant, instance, base, name), instance)
+            limb = _limb_root(plant, instance, body, branch.index())
             if limb is not None:
                 limbs.setdefault(limb, []).append(name)
 

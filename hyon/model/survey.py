@@ -2,11 +2,11 @@
 
 Everything here reads a finalized MultibodyPlant (however it was loaded):
 mass, height, the free root bodies, the joints with their limits and
-actuators, the legs (the joint chains from the base to each foot), joint
-groups by name, the joints to weld (hands, fingers, massless links), and a
-slightly bent standing posture whose CoM projection is over the centre of
-the feet, found by Gauss-Newton on the legs' pitch joints. Which bodies
-are the feet: hyon.model.feet.
+actuators, the legs (the joint chains from where the legs branch to each
+foot, whatever body the base is), joint groups by name, the joints to weld
+(hands, fingers, massless links), and a slightly bent standing posture whose
+CoM projection is over the centre of the feet, found by Gauss-Newton on the
+legs' pitch joints. Which bodies are the feet: hyon.model.feet.
 """
 
 from __future__ import annotations
@@ -39,6 +39,11 @@ GROUP_SETTINGS = {
     "other": {"damping": 0.1, "posture_stiffness": 2.0},
 }
 KNEE_BEND = 0.3  # [rad] the starter's knee flexion
+# A limb "reaches the ground" where one of its bodies is within this height
+# of the foot's (zero posture) [m], through at least LIMB_JOINTS one-dof
+# joints: a leg has a hip and a knee, a toe or a sole marker fewer.
+GROUND_BAND = 0.1
+LIMB_JOINTS = 2
 
 
 @dataclass
@@ -53,13 +58,13 @@ class JointInfo:
 
 @dataclass
 class Leg:
-    """The pitch (and roll) joints of the chain from the floating base to one foot."""
+    """The pitch (and roll) joints of the chain from where the legs branch to one foot."""
 
     foot: str
     hip: str
     knee: str
     ankle: str
-    chain: list[str]  # every one-dof joint from the base to the foot
+    chain: list[str]  # every one-dof joint from the branch to the foot
     hip_roll: str | None = None
     ankle_roll: str | None = None
 
@@ -148,6 +153,48 @@ def survey(plant: MultibodyPlant, instance: ModelInstanceIndex,
                   welds=weld_candidates(plant, instance, context))
 
 
+def leg_branch(plant: MultibodyPlant, instance, base: str, foot: str) -> str:
+    """Where the leg to ``foot`` leaves the rest of the robot: the first body
+    above the foot with another limb that reaches the ground (GROUND_BAND,
+    LIMB_JOINTS; zero posture). With the legs on a pelvis below a torso base,
+    it is the pelvis, and the waist joints are not part of the leg. The base
+    where no other limb reaches the ground (one foot only)."""
+    context = plant.CreateDefaultContext()
+    plant.SetFreeBodyPose(context, plant.GetBodyByName(base, instance), RigidTransform())
+    world = plant.world_body().index()
+    children: dict = {}
+    for j in plant.GetJointIndices(instance):
+        joint = plant.get_joint(j)
+        if joint.parent_body().index() != world:
+            children.setdefault(joint.parent_body().index(), []).append(joint)
+
+    def reaches(joint, z_max: float) -> bool:
+        """Whether the limb below ``joint`` has a body at most z_max high
+        with LIMB_JOINTS one-dof joints above it (from the branch)."""
+        stack = [(joint, int(joint.num_velocities() == 1))]
+        while stack:
+            joint, count = stack.pop()
+            body = joint.child_body()
+            if count >= LIMB_JOINTS and body.EvalPoseInWorld(context).translation()[2] <= z_max:
+                return True
+            stack.extend((j, count + (j.num_velocities() == 1))
+                         for j in children.get(body.index(), []))
+        return False
+
+    body = plant.GetBodyByName(foot, instance)
+    z_max = body.EvalPoseInWorld(context).translation()[2] + GROUND_BAND
+    while body.name() != base:
+        joint = inboard_joint(plant, instance, body)
+        if joint is None or joint.parent_body().index() == world:
+            return base
+        parent = joint.parent_body()
+        if any(reaches(j, z_max) for j in children.get(parent.index(), [])
+               if j.index() != joint.index()):
+            return parent.name()
+        body = parent
+    return base
+
+
 def chain_joints(plant: MultibodyPlant, base: str, foot: str, instance) -> list:
     """One-dof joints from ``base`` down to ``foot`` (base first)."""
     body = plant.GetBodyByName(foot, instance)
@@ -172,10 +219,12 @@ def _axis_in_world(plant: MultibodyPlant, context, joint) -> np.ndarray | None:
 
 def find_leg(plant: MultibodyPlant, instance, base: str, foot: str) -> Leg | None:
     """The leg's hip, knee and ankle pitch joints: the revolute joints of the
-    base-to-foot chain whose axis is nearest the world's lateral (y) axis in
-    the model's zero posture; the knee is the one named so, or the middle one."""
+    chain from where the leg branches (``leg_branch``) to the foot whose axis
+    is nearest the world's lateral (y) axis in the model's zero posture (base
+    upright); the knee is the one named so, or the middle one."""
     context = plant.CreateDefaultContext()
-    chain = chain_joints(plant, base, foot, instance)
+    plant.SetFreeBodyPose(context, plant.GetBodyByName(base, instance), RigidTransform())
+    chain = chain_joints(plant, leg_branch(plant, instance, base, foot), foot, instance)
     pitch, roll = [], []
     for joint in chain:
         axis = _axis_in_world(plant, context, joint)
