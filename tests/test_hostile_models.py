@@ -137,6 +137,8 @@ CASES: dict[str, tuple[Callable[[Path], str], str]] = {
     "negative mass": (_urdf('<mass value="2.0"/>', '<mass value="-2"/>'), "negative masses"),
     "NaN mass": (_urdf('<mass value="2.0"/>', '<mass value="nan"/>'), "l_thigh"),
     "all masses zero": (_urdf('<mass value="', '<mass value="0" x="', 20), "zero mass"),
+    "no inertial anywhere": (lambda folder: _file("robot.urdf", re.sub(
+        r"<inertial>.*?</inertial>", "", BIPED, flags=re.S))(folder), "have no mass"),
     "inertia negative": (_urdf(INERTIA, INERTIA.replace('ixx="0.01"', 'ixx="-0.01"')),
                          "negative diagonal entry ixx"),
     "inertia triangle": (_urdf(INERTIA, INERTIA.replace('izz="0.01"', 'izz="0.05"')),
@@ -311,3 +313,14 @@ def test_a_weld_of_any_one_joint_of_the_shipped_humanoid_loads():
                     for a in plant.GetJointActuatorIndices()
                     if plant.get_joint_actuator(a).model_instance() == loaded.instance}
         assert actuated == set(names) - {name}, name
+
+
+def test_the_parts_drake_leaves_out_are_named(tmp_path, capsys):
+    model = _mjcf(lambda t: t.replace("</mujoco>", '<tendon><fixed name="t"><joint '
+                                      'joint="l_knee" coef="1"/></fixed></tendon><equality>'
+                                      '<weld body1="l_foot" body2="r_foot"/></equality>'
+                                      "</mujoco>"))(tmp_path)
+    assert main(["robot", str(tmp_path / model)]) == 0
+    out = capsys.readouterr()
+    line = [n for n in (out.out + out.err).splitlines() if "leaves out of the simulation" in n]
+    assert len(line) == 1 and "<mujoco><tendon>" in line[0] and "<equality><weld>" in line[0]

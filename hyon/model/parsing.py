@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import re
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
@@ -295,9 +296,35 @@ def drop_collision_geometry(plant: MultibodyPlant, parsed: ParsedModel,
     return count
 
 
+# Drake's warnings that a part of the model is left out of the simulation:
+# the robot simulated is then not the one its authors wrote, so the note says
+# which parts (the element, or the element that gave the ignored attribute).
+_IGNORED = (re.compile(r"The tag '([^']+)' found as a child of '([^']+)' is currently "
+                       r"unsupported and will be ignored"),
+            re.compile(r"The (\w+) '([^']+)' specified .*? will be ignored"))
+
+
+def _ignored_parts(warnings: list[str]) -> list[str]:
+    parts = []
+    for message in warnings:
+        for k, pattern in enumerate(_IGNORED):
+            if (m := pattern.search(message)) is not None:
+                part = f"<{m[2]}><{m[1]}>" if k == 0 else f"the limits of {m[1]} {m[2]!r}"
+                if part not in parts:
+                    parts.append(part)
+    return parts
+
+
 def parse_notes(parsed: ParsedModel, model_path: Path) -> list[str]:
-    """One line per correction and one for Drake's warnings."""
+    """One line per correction, one naming the parts Drake leaves out of the
+    simulation, and one for Drake's warnings."""
     notes = [f"{model_path.name}: {phrase}" for phrase in parsed.dropped]
+    ignored = _ignored_parts(parsed.warnings)
+    if ignored:
+        shown = ", ".join(ignored[:6]) + (f" and {len(ignored) - 6} more" if len(ignored) > 6
+                                          else "")
+        notes.append(f"{model_path.name}: Drake leaves out of the simulation {shown}: the "
+                     "robot simulated lacks them")
     if parsed.warnings:
         notes.append(f"{model_path.name}: {len(parsed.warnings)} parser warnings; "
                      "--verbose shows them")

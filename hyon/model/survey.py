@@ -91,10 +91,20 @@ def one_dof_joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
             if plant.get_joint(j).num_velocities() == 1]
 
 
+# The last plant's inboard joints by child body: the survey walks from every
+# candidate foot to the base, and a scan of the joints per step would make a
+# long chain cost its length cubed.
+_inboard: list = [None, None, -1, {}]  # plant, instance, its number of joints, the map
+
+
 def inboard_joint(plant: MultibodyPlant, instance: ModelInstanceIndex, body):
     """The joint whose child is ``body`` (None for a root)."""
-    return next((plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                 if plant.get_joint(j).child_body().index() == body.index()), None)
+    plant_, instance_, count, by_child = _inboard
+    if plant_ is not plant or instance_ != instance or count != plant.num_joints():
+        by_child = {plant.get_joint(j).child_body().index(): plant.get_joint(j)
+                    for j in plant.GetJointIndices(instance)}
+        _inboard[:] = [plant, instance, plant.num_joints(), by_child]
+    return by_child.get(body.index())
 
 
 def free_root_bodies(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:

@@ -277,6 +277,10 @@ def check_parsed(plant: MultibodyPlant, instance: ModelInstanceIndex, model_path
             raise model_error(model_path, where, f"link {body.name()!r}: its inertia (mass "
                               f"{mass:g} kg) is not physically valid; give its real mass and "
                               "inertia")
+    if sum(body.default_mass() for body in bodies) <= 0.0:
+        raise model_error(model_path, where, f"its {len(bodies)} links have no mass (none "
+                          "declares an inertial): there is nothing to balance; give each "
+                          "link its real mass and inertia")
     parents: dict[str, list[str]] = {}
     for j in plant.GetJointIndices(instance):
         joint = plant.get_joint(j)
