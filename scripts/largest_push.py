@@ -7,7 +7,8 @@ bisection, per direction, and the recovery over a grid of impulses.
 A push is a force on ``--body`` for 0.1 s from 0.5 s in a 3 s run; it is
 recovered when the robot does not fall and every contact body's lowest
 preset point stays within ``--lift`` (2 cm) of the ground throughout (the
-report's ``contact_bodies.*.max_lift_m``). Prints, per direction, the largest
+report's ``contact_bodies.*.max_lift_m``; with ``--every-point``, every
+preset point within it: ``max_point_lift_m``). Prints, per direction, the largest
 impulse recovered [N s] and, with ``--grid``, the impulses of the grid that
 were not. Each run is a ``hyon run`` of its own, ``--jobs`` at a time.
 """
@@ -29,7 +30,7 @@ PUSH_START, PUSH_DURATION, RUN = 0.5, 0.1, 3.0
 
 
 def recovered(scenario: str, text: dict, body: str, direction: str, impulse: float,
-              lift: float, folder: Path) -> tuple[bool, dict]:
+              lift: float, folder: Path, key: str = "max_lift_m") -> tuple[bool, dict]:
     """One run: whether it recovered, and the figures that decided it."""
     ux, uy = AXES[direction]
     force = impulse / PUSH_DURATION
@@ -42,8 +43,8 @@ def recovered(scenario: str, text: dict, body: str, direction: str, impulse: flo
                     "--report", str(report)],
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     r = json.loads(report.read_text())
-    lifts = {k: v["max_lift_m"] for k, v in r["contact_bodies"].items()}
-    figures = {"fell": r["fell"], "max_lift_m": lifts,
+    lifts = {k: v[key] for k, v in r["contact_bodies"].items()}
+    figures = {"fell": r["fell"], key: lifts,
                "max_com_error_m": r["max_com_horizontal_error_m"],
                "max_tilt_deg": {k: v["max_tilt_deg"] for k, v in r["contact_bodies"].items()}}
     return (not r["fell"] and max(lifts.values()) <= lift), figures
@@ -72,6 +73,8 @@ def main() -> int:
     parser.add_argument("--high", type=float, default=30.0)
     parser.add_argument("--resolution", type=float, default=0.25)
     parser.add_argument("--lift", type=float, default=0.02)
+    parser.add_argument("--every-point", action="store_true",
+                        help="every preset point within --lift, not only the lowest")
     parser.add_argument("--grid", default="", help="START:STOP:STEP, sideways (y)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
@@ -80,8 +83,9 @@ def main() -> int:
         folder = Path(tmp)
 
         def run_in(direction: str):
+            key = "max_point_lift_m" if args.every_point else "max_lift_m"
             return lambda impulse: recovered(args.scenario, text, args.body, direction,
-                                             impulse, args.lift, folder)
+                                             impulse, args.lift, folder, key)
 
         directions = args.directions.split(",")
         largest = pool.map(lambda d: bisect(run_in(d), args.high, args.resolution),
