@@ -152,3 +152,19 @@ def test_g1_stands_a_10_ns_sideways_push_with_its_feet_flat(bandwidth):
     for foot, body in report["contact_bodies"].items():
         assert body["max_tilt_deg"] < 6.0, foot
         assert body["max_lift_m"] < 0.02, foot
+
+
+@pytest.mark.skipif(G1_MISSING, reason="example-robot-data is not installed")
+def test_g1_starter_writes_gains_that_pass(tmp_path, capsys):
+    from hyon.cli import main
+
+    starter = tmp_path / "g1.yaml"
+    model = ("dist://example-robot-data/cmeel.prefix/share/example-robot-data/robots/"
+             "g1_description/urdf/g1_29dof_rev_1_0.urdf")
+    assert main(["robot", model, "-o", str(starter)]) == 0
+    out = capsys.readouterr().out
+    assert ("group legs_light: 2 joints (left_ankle_roll_joint, right_ankle_roll_joint: "
+            "the 1 ms control tick carries at most 0.387 N m s/rad") in out
+    with collected_notes() as notes:
+        build(str(starter))
+    assert not [n for n in notes if "control tick carries" in n]

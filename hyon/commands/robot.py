@@ -22,6 +22,7 @@ from hyon import outputs
 from hyon.model.checks.standing import STATIC_TORQUE_MARGIN, static_torques
 from hyon.model.feet import Foot, find_feet
 from hyon.model.loader import LoadedRobot, survey_robot
+from hyon.model.starter import LIGHT, starter_text, tick_carried_groups
 from hyon.model.survey import (
     KNEE_BEND,
     com_offset,
@@ -181,8 +182,14 @@ def summary(analysis: Analysis) -> str:
                 lines.append(f"static torque: {name} needs {STATIC_TORQUE_MARGIN} x {tau:.1f} "
                              f"N m, above its effort limit {limit:g} N m: set its joint "
                              "group's effort_limit")
-    for group, names in analysis.groups.items():
-        lines.append(f"group {group}: {len(names)} joints")
+    if analysis.posture is None:
+        lines.extend(f"group {group}: {len(names)} joints"
+                     for group, names in analysis.groups.items())
+        return "\n".join(lines)
+    for group, names, damping, _ in tick_carried_groups(analysis):
+        light = (f" ({', '.join(names)}: the 1 ms control tick carries at most {damping} "
+                 "N m s/rad of damping on their inertia)" if group.endswith(LIGHT) else "")
+        lines.append(f"group {group}: {len(names)} joints{light}")
     return "\n".join(lines)
 
 
@@ -249,7 +256,6 @@ def cmd_robot(args: argparse.Namespace) -> int:
         Analysis(loaded)
     print(summary(analysis))
     if output is not None:
-        from hyon.model.starter import starter_text
 
         text = starter_text(analysis, model, packages, output)
         outputs.write_new_output(output, text, "-o", args.force)

@@ -116,7 +116,7 @@ def starter_text(analysis, model: str, packages: dict[str, str], output: Path) -
         lines.append("  initial_posture:")
         lines.extend(f"    {_q(name)}: {angle:.4f}" for name, angle in posture.angles.items())
     lines.append("  joint_groups:")
-    for group, names, damping, stiffness in _groups_the_tick_carries(analysis):
+    for group, names, damping, stiffness in tick_carried_groups(analysis):
         lines.append(f"    {group}:")
         if group.endswith(LIGHT):
             lines.append("      # the group's gains are more than the 1 ms control tick carries on")
@@ -131,7 +131,7 @@ def starter_text(analysis, model: str, packages: dict[str, str], output: Path) -
 LIGHT = "_light"
 
 
-def _groups_the_tick_carries(analysis) -> list[tuple[str, list[str], str, str]]:
+def tick_carried_groups(analysis) -> list[tuple[str, list[str], str, str]]:
     """(group, joints, damping, posture stiffness) by name pattern, with the
     joints whose inertia in the standing posture cannot carry their group's
     gains at the default control tick moved to ``GROUP_light``, at the least
