@@ -197,3 +197,9 @@ def validate_settings(scenario: Scenario, where: str) -> None:
         require(not twice, where, f"robot.contacts[{i}].points",
                 f"names {twice[0] if twice else ''!r} twice; valid: one name per point")
     check_distinct_points(robot, where)
+    names = [box.name for box in scenario.scene.boxes]
+    for i, name in enumerate(names):
+        require(bool(name.strip()), where, f"scene.boxes[{i}].name",
+                "is required (it names the box in Meshcat and in messages)")
+        require(name not in names[:i], where, f"scene.boxes[{i}].name",
+                f"gives {name!r} to a second box; give each box a name of its own")

@@ -177,6 +177,29 @@ class Trapdoor:
 
 
 @dc.dataclass
+class SceneBox:
+    """A static box welded to the world (a table, a wall, a rail): it collides
+    with the robot's contact spheres and is drawn in Meshcat and the replay."""
+
+    # Names it in messages, in Meshcat and in the contacts that press on it.
+    name: str = ""
+    # Edge lengths along the box's own x, y, z [m].
+    size: list[float] = ranged(low=0.0, high=100.0, low_open=True, unit="m", lengths=(3,),
+                               factory=lambda: [0.5, 0.5, 0.5])
+    # Centre of the box in the world frame [m], and its roll, pitch, yaw [rad].
+    center: list[float] = vector(lambda: [1.0, 0.0, 0.25], 3, 1.0e3, "m")
+    rpy: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, MAX_ANGLE, "rad")
+    friction: float = positive(1.0, 1.0e3)
+
+
+@dc.dataclass
+class Scene:
+    """What stands around the robot besides the ground."""
+
+    boxes: list[SceneBox] = dc.field(default_factory=list)
+
+
+@dc.dataclass
 class Ground:
     friction: float = positive(1.0, 1.0e3)
     # Extra boxes on the flat ground (uneven ground, appendix C).
@@ -231,6 +254,7 @@ class Scenario:
     robot: Robot = dc.field(default_factory=Robot)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     ground: Ground = dc.field(default_factory=Ground)
+    scene: Scene = dc.field(default_factory=Scene)
     pushes: list[Push] = dc.field(default_factory=list)
     report: Report = dc.field(default_factory=Report)
     plot: Plot = dc.field(default_factory=Plot)

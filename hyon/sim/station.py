@@ -33,7 +33,13 @@ from hyon.measure.signals import check_plot_joints
 from hyon.model.loader import RobotInfo, add_robot, check_push_bodies, finalize_robot
 from hyon.scenario.controller_config import StateNoise
 from hyon.scenario.schema import Scenario
-from hyon.sim.scene import add_ground, add_trapdoors
+from hyon.sim.scene import (
+    add_ground,
+    add_scene_boxes,
+    add_trapdoors,
+    check_clear_of_boxes,
+    robot_points,
+)
 from systems.plant.pushes import PushSchedule, PushSource
 from systems.plant.torque_servo import TorqueServo
 
@@ -109,12 +115,16 @@ class Station(Diagram):
         instance = add_robot(plant, robot_cfg, base_dir, where,
                              friction=scenario.ground.friction)
         floor = add_ground(plant, scenario.ground.friction, scenario.ground.steps)
+        add_scene_boxes(plant, scenario.scene.boxes)
         trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
                                        scenario.ground.friction, floor)
         check_push_bodies(plant, instance, scenario.pushes, where)
         plant.Finalize()
         robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
         check_plot_joints(robot, scenario.plot, where)
+        if scenario.scene.boxes:
+            check_clear_of_boxes(scenario.scene.boxes, robot_points(
+                plant, instance, robot, robot_cfg.contact_sphere_radius), where)
         self.plant, self.robot = plant, robot
         self.robot_name = plant.GetModelInstanceName(instance)
 
