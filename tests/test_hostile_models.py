@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.metadata
+import os
 import re
 import shutil
 from collections.abc import Callable
@@ -97,6 +98,22 @@ def _package_escape(folder: Path) -> str:
         '<link name="trunk"><inertial>', '<link name="trunk"><visual><geometry><mesh '
         'filename="package://pkg/../../../../../../etc/hostname"/></geometry></visual><inertial>'))
     return "pkg/robot.urdf"
+
+
+def _mesh_at(target: Callable[[Path], None], where: str = "visual") -> Callable[[Path], str]:
+    """A biped whose trunk has a mesh ``odd.obj`` that ``target`` makes."""
+    def write(folder: Path) -> str:
+        target(folder / "odd.obj")
+        (folder / "robot.urdf").write_text(BIPED.replace(
+            '<link name="trunk"><inertial>', f'<link name="trunk"><{where}><geometry><mesh '
+            f'filename="odd.obj"/></geometry></{where}><inertial>'))
+        return "robot.urdf"
+    return write
+
+
+def _sparse(path: Path) -> None:  # large without being written
+    with path.open("wb") as f:
+        f.truncate(65 * 2**20)
 
 
 # name -> (writes the model into a folder and returns its name, words the line holds)
@@ -190,6 +207,27 @@ CASES: dict[str, tuple[Callable[[Path], str], str]] = {
               "no joint to actuate"),
     "every joint fixed": (_urdf('type="revolute"', 'type="fixed"', 6), "no joint to actuate"),
     "package:// escape": (_package_escape, "climbs out"),
+    "mesh a FIFO": (_mesh_at(os.mkfifo), "not a regular file"),
+    "MJCF mesh a FIFO": (lambda folder: (os.mkfifo(folder / "odd.obj"), _mjcf(lambda t: t.replace(
+        "<worldbody>", '<asset><mesh name="m" file="odd.obj"/></asset><worldbody>'))(folder))[1],
+                         "not a regular file"),
+    "mesh a folder": (_mesh_at(Path.mkdir, "collision"), "a folder"),
+    "mesh a symlink loop": (_mesh_at(lambda p: p.symlink_to(p), "collision"), "cannot open"),
+    "mesh too large": (_mesh_at(_sparse), "MiB a mesh file may be"),
+    "joint 1e308 m away": (_urdf('<origin xyz="0 0 -0.3"/>', '<origin xyz="0 1e308 -0.3"/>'),
+                           "joint 'l_knee': its origin in the parent link"),
+    "MJCF mass 1e308": (_mjcf(lambda t: t.replace('mass="10"', 'mass="1e308"')),
+                        "link 'trunk': mass"),
+    "MJCF geometry 1e308 m away": (_mjcf(lambda t: t.replace('pos="0.03 0 -0.01"',
+                                                             'pos="0.03 1e308 -0.01"', 1)),
+                                   "link 'l_foot'"),
+    "joint damping 1e308": (_urdf('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><dynamics '
+                                  'damping="1e308"/>'), "damping"),
+    "a leg hung from the world": (_urdf('<parent link="trunk"/>', '<parent link="world"/>'),
+                                  "joint 'l_hip' moves a link on the world"),
+    "joint without a name": (_urdf('<joint name="l_knee"', '<joint name=""'), "no name"),
+    "joint without a type": (_urdf(f'{THIGH} type="revolute"', THIGH), "joint 'l_knee': no type"),
+    "robot without a name": (_urdf('<robot name="biped">', '<robot name="">'), "<robot>"),
     "missing mesh": (_urdf('<link name="trunk"><inertial>', '<link name="trunk"><visual>'
                            '<geometry><mesh filename="none.obj"/></geometry></visual><inertial>'),
                      "none.obj"),
@@ -249,6 +287,14 @@ def test_a_robot_without_joints_is_refused_before_the_run(tmp_path, capsys):
                         "contacts: [{body: trunk}]}\n")
     _refused(capsys, tmp_path, ["run", str(scenario), "--quiet"], "no joint to actuate",
              tmp_path / "none")
+
+
+def test_a_weld_outside_the_joints_limits_is_one_line(tmp_path, capsys):
+    (tmp_path / "biped.urdf").write_text(BIPED)
+    scenario = write_scenario(tmp_path, points=True, welds=["l_knee"])
+    _refused(capsys, tmp_path, ["run", scenario, "--quiet", "--scenario-text",
+                                "{robot: {initial_posture: {l_knee: 3.0}}}"],
+             "robot.initial_posture.l_knee", tmp_path / "none")
 
 
 def test_welding_every_joint_is_one_line_naming_the_welds(tmp_path, capsys):
@@ -324,3 +370,32 @@ def test_the_parts_drake_leaves_out_are_named(tmp_path, capsys):
     out = capsys.readouterr()
     line = [n for n in (out.out + out.err).splitlines() if "leaves out of the simulation" in n]
     assert len(line) == 1 and "<mujoco><tendon>" in line[0] and "<equality><weld>" in line[0]
+
+
+@pytest.mark.parametrize("model", ["package://", "dist://", "dist:///robot.urdf",
+                                   "robot\0.urdf"])
+def test_a_model_naming_no_package_or_distribution_is_one_line(tmp_path, capsys, model):
+    _refused(capsys, tmp_path, ["robot", model], "", tmp_path / "none")
+    scenario = write_scenario(tmp_path, model=model, points=True)
+    _refused(capsys, tmp_path, ["run", scenario, "--quiet"], "robot.model", tmp_path / "none")
+
+
+def test_package_paths_crawl_skips_link_loops(tmp_path, capsys):
+    (tmp_path / "biped.urdf").write_text(BIPED)
+    (tmp_path / "pkgs" / "a").mkdir(parents=True)
+    (tmp_path / "pkgs" / "a" / "loop").symlink_to(tmp_path / "pkgs")
+    scenario = write_scenario(tmp_path, points=True, package_paths=["pkgs"])
+    assert main(["run", scenario, "--quiet", "--scenario-text", "{duration: 0.05}"]) == 0, \
+        capsys.readouterr().err
+
+
+def test_a_refusal_after_the_load_prints_no_loader_notes(tmp_path, capsys):
+    # the notes (actuators added) wait until the whole diagram is built: the
+    # initial support's check refuses one foot under a CoM beside it
+    (tmp_path / "biped.urdf").write_text(BIPED)
+    scenario = write_scenario(tmp_path, points=True)
+    text = '{robot: {contacts: [{body: l_foot, points: [{p_BS: [0.13, 0.05, -0.03]}, ' \
+        '{p_BS: [-0.07, 0.05, -0.03]}, {p_BS: [0.13, -0.05, -0.03]}]}]}}'
+    line = _refused(capsys, tmp_path, ["run", scenario, "--quiet", "--scenario-text", text],
+                    "robot.contacts", tmp_path / "none")
+    assert "support polygon" in line, line

@@ -18,7 +18,7 @@ from pathlib import Path
 from pydrake.multibody.parsing import PackageMap
 
 from hyon.model.mjcf_meshes import convert_stl_meshes, has_stl_meshes
-from hyon.model.packages import resolve_uri
+from hyon.model.packages import resolve_uri, resolved
 
 # Mesh formats Drake can make a contact (convex hull) geometry of.
 CONTACT_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
@@ -146,7 +146,7 @@ def _fix_materials(tree: ET.ElementTree) -> tuple[int, int]:
 def _absolute(uri: str, model_path: Path) -> str:
     if "://" in uri or uri.startswith("/") or not uri:
         return uri
-    return str((model_path.parent / uri).resolve())
+    return str(resolved(model_path.parent / uri))
 
 
 def make_references_absolute(tree: ET.ElementTree, fmt: str, model_path: Path) -> None:

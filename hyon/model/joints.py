@@ -83,6 +83,11 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
                                 "joints can be welded")
         low, high = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
         angle = robot.initial_posture.get(name, float(np.clip(0.0, low, high)))
+        if not low <= angle <= high:  # no real robot holds the joint there
+            key = f"robot.initial_posture.{name}"
+            raise ScenarioError(f"{located(where, key)}: key '{key}': {angle:g} is outside the "
+                                f"limits [{low:g}, {high:g}] of the welded joint; weld it at "
+                                "an angle within them")
         parent, child = joint.frame_on_parent(), joint.frame_on_child()
         if name in actuators:
             plant.RemoveJointActuator(plant.get_joint_actuator(actuators[name]))

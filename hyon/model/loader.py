@@ -44,7 +44,7 @@ from hyon.model.checks.standing import (
 )
 from hyon.model.feet import sole_points
 from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
-from hyon.model.notes import hold_notes, release_notes
+from hyon.model.notes import hold_notes
 from hyon.model.packages import (
     DIST_SCHEME,
     check_package_uris,
@@ -259,8 +259,9 @@ def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     finalized), fills contact points taken from geometry into
     ``robot.contacts`` and, with ``friction`` given and ``collision:
     contact_points``, registers the contact spheres. ``notes``: log what was
-    dropped, added or found (once per run), held until the checks before the
-    run have passed (finalize_robot)."""
+    dropped, added or found (once per run), held until the whole diagram is
+    built (hyon.sim.build releases them): a check there after the load, such
+    as the initial support's, then prints its error alone."""
     if notes:
         hold_notes()
     options = LoadOptions(friction=friction, log_notes=notes)
@@ -346,7 +347,6 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     if controller is not None:
         tau = static_torques(plant, context, instance, contact_sets, joint_names, controller)
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
-        release_notes()
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      hold_kp, hold_kd)

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hyon.model.checks.files import MAX_INCLUDES, parse_xml
+from hyon.model.packages import resolved
 from hyon.scenario.errors import model_error
 
 _BINARY_HEADER = 80
@@ -88,7 +89,7 @@ def _inline_includes(element: ET.Element, model_dir: Path, chain: tuple[Path, ..
     ``chain``: the files being inlined, a file among them is a loop."""
     for index, child in enumerate(list(element)):
         if child.tag == "include" and child.get("file"):
-            path = (model_dir / child.get("file")).resolve()
+            path = resolved(model_dir / child.get("file"))
             if path in chain:
                 raise ValueError(f"include loop: {' -> '.join(p.name for p in (*chain, path))}")
             count[0] += 1
@@ -129,7 +130,7 @@ def has_stl_meshes(tree: ET.ElementTree, model_dir: Path) -> bool:
         if any(m.get("file", "").lower().endswith(".stl") for m in root.iter("mesh")):
             return True
         for include in root.iter("include"):
-            path = (model_dir / include.get("file", "")).resolve()
+            path = resolved(model_dir / include.get("file", ""))
             if path in seen or not path.is_file():
                 continue
             seen.add(path)
@@ -154,7 +155,7 @@ def convert_stl_meshes(tree: ET.ElementTree, model_path: Path, where: str) -> in
     for compiler in root.iter("compiler"):
         for attribute in _DIRECTORY_ATTRIBUTES:
             if compiler.get(attribute) is not None:
-                compiler.set(attribute, str((model_dir / compiler.get(attribute)).resolve()))
+                compiler.set(attribute, str(resolved(model_dir / compiler.get(attribute))))
     compilers = list(root.iter("compiler"))
     if not compilers:
         compilers = [ET.Element("compiler")]
@@ -167,7 +168,7 @@ def convert_stl_meshes(tree: ET.ElementTree, model_path: Path, where: str) -> in
         file = mesh.get("file", "")
         if not file.lower().endswith(".stl"):
             continue
-        source = (mesh_dir / file).resolve()
+        source = resolved(mesh_dir / file)
         try:
             target = converted_obj(source)
         except (OSError, ValueError) as e:

@@ -16,6 +16,7 @@ is). Drake's own PackageMap does the resolving.
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import posixpath
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
@@ -31,12 +32,17 @@ PACKAGE_SCHEME = "package://"
 # The pip command that installs the distributions the shipped scenarios use.
 INSTALL_HINTS = {"example-robot-data": "pip install 'hyon[robots]'"}
 MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")
+# A ROS workspace's source folder holds a few thousand folders.
+MAX_CRAWLED_FOLDERS = 20_000
 
 
 def distribution_folder(value: str, where: str, key: str) -> Path:
     """The folder a ``dist://DISTRIBUTION/PATH`` value names."""
     where = located(where, key)
     name, _, rest = value[len(DIST_SCHEME):].partition("/")
+    if not name.strip():
+        raise ScenarioError(f"{where}: key '{key}': {value!r} names no distribution; give "
+                            f"{DIST_SCHEME}DISTRIBUTION/PATH")
     try:
         distribution = importlib.metadata.distribution(name)
     except importlib.metadata.PackageNotFoundError:
@@ -87,6 +93,8 @@ def distribution_package(name: str, rest: str) -> str | None:
     """``dist://NAME/PATH`` for the shallowest folder called ``name`` holding
     the file ``rest`` that an installed Python distribution of the same name
     installed, else None: where package ``name`` is when nothing maps it."""
+    if not name.strip():  # importlib refuses an empty name with ValueError
+        return None
     try:
         files = importlib.metadata.distribution(name).files or []
     except importlib.metadata.PackageNotFoundError:
@@ -126,7 +134,7 @@ def package_folder(value: str, base_dir: Path, where: str, key: str) -> Path:
     if "://" in value:
         raise ScenarioError(f"{where}: key '{key}': {value!r} is neither a folder nor "
                             f"{DIST_SCHEME}DISTRIBUTION/PATH")
-    folder = (base_dir / value).resolve()
+    folder = resolved(base_dir / value)
     if not folder.is_dir():
         raise ScenarioError(f"{where}: key '{key}': no such folder {folder}")
     return folder
@@ -157,10 +165,30 @@ def populate_packages(package_map: PackageMap, robot: Robot, base_dir: Path, whe
                 if name and not package_map.Contains(name):
                     package_map.AddPackageXml(str(xml))
     for folder in robot.package_paths:
-        path = (base_dir / folder).resolve()
+        path = resolved(base_dir / folder)
         if not path.is_dir():
             raise key_error(where, "robot.package_paths", f"no such folder {path}")
-        package_map.PopulateFromFolder(str(path))
+        _crawl_packages(package_map, path, where)
+
+
+def _crawl_packages(package_map: PackageMap, top: Path, where: str) -> None:
+    """Every package.xml under ``top``, as Drake's PopulateFromFolder finds
+    them (the first of a name wins), but without following symbolic links
+    (Drake's crawl fails in a link loop, /proc holds many) and through at
+    most MAX_CRAWLED_FOLDERS folders (a crawl of / would not end in time)."""
+    seen = 0
+    for folder, subfolders, files in os.walk(top, onerror=lambda e: None):
+        seen += 1
+        if seen > MAX_CRAWLED_FOLDERS:
+            raise key_error(where, "robot.package_paths", f"{top} holds more than "
+                            f"{MAX_CRAWLED_FOLDERS} folders; give the folder your packages "
+                            "are in")
+        subfolders.sort()
+        if "package.xml" in files:
+            xml = Path(folder) / "package.xml"
+            name = _package_name(xml)
+            if name and not package_map.Contains(name):
+                package_map.Add(name, folder)
 
 
 def _split(uri: str) -> tuple[str, str]:
@@ -219,6 +247,9 @@ def resolve_model_path(robot: Robot, base_dir: Path, where: str) -> Path:
         package_map = PackageMap.MakeEmpty()
         populate_packages(package_map, robot, base_dir, where)
         package, rest = _split(robot.model)
+        if not package:
+            raise ScenarioError(f"{model_where}: key 'robot.model': {robot.model!r} names no "
+                                "package; give package://NAME/PATH")
         if package_escape(robot.model):
             raise ScenarioError(f"{model_where}: key 'robot.model': {robot.model!r} climbs out "
                                 f"of the package {package!r}; name a file inside it")
@@ -272,7 +303,16 @@ def resolve_uri(uri: str, package_map: PackageMap, model_path: Path) -> Path | N
         return Path(uri[len("file://"):])
     if "://" in uri:
         return None
-    return (model_path.parent / uri).resolve()
+    return resolved(model_path.parent / uri)
+
+
+def resolved(path: Path) -> Path:
+    """``path`` with its symbolic links resolved where they can be (a link
+    loop, or a name with a NUL byte, stays as written: opening it fails)."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError, ValueError):
+        return path.absolute()
 
 
 def check_model_sources(robot: Robot, base_dir: Path, where: str) -> Path:

@@ -26,10 +26,11 @@ from hyon.scenario.yaml_schema import load_typed, parse_checked, require
 
 def _absolute(folder: Path, path: str) -> str:
     """``path`` relative to ``folder``, symlinks resolved where they can be (a
-    symlink loop stays as written, and fails as a missing file)."""
+    symlink loop, or a name with a NUL byte, stays as written and fails where
+    the model is opened)."""
     try:
         return str((folder / path).resolve())
-    except (OSError, RuntimeError):
+    except (OSError, RuntimeError, ValueError):
         return str(folder.absolute() / path)
 
 

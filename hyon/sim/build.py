@@ -26,6 +26,7 @@ from pydrake.systems.primitives import (
 
 from hyon.measure.monitor import MeasurementLogs, add_measurement_logs
 from hyon.model.loader import RobotInfo
+from hyon.model.notes import release_notes
 from hyon.scenario.schema import Scenario
 from hyon.sim import catalogue
 from hyon.sim.controller import Controller, make_controller
@@ -103,6 +104,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         add_no_live_pushes(builder, station)
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
+    release_notes()  # every check of the build has passed (hyon.model.notes)
     return Assembly(diagram, station, controller, station.plant, station.robot,
                     controller.mass, measurement_logs, holds, telemetry)
 

@@ -26,6 +26,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex, RotationalInertia
 
 from hyon.model.checks.files import MAX_BODIES
+from hyon.model.checks.magnitudes import check_magnitudes
 from hyon.scenario.errors import key_error, model_error
 
 ONE_DOF = ("revolute", "continuous", "prismatic")
@@ -172,6 +173,11 @@ def _check_joint(joint: ET.Element, fmt: str) -> None:
         limits = [(_number(joint.findtext(f"{a}/limit/lower"), -1e16),
                    _number(joint.findtext(f"{a}/limit/upper"), 1e16), None, None)
                   for a in ("axis", "axis2") if joint.find(a) is not None]
+    if fmt != "mjcf" and not (name or "").strip():  # Drake drops it without a word
+        raise _FaultError("a <joint> has no name; give each joint a name of its own")
+    if fmt == "urdf" and not kind.strip():
+        raise _FaultError(f"{label}: no type; give one of revolute, continuous, prismatic, "
+                          "fixed, floating, planar")
     if kind in ("fixed", "floating", "free", "ball", "weld"):
         return
     for text in axes:
@@ -245,6 +251,8 @@ def _check_references(tree: ET.ElementTree, fmt: str, joints: set[str]) -> None:
 def check_model_content(tree: ET.ElementTree, fmt: str, model_path: Path, where: str) -> None:
     """The checks on the file (module doc), before Drake parses it."""
     try:
+        if fmt == "urdf" and not (tree.getroot().get("name") or "").strip():
+            raise _FaultError("the <robot> has no name; give it one (<robot name=\"...\">)")
         _check_masses(tree, fmt)
         for name, values in _inertias(tree, fmt):
             fault = inertia_fault(values)
@@ -270,10 +278,11 @@ def check_parsed(plant: MultibodyPlant, instance: ModelInstanceIndex, model_path
     if len(bodies) > MAX_BODIES:
         raise model_error(model_path, where, f"has {len(bodies)} bodies, above the "
                           f"{MAX_BODIES} hyon loads; give the robot's own model")
+    check_magnitudes(plant, instance, model_path, where)  # finite: the test below can run
     for body in bodies:
         inertia = body.default_spatial_inertia()
         mass = body.default_mass()
-        if not math.isfinite(mass) or mass < 0.0 or not inertia.IsPhysicallyValid():
+        if mass < 0.0 or not inertia.IsPhysicallyValid():
             raise model_error(model_path, where, f"link {body.name()!r}: its inertia (mass "
                               f"{mass:g} kg) is not physically valid; give its real mass and "
                               "inertia")
@@ -295,7 +304,18 @@ def check_parsed(plant: MultibodyPlant, instance: ModelInstanceIndex, model_path
     children: dict[str, list[str]] = {}
     for child, (parent,) in parents.items():
         children.setdefault(parent, []).append(child)
-    reached.update(c for c in children.get(plant.world_body().name(), []))
+    anchored = sorted(children.get(plant.world_body().name(), []))
+    # Part of the robot floating, part moving on a joint to the world: the
+    # controller would drive that joint as the robot's. A body welded to the
+    # world (an MJCF scene's static prop) is scenery, and stays.
+    swinging = [j.name() for j in map(plant.get_joint, plant.GetJointIndices(instance))
+                if j.parent_body().index() == plant.world_body().index()
+                and j.num_velocities() > 0]
+    if roots and swinging:
+        raise model_error(model_path, where, f"joint {swinging[0]!r} moves a link on the "
+                          f"world while {roots[0]!r} floats free: a robot that balances is "
+                          "one free tree; join that link to the robot instead of the world")
+    reached.update(anchored)
     stack += children.get(plant.world_body().name(), [])
     while stack:
         for child in children.get(stack.pop(), []):

@@ -8,18 +8,22 @@ ever expanded), nested at most MAX_DEPTH elements deep; the whole model has at m
 MAX_BODIES bodies and MAX_GEOMETRIES visual and collision geometries. MJCF ``<include
 file>`` and SDFormat ``<include><uri>`` are followed before Drake does: an
 include loop, a missing include or more than MAX_INCLUDES included files in
-all is one line naming the files (Drake would recurse without end).
+all is one line naming the files (Drake would recurse without end). Every
+mesh or texture a file names, where it exists, is a regular file of at most
+MAX_REFERENCED_BYTES (Drake would block for ever on a FIFO).
 """
 
 from __future__ import annotations
 
+import os
+import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from xml.parsers import expat
 
 from pydrake.multibody.parsing import PackageMap
 
-from hyon.model.packages import resolve_uri
+from hyon.model.packages import resolve_uri, resolved
 from hyon.scenario.errors import model_error
 
 MAX_FILE_BYTES = 16 * 2**20  # the largest shipped humanoid models are below 1 MiB
@@ -29,6 +33,9 @@ MAX_INCLUDES = 200  # included files after expansion (a file included twice coun
 # the largest robots example-robot-data ships have 130 links, 250 geometries.
 MAX_BODIES = 300
 MAX_GEOMETRIES = 1000
+# The largest meshes of the shipped humanoids are a few MiB; Drake reads a
+# 24 MiB OBJ in seconds.
+MAX_REFERENCED_BYTES = 64 * 2**20
 
 
 class _EntityError(Exception):
@@ -116,7 +123,7 @@ def include_targets(tree: ET.ElementTree, fmt: str, path: Path, model_path: Path
         for include in tree.getroot().iter("include"):
             file = include.get("file")
             if file:
-                found.append((file, (model_path.parent / file).resolve()))
+                found.append((file, resolved(model_path.parent / file)))
     elif fmt == "sdf":
         for include in tree.getroot().iter("include"):
             uri = (include.findtext("uri") or "").strip()
@@ -130,15 +137,81 @@ def include_targets(tree: ET.ElementTree, fmt: str, path: Path, model_path: Path
     return found
 
 
+def _referenced_files(tree: ET.ElementTree, fmt: str, path: Path, model_path: Path,
+                      package_map: PackageMap, compilers: list[ET.Element]
+                      ) -> list[tuple[str, Path]]:
+    """(as written, the path it names) of each file reference in ``tree`` (read
+    from ``path``) other than an include: URDF and SDFormat meshes and
+    textures as Drake resolves a URI, MJCF assets relative to the folders of
+    ``compilers`` (the model's, whichever file they are in) below the main
+    model's folder, as MuJoCo reads them."""
+    found = []
+    if fmt == "mjcf":
+        folders = {}
+        for compiler in compilers:
+            folders.update({k: compiler.get(k) for k in ("meshdir", "texturedir", "assetdir")
+                            if compiler.get(k) is not None})
+        for element in tree.getroot().iter():
+            file = element.get("file")
+            if not file or element.tag == "include":
+                continue
+            sub = folders.get("meshdir" if element.tag in ("mesh", "skin") else "texturedir",
+                              folders.get("assetdir", ""))
+            found.append((file, resolved(model_path.parent / sub / file)))
+        return found
+    for parent in tree.getroot().iter():
+        for element in parent:
+            if fmt == "urdf" and element.get("filename"):
+                written = element.get("filename", "").strip()
+            elif fmt == "sdf" and element.tag == "uri" and parent.tag != "include":
+                written = (element.text or "").strip()
+            else:
+                continue
+            uri = "package://" + written[len("model://"):] if written.startswith("model://") \
+                else written
+            target = resolve_uri(uri, package_map, path) if uri else None
+            if target is not None:
+                found.append((written, target))
+    return found
+
+
+def check_referenced_files(tree: ET.ElementTree, fmt: str, path: Path, model_path: Path,
+                           package_map: PackageMap, where: str,
+                           compilers: list[ET.Element]) -> None:
+    """Each mesh or texture the file names that exists is a regular file of at
+    most MAX_REFERENCED_BYTES: Drake blocks for ever reading a FIFO or
+    /dev/zero, fails on a folder or a link loop with no name to go by. A
+    missing file is left to the parse (or dropped, a collision mesh in
+    ``collision: contact_points`` mode, hyon.model.corrections)."""
+    for written, target in _referenced_files(tree, fmt, path, model_path, package_map,
+                                             compilers):
+        try:
+            status = os.stat(target)
+        except FileNotFoundError:
+            continue
+        except (OSError, ValueError) as e:
+            why = getattr(e, "strerror", None) or e
+            raise model_error(model_path, where, f"{path.name} names the file {written!r}: "
+                              f"cannot open it: {why}; give a mesh file that exists") from None
+        what = "a folder" if stat.S_ISDIR(status.st_mode) else None if \
+            stat.S_ISREG(status.st_mode) else "not a regular file (a device, FIFO or socket)"
+        if what is None and status.st_size > MAX_REFERENCED_BYTES:
+            what = (f"{status.st_size / 2**20:.0f} MiB, above the "
+                    f"{MAX_REFERENCED_BYTES // 2**20} MiB a mesh file may be")
+        if what:
+            raise model_error(model_path, where, f"{path.name} names the file {written!r} "
+                              f"({target}), which is {what}; give a mesh file")
+
+
 def _model_folder_file(folder: Path) -> Path:
     try:
         config = ET.parse(folder / "model.config").getroot()
         sdf = (config.findtext("sdf") or "").strip()
         if sdf:
-            return (folder / sdf).resolve()
+            return resolved(folder / sdf)
     except (ET.ParseError, OSError):
         pass
-    return (folder / "model.sdf").resolve()
+    return resolved(folder / "model.sdf")
 
 
 def _counts(root: ET.Element, fmt: str) -> tuple[int, int]:
@@ -160,8 +233,10 @@ def check_includes(tree: ET.ElementTree, fmt: str, model_path: Path, package_map
     MAX_GEOMETRIES geometries (Drake's parse slows down with the square of
     them). An include that does not resolve is left to Drake."""
     expanded: dict[Path, tuple[int, int, int]] = {}  # file -> its includes, bodies, geometries
+    files: list[tuple[ET.ElementTree, Path]] = []  # each file read, once
 
     def follow(current: ET.ElementTree, path: Path, chain: list[Path]) -> tuple[int, int, int]:
+        files.append((current, path))
         includes, (bodies, geometries) = 0, _counts(current.getroot(), fmt)
         for written, target in include_targets(current, fmt, path, model_path, package_map):
             if target is None:
@@ -184,7 +259,10 @@ def check_includes(tree: ET.ElementTree, fmt: str, model_path: Path, package_map
                                   f"{MAX_INCLUDES} files; no robot model needs so many")
         return includes, bodies, geometries
 
-    _, bodies, geometries = follow(tree, model_path, [model_path.resolve()])
+    _, bodies, geometries = follow(tree, model_path, [resolved(model_path)])
+    compilers = [c for current, _ in files for c in current.getroot().iter("compiler")]
+    for current, path in files:
+        check_referenced_files(current, fmt, path, model_path, package_map, where, compilers)
     if bodies > MAX_BODIES:
         raise model_error(model_path, where, f"has {bodies} bodies, above the {MAX_BODIES} "
                           "hyon loads; give the robot's own model")
