@@ -223,6 +223,9 @@ CASES: dict[str, tuple[Callable[[Path], str], str]] = {
                                    "link 'l_foot'"),
     "joint damping 1e308": (_urdf('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><dynamics '
                                   'damping="1e308"/>'), "damping"),
+    "a prop welded to the world": (_mjcf(lambda t: t.replace(
+        "<worldbody>", '<worldbody><body name="table" pos="2 0 0.4"><geom type="box" '
+        'size="0.3 0.3 0.4" mass="5"/></body>')), "link 'table' is welded to the world"),
     "a leg hung from the world": (_urdf('<parent link="trunk"/>', '<parent link="world"/>'),
                                   "joint 'l_hip' moves a link on the world"),
     "joint without a name": (_urdf('<joint name="l_knee"', '<joint name=""'), "no name"),

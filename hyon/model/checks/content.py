@@ -306,8 +306,7 @@ def check_parsed(plant: MultibodyPlant, instance: ModelInstanceIndex, model_path
         children.setdefault(parent, []).append(child)
     anchored = sorted(children.get(plant.world_body().name(), []))
     # Part of the robot floating, part moving on a joint to the world: the
-    # controller would drive that joint as the robot's. A body welded to the
-    # world (an MJCF scene's static prop) is scenery, and stays.
+    # controller would drive that joint as the robot's.
     swinging = [j.name() for j in map(plant.get_joint, plant.GetJointIndices(instance))
                 if j.parent_body().index() == plant.world_body().index()
                 and j.num_velocities() > 0]
@@ -315,6 +314,21 @@ def check_parsed(plant: MultibodyPlant, instance: ModelInstanceIndex, model_path
         raise model_error(model_path, where, f"joint {swinging[0]!r} moves a link on the "
                           f"world while {roots[0]!r} floats free: a robot that balances is "
                           "one free tree; join that link to the robot instead of the world")
+    # A prop welded to the world beside a free robot would count in the
+    # robot's mass and CoM (they are the model instance's) though nothing
+    # carries it: the balancer would aim a CoM the robot does not have.
+    scenery, props = list(anchored), []
+    while roots and scenery:
+        name = scenery.pop()
+        if plant.GetBodyByName(name, instance).default_mass() > 0.0:
+            props.append(name)
+        scenery += children.get(name, [])
+    if props:
+        mass = sum(plant.GetBodyByName(n, instance).default_mass() for n in props)
+        raise model_error(model_path, where, f"link {sorted(props)[0]!r} is welded to the "
+                          f"world beside the free robot ({len(props)} such links, {mass:g} kg): "
+                          "it would count in the robot's mass and CoM; remove it from the "
+                          "model (a static box can be a scene.boxes entry)")
     reached.update(anchored)
     stack += children.get(plant.world_body().name(), [])
     while stack:
