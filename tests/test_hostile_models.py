@@ -402,3 +402,11 @@ def test_a_refusal_after_the_load_prints_no_loader_notes(tmp_path, capsys):
     line = _refused(capsys, tmp_path, ["run", scenario, "--quiet", "--scenario-text", text],
                     "robot.contacts", tmp_path / "none")
     assert "support polygon" in line, line
+
+
+def test_a_posture_for_a_joint_of_several_dofs_names_its_kind(tmp_path, capsys):
+    write = _urdf('<joint name="l_knee" type="revolute"', '<joint name="l_knee" type="planar"')
+    write(tmp_path)
+    _refused(capsys, tmp_path, ["run", write_scenario(tmp_path, model="robot.urdf",
+                                                      points=True), "--quiet"],
+             "joint 'l_knee' is a planar joint with 3 positions", tmp_path / "none.json")

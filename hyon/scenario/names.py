@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import difflib
 
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import ScenarioError, key_error, located
 
 CLOSEST = 5
 
@@ -35,6 +35,12 @@ def check_names(plant, robot, instance, where: str) -> None:
         if contact.body not in bodies:
             raise unknown_name(where, f"robot.contacts[{i}].body", "body", contact.body, bodies)
     for name in robot.initial_posture:
+        if name in joints and name not in movable:
+            joint = plant.GetJointByName(name, instance)
+            raise key_error(where, f"robot.initial_posture.{name}", f"joint {name!r} is a "
+                            f"{joint.type_name()} joint with {joint.num_positions()} positions; "
+                            "an initial posture gives one angle per one-dof joint (leave it "
+                            "out, or weld it)")
         if name not in movable:
             raise unknown_name(where, f"robot.initial_posture.{name}", "joint", name, movable)
     for group_name, group in robot.joint_groups.items():
