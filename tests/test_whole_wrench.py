@@ -16,8 +16,10 @@ from systems.allocation.whole_wrench import (
     Pyramids,
     WrenchStatus,
     allocate_whole_wrench,
+    face_rows,
     pyramids_from_normals,
     whole_wrench_allocation,
+    wrench_rows,
 )
 
 MASS = 93.7
@@ -307,3 +309,94 @@ def test_reduces_to_eq_22_on_ground_points() -> None:
         if closed[:, 2].max() > 0.0 or inside_margin(result.f_S, pyr) <= 1e-6 * WEIGHT:
             continue  # eq (22) pulls somewhere or a pyramid is active
         assert np.abs(result.f_S[:, 2] - closed[:, 2]).max() <= 1e-9 * WEIGHT
+
+
+def _slow_nnls(E: np.ndarray, e: np.ndarray, stop: float) -> np.ndarray:
+    """Lawson and Hanson's NNLS with a fresh ``lstsq`` at every step: the
+    law's first form, kept as the reference of its faster solver."""
+    m, n = E.shape
+    x, passive = np.zeros(n), np.zeros(n, dtype=bool)
+    tol = 10.0 * np.finfo(float).eps * max(m, n) * (np.abs(E).sum(axis=0).max() + 1.0)
+    w, residual = E.T @ e, np.linalg.norm(e)
+    for _ in range(3 * n + 10):
+        candidates = np.where(passive, -np.inf, w)
+        j = int(np.argmax(candidates))
+        if residual <= stop or candidates[j] <= tol:
+            break
+        passive[j] = True
+        while True:
+            z = np.zeros(n)
+            z[passive] = np.linalg.lstsq(E[:, passive], e, rcond=None)[0]
+            if np.all(z[passive] > tol):
+                break
+            bad = passive & (z <= tol)
+            x = x + np.min(x[bad] / (x[bad] - z[bad])) * (z - x)
+            passive &= x > tol
+            x[~passive] = 0.0
+            if not passive.any():
+                z = x
+                break
+        r = e - E @ z
+        previous, residual = residual, float(np.linalg.norm(r))
+        if residual >= previous:
+            break
+        x, w = z, E.T @ r
+    return x
+
+
+def _slow_least_norm(A: np.ndarray, b: np.ndarray, D: np.ndarray, sqrt_v: np.ndarray
+                     ) -> np.ndarray:
+    """The least-distance problem as the law first solved it: an SVD
+    elimination, the dual NNLS, the active faces re-solved by ``lstsq``."""
+    Ay, Dy = A * sqrt_v, D * sqrt_v
+    U, sigma, Vt = np.linalg.svd(Ay)
+    rank = int(np.sum(sigma > 1e-12 * sigma[0]))
+    y0 = Vt[:rank].T @ ((U[:, :rank].T @ b) / sigma[:rank])
+    g = Dy @ y0
+    if g.min() >= -1e-11:
+        return sqrt_v * y0
+    E = np.vstack([(Dy @ Vt[rank:].T).T, -g])
+    e = np.zeros(len(E))
+    e[-1] = 1.0
+    active = _slow_nnls(E, e, 1e-8) > 0.0
+    rows = np.vstack([Ay, Dy[active]])
+    rhs = np.concatenate([b, np.zeros(int(active.sum()))])
+    return sqrt_v * np.linalg.lstsq(rows, rhs, rcond=None)[0]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fast_solver_gives_the_slow_forces(seed: int) -> None:
+    """The random exact sets (weights, load shares): the forces of the slow
+    reference (fresh ``lstsq`` per NNLS step) to 1e-9 |f_P|, and the same
+    again when started from the previous result's active faces."""
+    rng = np.random.default_rng(400 + seed)
+    previous = None
+    for _ in range(40):
+        p, pyr, p_WC = contact_set(rng, int(rng.integers(2, 4)))
+        k = len(p)
+        w = rng.uniform(0.5, 2.0, k) if rng.random() < 0.5 else np.ones(k)
+        f_true = random_feasible_forces(rng, pyr)
+        target = wrench(p, p_WC, f_true)
+        shares = ()
+        if rng.random() < 0.4:
+            shares = (LoadShare((0, 1, 2, 3),
+                                float(np.sum(pyr.n_W[:4] * f_true[:4])) / target[2]),)
+        result = whole_wrench_allocation(p, pyr, p_WC, target[:3], target[3:], w, shares=shares)
+        length = rms_length(p, p_WC)
+        scale = max(np.linalg.norm(target[:3]), np.linalg.norm(target[3:]) / length)
+        A = wrench_rows(p, p_WC, length)
+        B = np.zeros((len(shares), 3 * k))
+        B[:, :12] = np.concatenate(pyr.n_W[:4])
+        b = np.concatenate([target[:3], target[3:] / length, [s.share * target[2] for s in shares]])
+        slow = scale * _slow_least_norm(np.vstack([A, B]), b / scale, face_rows(pyr),
+                                        np.repeat(1.0 / np.sqrt(w), 3))
+        assert np.abs(result.f_S - slow.reshape(k, 3)).max() <= 1e-9 * np.linalg.norm(target[:3])
+        warm = whole_wrench_allocation(p, pyr, p_WC, target[:3], target[3:], w, shares=shares,
+                                       active_faces=result.active_faces)
+        assert np.abs(warm.f_S - result.f_S).max() <= 1e-9 * np.linalg.norm(target[:3])
+        if previous is not None and previous.shape == result.active_faces.shape:
+            # A stale start (another set's faces) is ignored or corrected.
+            other = whole_wrench_allocation(p, pyr, p_WC, target[:3], target[3:], w,
+                                            shares=shares, active_faces=previous)
+            assert np.abs(other.f_S - result.f_S).max() <= 1e-9 * np.linalg.norm(target[:3])
+        previous = result.active_faces

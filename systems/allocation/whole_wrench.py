@@ -15,6 +15,7 @@ ground feet. docs/allocation.md, "The whole wrench over any contact points".
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from enum import IntEnum
 from typing import NamedTuple
@@ -22,15 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from systems.allocation.feasible import feasible_allocation
-
-# Constraint violations and wrench residuals allowed, relative to the request's
-# scale (the problem is solved on the request divided by it).
-_TOL = 1e-11
-# Newton steps of the D.9 generalisation (a few suffice: each passes a face).
-_NEWTON_STEPS = 40
-# Weight of the load-share rows in the nearest-wrench NNLS before they are made
-# exact on its active set.
-_SHARE_WEIGHT = 1e4
+from systems.allocation.least_distance import TOL, Cone, LeastDistance, nearest_wrench
 
 
 class Pyramids(NamedTuple):
@@ -79,6 +72,9 @@ class WholeWrenchResult(NamedTuple):
     N_C: np.ndarray  # noqa: N815
     s: float
     kind: int
+    active_faces: np.ndarray | None = None
+    """(k, faces per point) the pyramid faces held at equality (None on the
+    GROUND path): pass it back as ``active_faces`` to start from them."""
 
 
 def pyramids_from_normals(n_W: np.ndarray, mu: float | np.ndarray) -> Pyramids:
@@ -99,7 +95,7 @@ def wrench_rows(p_WS: np.ndarray, p_WC: np.ndarray, length: float) -> np.ndarray
     d = (np.asarray(p_WS, float) - p_WC) / length
     k = len(d)
     A = np.zeros((6, 3 * k))
-    A[:3] = np.tile(np.eye(3), k)
+    A[0, 0::3] = A[1, 1::3] = A[2, 2::3] = 1.0
     x, y, z = d.T
     # (p_i - p_C) x f_i as [d]_x f_i.
     A[3, 1::3], A[3, 2::3] = -z, y
@@ -116,159 +112,32 @@ def _per_point(blocks: np.ndarray) -> np.ndarray:
     return out.reshape(k * a, k * b)
 
 
+# Face i of a pyramid is -mu n + _SIGNS[i] t_(_AXES[i]): t1 -+, then t2 -+.
+_SIGNS = np.array([-1.0, 1.0, -1.0, 1.0])[None, :, None]
+# Edge j is -(n + mu (a_j t1 + b_j t2)), (a, b) = (1, 1), (1, -1), (-1, 1), (-1, -1).
+_EDGE_A = np.array([1.0, 1.0, -1.0, -1.0])[None, None, :]
+_EDGE_B = np.array([1.0, -1.0, 1.0, -1.0])[None, None, :]
+
+
 def face_rows(pyramids: Pyramids) -> np.ndarray:
     """(4k, 3k) D with ``D f >= 0`` exactly the pyramids: mu (-n.f) -+ t.f >= 0
     (which implies pushing, -n.f >= 0, when mu > 0; a push row is added where
     mu = 0)."""
     n, t1, t2, mu = pyramids
-    faces = [-mu[:, None] * n + sign * t for t in (t1, t2) for sign in (-1.0, 1.0)]
+    axes = np.stack([t1, t1, t2, t2], axis=1)
+    faces = -mu[:, None, None] * n[:, None, :] + _SIGNS * axes
     if np.any(mu <= 0.0):
-        faces.append(-n)
-    return _per_point(np.stack(faces, axis=1))
+        faces = np.concatenate([faces, -n[:, None, :]], axis=1)
+    return _per_point(faces)
 
 
 def edge_generators(pyramids: Pyramids) -> np.ndarray:
     """(3k, 4k) G with ``f = G lam``, lam >= 0, exactly the pyramids: the
     edges -(n + mu (+-t1 +-t2)) (GAFs point into the surface)."""
     n, t1, t2, mu = pyramids
-    edges = [-(n + mu[:, None] * (a * t1 + b * t2)) for a in (1, -1) for b in (1, -1)]
-    return _per_point(np.stack(edges, axis=2))
-
-
-def nnls(E: np.ndarray, e: np.ndarray, stop: float = 0.0) -> np.ndarray:
-    """``argmin |E x - e|`` over ``x >= 0``: the active-set method of Lawson and
-    Hanson (Solving Least Squares Problems, 1974, ch. 23), which keeps the
-    passive columns independent and terminates. It stops early once the
-    residual is at most ``stop`` (a residual of zero is all a caller asks)."""
-    m, n = E.shape
-    x = np.zeros(n)
-    passive = np.zeros(n, dtype=bool)
-    tol = 10.0 * np.finfo(float).eps * max(m, n) * (np.abs(E).sum(axis=0).max() + 1.0)
-    w = E.T @ e
-    residual = np.linalg.norm(e)
-    for _ in range(3 * n + 10):
-        if residual <= stop:
-            break
-        candidates = np.where(passive, -np.inf, w)
-        j = int(np.argmax(candidates))
-        if candidates[j] <= tol:
-            break
-        passive[j] = True
-        while True:
-            z = np.zeros(n)
-            z[passive] = np.linalg.lstsq(E[:, passive], e, rcond=None)[0]
-            if np.all(z[passive] > tol):
-                break
-            # Step back to the first passive x that reaches zero and free it.
-            bad = passive & (z <= tol)
-            alpha = np.min(x[bad] / (x[bad] - z[bad]))
-            x = x + alpha * (z - x)
-            passive &= x > tol
-            x[~passive] = 0.0
-            if not passive.any():
-                z = x
-                break
-        r = e - E @ z
-        previous, residual = residual, float(np.linalg.norm(r))
-        if residual >= previous:  # rounding cycles an index in and out: done
-            break
-        x, w = z, E.T @ r
-    return x
-
-
-def least_norm_in_pyramids(A: np.ndarray, b: np.ndarray, D: np.ndarray,
-                           sqrt_v: np.ndarray) -> np.ndarray | None:
-    """``argmin |f / sqrt_v|^2`` s.t. ``A f = b``, ``D f >= 0``, or None when
-    infeasible (within _TOL of ``b``'s scale, ``b`` of order one).
-
-    With ``y = f / sqrt_v`` this is a least-distance problem. The rows are
-    eliminated (``y = y0 + Z z``, ``y0`` the rows' least-norm solution, ``Z``
-    their null space, so ``|y|^2 = |y0|^2 + |z|^2``), leaving
-    ``min |z|`` s.t. ``G z >= h``, solved through its dual NNLS (Lawson and
-    Hanson, ch. 23). The NNLS's positive multipliers name the active faces;
-    the forces are then the least-norm solution of the rows with those faces
-    held at equality, exact to rounding."""
-    Ay = A * sqrt_v
-    Dy = D * sqrt_v
-    U, sigma, Vt = np.linalg.svd(Ay)
-    rank = int(np.sum(sigma > 1e-12 * sigma[0]))
-    y0 = Vt[:rank].T @ ((U[:, :rank].T @ b) / sigma[:rank])
-    if np.abs(Ay @ y0 - b).max() > _TOL:
-        return None  # the rows alone cannot produce b (e.g. collinear points)
-    g = Dy @ y0
-    if g.min() >= -_TOL:
-        return sqrt_v * y0  # no face active
-    Z = Vt[rank:].T
-    G = Dy @ Z
-    E = np.vstack([G.T, -g])
-    e = np.zeros(len(E))
-    e[-1] = 1.0
-    # A zero residual proves the faces and rows inconsistent: stop there.
-    u = nnls(E, e, stop=1e-8)
-    active = u > 0.0
-    candidates = []
-    if active.any():
-        rows = np.vstack([Ay, Dy[active]])
-        rhs = np.concatenate([b, np.zeros(int(active.sum()))])
-        candidates.append(np.linalg.lstsq(rows, rhs, rcond=None)[0])
-    r = E @ u - e
-    if -r[-1] > 1e-12:
-        candidates.append(y0 - Z @ (r[:-1] / r[-1]))
-    for y in candidates:
-        if (Dy @ y).min() >= -_TOL and np.abs(Ay @ y - b).max() <= _TOL:
-            return sqrt_v * y
-    return None
-
-
-def _nearest_wrench(A: np.ndarray, b: np.ndarray, B: np.ndarray, c: np.ndarray,
-                    G: np.ndarray) -> np.ndarray:
-    """Forces in the pyramids (``f = G lam``, lam >= 0) whose wrench ``A f`` is
-    nearest ``b`` in the Euclidean norm of the (scaled) rows, with the share
-    rows ``B f = c`` held: an NNLS with the share rows weighted, then made
-    exact on its active set where that keeps lam >= 0."""
-    M, S = A @ G, B @ G
-    lam = nnls(np.vstack([M, _SHARE_WEIGHT * S]), np.concatenate([b, _SHARE_WEIGHT * c]))
-    if len(c):
-        P = lam > 0.0
-        _, sigma, Vt = np.linalg.svd(S[:, P])
-        rank = int(np.sum(sigma > 1e-12 * (sigma[0] if len(sigma) else 1.0)))
-        x_p = np.linalg.lstsq(S[:, P], c, rcond=None)[0]
-        N = Vt[rank:].T
-        xi = np.linalg.lstsq(M[:, P] @ N, b - M[:, P] @ x_p, rcond=None)[0]
-        exact = x_p + N @ xi
-        if exact.min() >= -_TOL:
-            lam[P] = np.maximum(exact, 0.0)
-    return G @ lam
-
-
-def _largest_fraction(M: np.ndarray, b0: np.ndarray, bh: np.ndarray
-                      ) -> tuple[float, np.ndarray] | None:
-    """The largest ``s`` in [0, 1] with ``b0 + s bh = M lam`` for some lam >= 0,
-    and that lam; None when there is none (within _TOL).
-
-    ``d(s)``, the distance of ``b0 + s bh`` from the cone of M's columns, is
-    convex, so the feasible fractions are an interval [s_lo, s_hi] (not always
-    containing 0: a wall alone needs a horizontal push). Newton's step from the
-    right, ``s - d / d'`` with ``d' = r . bh / d`` (r: the NNLS residual), is
-    the root of a tangent below d, so it never passes s_hi, and it lands on
-    s_hi once on the last face (d is linear there); a root below 0 or a slope
-    that is not positive proves the interval empty."""
-    def distance(s: float) -> tuple[float, np.ndarray, np.ndarray]:
-        target = b0 + s * bh
-        lam = nnls(M, target)
-        r = target - M @ lam
-        return float(np.linalg.norm(r)), r, lam
-
-    s = 1.0
-    for _ in range(_NEWTON_STEPS):
-        d, r, lam = distance(s)
-        if d <= _TOL:
-            return s, lam
-        slope = float(r @ bh) / d
-        if not slope > 0.0 or s - d / slope < 0.0:
-            return None
-        s -= d / slope
-    return None  # not settled: reported as not producible (the fault)
+    m = mu[:, None, None]
+    edges = -(n[:, :, None] + m * (_EDGE_A * t1[:, :, None] + _EDGE_B * t2[:, :, None]))
+    return _per_point(edges)
 
 
 def whole_wrench_allocation(
@@ -281,30 +150,34 @@ def whole_wrench_allocation(
     *,
     fixed: Mapping[int, np.ndarray] | None = None,
     shares: Sequence[LoadShare] = (),
+    active_faces: np.ndarray | None = None,
 ) -> WholeWrenchResult:
     """The module's problem for points ``p_WS`` (k, 3), the CoM ``p_WC``, the
     desired GAF ``f_P`` and ground-applied moment about the CoM ``N_C``
     (``sum_i (p_i - p_C) x f_i``), positive ``weights`` (None: ones).
     ``fixed``: point -> its given force (P5, not checked), the rest produce
-    what is left; a fixed member of a load share counts with its force."""
+    what is left; a fixed member of a load share counts with its force.
+    ``active_faces``: a previous result's, to start from its active faces (a
+    control loop's last tick); the forces do not depend on it."""
     p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
     p_C = np.asarray(p_WC, dtype=float).reshape(3)
     f_P = np.asarray(f_P, dtype=float).reshape(3)
     N_C = np.asarray(N_C, dtype=float).reshape(3)
     k = len(p)
     w = np.ones(k) if weights is None else np.asarray(weights, dtype=float).reshape(k)
-    if not np.all(w > 0.0):
+    if not (w > 0.0).all():
         raise ValueError("weights must be positive")
     fixed = {int(i): np.asarray(f, dtype=float).reshape(3) for i, f in (fixed or {}).items()}
     free = [i for i in range(k) if i not in fixed]
-    length = float(np.sqrt(np.mean(np.sum((p - p_C) ** 2, axis=1)))) or 1.0
-    scale = max(float(np.linalg.norm(f_P)), float(np.linalg.norm(N_C)) / length) or 1.0
+    d = p - p_C
+    length = math.sqrt(float((d * d).sum()) / k) or 1.0
+    scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
     A_all = wrench_rows(p, p_C, length)
     f_fixed = np.zeros(3 * k)
     for i, f in fixed.items():
         f_fixed[3 * i:3 * i + 3] = f
     cols = (3 * np.asarray(free, dtype=int)[:, None] + np.arange(3)).reshape(-1)
-    A = A_all[:, cols]
+    A = A_all[:, cols] if fixed else A_all
     # Share rows on the free points; a fixed member's normal force counts as given.
     B = np.zeros((len(shares), 3 * k))
     c = np.zeros(len(shares))
@@ -313,44 +186,64 @@ def whole_wrench_allocation(
             B[r, 3 * i:3 * i + 3] = pyramids.n_W[i]
         c[r] = (share.share * f_P[2] - B[r] @ f_fixed) / scale
     B = B[:, cols]
-    given = A_all @ f_fixed / scale
-    b_vertical = np.concatenate([[0.0, 0.0, f_P[2]], N_C / length]) / scale - given
-    b_horizontal = np.concatenate([f_P[:2], np.zeros(4)]) / scale
-    sub = Pyramids(*(np.asarray(a, dtype=float)[free] for a in pyramids))
+    b_vertical = np.array([0.0, 0.0, f_P[2], *(N_C / length)]) / scale
+    if fixed:
+        b_vertical -= A_all @ f_fixed / scale
+    b_horizontal = np.array([f_P[0], f_P[1], 0.0, 0.0, 0.0, 0.0]) / scale
+    sub = Pyramids(*(np.asarray(a, dtype=float) for a in pyramids))
+    if fixed:
+        sub = Pyramids(*(a[free] for a in sub))
     D = face_rows(sub)
-    rows = np.vstack([A, B])
-    sqrt_v = np.repeat(1.0 / np.sqrt(w[free]), 3)
+    faces = len(D) // max(len(free), 1)  # per point: 4, or 5 with a push row
+    rows = np.vstack([A, B]) if len(c) else A
+    start = None
+    if active_faces is not None and np.shape(active_faces) == (k, faces):
+        start = np.asarray(active_faces, dtype=bool)[free].reshape(-1)
+    b_exact = np.concatenate([b_vertical + b_horizontal, c])
+    bh = np.concatenate([b_horizontal, np.zeros(len(c))])
+    b0 = np.concatenate([b_vertical, c])
+    cone: Cone | None = None
 
-    def solve(s: float) -> np.ndarray | None:
-        return least_norm_in_pyramids(rows, np.concatenate([b_vertical + s * b_horizontal, c]),
-                                      D, sqrt_v)
+    def infeasible() -> bool:
+        """Whether the edges cannot produce the request (the Newton search's
+        first step, kept): a long least-distance NNLS is most often one
+        proving infeasibility, which the few wrench rows settle sooner."""
+        nonlocal cone
+        cone = Cone(rows @ edge_generators(sub), b0, bh)
+        return cone.distance(1.0)[0] > TOL
 
     status, s = WrenchStatus.EXACT, 1.0
+    ldp = None
     if not free:  # every force given: the request is met or not
         f_free = np.zeros(0)
-        if np.abs(b_vertical + b_horizontal).max() > _TOL or np.abs(c).max(initial=0.0) > _TOL:
+        if np.abs(b_vertical + b_horizontal).max() > TOL or np.abs(c).max(initial=0.0) > TOL:
             status, s = WrenchStatus.NEAREST_WRENCH, 0.0
-    elif (f_free := solve(1.0)) is None:
+    elif (f_free := (ldp := LeastDistance(rows, D, np.repeat(1.0 / np.sqrt(w[free]), 3))
+                     ).solve(b_exact, start, infeasible)) is None:
         G = edge_generators(sub)
-        reduced = _largest_fraction(rows @ G, np.concatenate([b_vertical, c]),
-                                    np.concatenate([b_horizontal, np.zeros(len(c))]))
+        if cone is None:
+            cone = Cone(rows @ G, b0, bh)
+        reduced = cone.largest_fraction()
         if reduced is None:
             status, s = WrenchStatus.NEAREST_WRENCH, 0.0
-            f_free = _nearest_wrench(A, b_vertical, B, c, G)
+            f_free = nearest_wrench(A, b_vertical, B, c, G)
             # The least-norm forces for that wrench, where they can be found.
-            f_least = least_norm_in_pyramids(rows, np.concatenate([A @ f_free, c]), D, sqrt_v)
+            f_least = ldp.solve(np.concatenate([A @ f_free, c]), start, svd=True)
             f_free = f_free if f_least is None else f_least
         else:
             s, lam = reduced
             status = WrenchStatus.EXACT if s == 1.0 else WrenchStatus.REDUCED_HORIZONTAL
-            f_free = solve(s)
+            f_free = ldp.solve(np.concatenate([b_vertical + s * b_horizontal, c]), start)
             if f_free is None:  # on the boundary, within rounding: the NNLS's forces
                 f_free = G @ lam
     f = f_fixed.copy()
     f[cols] = scale * f_free
     produced = A_all @ f
+    active = np.zeros((k, faces), dtype=bool)
+    if ldp is not None:
+        active[free] = ldp.active.reshape(len(free), faces)
     return WholeWrenchResult(f.reshape(k, 3), status, status is WrenchStatus.NEAREST_WRENCH,
-                             produced[:3], produced[3:] * length, s, -1)
+                             produced[:3], produced[3:] * length, s, -1, active)
 
 
 def is_ground_set(pyramids: Pyramids) -> bool:
