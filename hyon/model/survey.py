@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,18 +94,20 @@ def one_dof_joints(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list:
 
 # The last plant's inboard joints by child body: the survey walks from every
 # candidate foot to the base, and a scan of the joints per step would make a
-# long chain cost its length cubed.
-_inboard: list = [None, None, -1, {}]  # plant, instance, its number of joints, the map
+# long chain cost its length cubed. Indices and a weak reference: the plant
+# is not kept alive by it.
+_inboard: list = [lambda: None, None, -1, {}]  # plant, instance, its joint count, the map
 
 
 def inboard_joint(plant: MultibodyPlant, instance: ModelInstanceIndex, body):
     """The joint whose child is ``body`` (None for a root)."""
-    plant_, instance_, count, by_child = _inboard
-    if plant_ is not plant or instance_ != instance or count != plant.num_joints():
-        by_child = {plant.get_joint(j).child_body().index(): plant.get_joint(j)
+    plant_ref, instance_, count, by_child = _inboard
+    if plant_ref() is not plant or instance_ != instance or count != plant.num_joints():
+        by_child = {plant.get_joint(j).child_body().index(): j
                     for j in plant.GetJointIndices(instance)}
-        _inboard[:] = [plant, instance, plant.num_joints(), by_child]
-    return by_child.get(body.index())
+        _inboard[:] = [weakref.ref(plant), instance, plant.num_joints(), by_child]
+    index = by_child.get(body.index())
+    return None if index is None else plant.get_joint(index)
 
 
 def free_root_bodies(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:
