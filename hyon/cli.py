@@ -30,6 +30,10 @@ from hyon.scenario.loading import read_scenario
 from hyon.view.live import add_run_arguments, finish_viewer, viewer_for
 
 
+def _mm(metres: float) -> str:
+    return f"{round(1e3 * metres, 1) + 0.0:.1f}"  # no "-0.0"
+
+
 def _summary(report: dict) -> str:
     lines = [
         outcome_line(report),
@@ -42,6 +46,11 @@ def _summary(report: dict) -> str:
             lines.append(f"{foot}: vertical force measured {f['mean_measured_N']:.1f} N, "
                          f"desired {f['mean_desired_N']:.1f} N, rms error "
                          f"{f['rms_error_N']:.2f} N")
+    bodies = report.get("contact_bodies", {})
+    if bodies:
+        lines.append("largest lift above the ground (lowest point / highest point): " + ", ".join(
+            f"{name} {_mm(b['max_lift_m'])} / {_mm(b['max_point_lift_m'])} mm"
+            for name, b in bodies.items()))
     lines.extend(steps_lines(report))
     return "\n".join(lines)
 

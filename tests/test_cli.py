@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -97,6 +98,11 @@ def test_run_writes_report_and_graphviz(tmp_path, capsys):
                   "torque_servo", "pushes"):
         assert stage in text
     assert "stood: 0.20 s, no fall" in out and f"wrote {report}" in out
+    shown = re.search(r"largest lift above the ground \(lowest point / highest point\): "
+                      r"left_foot (\S+) / (\S+) mm, right_foot", out)
+    left = data["contact_bodies"]["left_foot"]
+    assert shown and float(shown[1]) == pytest.approx(1e3 * left["max_lift_m"], abs=0.05)
+    assert float(shown[2]) == pytest.approx(1e3 * left["max_point_lift_m"], abs=0.05)
 
 
 def test_subprocess_bad_input_has_no_traceback(tmp_path):
