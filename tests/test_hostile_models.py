@@ -91,6 +91,14 @@ def _include_bomb(folder: Path) -> str:
     return "bomb.xml"
 
 
+def _include_bulk(folder: Path) -> str:
+    """A 2 MiB file included 20 times: each file small enough, the expansion not."""
+    (folder / "big.xml").write_text(f"<mujoco><!--{'x' * 2 * 2**20}--></mujoco>")
+    (folder / "bulk.xml").write_text('<mujoco model="m">' + '<include file="big.xml"/>' * 20
+                                     + "</mujoco>")
+    return "bulk.xml"
+
+
 def _package_escape(folder: Path) -> str:
     (folder / "pkg").mkdir()
     (folder / "pkg" / "package.xml").write_text("<package><name>pkg</name></package>")
@@ -149,6 +157,7 @@ CASES: dict[str, tuple[Callable[[Path], str], str]] = {
     "MJCF include broken": (_file("m.xml", '<mujoco model="m"><include file="p.xml"/>'
                                   "</mujoco>", p__xml="<mujoco>"), "not valid XML"),
     "MJCF include bomb": (_include_bomb, "more than"),
+    "MJCF include bulk": (_include_bulk, "MiB of text"),
     "SDF includes itself": (_file("m.sdf", _sdf("<include><uri>m.sdf</uri><name>x</name>"
                                                 "</include>")), "include loop"),
     "negative mass": (_urdf('<mass value="2.0"/>', '<mass value="-2"/>'), "negative masses"),

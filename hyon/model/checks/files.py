@@ -29,6 +29,9 @@ from hyon.scenario.errors import model_error
 MAX_FILE_BYTES = 16 * 2**20  # the largest shipped humanoid models are below 1 MiB
 MAX_DEPTH = 500  # XML nesting; the loader's walks recurse once per level
 MAX_INCLUDES = 200  # included files after expansion (a file included twice counts twice)
+# The model's text after expansion, every include counted as often as it is
+# included: Drake's parser expands each one.
+MAX_EXPANDED_BYTES = 32 * 2**20
 # The survey's time grows faster than the square of the bodies (6 s at 300);
 # the largest robots example-robot-data ships have 130 links, 250 geometries.
 MAX_BODIES = 300
@@ -232,12 +235,15 @@ def check_includes(tree: ET.ElementTree, fmt: str, model_path: Path, package_map
     MAX_INCLUDES in all; then the whole model at most MAX_BODIES bodies and
     MAX_GEOMETRIES geometries (Drake's parse slows down with the square of
     them). An include that does not resolve is left to Drake."""
-    expanded: dict[Path, tuple[int, int, int]] = {}  # file -> its includes, bodies, geometries
+    # file -> its includes, bodies, geometries and text after expansion [bytes]
+    expanded: dict[Path, tuple[int, int, int, int]] = {}
     files: list[tuple[ET.ElementTree, Path]] = []  # each file read, once
 
-    def follow(current: ET.ElementTree, path: Path, chain: list[Path]) -> tuple[int, int, int]:
+    def follow(current: ET.ElementTree, path: Path,
+               chain: list[Path]) -> tuple[int, int, int, int]:
         files.append((current, path))
         includes, (bodies, geometries) = 0, _counts(current.getroot(), fmt)
+        size = path.stat().st_size
         for written, target in include_targets(current, fmt, path, model_path, package_map):
             if target is None:
                 continue
@@ -252,14 +258,18 @@ def check_includes(tree: ET.ElementTree, fmt: str, model_path: Path, package_map
                 expanded[target] = follow(read_xml(target, model_path, where), target,
                                           [*chain, target])
             more = expanded[target]
-            includes, bodies, geometries = (includes + 1 + more[0], bodies + more[1],
-                                            geometries + more[2])
+            includes, bodies, geometries, size = (includes + 1 + more[0], bodies + more[1],
+                                                  geometries + more[2], size + more[3])
             if includes > MAX_INCLUDES:
                 raise model_error(model_path, where, f"includes expand to more than "
                                   f"{MAX_INCLUDES} files; no robot model needs so many")
-        return includes, bodies, geometries
+            if size > MAX_EXPANDED_BYTES:
+                raise model_error(model_path, where, f"its includes expand to more than "
+                                  f"{MAX_EXPANDED_BYTES // 2**20} MiB of text; no robot "
+                                  "model needs so much")
+        return includes, bodies, geometries, size
 
-    _, bodies, geometries = follow(tree, model_path, [resolved(model_path)])
+    _, bodies, geometries, _ = follow(tree, model_path, [resolved(model_path)])
     compilers = [c for current, _ in files for c in current.getroot().iter("compiler")]
     for current, path in files:
         check_referenced_files(current, fmt, path, model_path, package_map, where, compilers)
