@@ -419,3 +419,20 @@ def test_a_posture_for_a_joint_of_several_dofs_names_its_kind(tmp_path, capsys):
     _refused(capsys, tmp_path, ["run", write_scenario(tmp_path, model="robot.urdf",
                                                       points=True), "--quiet"],
              "joint 'l_knee' is a planar joint with 3 positions", tmp_path / "none.json")
+
+
+@pytest.mark.parametrize("contacts, words", [
+    ([{"name": "t", "body": "trunk", "points": [{"p_BS": [0.1, 0.1, -0.2]},
+                                                 {"p_BS": [-0.1, 0.1, -0.2]},
+                                                 {"p_BS": [0.0, -0.1, -0.2]}]}],
+     "body 'l_foot' starts 0.492 m below it"),
+    ([{"name": "a", "body": "l_foot"}, {"name": "b", "body": "l_foot"},
+      {"name": "r", "body": "r_foot"}],
+     "key 'robot.contacts[1].points': point 0 is at [0.13, 0.05, -0.03] on body 'l_foot', "
+     "as point 0 of contact 'a' is"),
+])
+def test_contacts_that_are_not_the_feet_or_share_points_are_one_line(tmp_path, capsys,
+                                                                    contacts, words):
+    (tmp_path / "biped.urdf").write_text(BIPED)
+    scenario = write_scenario(tmp_path, points=True, contacts=contacts)
+    _refused(capsys, tmp_path, ["run", scenario, "--quiet"], words, tmp_path / "none.json")

@@ -63,8 +63,9 @@ from hyon.model.parsing import (
     parse_notes,
     read_model,
 )
+from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import ScenarioError, key_error, located
 from hyon.scenario.names import check_names, unknown_name
 from hyon.scenario.schema import ContactPoint, JointGroup, Robot
 from systems.kinematics import ContactSet
@@ -232,6 +233,7 @@ def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     if options.scenario_names:
         check_names(plant, robot, instance, where)
     _fill_sole_points(plant, robot, instance, where, note)
+    check_distinct_points(robot, where)  # the points taken from geometry too
     soles = _every_sole(plant, instance) if options.every_sole else {}
     drop_collision_geometry(plant, parsed, world_only=not collision)
     welded = weld_joints(plant, robot, instance, where)
@@ -302,6 +304,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                     for c in robot.contacts]
     X_WB = _standing_base_pose(plant, robot, instance, base, contact_sets)
     plant.SetDefaultFloatingBaseBodyPose(base, X_WB)
+    _check_above_ground(plant, instance, where)
 
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(instance)]
     joint_names = [a.joint().name() for a in actuators]
@@ -350,6 +353,22 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      hold_kp, hold_kd)
+
+
+# A body origin this far below the ground the contact points stand on means
+# the contacts are not the robot's lowest parts [m].
+BELOW_GROUND = 0.02
+
+
+def _check_above_ground(plant: MultibodyPlant, instance, where: str) -> None:
+    """With the contact points on the ground, no body starts under it."""
+    context = plant.CreateDefaultContext()
+    depth, name = min((plant.get_body(b).EvalPoseInWorld(context).translation()[2],
+                       plant.get_body(b).name()) for b in plant.GetBodyIndices(instance))
+    if depth < -BELOW_GROUND:
+        raise key_error(where, "robot.contacts", f"with the contact points on the ground, "
+                        f"body {name!r} starts {-depth:.3g} m below it: the contacts are not "
+                        "the robot's lowest parts; list the bodies it stands on (its feet)")
 
 
 def _standing_base_pose(plant, robot: Robot, instance, base, contact_sets) -> RigidTransform:
