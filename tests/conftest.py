@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 from pathlib import Path
 
@@ -19,6 +20,21 @@ if os.environ.get("CI"):
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
+
+
+def installed(distribution: str) -> bool:
+    """Whether a Python distribution is installed."""
+    try:
+        importlib.metadata.distribution(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+# The third-party robots come from the robots extra (example-robot-data).
+NEEDS_ROBOTS = pytest.mark.skipif(not installed("example-robot-data"),
+                                  reason="example-robot-data is not installed (pip install "
+                                  "'hyon[robots]' or scripts/setup.sh --test)")
 
 
 def scenario(name: str, text: str = "{}"):

@@ -6,23 +6,13 @@ crouched)."""
 
 from __future__ import annotations
 
-import importlib.metadata
-
 import pytest
 
 from hyon.sim.run import run
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS, scenario
 
 
-def _g1_missing() -> bool:
-    try:
-        importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return True
-    return False
-
-
-@pytest.mark.skipif(_g1_missing(), reason="example-robot-data is not installed")
+@NEEDS_ROBOTS
 @pytest.mark.parametrize("sign", [1.0, -1.0], ids=["forward", "backward"])
 def test_crouched_g1_stops_11_5_ns_fore_and_aft_with_both_feet_down(sign):
     # 0.1 s at 0.5 s, 3 s, ideal servo: the measure of scripts/largest_push.py

@@ -22,7 +22,7 @@ from hyon.cli import main
 from hyon.model.checks.files import MAX_FILE_BYTES
 from hyon.model.loader import load_robot
 from hyon.scenario.loading import load_scenario
-from tests.conftest import SCENARIOS
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS
 from tests.robot_models import biped_urdf, mjcf_biped, write_scenario
 
 BIPED = biped_urdf()
@@ -246,13 +246,6 @@ CASES: dict[str, tuple[Callable[[Path], str], str]] = {
 }
 
 
-def _installed(name: str) -> bool:
-    try:
-        importlib.metadata.distribution(name)
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    return True
-
 
 def _hashes(folder: Path) -> dict[str, str]:
     return {str(p): hashlib.sha256(p.read_bytes()).hexdigest()
@@ -317,8 +310,7 @@ def test_welding_every_joint_is_one_line_naming_the_welds(tmp_path, capsys):
     assert "welds every joint of the model (6)" in line, line
 
 
-@pytest.mark.skipif(not _installed("example-robot-data"),
-                    reason="example-robot-data is not installed (pip install 'hyon[robots]')")
+@NEEDS_ROBOTS
 @pytest.mark.parametrize("value", [
     "dist://example-robot-data/../../../../../../../../{tmp}/robot.urdf",
     "dist://example-robot-data/cmeel.prefix/../../../../../../../../../{tmp}/robot.urdf",
@@ -334,8 +326,7 @@ def test_a_dist_path_stays_inside_the_distribution(tmp_path, capsys, value):
              tmp_path / "none")
 
 
-@pytest.mark.skipif(not _installed("example-robot-data"),
-                    reason="example-robot-data is not installed (pip install 'hyon[robots]')")
+@NEEDS_ROBOTS
 def test_a_copy_of_a_packaged_model_finds_its_installed_distribution(tmp_path, capsys):
     copy = tmp_path / "mine" / "g1.urdf"
     copy.parent.mkdir()

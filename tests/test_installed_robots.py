@@ -4,21 +4,16 @@ robots extra)."""
 
 from __future__ import annotations
 
-import importlib.metadata
-
 import pytest
 import yaml
 
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import load_scenario
 from hyon.sim.run import run
+from tests.conftest import NEEDS_ROBOTS
 from tests.robot_models import build, collected_notes
 
-try:
-    importlib.metadata.distribution("example-robot-data")
-except importlib.metadata.PackageNotFoundError:
-    pytestmark = pytest.mark.skip(reason="example-robot-data is not installed "
-                                  "(pip install 'hyon[robots]')")
+pytestmark = NEEDS_ROBOTS
 
 ROBOTS = "dist://example-robot-data/cmeel.prefix/share/example-robot-data/robots"
 BENT_TALOS = {f"leg_{side}_{joint}_joint": angle for side in ("left", "right")

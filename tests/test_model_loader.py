@@ -21,19 +21,12 @@ from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import load_scenario
 from hyon.scenario.schema import Robot
 from hyon.sim.run import run
-from tests.conftest import SCENARIOS
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS
 from tests.robot_models import biped_urdf, build, write_scenario
 
 G1 = "cmeel.prefix/share/example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf"
 TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
 
-
-def _installed(name: str) -> bool:
-    try:
-        importlib.metadata.distribution(name)
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    return True
 
 
 def _vendor_biped(tmp_path):
@@ -98,8 +91,7 @@ def test_a_package_nothing_maps_is_one_error_naming_how_to_map_it(tmp_path, caps
                                              "NAME=dist://DISTRIBUTION/PATH)"), err
 
 
-@pytest.mark.skipif(not _installed("example-robot-data"),
-                    reason="example-robot-data is not installed (pip install 'hyon[robots]')")
+@NEEDS_ROBOTS
 def test_a_copy_of_a_packaged_model_finds_its_package_installed_and_stands(tmp_path, notes,
                                                                          capsys):
     """The G1's URDF copied out of example-robot-data, its meshes still

@@ -4,7 +4,6 @@ bound, ``hyon robot`` summarises both, and its starter scenarios stand."""
 
 from __future__ import annotations
 
-import importlib.metadata
 import math
 import re
 
@@ -16,13 +15,9 @@ from hyon.commands.recovery_map import standing_geometry
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import load_scenario
 from hyon.sim.run import run
-from tests.conftest import SCENARIOS
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS
 
-try:
-    importlib.metadata.distribution("example-robot-data")
-except importlib.metadata.PackageNotFoundError:
-    pytestmark = pytest.mark.skip(reason="example-robot-data is not installed "
-                                  "(pip install 'hyon[robots]' or scripts/setup.sh --test)")
+pytestmark = NEEDS_ROBOTS
 
 ROBOTS = SCENARIOS / "robots"
 SHARE = "dist://example-robot-data/cmeel.prefix/share/example-robot-data/robots"

@@ -4,7 +4,6 @@ it overrides, and the step_push scenario with stepping on and off."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
 import logging
 import math
 
@@ -28,7 +27,7 @@ from systems.stepping.torques import (
     rotation_between,
     spring_torques,
 )
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS, installed, scenario
 
 # Two feet of four points (as in tests/test_support.py), CoM 0.88 m up.
 FEET = np.array([[x, y, 0.0] for y0 in (0.1, -0.1) for x in (0.15, -0.07)
@@ -270,7 +269,7 @@ def test_swing_dampers_within_the_tick_on_the_shipped_and_g1_feet(caplog):
     worst = {}
     for name, base in (("step_push.yaml", SCENARIOS),
                        ("g1_step_push.yaml", SCENARIOS / "robots")):
-        if name.startswith("g1") and not _has_example_robot_data():
+        if name.startswith("g1") and not installed("example-robot-data"):
             continue
         for text in ("{}", "{controller: {stepping: {damping: 424.0}}}"):
             loaded = load_scenario(base / name, text)
@@ -357,16 +356,8 @@ def test_pushes_of_80_percent_of_the_bound_never_step():
         assert on["final_com_horizontal_error_m"] == off["final_com_horizontal_error_m"]
 
 
-def _has_example_robot_data() -> bool:
-    try:
-        importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    return True
 
-
-@pytest.mark.skipif(not _has_example_robot_data(), reason="example-robot-data is not "
-                    "installed (pip install 'hyon[robots]')")
+@NEEDS_ROBOTS
 def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
     """g1_step_push.yaml: 12.75 N s forward, 1.2 times the 10.625 N s the G1
     holds without a step (it falls at 10.94 N s, docs/sweeps.md)."""

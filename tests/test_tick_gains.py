@@ -5,8 +5,6 @@ under it, and the G1 that hopped with a fast servo standing its push."""
 
 from __future__ import annotations
 
-import importlib.metadata
-
 import numpy as np
 import pytest
 
@@ -18,7 +16,7 @@ from hyon.model.checks.gains import (
     stiffness_limit,
 )
 from hyon.sim.run import run
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import NEEDS_ROBOTS, SCENARIOS, scenario
 from tests.robot_models import build, collected_notes
 
 DT = 0.001
@@ -83,10 +81,6 @@ G1_LEGS = ("{robot: {joint_groups: {legs_light: {joints: []}, legs: {damping: 1.
            "left_ankle_roll_joint, right_hip_pitch_joint, right_hip_roll_joint, "
            "right_hip_yaw_joint, right_knee_joint, right_ankle_pitch_joint, "
            "right_ankle_roll_joint]}}}}")
-try:
-    G1_MISSING = not importlib.metadata.distribution("example-robot-data")
-except importlib.metadata.PackageNotFoundError:
-    G1_MISSING = True
 
 
 def _ratios(assembly, damping) -> np.ndarray:
@@ -108,7 +102,7 @@ def test_shipped_robot_gains_pass_without_a_note():
     assert _ratios(assembly, assembly.robot.damping).max() <= TICK_DAMPING
 
 
-@pytest.mark.skipif(G1_MISSING, reason="example-robot-data is not installed")
+@NEEDS_ROBOTS
 @pytest.mark.parametrize("mode", ["note", "cap", "exact"])
 def test_g1_note_names_exactly_the_gains_over_the_limit_and_cap_lowers_them(mode):
     text = G1_LEGS[:-1] + f", controller: {{tick_gains: {mode}}}}}"
@@ -131,7 +125,7 @@ def test_g1_note_names_exactly_the_gains_over_the_limit_and_cap_lowers_them(mode
         assert applied[heavy] == pytest.approx(ratios[heavy], rel=0.025)
 
 
-@pytest.mark.skipif(G1_MISSING, reason="example-robot-data is not installed")
+@NEEDS_ROBOTS
 @pytest.mark.parametrize("name", ["g1.yaml", "romeo.yaml"])
 def test_third_party_robots_ship_gains_that_pass(name):
     with collected_notes() as notes:
@@ -139,7 +133,7 @@ def test_third_party_robots_ship_gains_that_pass(name):
     assert not [n for n in notes if "control tick carries" in n]
 
 
-@pytest.mark.skipif(G1_MISSING, reason="example-robot-data is not installed")
+@NEEDS_ROBOTS
 @pytest.mark.parametrize("bandwidth", [".inf", "50.0"], ids=["ideal_servo", "50_hz_servo"])
 def test_g1_stands_a_10_ns_sideways_push_with_its_feet_flat(bandwidth):
     s = scenario("robots/g1_push.yaml", f"{{controller: {{torque_servo: {{bandwidth_hz: "
@@ -154,7 +148,7 @@ def test_g1_stands_a_10_ns_sideways_push_with_its_feet_flat(bandwidth):
         assert body["max_lift_m"] < 0.02, foot
 
 
-@pytest.mark.skipif(G1_MISSING, reason="example-robot-data is not installed")
+@NEEDS_ROBOTS
 def test_g1_starter_writes_gains_that_pass(tmp_path, capsys):
     from hyon.cli import main
 
