@@ -1,19 +1,46 @@
 """The stage catalogue: every stage of the controller and of the station, once.
 
-The controller Diagram adds the controller's stages in this order, each by
-its name, and leaves out an optional stage that its scenario key switches
-off; the ``faults`` vector holds the fault flag of every stage in the
-diagram that has one, in this order; the assembly holds and logs
-``TELEMETRY``; the inspector lists the stages by these names; and
-docs/architecture.md's table is this one. tests/test_catalogue.py checks that
-they agree.
+The controller Diagram makes the controller's stages in this order (each
+part by its function in hyon.sim.stages, named as here), leaves out an
+optional stage that its scenario key switches off, and wires each input port
+a part reads to the signal it names: the output of the last part in the
+diagram that provides that signal, the reader itself left aside (so the
+upper-body strategy reads the CoP clamp's desired GAF and every later reader
+the strategy's). The support sources provide the schedule's four signals
+first (SUPPORT_SIGNALS). The joint torques the parts provide
+(TORQUE_SIGNALS) are summed into ``desired_torque``.
+
+The ``faults`` vector holds the fault flag of every stage in the diagram
+that has one, in this order; the assembly holds and logs ``TELEMETRY``; the
+inspector lists the stages by these names; and docs/architecture.md's table
+is this one. tests/test_catalogue.py checks that they agree.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from hyon.scenario.schema import Scenario
+from hyon.sim import stages as make
+
+
+@dataclass(frozen=True)
+class Part:
+    """One system of a stage: its name in the Diagram, the function that makes
+    it, the signals its input ports read (port: signal; a port the system
+    does not declare is left out) and the signals its outputs provide
+    (signal: port)."""
+
+    name: str
+    make: Callable
+    reads: dict[str, str] = field(default_factory=dict)
+    provides: dict[str, str] = field(default_factory=dict)
+
+
+def _same(*names: str) -> dict[str, str]:
+    """Ports and signals of the same names."""
+    return {name: name for name in names}
 
 
 @dataclass(frozen=True)
@@ -28,6 +55,8 @@ class Stage:
     fault: bool = True  # has a ``fault`` output (non-finite input, safe output)
     # The scenario's key whose ``enabled`` switches an optional stage.
     config_key: str = ""
+    # Its systems in the controller Diagram, its own first (named as the stage).
+    parts: tuple[Part, ...] = ()
 
     @property
     def optional(self) -> bool:
@@ -43,27 +72,65 @@ class Stage:
         return bool(config.enabled)
 
 
+STATE = _same("state")  # the controller Diagram's input
+COM = _same("com_position", "com_velocity", "contact_positions")
+JOINTS = _same("contact_jacobian", "joint_positions", "joint_velocities")
+
 STAGES = (
-    Stage("kinematics", "controller", "P1: CoM, contact points and J_S"),
-    Stage("balancer", "controller", "appendix D (D.7-D.8): the user force f_u"),
+    Stage("kinematics", "controller", "P1: CoM, contact points and J_S", parts=(
+        Part("kinematics", make.kinematics, STATE, {**COM, **JOINTS}),)),
+    Stage("balancer", "controller", "appendix D (D.7-D.8): the user force f_u", parts=(
+        Part("balancer", make.balancer, {**COM, **_same("com_target_weights")},
+             _same("user_force")),)),
     Stage("trunk_orientation", "controller",
           "a rotational spring-damper on the trunk: its moment N and joint torques",
-          telemetry=("desired_moment",), config_key="controller.trunk"),
+          telemetry=("desired_moment",), config_key="controller.trunk", parts=(
+              Part("trunk_orientation", make.trunk_orientation, STATE, _same(
+                  "desired_moment", "trunk_torque", "trunk_lean", "trunk_jacobian")),)),
     Stage("cop_clamp", "controller", "P3, D.6, D.9: the desired GAF f_P and CoP r_P",
-          telemetry=("desired_cop",)),
+          telemetry=("desired_cop",), parts=(
+              Part("cop_clamp", make.cop_clamp, _same(
+                  "user_force", "com_position", "contact_positions", "active_contacts",
+                  "desired_moment"),
+                  {**_same("desired_gaf", "desired_cop"), "clamp_fault": "fault"}),)),
     Stage("upper_body_strategy", "controller",
           "past the CoP bound: part of the cut force kept, its moment N_u by the trunk",
-          telemetry=("desired_moment",), config_key="controller.upper_body"),
+          telemetry=("desired_moment",), config_key="controller.upper_body", parts=(
+              Part("upper_body_strategy", make.upper_body_strategy, {
+                  **_same("user_force", "desired_cop", "clamp_fault", "com_position",
+                          "trunk_lean"), "clamped_gaf": "desired_gaf"},
+                  _same("desired_gaf", "strategy_moment")),
+              Part("upper_body_torque", make.upper_body_torque,
+                   _same("trunk_jacobian", "strategy_moment"), _same("upper_body_torque")))),
     Stage("allocator", "controller", "P5 (eqs 22-24): the contact forces f_S",
-          telemetry=("contact_forces", "allocation_status")),
+          telemetry=("contact_forces", "allocation_status"), parts=(
+              Part("allocator", make.allocator, _same(
+                  "desired_gaf", "desired_cop", "contact_positions", "active_contacts",
+                  "desired_moment"), _same("contact_forces", "allocation_status")),)),
     Stage("stepping", "controller",
           "P4: a capture-point step, the swing foot by a spring-damper",
-          telemetry=("step_markers",), fault=False, config_key="controller.stepping"),
-    Stage("torque_mapping", "controller", "P6 (eq 25): tau = J_S^T f_S - D qdot"),
+          telemetry=("step_markers",), fault=False, config_key="controller.stepping", parts=(
+              Part("stepping", make.stepping, {
+                  **COM, **JOINTS, **_same("desired_gaf", "desired_cop"),
+                  "support_active_contacts": "active_contacts",
+                  "support_com_target_weights": "com_target_weights"},
+                  _same("active_contacts", "com_target_weights", "swing_torque",
+                        "step_markers")),)),
+    Stage("torque_mapping", "controller", "P6 (eq 25): tau = J_S^T f_S - D qdot", parts=(
+        Part("torque_mapping", make.torque_mapping, {
+            **JOINTS, **_same("active_contacts", "held_joints", "held_angles",
+                              "contact_forces")}, {"joint_torque": "desired_torque"}),)),
     Stage("torque_servo", "station", "the hydraulic torque loop", fault=False),
     Stage("pushes", "station", "the scenario's scheduled pushes", telemetry=("push_force",),
           fault=False),
 )
+
+# What the support sources provide (hyon.sim.support), before every stage.
+SUPPORT_SIGNALS = ("active_contacts", "com_target_weights", "held_joints", "held_angles")
+# The joint torques summed into the controller's ``desired_torque``, in this
+# order: the torque mapping's (eq 25), the swing foot's, the trunk term's and
+# the upper-body strategy's.
+TORQUE_SIGNALS = ("joint_torque", "swing_torque", "trunk_torque", "upper_body_torque")
 
 # The controller's outputs that the run holds from the last control tick,
 # in the hold's order: the stages' telemetry, the moment the CoP carries

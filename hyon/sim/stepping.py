@@ -1,7 +1,7 @@
-"""The capture-point step stage for the controller Diagram, when the
-scenario's ``controller.stepping.enabled`` says so (otherwise nothing is
-added and the controller is exactly the standing one), and the note on a
-robot whose feet cannot carry the swing dampers at the control tick."""
+"""The capture-point step stage of the controller Diagram, made when the
+scenario's ``controller.stepping.enabled`` says so (otherwise the controller
+is exactly the standing one), and the note on a robot whose feet cannot
+carry the swing dampers at the control tick."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import logging
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
-from pydrake.systems.framework import DiagramBuilder
 
 from hyon.model.loader import RobotInfo
 from hyon.model.survey import inboard_joint
@@ -26,10 +25,6 @@ log = logging.getLogger("hyon.model")
 # A damper applied once per control tick on an inertia I is stable while
 # D dt / I < 2 (explicit, its velocity scaled by 1 - D dt / I each tick).
 TICK_DAMPING_LIMIT = 2.0
-
-# The kinematics' outputs the step stage reads.
-STEP_KINEMATICS_PORTS = ("com_position", "com_velocity", "contact_positions", "contact_jacobian",
-                    "joint_positions", "joint_velocities")
 
 
 def feet_points(robot: RobotInfo) -> list[np.ndarray]:
@@ -91,19 +86,14 @@ def note_swing_damping(plant: MultibodyPlant, instance: ModelInstanceIndex,
                  f"{limit:.0f} N s/m for this robot")
 
 
-def add_stepping(builder: DiagramBuilder, scenario: Scenario, robot: RobotInfo,
-                 model: tuple[MultibodyPlant, ModelInstanceIndex], where: str
-                 ) -> StepStage | None:
-    """With stepping on, the ``stepping`` stage (the controller wires it
-    between the support sources and the stages, and adds its swing torque);
-    None when off."""
-    if not scenario.controller.stepping.enabled:
-        return None
+def step_stage(scenario: Scenario, robot: RobotInfo,
+               model: tuple[MultibodyPlant, ModelInstanceIndex], where: str) -> StepStage:
+    """The ``stepping`` stage (the controller wires it between the support
+    sources and the stages, and adds its swing torque)."""
     if len(robot.contact_labels) < 2:
         raise key_error(where, "controller.stepping.enabled", "a step needs at least two "
                         f"contact bodies (feet); the robot has {len(robot.contact_labels)}: "
                         f"{choices(robot.contact_labels)}")
     note_swing_damping(*model, robot.contact_sets, scenario)
-    return builder.AddNamedSystem("stepping", StepStage(
-        feet_points(robot), len(robot.joint_names), robot.posture_stiffness, robot.q0,
-        step_settings(scenario), scenario.controller.period))
+    return StepStage(feet_points(robot), len(robot.joint_names), robot.posture_stiffness,
+                     robot.q0, step_settings(scenario), scenario.controller.period)

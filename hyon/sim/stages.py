@@ -1,0 +1,126 @@
+"""How each stage of the catalogue (hyon.sim.catalogue) is made from the
+scenario: one function per system, each given the controller's model and the
+systems made before it, each checking the scenario keys it reads.
+
+The controller Diagram (hyon.sim.controller) calls them in the catalogue's
+order and wires what they make by the signals the catalogue names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import System
+
+from hyon.model.checks.gains import joint_inertias, note_tick_gains, tick_gains
+from hyon.model.loader import RobotInfo
+from hyon.scenario.errors import key_error
+from hyon.scenario.names import unknown_name
+from hyon.scenario.schema import Scenario
+from hyon.sim.stepping import step_stage
+from hyon.sim.support import point_allocation_settings
+from systems.allocation.allocator import Allocator
+from systems.balancer import Balancer
+from systems.cop_clamp import CopClamp
+from systems.kinematics import ContactKinematics
+from systems.torque_mapping import TorqueMapping
+from systems.trunk_orientation import TrunkOrientation
+from systems.upper_body import UpperBodyStrategy, UpperBodyTorque
+
+
+@dataclass(frozen=True)
+class ControllerModel:
+    """What every stage is made from: the scenario, the controller's own
+    plant with the robot in it, and the robot as loaded (actuator order)."""
+
+    scenario: Scenario
+    plant: MultibodyPlant
+    instance: ModelInstanceIndex
+    robot: RobotInfo
+    where: str  # the scenario file, for errors
+
+    @property
+    def with_moment(self) -> bool:
+        """Whether the trunk term gives the CoP clamp and the allocator a moment."""
+        return self.scenario.controller.trunk.enabled
+
+    @property
+    def gravity(self) -> np.ndarray:
+        return self.plant.gravity_field().gravity_vector()
+
+
+Built = dict[str, System]  # the systems made so far, by name
+
+
+def kinematics(m: ControllerModel, built: Built) -> ContactKinematics:
+    error = m.scenario.controller.model_error
+    return ContactKinematics(m.plant, m.instance, m.robot.contact_sets, error.mass_scale,
+                             np.array(error.com_offset))
+
+
+def _mass_and_contacts(built: Built) -> tuple[float, int]:
+    """The mass the controller believes in and alpha, as the kinematics has them."""
+    return built["kinematics"].total_mass, built["kinematics"].num_contacts
+
+
+def balancer(m: ControllerModel, built: Built) -> Balancer:
+    c = m.scenario.controller.balancer
+    return Balancer(*_mass_and_contacts(built), c.kp, c.kd)
+
+
+def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
+    trunk = m.scenario.controller.trunk
+    names = [m.plant.get_body(i).name() for i in m.plant.GetBodyIndices(m.instance)]
+    if trunk.body not in names:
+        raise unknown_name(m.where, "controller.trunk.body", "body", trunk.body, names)
+    return TrunkOrientation(m.plant, m.instance, trunk.body, trunk.kp, trunk.kd)
+
+
+def cop_clamp(m: ControllerModel, built: Built) -> CopClamp:
+    mass, alpha = _mass_and_contacts(built)
+    return CopClamp(mass, m.gravity, alpha, m.scenario.controller.cop_margin,
+                    with_moment=m.with_moment)
+
+
+def upper_body_strategy(m: ControllerModel, built: Built) -> UpperBodyStrategy:
+    """The upper-body strategy turns the trunk term's body: it needs the term."""
+    c = m.scenario.controller
+    if not c.trunk.enabled:
+        raise key_error(m.where, "controller.upper_body.enabled",
+                        "the upper-body strategy turns the trunk term's body; "
+                        "set controller.trunk (enabled: true, body: ...)")
+    return UpperBodyStrategy(built["kinematics"].total_mass, m.gravity, c.upper_body.max_lean,
+                             c.upper_body.max_rate, c.upper_body.max_decel)
+
+
+def upper_body_torque(m: ControllerModel, built: Built) -> UpperBodyTorque:
+    return UpperBodyTorque(len(m.robot.joint_names))
+
+
+def allocator(m: ControllerModel, built: Built) -> Allocator:
+    c = m.scenario.controller
+    weights, fixed = point_allocation_settings(m.scenario.robot, m.where)
+    return Allocator(built["kinematics"].num_contacts, c.allocation, c.friction_coefficient,
+                     weights, fixed, with_moment=m.with_moment)
+
+
+def stepping(m: ControllerModel, built: Built) -> System:
+    return step_stage(m.scenario, m.robot, (m.plant, m.instance), m.where)
+
+
+def torque_mapping(m: ControllerModel, built: Built) -> TorqueMapping:
+    """The joint gains it applies are the scenario's, checked against what the
+    control tick carries on the controller's own model
+    (hyon.model.checks.gains), with a note for each one over its limit."""
+    robot, c = m.robot, m.scenario.controller
+    inertia = joint_inertias(m.plant, m.instance, robot.joint_names)
+    gains = tick_gains(inertia, robot.joint_names, m.scenario.robot, robot.damping,
+                       robot.posture_stiffness, robot.hold_damping, robot.hold_stiffness,
+                       robot.friction, c, m.scenario.plant_config.time_step)
+    note_tick_gains(gains, inertia, robot.joint_names, c)
+    return TorqueMapping(gains.damping, gains.stiffness, robot.q0,
+                         built["kinematics"].num_contacts, gains.hold_stiffness,
+                         gains.hold_damping, c.null_space_damping)
