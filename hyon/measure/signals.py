@@ -10,10 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hyon.model.loader import RobotInfo
-from hyon.scenario.errors import ScenarioError, choices, located
-from hyon.scenario.schema import Plot
-
 
 @dataclass(frozen=True)
 class SignalLayout:
@@ -62,13 +58,3 @@ class SignalLayout:
     @property
     def size(self) -> int:
         return self.cmp.stop
-
-
-def check_plot_joints(robot: RobotInfo, plot: Plot, where: str) -> None:
-    """The plot's joints must be actuated joints of the loaded robot."""
-    for key in ("torso_joints", "hip_joints"):
-        for name in getattr(plot, key):
-            if name not in robot.joint_names:
-                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
-                                    f"key 'plot.{key}': unknown joint {name!r}; "
-                                    f"valid choices: {choices(robot.joint_names)}")

@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, SceneGraphInspector, Sphere
 from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 
 from hyon.model.survey import inboard_joint, leg_branch
+from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.schema import ContactPoint, Robot
 
 # Points within this height of the lowest one belong to the sole [m].
 SOLE_TOLERANCE = 1.0e-3
@@ -73,6 +77,32 @@ def sole_points(plant: MultibodyPlant, body: RigidBody, inspector: SceneGraphIns
     # remove the parser's floating-point noise (and -0, which prints so).
     order = np.lexsort((-lowest[:, 1], -lowest[:, 0]))
     return np.round(lowest[order], 9) + 0.0
+
+
+def fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
+                      note: Callable[[str], None]) -> None:
+    """Contacts given without points get their body's sole (``sole_points``),
+    read before the collision geometry is dropped."""
+    for i, contact in enumerate(robot.contacts):
+        if contact.points:
+            continue
+        scene_graph = Parser(plant).scene_graph()
+        if scene_graph is None:
+            raise ScenarioError(f"{located(where, f'robot.contacts[{i}].points')}: "
+                                f"key 'robot.contacts[{i}].points': no points "
+                                "given and no geometry to take them from")
+        inspector = scene_graph.model_inspector()
+        p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
+        if p_BS is None:
+            raise ScenarioError(
+                f"{located(where, f'robot.contacts[{i}].points')}: "
+                f"key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
+                "or sphere collision geometry to take its sole from; give the points "
+                "(p_BS, body frame) of its sole's corners")
+        contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
+                          for k, p in enumerate(p_BS)]
+        note(f"{contact.name or contact.body}: contact points from its collision "
+             f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
 
 
 @dataclass

@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,7 +41,7 @@ from hyon.model.checks.standing import (
     check_static_torques,
     static_torques,
 )
-from hyon.model.feet import sole_points
+from hyon.model.feet import fill_sole_points, sole_points
 from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes
 from hyon.model.packages import (
@@ -67,7 +66,7 @@ from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, key_error, located
 from hyon.scenario.names import check_names, unknown_name
-from hyon.scenario.schema import ContactPoint, JointGroup, Robot
+from hyon.scenario.schema import JointGroup, Robot
 from systems.kinematics import ContactSet
 
 log = logging.getLogger("hyon.model")
@@ -136,48 +135,10 @@ class LoadedRobot:
     notes: list[str] = field(default_factory=list)  # what the loader changed or found
 
 
-def _fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
-                      note: Callable[[str], None]) -> None:
-    """Contacts given without points get their body's sole (hyon.model.feet),
-    read before the collision geometry is dropped."""
-    for i, contact in enumerate(robot.contacts):
-        if contact.points:
-            continue
-        scene_graph = Parser(plant).scene_graph()
-        if scene_graph is None:
-            raise ScenarioError(f"{located(where, f'robot.contacts[{i}].points')}: "
-                                f"key 'robot.contacts[{i}].points': no points "
-                                "given and no geometry to take them from")
-        inspector = scene_graph.model_inspector()
-        p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
-        if p_BS is None:
-            raise ScenarioError(
-                f"{located(where, f'robot.contacts[{i}].points')}: "
-                f"key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
-                "or sphere collision geometry to take its sole from; give the points "
-                "(p_BS, body frame) of its sole's corners")
-        contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
-                          for k, p in enumerate(p_BS)]
-        note(f"{contact.name or contact.body}: contact points from its collision "
-             f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
-
-
 def _every_sole(plant: MultibodyPlant, instance) -> dict[str, np.ndarray | None]:
     inspector = Parser(plant).scene_graph().model_inspector()
     return {plant.get_body(b).name(): sole_points(plant, plant.get_body(b), inspector)
             for b in plant.GetBodyIndices(instance)}
-
-
-def _add_contact_spheres(plant: MultibodyPlant, robot: Robot, instance,
-                         friction: float) -> None:
-    props = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(friction, friction), properties=props)
-    for contact in robot.contacts:
-        body = plant.GetBodyByName(contact.body, instance)
-        for i, point in enumerate(contact.points):
-            plant.RegisterCollisionGeometry(
-                body, RigidTransform(np.array(point.p_BS)), Sphere(robot.contact_sphere_radius),
-                f"contact_{contact.name or contact.body}_{point.name or i}", props)
 
 
 def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
@@ -220,6 +181,7 @@ def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     uris = [robot.model, *model.uris]
     check_package_uris(model.uris, path, where)
     found = discover_packages(package_map, uris, path)
+    names = package_names(uris)
     note(found_packages_note(found))
     check_includes(model.tree, model.fmt, path, package_map, where)
     collision = robot.collision == "contact_points"
@@ -232,7 +194,7 @@ def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     check_parsed(plant, instance, path, where)
     if options.scenario_names:
         check_names(plant, robot, instance, where)
-    _fill_sole_points(plant, robot, instance, where, note)
+    fill_sole_points(plant, robot, instance, where, note)
     check_distinct_points(robot, where)  # the points taken from geometry too
     soles = _every_sole(plant, instance) if options.every_sole else {}
     drop_collision_geometry(plant, parsed, world_only=not collision)
@@ -249,10 +211,19 @@ def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     for name, angle in robot.initial_posture.items():
         if name not in welded:
             plant.GetJointByName(name, instance).set_default_positions([angle])
-    if options.friction is not None and collision:
-        _add_contact_spheres(plant, robot, instance, options.friction)
+    if options.friction is not None and collision:  # a sphere at every contact point
+        props = ProximityProperties()
+        friction = CoulombFriction(options.friction, options.friction)
+        AddContactMaterial(friction=friction, properties=props)
+        for contact in robot.contacts:
+            body = plant.GetBodyByName(contact.body, instance)
+            for i, point in enumerate(contact.points):
+                plant.RegisterCollisionGeometry(
+                    body, RigidTransform(np.array(point.p_BS)),
+                    Sphere(robot.contact_sphere_radius),
+                    f"contact_{contact.name or contact.body}_{point.name or i}", props)
     packages = {**resolved, **{name: package_map.GetPath(name) for name in found}}
-    return LoadedRobot(plant, instance, path, packages, package_names(uris), soles, notes)
+    return LoadedRobot(plant, instance, path, packages, names, soles, notes)
 
 
 def add_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
@@ -280,13 +251,6 @@ def survey_robot(robot: Robot, base_dir: Path, where: str) -> LoadedRobot:
     loaded = load_robot(plant, robot, base_dir, where, SURVEY)
     plant.Finalize()
     return loaded
-
-
-def check_push_bodies(plant: MultibodyPlant, instance, pushes, where: str) -> None:
-    bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
-    for i, push in enumerate(pushes):
-        if push.body not in bodies:
-            raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
 
 
 def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,

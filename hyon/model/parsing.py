@@ -57,7 +57,6 @@ class ModelFile:
     path: Path
     tree: ET.ElementTree
     fmt: str  # "urdf", "sdf" or "mjcf"
-    efforts: dict[str, float]  # joint name -> the effort limit the model writes
     uris: list[str]  # its file references, package:// URLs among them
 
 
@@ -187,13 +186,13 @@ def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
 def read_model(model_path: Path, where: str) -> ModelFile:
     """The model file's XML, within the limits on a file
     (hyon.model.checks.files) and its content checked
-    (hyon.model.checks.content), with its effort limits and file references
-    (the packages it needs are found from these before it is parsed)."""
+    (hyon.model.checks.content), with its file references (the packages it
+    needs are found from these before it is parsed)."""
     fmt = _format(model_path)
     tree = read_xml(model_path, model_path, where)
     check_model_content(tree, fmt, model_path, where)
     uris = [reference(e, a) for e, a in file_references(tree, fmt)]
-    return ModelFile(model_path, tree, fmt, joint_efforts(tree, fmt), uris)
+    return ModelFile(model_path, tree, fmt, uris)
 
 
 def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile,
@@ -204,6 +203,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile
     ``package_map`` lacks (``package_hint``: how to map it), or holding
     other than one model."""
     model_path, tree, fmt = model.path, model.tree, model.fmt
+    efforts = joint_efforts(tree, fmt)  # as the model's authors wrote them
     dropped, couplers = corrections(tree, fmt, package_map, model_path, drop_collision,
                                      welds, where)
     unknown = [n for n in package_names(reference(e, a) for e, a in file_references(tree, fmt))
@@ -244,7 +244,7 @@ def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile
                           "robot is expected")
     new = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in before] \
         if has_geometry else []
-    return ParsedModel(instances[0], list(warnings), dropped, new, model.efforts, couplers)
+    return ParsedModel(instances[0], list(warnings), dropped, new, efforts, couplers)
 
 
 def _condition(message: str) -> str:

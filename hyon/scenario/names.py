@@ -1,10 +1,11 @@
-"""Errors for names the model does not have: the closest names, not all."""
+"""The scenario's names checked against the model's; errors for names the
+model does not have give the closest names, not all."""
 
 from __future__ import annotations
 
 import difflib
 
-from hyon.scenario.errors import ScenarioError, key_error, located
+from hyon.scenario.errors import ScenarioError, choices, key_error, located
 
 CLOSEST = 5
 
@@ -48,3 +49,21 @@ def check_names(plant, robot, instance, where: str) -> None:
             if name not in joints:
                 raise unknown_name(where, f"robot.joint_groups.{group_name}.joints", "joint",
                                    name, movable)
+
+
+def check_push_bodies(plant, instance, pushes, where: str) -> None:
+    """Every push is on a body of the model."""
+    bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
+    for i, push in enumerate(pushes):
+        if push.body not in bodies:
+            raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
+
+
+def check_plot_joints(joint_names: list[str], plot, where: str) -> None:
+    """The plot's joints must be actuated joints of the loaded robot."""
+    for key in ("torso_joints", "hip_joints"):
+        for name in getattr(plot, key):
+            if name not in joint_names:
+                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
+                                    f"key 'plot.{key}': unknown joint {name!r}; "
+                                    f"valid choices: {choices(joint_names)}")
