@@ -4,7 +4,7 @@ the scheduled pushes; a Diagram exporting its ports, named by the robot's
 model instance (manipulation-style), for the controller to be wired to.
 
 Built in the same order every time: plant and scene graph, robot, ground,
-Finalize; the pushes; the sensed state; the servo and its sensors. Nothing
+Finalize; the sensed state; the servo and its sensors; the pushes. Nothing
 here draws: the viewer (hyon.view) is added around a built station, from its
 exported ports, and live pushes come in through its ``applied_spatial_force``
 input.
@@ -29,9 +29,9 @@ from pydrake.systems.primitives import (
     RandomSource,
 )
 
-from hyon.measure.signals import check_plot_joints
-from hyon.model.loader import RobotInfo, add_robot, check_push_bodies, finalize_robot
-from hyon.scenario.controller_config import StateNoise
+from hyon.model.loader import RobotInfo, add_robot, finalize_robot
+from hyon.scenario.controller_config import ControllerConfig
+from hyon.scenario.names import check_plot_joints, check_push_bodies
 from hyon.scenario.schema import Scenario
 from hyon.sim.scene import (
     add_ground,
@@ -44,51 +44,53 @@ from systems.plant.pushes import PushSchedule, PushSource
 from systems.plant.torque_servo import TorqueServo
 
 
-def _connect_servo_sensors(builder, plant, instance, robot: RobotInfo, servo: TorqueServo,
-                           noise_std: float, period: float) -> None:
-    """The servo's own sensors, in Drake's C++ systems: the true joint
-    velocities picked out of the plant state, and torque-sensor noise."""
+def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerConfig):
+    """The robot state as the controller reads it (exact, or with Gaussian
+    joint noise added by Drake's C++ RandomSource, Gain and Adder), and the
+    torque servo with its own sensors: the true joint velocities picked out
+    of the plant state, and torque-sensor noise. Returns (sensed state port,
+    servo)."""
+    state = plant.get_state_output_port(instance)
+    noise, servo = c.state_noise, c.torque_servo
     n = len(robot.joint_names)
-    nx = plant.num_positions(instance) + plant.num_velocities(instance)
+    nx = state.size()
+    sensed = state
+    if noise.position > 0.0 or noise.velocity > 0.0:
+        std = np.zeros(nx)
+        position_rows = np.array([plant.GetJointByName(name, instance).position_start()
+                                  for name in robot.joint_names])
+        std[position_rows] = noise.position
+        std[robot.velocity_indices] = noise.velocity
+        source = builder.AddNamedSystem("joint_state_noise", RandomSource(
+            RandomDistribution.kGaussian, nx, c.period))
+        gain = builder.AddNamedSystem("joint_state_noise_std", Gain(std))
+        adder = builder.AddNamedSystem("sensed_state", Adder(2, nx))
+        builder.Connect(source.get_output_port(), gain.get_input_port())
+        builder.Connect(state, adder.get_input_port(0))
+        builder.Connect(gain.get_output_port(), adder.get_input_port(1))
+        sensed = adder.get_output_port()
+
+    torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
+        robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
+        robot.friction))
+    builder.Connect(torque_servo.get_torque_output_port(),
+                    plant.get_actuation_input_port(instance))
     select = np.zeros((n, nx))
     select[np.arange(n), robot.velocity_indices] = 1.0
     picker = builder.AddNamedSystem("servo_joint_velocities", MatrixGain(select))
-    builder.Connect(plant.get_state_output_port(instance), picker.get_input_port())
-    builder.Connect(picker.get_output_port(), servo.get_joint_velocities_input_port())
-    if noise_std > 0.0:
+    builder.Connect(state, picker.get_input_port())
+    builder.Connect(picker.get_output_port(), torque_servo.get_joint_velocities_input_port())
+    if servo.sensor_noise > 0.0:
         source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
-            RandomDistribution.kGaussian, n, period))
-        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(noise_std, n))
+            RandomDistribution.kGaussian, n, c.period))
+        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(servo.sensor_noise, n))
         builder.Connect(source.get_output_port(), gain.get_input_port())
-        noise = gain.get_output_port()
+        torque_noise = gain.get_output_port()
     else:
-        noise = builder.AddNamedSystem("torque_sensor_noise",
-                                       ConstantVectorSource(np.zeros(n))).get_output_port()
-    builder.Connect(noise, servo.get_sensor_noise_input_port())
-
-
-def _sensed_state(builder, plant, instance, robot: RobotInfo, noise: StateNoise,
-                  period: float):
-    """The robot state as the controller reads it: exact, or with Gaussian
-    joint noise added by Drake's C++ RandomSource, Gain and Adder."""
-    state = plant.get_state_output_port(instance)
-    if noise.position <= 0.0 and noise.velocity <= 0.0:
-        return state
-    nx = state.size()
-    std = np.zeros(nx)
-    velocity_rows = robot.velocity_indices
-    position_rows = np.array([plant.GetJointByName(name, instance).position_start()
-                              for name in robot.joint_names])
-    std[position_rows] = noise.position
-    std[velocity_rows] = noise.velocity
-    source = builder.AddNamedSystem("joint_state_noise", RandomSource(
-        RandomDistribution.kGaussian, nx, period))
-    gain = builder.AddNamedSystem("joint_state_noise_std", Gain(std))
-    adder = builder.AddNamedSystem("sensed_state", Adder(2, nx))
-    builder.Connect(source.get_output_port(), gain.get_input_port())
-    builder.Connect(state, adder.get_input_port(0))
-    builder.Connect(gain.get_output_port(), adder.get_input_port(1))
-    return adder.get_output_port()
+        torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
+            np.zeros(n))).get_output_port()
+    builder.Connect(torque_noise, torque_servo.get_sensor_noise_input_port())
+    return sensed, torque_servo
 
 
 class Station(Diagram):
@@ -118,17 +120,18 @@ class Station(Diagram):
         add_scene_boxes(plant, scenario.scene.boxes)
         trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
                                        scenario.ground.friction, floor)
-        check_push_bodies(plant, instance, scenario.pushes, where)
         plant.Finalize()
         robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
-        check_plot_joints(robot, scenario.plot, where)
+        check_push_bodies(plant, instance, scenario.pushes, where)
+        check_plot_joints(robot.joint_names, scenario.plot, where)
         if scenario.scene.boxes:
             check_clear_of_boxes(scenario.scene.boxes, robot_points(
                 plant, instance, robot, robot_cfg.contact_sphere_radius), where)
         self.plant, self.robot = plant, robot
         self.robot_name = plant.GetModelInstanceName(instance)
 
-        c = scenario.controller
+        sensed, torque_servo = _add_torque_loop(builder, plant, instance, robot,
+                                                scenario.controller)
         connect = builder.Connect
         pushes = builder.AddNamedSystem("pushes", PushSource([
             PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
@@ -149,15 +152,6 @@ class Station(Diagram):
         builder.ExportInput(others.get_input_port(1), "applied_spatial_force")
         spatial_forces = others.get_output_port()
         connect(spatial_forces, plant.get_applied_spatial_force_input_port())
-
-        sensed = _sensed_state(builder, plant, instance, robot, c.state_noise, c.period)
-        servo = c.torque_servo
-        torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
-            robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
-            robot.friction))
-        connect(torque_servo.get_torque_output_port(), plant.get_actuation_input_port(instance))
-        _connect_servo_sensors(builder, plant, instance, robot, torque_servo,
-                               servo.sensor_noise, c.period)
 
         name = self.robot_name
         builder.ExportInput(torque_servo.get_desired_torque_input_port(),
