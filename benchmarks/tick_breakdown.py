@@ -4,7 +4,7 @@ and interleaved.
     PYTHONPATH=$PWD .venv/bin/python benchmarks/tick_breakdown.py \
         [--scenario scenarios/stand.yaml] [--samples 200] [--rounds 5]
 
-Builds the full diagram as ``hyon run`` does (``hyon.sim.build.make_assembly``),
+Builds the full diagram as ``hyon run`` does (``hyon.sim.build.make_simulation``),
 simulates it with the controller at 2 ms and records, at ``--samples`` ticks,
 the controller's input (the measured robot state) and the simulated plant's
 state. Then, per round, in this process's CPU time per call:
@@ -32,14 +32,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hyon.scenario.loading import load_scenario  # noqa: E402
-from hyon.sim.build import make_assembly  # noqa: E402
+from hyon.sim.build import make_simulation  # noqa: E402
 
 START_S = 0.5  # [s] simulated before the first recorded tick
 PERIOD_S = 0.002  # [s] the controller period of the recorded run
@@ -58,13 +56,7 @@ def main() -> None:
     path = Path(args.scenario)
     duration = START_S + PERIOD_S * (args.samples + 1)
     scenario = load_scenario(path, f"{{duration: {duration}, controller: {{period: {PERIOD_S}}}}}")
-    assembly = make_assembly(scenario, path.resolve().parent, str(path))
-    simulator = Simulator(assembly.diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    assembly.diagram.SetRandomContext(simulator.get_mutable_context(),
-                                      RandomGenerator(scenario.random_seed))
-    assembly.latch_holds(simulator.get_mutable_context())
-    simulator.Initialize()
+    assembly, simulator = make_simulation(scenario, path.resolve().parent, str(path))
     root = simulator.get_mutable_context()
     controller, plant = assembly.controller, assembly.plant
     state_in = controller.get_state_input_port()

@@ -84,3 +84,14 @@ class Progress:
             self.stream.flush()
         except (OSError, ValueError):  # stderr gone: progress is not worth failing for
             self.show = False
+
+
+def say_wall_time(duration: float, wall_per_sim_s: float,
+                  stream: TextIO | None = None) -> None:
+    """One line: a run's wall time at the pace of its first part."""
+    wall = duration * wall_per_sim_s
+    when = f"{wall / 3600:.1f} h" if wall >= 3600 else f"{wall / 60:.0f} min"
+    stream = sys.stderr if stream is None else stream
+    stream.write(f"hyon: {duration:g} s simulated will take about {when} of wall time "
+                 f"({wall_per_sim_s:.2f} s per simulated second so far)\n")
+    stream.flush()

@@ -13,8 +13,9 @@ from pathlib import Path
 
 from hyon.measure.logs import PLOT_SAMPLES, DecimatedLog, LogColumns, LogWriter, RunLog
 from hyon.measure.metrics import ExperimentStats
-from hyon.measure.monitor import MeasuredChunk, Measurements
+from hyon.measure.monitor import Measurements
 from hyon.measure.report import BalanceStats, FallWatch, StatusStats
+from hyon.measure.steps import stepping_report
 from hyon.outputs import OutputError
 from hyon.scenario.schema import Scenario
 
@@ -24,20 +25,21 @@ class RunRecorder:
     ``drop_chunks`` (the default) it reads the assembly's logs after every
     chunk and clears them; without, the logs keep the whole run and are read
     once, at ``finish``, as one chunk (the reference the chunked run equals).
-    ``log_paths`` are streamed to as the run goes (``.npz`` / ``.csv``)."""
+    ``log_paths`` are streamed to as the run goes (``.npz`` / ``.csv``).
+
+    Each chunk goes to the reductions of the measured chunk (the fall, the
+    allocation's and the stages' status) and, as a log, to those of the log
+    (balance, experiments, the figure's kept log) and to the log files."""
 
     def __init__(self, assembly, scenario: Scenario, log_paths=(), drop_chunks: bool = True,
                  plot_samples: int = PLOT_SAMPLES):
-        self._assembly, self._scenario, self._drop = assembly, scenario, drop_chunks
+        r = scenario.report
+        self._assembly, self._drop = assembly, drop_chunks
         self.measurements = Measurements(assembly, drop_logs=drop_chunks)
         self._columns = LogColumns(assembly, scenario, self.measurements)
         meta = self._columns.meta
-        self._fall = self._fall_watch()
-        self._balance = BalanceStats(meta["feet"], scenario.report.settle_time)
-        self._experiments = ExperimentStats(meta)
-        self._status = StatusStats(assembly.controller.fault_names)
         self._plot = DecimatedLog(plot_samples, expected_samples=round(
-            scenario.duration / scenario.report.sample_period) + 1)
+            scenario.duration / r.sample_period) + 1)
         self._writers: list[LogWriter] = []
         self.failed_outputs: list[str] = []  # one line per log file not written
         self.written_logs: list[str] = []  # the log files written, as given
@@ -48,6 +50,14 @@ class RunRecorder:
         except BaseException:
             self.abort()
             raise
+        self._fall_criterion = (self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
+        self._fall = FallWatch(*self._fall_criterion)
+        self._status = StatusStats(assembly.controller.fault_names)
+        # The report's sections, in the report's order.
+        self._sections = [BalanceStats(meta["feet"], r.settle_time), self._status,
+                          ExperimentStats(meta)]
+        self._log_reductions = [self._sections[0], self._sections[2], self._plot]
+        self._steps: dict = {}
 
     def update(self, root_context) -> float | None:
         """Takes in the samples logged since the last call (the simulator's
@@ -55,18 +65,25 @@ class RunRecorder:
         robot's first fall, if it fell. Without ``drop_chunks`` only checks
         for the fall."""
         chunk = self.measurements.update(root_context)
+        self._fall.add(chunk)
         if self._drop:
-            self._add(chunk)
-            return self._fall.when
-        return self._fall.add(chunk)
+            self._status.add(chunk)
+            log = self._columns.log(chunk)
+            for writer in self._writers:
+                writer.write(log)
+            for reduction in self._log_reductions:
+                reduction.add(log)
+        return self._fall.when
 
     def finish(self, root_context) -> None:
-        """Takes in the rest of the run and completes the log files."""
-        if self._drop:
-            self.update(root_context)
-        else:  # the whole run at once
-            self._fall = self._fall_watch()
-            self._add(Measurements(self._assembly).update(root_context))
+        """Takes in the rest of the run and the steps it took
+        (hyon.measure.steps), and completes the log files."""
+        self._steps = stepping_report(self._assembly.controller, root_context)
+        if not self._drop:  # the whole run at once
+            self._fall = FallWatch(*self._fall_criterion)
+            self._drop = True
+            self.measurements = Measurements(self._assembly)
+        self.update(root_context)
         for writer in self._writers:  # a failure keeps the other files
             try:
                 writer.close()
@@ -76,26 +93,11 @@ class RunRecorder:
                 self.written_logs.append(str(writer.path))
         self._writers = []
 
-    def _fall_watch(self) -> FallWatch:
-        r = self._scenario.report
-        return FallWatch(self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
-
     def abort(self) -> None:
         """Removes the partial log files (an existing file stays as it was)."""
         for writer in self._writers:
             writer.abort()
         self._writers = []
-
-    def _add(self, chunk: MeasuredChunk) -> None:
-        self._fall.add(chunk)
-        log = self._columns.log(chunk)
-        for writer in self._writers:
-            writer.write(log)
-        self._balance.add(log)
-        self._experiments.add(log)
-        self._plot.add(log)
-        self._status.add_allocation(chunk.allocation_status)
-        self._status.add_faults(chunk.faults)
 
     @property
     def fall(self) -> tuple[float | None, str]:
@@ -103,9 +105,12 @@ class RunRecorder:
         return self._fall.when, self._fall.why
 
     def report(self) -> dict:
-        """The report's measured sections, in the report's order."""
-        return {**self._balance.result(), "allocation": self._status.allocation(),
-                "faults": self._status.faults(), **self._experiments.result()}
+        """The report's measured sections, in the report's order: the steps
+        taken (after ``finish``), then each reduction's."""
+        out = dict(self._steps)
+        for section in self._sections:
+            out.update(section.result())
+        return out
 
     def log(self) -> RunLog | None:
         """Every signal by name; decimated if the run was long (DecimatedLog)."""

@@ -139,6 +139,11 @@ class StatusStats:
         self._allocation_samples = 0
         self._faults = [0] * len(self._stages)
 
+    def add(self, chunk) -> None:
+        """A ``MeasuredChunk``'s allocation status and fault flags."""
+        self.add_allocation(chunk.allocation_status)
+        self.add_faults(chunk.faults)
+
     def add_allocation(self, status: np.ndarray) -> None:
         """Columns of [kind, closed-form max f_z, commanded max f_z]."""
         if status.size == 0:
@@ -172,6 +177,10 @@ class StatusStats:
     def faults(self) -> dict:
         """Samples at which each stage was fed a non-finite input."""
         return {"stage_fault_samples": dict(zip(self._stages, self._faults, strict=True))}
+
+    def result(self) -> dict:
+        """The report's ``allocation`` and ``faults`` sections."""
+        return {"allocation": self.allocation(), "faults": self.faults()}
 
 
 def allocation_report(status: np.ndarray) -> dict:

@@ -14,8 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydrake.common import RandomGenerator
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import (
     ConstantValueSource,
@@ -65,19 +67,14 @@ class Assembly:
             return self.controller.stage(name)
         return self.station.GetSubsystemByName(name)
 
-    def latch_holds(self, root_context) -> None:
-        """Starts every hold at its input's initial value, so the logs' first
-        sample shows the controller's first tick rather than zeros (Drake's
-        ZeroOrderHold::LatchInputPortToState, which pydrake does not bind)."""
-        for hold in self.holds:
-            context = hold.GetMyMutableContextFromRoot(root_context)
-            context.SetDiscreteState(hold.get_input_port().Eval(context))
-
 
 def make_assembly(scenario: Scenario, base_dir: Path, where: str,
                   viewer: Viewer | None = None) -> Assembly:
-    """Builds the whole diagram. ``where`` names the scenario file in errors;
-    ``viewer`` adds Meshcat (hyon.view.live) around the built station."""
+    """Builds the whole diagram: the station, the controller and their
+    wiring; one hold sampling all the controller's telemetry at the control
+    tick (a Demultiplexer hands its parts on by name); the logs; then
+    ``viewer`` (Meshcat, hyon.view.live) around them, or an empty list of
+    live pushes into the station. ``where`` names the scenario file in errors."""
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(scenario, base_dir, where))
     controller = builder.AddNamedSystem("controller", make_controller(
@@ -85,7 +82,19 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     builder.Connect(station.get_state_measured_output_port(), controller.get_state_input_port())
     builder.Connect(controller.get_desired_torque_output_port(),
                     station.get_desired_torque_input_port())
-    hold, telemetry = add_telemetry_hold(builder, controller, scenario.controller.period)
+
+    ports = [controller.GetOutputPort(name) for name in catalogue.TELEMETRY]
+    sizes = [port.size() for port in ports]
+    mux = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
+    for i, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(i))
+    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(
+        scenario.controller.period, sum(sizes)))
+    builder.Connect(mux.get_output_port(), hold.get_input_port())
+    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
+    builder.Connect(hold.get_output_port(), split.get_input_port())
+    telemetry = {name: split.get_output_port(i) for i, name in enumerate(catalogue.TELEMETRY)}
+
     measurement_logs = add_measurement_logs(
         builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
@@ -101,7 +110,10 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
     if viewer is None or not viewer.live:
-        add_no_live_pushes(builder, station)
+        none = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+        none.set_value([])
+        source = builder.AddNamedSystem("no_live_pushes", ConstantValueSource(none))
+        builder.Connect(source.get_output_port(), station.get_applied_spatial_force_input_port())
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
     release_notes()  # every check of the build has passed (hyon.model.notes)
@@ -109,25 +121,26 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
                     controller.mass, measurement_logs, holds, telemetry)
 
 
-def add_telemetry_hold(builder: DiagramBuilder, controller: Controller, period: float
-                       ) -> tuple[ZeroOrderHold, dict[str, OutputPort]]:
-    """One hold samples all the telemetry at the control tick; a
-    Demultiplexer hands its parts on by name."""
-    ports = [controller.GetOutputPort(name) for name in catalogue.TELEMETRY]
-    sizes = [port.size() for port in ports]
-    telemetry = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
-    for i, port in enumerate(ports):
-        builder.Connect(port, telemetry.get_input_port(i))
-    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(period, sum(sizes)))
-    builder.Connect(telemetry.get_output_port(), hold.get_input_port())
-    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
-    builder.Connect(hold.get_output_port(), split.get_input_port())
-    return hold, {name: split.get_output_port(i) for i, name in enumerate(catalogue.TELEMETRY)}
-
-
-def add_no_live_pushes(builder: DiagramBuilder, station: Station) -> None:
-    """An empty list of forces into the station's ``applied_spatial_force``."""
-    none = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-    none.set_value([])
-    source = builder.AddNamedSystem("no_live_pushes", ConstantValueSource(none))
-    builder.Connect(source.get_output_port(), station.get_applied_spatial_force_input_port())
+def make_simulation(scenario: Scenario, base_dir: Path, where: str,
+                    viewer: Viewer | None = None, initialize: bool = True
+                    ) -> tuple[Assembly, Simulator]:
+    """The run's diagram and its simulator, always built in the same order:
+    the assembly, the scenario's simulator settings, the random seed, the
+    holds latched to the first tick, the viewer's preparation, then
+    (``initialize``) Initialize."""
+    assembly = make_assembly(scenario, base_dir, where, viewer=viewer)
+    simulator = Simulator(assembly.diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    context = simulator.get_mutable_context()
+    assembly.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
+    # Every hold starts at its input's initial value, so the logs' first
+    # sample shows the controller's first tick rather than zeros (Drake's
+    # ZeroOrderHold::LatchInputPortToState, which pydrake does not bind).
+    for hold in assembly.holds:
+        hold_context = hold.GetMyMutableContextFromRoot(context)
+        hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+    if viewer is not None:
+        viewer.prepare(simulator, assembly)
+    if initialize:
+        simulator.Initialize()
+    return assembly, simulator

@@ -29,9 +29,7 @@ from hyon.scenario.schema import Scenario
 from hyon.sim.catalogue import (
     SUPPORT_SIGNALS,
     TORQUE_SIGNALS,
-    Part,
     controller_stages,
-    fault_stages,
 )
 from hyon.sim.stages import ControllerModel
 from hyon.sim.support import add_support_sources
@@ -66,14 +64,28 @@ class Controller(Diagram):
                 provided.append({signal: system.GetOutputPort(port)
                                  for signal, port in part.provides.items()})
         builder.ExportInput(built["kinematics"].get_state_input_port(), "state")
+        # Each port a part reads: the last provider of its signal, the part left out.
         for i, (part, system) in enumerate(parts):  # provided[i + 1] is the part's own
-            _wire(builder, part, system, provided[:i + 1] + provided[i + 2:])
+            providers = provided[:i + 1] + provided[i + 2:]
+            for port, signal in part.reads.items():
+                if not system.HasInputPort(port):  # no desired moment without the trunk term
+                    continue
+                if signal == "state":
+                    if part.name != "kinematics":
+                        builder.ConnectInput("state", system.GetInputPort(port))
+                    continue
+                source = next((outputs[signal] for outputs in reversed(providers)
+                               if signal in outputs), None)
+                if source is None:
+                    raise KeyError(f"{part.name}.{port} reads {signal!r}, which no part "
+                                   "provides")
+                builder.Connect(source, system.GetInputPort(port))
         final = {signal: port for outputs in provided for signal, port in outputs.items()}
 
         torques = [final[name] for name in TORQUE_SIGNALS if name in final]
         torque = torques[0] if len(torques) == 1 else add_sum(builder, "torque_sum", torques)
         self.stage_names = [s.name for s in stages]
-        self.fault_names = fault_stages(scenario)
+        self.fault_names = [s.name for s in stages if s.fault]  # catalogue.fault_stages
         faults = builder.AddNamedSystem("faults", Multiplexer([1] * len(self.fault_names)))
         for i, name in enumerate(self.fault_names):
             builder.Connect(built[name].GetOutputPort("fault"), faults.get_input_port(i))
@@ -121,24 +133,6 @@ class Controller(Diagram):
 
     def get_desired_moment_output_port(self) -> OutputPort:
         return self.GetOutputPort("desired_moment")
-
-
-def _wire(builder: DiagramBuilder, part: Part, system, providers: list[Signals]) -> None:
-    """Connects each input port ``part`` reads to the last of ``providers``
-    (the parts before and after it, itself left out) that provides its
-    signal; ``state`` is the Diagram's input."""
-    for port, signal in part.reads.items():
-        if not system.HasInputPort(port):  # e.g. no desired moment without the trunk term
-            continue
-        if signal == "state":
-            if part.name != "kinematics":
-                builder.ConnectInput("state", system.GetInputPort(port))
-            continue
-        source = next((outputs[signal] for outputs in reversed(providers)
-                       if signal in outputs), None)
-        if source is None:
-            raise KeyError(f"{part.name}.{port} reads {signal!r}, which no part provides")
-        builder.Connect(source, system.GetInputPort(port))
 
 
 def add_desired_moment(builder: DiagramBuilder, final: Signals) -> OutputPort:
