@@ -34,6 +34,15 @@ class SupportPhase:
     ramp: float = 0.0
 
 
+def ramp_fraction(t: float, start: float, ramp: float) -> float:
+    """How far a linear ramp of ``ramp`` seconds from ``start`` has gone at t:
+    0 before it, 1 after it (a step at ``start`` when ``ramp`` <= 0). The
+    schedule's ramps, and the contacts' load shares (systems.contacts.reach)."""
+    if ramp <= 0.0:
+        return 1.0 if t >= start else 0.0
+    return min(1.0, max(0.0, (t - start) / ramp))
+
+
 def phase_values(t: float, phases: list[SupportPhase]
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(active_points, target_weights, held_joints, held_angles) at time t.
@@ -47,7 +56,7 @@ def phase_values(t: float, phases: list[SupportPhase]
         return (current.active_points, current.target_weights, current.held_joints,
                 current.held_angles)
     previous = phases[k - 1]
-    s = min(1.0, (t - current.start) / current.ramp)
+    s = ramp_fraction(t, current.start, current.ramp)
     weights = (1.0 - s) * _normalised(previous.target_weights) + s * _normalised(
         current.target_weights)
     # where a joint was not held before, its held_angles are its posture then
