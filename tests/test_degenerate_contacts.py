@@ -14,10 +14,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from hyon.cli import main
 from hyon.model.loader import add_robot, finalize_robot
-from hyon.scenario.contacts import affine_dimension
+from hyon.scenario.contacts import affine_dimension, check_initial_support, check_support_spans
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import read_scenario
-from hyon.sim.support import check_contacts_span, check_initial_support
+from hyon.sim.support import contacts_span
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
 from systems.cop_clamp import desired_gaf_and_cop
@@ -97,8 +97,8 @@ def posture_check(text: str) -> None:
                          notes=False)
     plant.Finalize()
     robot = finalize_robot(plant, loaded.scenario.robot, instance, loaded.where)
-    check_contacts_span(robot, loaded.where)
-    check_initial_support(plant, instance, robot, loaded.where)
+    check_support_spans([contacts_span(robot)], loaded.where)
+    check_initial_support(plant, instance, robot.contact_sets, loaded.where)
 
 
 def test_the_initial_posture_must_stand_on_the_contacts():

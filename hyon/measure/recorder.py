@@ -36,6 +36,8 @@ class RunRecorder:
         r = scenario.report
         self._assembly, self._drop = assembly, drop_chunks
         self.measurements = Measurements(assembly, drop_logs=drop_chunks)
+        # Without drop_chunks the whole run is read once, at finish, as one chunk.
+        self._whole = None if drop_chunks else Measurements(assembly)
         self._columns = LogColumns(assembly, scenario, self.measurements)
         meta = self._columns.meta
         self._plot = DecimatedLog(plot_samples, expected_samples=round(
@@ -50,13 +52,15 @@ class RunRecorder:
         except BaseException:
             self.abort()
             raise
-        self._fall_criterion = (self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
-        self._fall = FallWatch(*self._fall_criterion)
+        criterion = (self.measurements.layout, r.fall_height_fraction, r.fall_tilt)
+        self._fall = FallWatch(*criterion)
+        # Without drop_chunks the fall is watched as the logs grow.
+        self._watch = self._fall if drop_chunks else FallWatch(*criterion)
         self._status = StatusStats(assembly.controller.fault_names)
+        balance = BalanceStats(meta["feet"], r.settle_time)
         # The report's sections, in the report's order.
-        self._sections = [BalanceStats(meta["feet"], r.settle_time), self._status,
-                          ExperimentStats(meta)]
-        self._log_reductions = [self._sections[0], self._sections[2], self._plot]
+        self._sections = [balance, self._status, ExperimentStats(meta)]
+        self._log_reductions = [balance, self._sections[2], self._plot]
         self._steps: dict = {}
 
     def update(self, root_context) -> float | None:
@@ -65,7 +69,7 @@ class RunRecorder:
         robot's first fall, if it fell. Without ``drop_chunks`` only checks
         for the fall."""
         chunk = self.measurements.update(root_context)
-        self._fall.add(chunk)
+        self._watch.add(chunk)
         if self._drop:
             self._status.add(chunk)
             log = self._columns.log(chunk)
@@ -73,16 +77,14 @@ class RunRecorder:
                 writer.write(log)
             for reduction in self._log_reductions:
                 reduction.add(log)
-        return self._fall.when
+        return self._watch.when
 
     def finish(self, root_context) -> None:
         """Takes in the rest of the run and the steps it took
         (hyon.measure.steps), and completes the log files."""
         self._steps = stepping_report(self._assembly.controller, root_context)
         if not self._drop:  # the whole run at once
-            self._fall = FallWatch(*self._fall_criterion)
-            self._drop = True
-            self.measurements = Measurements(self._assembly)
+            self._drop, self.measurements, self._watch = True, self._whole, self._fall
         self.update(root_context)
         for writer in self._writers:  # a failure keeps the other files
             try:

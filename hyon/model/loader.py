@@ -65,7 +65,7 @@ from hyon.model.parsing import (
 from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import ScenarioError, key_error, located
-from hyon.scenario.names import check_names, unknown_name
+from hyon.scenario.names import check_names
 from hyon.scenario.schema import JointGroup, Robot
 from systems.kinematics import ContactSet
 
@@ -280,12 +280,8 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     tau_max = np.array([a.effort_limit() for a in actuators])  # hyon.model.joints set them
     qdot_max = np.full(n, np.inf)
     index = {name: i for i, name in enumerate(joint_names)}
-    for group_name, group in robot.joint_groups.items():
+    for group in robot.joint_groups.values():  # actuated (names.check_actuated_names)
         for name in group.joints:
-            if name not in index:  # welded, or not a one-dof joint
-                key = f"robot.joint_groups.{group_name}.joints"
-                error = unknown_name(where, key, "actuated joint", name, joint_names)
-                raise ScenarioError(f"{error} (welds and fixed joints have no actuator)")
             i = index[name]
             damping[i] = group.damping
             stiffness[i] = group.posture_stiffness

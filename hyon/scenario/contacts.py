@@ -17,11 +17,15 @@ import numpy as np
 
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import Robot
+from systems import support_polygon as sp
 
 # Spread below this fraction of the largest (or of the coordinates'
 # magnitude, for one location) is rounding: the allocator's tolerances.
 RELATIVE_SPREAD = 1e-10
 RELATIVE_MAGNITUDE = 1e-12
+
+# The points of each contact body, and the scenario key and the phrase that name them.
+Span = tuple[list[tuple[str, np.ndarray]], str, str]
 
 
 def affine_dimension(points: np.ndarray) -> int:
@@ -58,6 +62,44 @@ def check_support_span(bodies: Sequence[tuple[str, np.ndarray]], where: str, key
     raise key_error(where, key, f"{what} span no area ({shapes}), so no CoP can be held "
                     "inside them and the robot cannot balance; give a foot at least three "
                     "points not on one line (its sole's corners), or two feet a line each")
+
+
+def check_support_spans(spans: Sequence[Span], where: str) -> None:
+    """``check_support_span`` of each (bodies, key, what), in order."""
+    for bodies, key, what in spans:
+        check_support_span(bodies, where, key, what)
+
+
+def check_initial_support(plant, instance, contact_sets, where: str) -> None:
+    """In the initial posture (the plant's default context) the contact
+    points must span a polygon and the CoM's ground projection must lie in
+    it: otherwise the robot starts falling (points of two feet on one line
+    side by side; one foot listed while the CoM is between both)."""
+    context = plant.CreateDefaultContext()
+    W = plant.world_frame()
+    p_WS = np.vstack([plant.CalcPointsPositions(
+        context, plant.GetBodyByName(c.body, instance).body_frame(),
+        np.asarray(c.p_BS, dtype=float).reshape(-1, 3).T, W).T for c in contact_sets])
+    hull = sp.convex_hull(p_WS[:, :2].tolist())
+    extent = float(np.ptp(p_WS[:, :2], axis=0).max())
+    if len(hull) < 3 or sp.polygon_area(hull) <= RELATIVE_SPREAD * extent ** 2:
+        raise key_error(where, "robot.contacts",
+                        "in the initial posture the contact points lie on one line on the "
+                        "ground, a support of no area on which no CoP can be held; give the "
+                        "feet points that span a polygon (their soles' corners)")
+    com = plant.CalcCenterOfMassPositionInWorld(context, [instance])[:2]
+    if not sp.contains(hull, com, tol=1e-9):
+        near = np.array(sp.nearest_point(hull, com))
+        raise key_error(where, "robot.contacts",
+                        f"in the initial posture the CoM's ground projection {_mm(com)} "
+                        f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
+                        "support polygon of the contact points, so the robot starts falling; "
+                        "list every body that stands on the ground, or give a posture "
+                        "(robot.initial_posture, robot.base_xy) with the CoM above them")
+
+
+def _mm(p: np.ndarray) -> str:
+    return "(" + ", ".join(str(round(1e3 * float(x))) for x in p) + ") mm"
 
 
 def check_distinct_points(robot: Robot, where: str) -> None:

@@ -51,19 +51,25 @@ def check_names(plant, robot, instance, where: str) -> None:
                                    name, movable)
 
 
-def check_push_bodies(plant, instance, pushes, where: str) -> None:
-    """Every push is on a body of the model."""
+def check_actuated_names(plant, instance, robot, pushes, plot, where: str) -> None:
+    """After Finalize: the joint groups' and the plot's joints are actuated
+    joints of the model (welds and fixed joints have no actuator), and every
+    push is on one of its bodies."""
+    actuated = [plant.get_joint_actuator(i).joint().name()
+                for i in plant.GetJointActuatorIndices(instance)]
+    for group_name, group in robot.joint_groups.items():
+        for name in group.joints:
+            if name not in actuated:  # welded, or not a one-dof joint
+                key = f"robot.joint_groups.{group_name}.joints"
+                error = unknown_name(where, key, "actuated joint", name, actuated)
+                raise ScenarioError(f"{error} (welds and fixed joints have no actuator)")
+    for key in ("torso_joints", "hip_joints"):
+        for name in getattr(plot, key):
+            if name not in actuated:
+                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
+                                    f"key 'plot.{key}': unknown joint {name!r}; "
+                                    f"valid choices: {choices(actuated)}")
     bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
     for i, push in enumerate(pushes):
         if push.body not in bodies:
             raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
-
-
-def check_plot_joints(joint_names: list[str], plot, where: str) -> None:
-    """The plot's joints must be actuated joints of the loaded robot."""
-    for key in ("torso_joints", "hip_joints"):
-        for name in getattr(plot, key):
-            if name not in joint_names:
-                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
-                                    f"key 'plot.{key}': unknown joint {name!r}; "
-                                    f"valid choices: {choices(joint_names)}")

@@ -55,14 +55,12 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
                 break
             if viewer is not None and viewer.stopped:  # live: a fall, or the reset control
                 break
-            fell = recorder.update(context) is not None
             if t == chunk and duration > LONG_RUN_S:
                 say_wall_time(duration, (time.perf_counter() - wall_start) / t)
             bar.update(t, f"{t:6.2f}/{duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
-            if fell and stop_on_fall:
+            if recorder.update(context) is not None and stop_on_fall:
                 break
         wall = time.perf_counter() - wall_start
-        bar.close()
         recorder.finish(context)
     except BaseException:
         recorder.abort()
@@ -81,8 +79,10 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if error:
         report["error"] = error
     report.update(recorder.report())
-    return RunResult(assembly, report, recorder.log(), recorder.failed_outputs,
-                     recorder.written_logs)
+    result = RunResult(assembly, report, recorder.log(), recorder.failed_outputs,
+                       recorder.written_logs)
+    bar.close()
+    return result
 
 
 def build_run(*, scenario: Scenario, base_dir: Path, where: str = "scenario") -> None:

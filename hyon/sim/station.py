@@ -31,7 +31,7 @@ from pydrake.systems.primitives import (
 
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.names import check_plot_joints, check_push_bodies
+from hyon.scenario.names import check_actuated_names
 from hyon.scenario.schema import Scenario
 from hyon.sim.scene import (
     add_ground,
@@ -121,9 +121,8 @@ class Station(Diagram):
         trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
                                        scenario.ground.friction, floor)
         plant.Finalize()
+        check_actuated_names(plant, instance, robot_cfg, scenario.pushes, scenario.plot, where)
         robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
-        check_push_bodies(plant, instance, scenario.pushes, where)
-        check_plot_joints(robot.joint_names, scenario.plot, where)
         if scenario.scene.boxes:
             check_clear_of_boxes(scenario.scene.boxes, robot_points(
                 plant, instance, robot, robot_cfg.contact_sphere_radius), where)

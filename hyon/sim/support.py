@@ -8,10 +8,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.primitives import AffineSystem
 
 from hyon.model.loader import RobotInfo
-from hyon.scenario.contacts import RELATIVE_SPREAD, check_support_span
+from hyon.scenario.contacts import Span, check_initial_support, check_support_spans
 from hyon.scenario.errors import ScenarioError, choices, key_error, located
 from hyon.scenario.schema import Robot, Scenario
-from systems import support_polygon as sp
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
 
@@ -39,17 +38,20 @@ def _active_bodies(robot: RobotInfo, active: np.ndarray) -> list[tuple[str, np.n
     return bodies
 
 
-def check_contacts_span(robot: RobotInfo, where: str) -> None:
-    """All contacts together must be able to span a support polygon (points
-    taken from geometry included), whatever the posture."""
+def contacts_span(robot: RobotInfo) -> Span:
+    """The span all contacts together must be able to have (points taken from
+    geometry included), whatever the posture."""
     bodies = _active_bodies(robot, np.ones(len(robot.point_labels)))
     key = "robot.contacts" if len(bodies) > 1 else "robot.contacts[0].points"
-    check_support_span(bodies, where, key, "the contact points")
+    return bodies, key, "the contact points"
 
 
-def support_phases(scenario: Scenario, robot: RobotInfo, where: str) -> list[SupportPhase]:
+def support_phases(scenario: Scenario, robot: RobotInfo, where: str
+                   ) -> tuple[list[SupportPhase], list[Span]]:
+    """The scenario's support phases, and the span each must be able to have
+    (hyon.scenario.contacts.check_support_spans)."""
     index = {name: i for i, name in enumerate(robot.joint_names)}
-    phases = []
+    phases, spans = [], []
     previous_angles = robot.q0.copy()
     for k, phase in enumerate(scenario.controller.support_schedule):
         key = f"controller.support_schedule[{k}]"
@@ -68,44 +70,11 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str) -> list[Sup
         if not (np.isfinite(phase.start) and phase.start >= 0.0 and np.isfinite(phase.ramp)
                 and phase.ramp >= 0.0):
             raise key_error(where, key, "start and ramp must be >= 0")
-        check_support_span(_active_bodies(robot, active), where, f"{key}.active_contacts",
-                           "the active contacts")
+        spans.append((_active_bodies(robot, active), f"{key}.active_contacts",
+                      "the active contacts"))
         phases.append(SupportPhase(phase.start, active, target, held, angles, phase.ramp))
         previous_angles = angles
-    return phases
-
-
-def check_initial_support(plant: MultibodyPlant, instance, robot: RobotInfo, where: str
-                          ) -> None:
-    """In the initial posture (the plant's default context) the contact
-    points must span a polygon and the CoM's ground projection must lie in
-    it: otherwise the robot starts falling (points of two feet on one line
-    side by side; one foot listed while the CoM is between both)."""
-    context = plant.CreateDefaultContext()
-    W = plant.world_frame()
-    p_WS = np.vstack([plant.CalcPointsPositions(
-        context, plant.GetBodyByName(c.body, instance).body_frame(),
-        np.asarray(c.p_BS, dtype=float).reshape(-1, 3).T, W).T for c in robot.contact_sets])
-    hull = sp.convex_hull(p_WS[:, :2].tolist())
-    extent = float(np.ptp(p_WS[:, :2], axis=0).max())
-    if len(hull) < 3 or sp.polygon_area(hull) <= RELATIVE_SPREAD * extent ** 2:
-        raise key_error(where, "robot.contacts",
-                        "in the initial posture the contact points lie on one line on the "
-                        "ground, a support of no area on which no CoP can be held; give the "
-                        "feet points that span a polygon (their soles' corners)")
-    com = plant.CalcCenterOfMassPositionInWorld(context, [instance])[:2]
-    if not sp.contains(hull, com, tol=1e-9):
-        near = np.array(sp.nearest_point(hull, com))
-        raise key_error(where, "robot.contacts",
-                        f"in the initial posture the CoM's ground projection {_mm(com)} "
-                        f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
-                        "support polygon of the contact points, so the robot starts falling; "
-                        "list every body that stands on the ground, or give a posture "
-                        "(robot.initial_posture, robot.base_xy) with the CoM above them")
-
-
-def _mm(p: np.ndarray) -> str:
-    return "(" + ", ".join(str(round(1e3 * float(x))) for x in p) + ") mm"
+    return phases, spans
 
 
 def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: str,
@@ -114,10 +83,10 @@ def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: st
     phases' changes) when the scenario has phases, otherwise C++ constants
     (everything active). ``model`` (the controller's plant and the robot's
     instance) adds the checks of the initial posture."""
-    check_contacts_span(robot, where)
+    phases, spans = support_phases(scenario, robot, where)
+    check_support_spans([contacts_span(robot), *spans], where)
     if model is not None:
-        check_initial_support(*model, robot, where)
-    phases = support_phases(scenario, robot, where)
+        check_initial_support(*model, robot.contact_sets, where)
     if phases:
         schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(
             phases, scenario.controller.period))
