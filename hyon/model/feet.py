@@ -25,7 +25,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 
 from hyon.model.survey import inboard_joint, leg_branch
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import key_error
 from hyon.scenario.schema import ContactPoint, Robot
 
 # Points within this height of the lowest one belong to the sole [m].
@@ -88,17 +88,15 @@ def fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
             continue
         scene_graph = Parser(plant).scene_graph()
         if scene_graph is None:
-            raise ScenarioError(f"{located(where, f'robot.contacts[{i}].points')}: "
-                                f"key 'robot.contacts[{i}].points': no points "
-                                "given and no geometry to take them from")
+            raise key_error(where, f"robot.contacts[{i}].points", "no points "
+                            "given and no geometry to take them from")
         inspector = scene_graph.model_inspector()
         p_BS = sole_points(plant, plant.GetBodyByName(contact.body, instance), inspector)
         if p_BS is None:
-            raise ScenarioError(
-                f"{located(where, f'robot.contacts[{i}].points')}: "
-                f"key 'robot.contacts[{i}].points': body {contact.body!r} has no box "
-                "or sphere collision geometry to take its sole from; give the points "
-                "(p_BS, body frame) of its sole's corners")
+            raise key_error(where,
+                            f"robot.contacts[{i}].points", f"body {contact.body!r} has no box "
+                            "or sphere collision geometry to take its sole from; give the points "
+                            "(p_BS, body frame) of its sole's corners")
         contact.points = [ContactPoint(name=f"sole_{k}", p_BS=[float(x) for x in p])
                           for k, p in enumerate(p_BS)]
         note(f"{contact.name or contact.body}: contact points from its collision "

@@ -26,7 +26,7 @@ from pydrake.multibody.tree import (
     RevoluteJoint,
 )
 
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import key_error
 from hyon.scenario.schema import Robot
 
 
@@ -49,9 +49,8 @@ def welded_joint_names(plant: MultibodyPlant, robot: Robot, instance: ModelInsta
     for i, pattern in enumerate(robot.welds):
         matched = [n for n in movable if fnmatch.fnmatchcase(n, pattern)]
         if not matched:
-            raise ScenarioError(f"{located(where, f'robot.welds[{i}]')}: "
-                                f"key 'robot.welds[{i}]': {pattern!r} matches no "
-                                f"movable joint of the model ({len(movable)} joints)")
+            raise key_error(where, f"robot.welds[{i}]", f"{pattern!r} matches no "
+                            f"movable joint of the model ({len(movable)} joints)")
         names += [n for n in matched if n not in names]
     return names
 
@@ -77,17 +76,16 @@ def weld_joints(plant: MultibodyPlant, robot: Robot, instance: ModelInstanceInde
     for name in names:
         joint = plant.GetJointByName(name, instance)
         if not isinstance(joint, RevoluteJoint | PrismaticJoint):
-            raise ScenarioError(f"{located(where, 'robot.welds')}: "
-                                f"key 'robot.welds': joint {name!r} is a "
-                                f"{joint.type_name()} joint; only revolute and prismatic "
-                                "joints can be welded")
+            raise key_error(where, "robot.welds", f"joint {name!r} is a "
+                            f"{joint.type_name()} joint; only revolute and prismatic "
+                            "joints can be welded")
         low, high = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
         angle = robot.initial_posture.get(name, float(np.clip(0.0, low, high)))
         if not low <= angle <= high:  # no real robot holds the joint there
             key = f"robot.initial_posture.{name}"
-            raise ScenarioError(f"{located(where, key)}: key '{key}': {angle:g} is outside the "
-                                f"limits [{low:g}, {high:g}] of the welded joint; weld it at "
-                                "an angle within them")
+            raise key_error(where, key, f"{angle:g} is outside the "
+                            f"limits [{low:g}, {high:g}] of the welded joint; weld it at "
+                            "an angle within them")
         parent, child = joint.frame_on_parent(), joint.frame_on_child()
         if name in actuators:
             plant.RemoveJointActuator(plant.get_joint_actuator(actuators[name]))

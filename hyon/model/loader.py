@@ -64,7 +64,7 @@ from hyon.model.parsing import (
 )
 from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.errors import ScenarioError, key_error, located
+from hyon.scenario.errors import key_error
 from hyon.scenario.names import check_names
 from hyon.scenario.schema import JointGroup, Robot
 from systems.kinematics import ContactSet
@@ -150,9 +150,9 @@ def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     except SystemExit as e:
         if not isinstance(e.code, str):
             raise
-        raise ScenarioError(f"{located(where, 'robot.model')}: key 'robot.model': Drake "
-                            f"refused the model {robot.model}: "
-                            f"{' '.join(e.code.split())[:300]}") from None
+        raise key_error(where, "robot.model", f"Drake "
+                        f"refused the model {robot.model}: "
+                        f"{' '.join(e.code.split())[:300]}") from None
 
 
 def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
@@ -261,9 +261,8 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     supply_pressure = (controller or ControllerConfig()).torque_servo.supply_pressure
     base = plant.GetBodyByName(robot.floating_base, instance)
     if not base.is_floating_base_body():
-        raise ScenarioError(f"{located(where, 'robot.floating_base')}: "
-                            f"key 'robot.floating_base': body {base.name()!r} is "
-                            "not free (it is attached by a joint); name the root body")
+        raise key_error(where, "robot.floating_base", f"body {base.name()!r} is "
+                        "not free (it is attached by a joint); name the root body")
     contact_sets = [ContactSet(c.body, np.array([p.p_BS for p in c.points], dtype=float))
                     for c in robot.contacts]
     X_WB = _standing_base_pose(plant, robot, instance, base, contact_sets)

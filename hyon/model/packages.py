@@ -333,5 +333,5 @@ def validate_robot_keys(robot: Robot, where: str) -> None:
                             f"folder or {DIST_SCHEME}DISTRIBUTION/PATH")
     for i, pattern in enumerate(robot.welds):
         if not pattern:
-            raise ScenarioError(f"{located(where, 'robot.welds')}: key 'robot.welds[{i}]': "
-                                "must be a joint name or pattern, got an empty string")
+            raise key_error(where, f"robot.welds[{i}]",
+                            "must be a joint name or pattern, got an empty string")

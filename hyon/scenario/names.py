@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import difflib
 
-from hyon.scenario.errors import ScenarioError, choices, key_error, located
+from hyon.scenario.errors import ScenarioError, choices, key_error
 
 CLOSEST = 5
 
@@ -16,9 +16,8 @@ def unknown_name(where: str, key: str, kind: str, name: str, names,
     names = sorted(set(names))
     plural = "bodies" if kind == "body" else f"{kind}s"
     close = difflib.get_close_matches(name, names, n=CLOSEST, cutoff=0.0)
-    return ScenarioError(f"{located(where, key)}: "
-                         f"key '{key}': unknown {kind} {name!r}; closest of the "
-                         f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}{also}")
+    return key_error(where, key, f"unknown {kind} {name!r}; closest of the "
+                     f"model's {len(names)} {plural}: {', '.join(close) or '(none)'}{also}")
 
 
 def check_names(plant, robot, instance, where: str) -> None:
@@ -66,9 +65,8 @@ def check_actuated_names(plant, instance, robot, pushes, plot, where: str) -> No
     for key in ("torso_joints", "hip_joints"):
         for name in getattr(plot, key):
             if name not in actuated:
-                raise ScenarioError(f"{located(where, f'plot.{key}')}: "
-                                    f"key 'plot.{key}': unknown joint {name!r}; "
-                                    f"valid choices: {choices(actuated)}")
+                raise key_error(where, f"plot.{key}", f"unknown joint {name!r}; "
+                                f"valid choices: {choices(actuated)}")
     bodies = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
     for i, push in enumerate(pushes):
         if push.body not in bodies:

@@ -9,7 +9,7 @@ from pydrake.systems.primitives import AffineSystem
 
 from hyon.model.loader import RobotInfo
 from hyon.scenario.contacts import Span, check_initial_support, check_support_spans
-from hyon.scenario.errors import ScenarioError, choices, key_error, located
+from hyon.scenario.errors import choices, key_error
 from hyon.scenario.schema import Robot, Scenario
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
@@ -62,9 +62,8 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str
         angles = previous_angles.copy()
         for name, angle in phase.held_joints.items():
             if name not in index:
-                raise ScenarioError(f"{located(where, f'{key}.held_joints')}: "
-                                    f"key '{key}.held_joints': unknown joint "
-                                    f"{name!r}; valid choices: {choices(index)}")
+                raise key_error(where, f"{key}.held_joints", f"unknown joint "
+                                f"{name!r}; valid choices: {choices(index)}")
             held[index[name]] = 1.0
             angles[index[name]] = angle
         if not (np.isfinite(phase.start) and phase.start >= 0.0 and np.isfinite(phase.ramp)
@@ -116,13 +115,11 @@ def point_allocation_settings(robot_cfg: Robot, where: str
         for j, point in enumerate(contact.points):
             key = f"robot.contacts[{c}].points[{j}]"
             if not (np.isfinite(point.weight) and point.weight > 0.0):
-                raise ScenarioError(f"{located(where, f'{key}.weight')}: "
-                                    f"key '{key}.weight' must be positive")
+                raise key_error(where, f"{key}.weight", "must be positive")
             weights.append(point.weight)
             if point.force:
                 if len(point.force) != 3 or not np.all(np.isfinite(point.force)):
-                    raise ScenarioError(f"{located(where, f'{key}.force')}: "
-                                        f"key '{key}.force' must be 3 finite numbers")
+                    raise key_error(where, f"{key}.force", "must be 3 finite numbers")
                 fixed[i] = np.array(point.force, dtype=float)
             i += 1
     w = np.array(weights)

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.errors import ScenarioError, located
+from hyon.scenario.errors import key_error
 from hyon.scenario.schema import Robot
 from systems.allocation.allocator import allocate
 from systems.cop_clamp import desired_gaf_and_cop
@@ -42,9 +42,8 @@ def check_posture_limits(plant: MultibodyPlant, robot: Robot, joint_names: list[
             continue
         key = f"robot.initial_posture.{name}"
         given = "" if name in robot.initial_posture else " (not given, so 0)"
-        raise ScenarioError(f"{located(where, key)}: "
-                            f"key '{key}': {q:g} rad{given} is outside the joint's "
-                            f"limits [{low:g}, {high:g}]; give an angle within them")
+        raise key_error(where, key, f"{q:g} rad{given} is outside the joint's "
+                        f"limits [{low:g}, {high:g}]; give an angle within them")
 
 
 def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
@@ -72,11 +71,9 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
     names = [j.name() for j in singular] or ["(a combination of joints)"]
     weldable = [j.name() for j in singular if j.num_velocities() == 1][:8] \
         or ["*finger*", "*hand*"]
-    raise ScenarioError(
-        f"{located(where, 'robot.welds')}: "
-        "key 'robot.welds': the mass matrix is not positive definite in the "
-        f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
-        f"e.g. robot.welds: {weldable}")
+    raise key_error(where, "robot.welds", f"the mass matrix is not positive definite in the "
+                    f"initial posture: joints moving no inertia: {', '.join(names)}; weld them, "
+                    f"e.g. robot.welds: {weldable}")
 
 
 def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
@@ -118,11 +115,11 @@ def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list
         if name in overridden or not math.isfinite(limit):
             continue
         if limit < STATIC_TORQUE_MARGIN * abs(torque):
-            raise ScenarioError(
-                f"{located(where, 'robot.joint_groups')}: "
-                f"key 'robot.joint_groups': joint {name!r} has an effort limit of "
-                f"{limit:.3g} N m, below {STATIC_TORQUE_MARGIN} x its static standing torque "
-                f"{abs(torque):.3g} N m; set the limit of its joint group "
+            raise key_error(
+                where, "robot.joint_groups",
+                f"joint {name!r} has an effort limit of {limit:.3g} N m, below "
+                f"{STATIC_TORQUE_MARGIN} x its static standing torque {abs(torque):.3g} N m; "
+                "set the limit of its joint group "
                 "(robot.joint_groups.NAME.effort_limit or a hydraulic actuator)")
 
 
