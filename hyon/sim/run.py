@@ -41,30 +41,30 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     recorder = RunRecorder(assembly, scenario, log_paths, drop_chunks)
     context = simulator.get_mutable_context()
     duration = scenario.duration
-    bar = Progress(duration, show=progress and duration > PROGRESS_AFTER_S)
     chunk = min(MAX_CHUNK_S, max(0.25, duration / 40.0))
     wall_start = time.perf_counter()
     error, t = "", 0.0
-    try:
-        while t < duration:
-            t = min(duration, t + chunk)
-            try:
-                simulator.AdvanceTo(t)
-            except RuntimeError as e:
-                error = " ".join(str(e).split())[:300]
-                break
-            if viewer is not None and viewer.stopped:  # live: a fall, or the reset control
-                break
-            if t == chunk and duration > LONG_RUN_S:
-                say_wall_time(duration, (time.perf_counter() - wall_start) / t)
-            bar.update(t, f"{t:6.2f}/{duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
-            if recorder.update(context) is not None and stop_on_fall:
-                break
-        wall = time.perf_counter() - wall_start
-        recorder.finish(context)
-    except BaseException:
-        recorder.abort()
-        raise
+    with Progress(duration, show=progress and duration > PROGRESS_AFTER_S) as bar:
+        try:
+            while t < duration:
+                t = min(duration, t + chunk)
+                try:
+                    simulator.AdvanceTo(t)
+                except RuntimeError as e:
+                    error = " ".join(str(e).split())[:300]
+                    break
+                if viewer is not None and viewer.stopped:  # live: a fall, or the reset
+                    break
+                if t == chunk and duration > LONG_RUN_S:
+                    say_wall_time(duration, (time.perf_counter() - wall_start) / t)
+                bar.update(t, f"{t:6.2f}/{duration:.2f} s sim, {bar.elapsed():6.1f} s wall")
+                if recorder.update(context) is not None and stop_on_fall:
+                    break
+            wall = time.perf_counter() - wall_start
+            recorder.finish(context)
+        except BaseException:
+            recorder.abort()
+            raise
     fell_at, why = (context.get_time(), "simulation failed") if error else recorder.fall
     sim_time = float(context.get_time())
     report = {
@@ -79,10 +79,8 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     if error:
         report["error"] = error
     report.update(recorder.report())
-    result = RunResult(assembly, report, recorder.log(), recorder.failed_outputs,
-                       recorder.written_logs)
-    bar.close()
-    return result
+    return RunResult(assembly, report, recorder.log(), recorder.failed_outputs,
+                     recorder.written_logs)
 
 
 def build_run(*, scenario: Scenario, base_dir: Path, where: str = "scenario") -> None:

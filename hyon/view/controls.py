@@ -121,15 +121,17 @@ class LivePushes(LeafSystem):
 
 @dataclass
 class LiveControls:
-    """Writes the gain and damping sliders into the controller's parameters."""
+    """The gain and damping sliders (added as it is made), written into the
+    controller's parameters."""
 
     meshcat: Meshcat
     balancer: LeafSystem
     torque_mapping: LeafSystem
     damping: np.ndarray  # the scenario's per-joint damping, scaled by the slider
+    gains: tuple[float, float]  # the balancer's (kp, kd) at the start: the sliders' values
 
-    def add_sliders(self, kp: float, kd: float) -> None:
-        m = self.meshcat
+    def __post_init__(self) -> None:
+        m, (kp, kd) = self.meshcat, self.gains
         m.AddSlider(KP_SLIDER, 0.0, max(200.0, 2.0 * kp), 1.0, kp)
         m.AddSlider(KD_SLIDER, 0.0, max(40.0, 2.0 * kd), 0.5, kd)
         m.AddSlider(DAMPING_SLIDER, 0.0, 5.0, 0.05, 1.0)

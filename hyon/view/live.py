@@ -134,10 +134,9 @@ class Viewer:
             self.meshcat.StartRecording(1.0 / self.params.publish_period)
         if self.live:
             balancer = assembly.stage("balancer")
+            gains = balancer.get_gains(balancer.GetMyContextFromRoot(simulator.get_context()))
             self.controls = LiveControls(self.meshcat, balancer, assembly.stage("torque_mapping"),
-                                         assembly.robot.damping.copy())
-            self.controls.add_sliders(*balancer.get_gains(
-                balancer.GetMyContextFromRoot(simulator.get_context())))
+                                         assembly.robot.damping.copy(), tuple(gains))
             o = self.options
             self.session = LiveSession(self.meshcat, simulator, assembly, self.controls,
                                        o.duration, o.fall, o.poll_period, self.inspector)
