@@ -15,8 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hyon.scenario.errors import key_error
-from hyon.scenario.schema import Robot
+from hyon.scenario.errors import choices, key_error
+from hyon.scenario.schema import Robot, Scenario
 from systems import support_polygon as sp
 
 # Spread below this fraction of the largest (or of the coordinates'
@@ -125,3 +125,29 @@ def check_distinct_points(robot: Robot, where: str) -> None:
                                 "need points of their own, e.g. a heel and a toe)")
             seen[at] = (i, j)
 
+
+def check_contact_faces(scenario: Scenario, where: str) -> None:
+    """Each contact's ``face`` names a scene box; a face contact needs the
+    allocation that takes any normal (``feasible``, through the whole wrench)
+    and a controller without the step stage, which plans for feet."""
+    boxes = [box.name for box in scenario.scene.boxes]
+    faced = [i for i, c in enumerate(scenario.robot.contacts) if c.face is not None]
+    for i in faced:
+        key, box = f"robot.contacts[{i}].face.box", scenario.robot.contacts[i].face.box
+        if box not in boxes:
+            what = f"unknown box {box!r}" if box else "is required"
+            raise key_error(where, key, f"{what}: the name of a scene.boxes entry; valid "
+                            f"choices: {choices(boxes)}")
+    if not faced:
+        return
+    contact = scenario.robot.contacts[faced[0]]
+    label = f"robot.contacts[{faced[0]}] ({contact.name or contact.body!r})"
+    c = scenario.controller
+    if c.allocation != "feasible":
+        raise key_error(where, "controller.allocation",
+                        f"is {c.allocation!r}, the paper's rule for feet on the ground, but "
+                        f"{label} presses on a scene face; valid choices with a face: feasible")
+    if c.stepping.enabled:
+        raise key_error(where, "controller.stepping.enabled",
+                        f"the step stage plans for feet on the ground, but {label} presses on "
+                        "a scene face; set it false, or leave out the contact's face")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hyon.model.packages import check_model_sources, validate_robot_keys
-from hyon.scenario.contacts import check_distinct_points
+from hyon.scenario.contacts import check_contact_faces, check_distinct_points
 from hyon.scenario.errors import ScenarioError, Where
 from hyon.scenario.limits import MAX_DURATION_S
 from hyon.scenario.schema import Scenario
@@ -204,3 +204,4 @@ def validate_settings(scenario: Scenario, where: str) -> None:
                 "is required (it names the box in Meshcat and in messages)")
         require(name not in names[:i], where, f"scene.boxes[{i}].name",
                 f"gives {name!r} to a second box; give each box a name of its own")
+    check_contact_faces(scenario, where)

@@ -30,6 +30,8 @@ COLLISION_MODES = ("contact_points", "model")
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged", "")
 PLOT_AXES = ("x", "y")
+# The faces of a scene box, by the outward normal in the box's own frame.
+FACE_SIDES = ("+x", "-x", "+y", "-y", "+z", "-z")
 BASE_ANGLES = ("roll", "pitch", "yaw")
 
 
@@ -50,8 +52,25 @@ class ContactPoint:
 
 
 @dc.dataclass
+class ContactFace:
+    """The face of a scene box a contact presses on (a hand on a table top,
+    a wall, a rail): its outward normal is each point's contact normal (the
+    robot pushes against it, into the face) and its edges the axes of each
+    point's friction pyramid."""
+
+    # The ``scene.boxes`` entry, by name.
+    box: str = ""
+    # Which face, by its outward normal in the box's own frame.
+    side: str = one_of("+z", FACE_SIDES)
+    # The friction coefficient of the points' pyramids; none given:
+    # ``controller.friction_coefficient``, the feet's.
+    friction: float | None = nonnegative(None, 100.0)
+
+
+@dc.dataclass
 class ContactBody:
-    """A body touching the ground (a foot) and its preset contact points."""
+    """A body touching the ground (a foot), or a scene face, and its preset
+    contact points."""
 
     # Label used in reports (e.g. "left_foot"); defaults to the body name.
     name: str = ""
@@ -59,6 +78,8 @@ class ContactBody:
     # Empty: the lowest points of the body's own box or sphere collision
     # geometry (hyon.model.feet.sole_points); a mesh sole needs explicit points.
     points: list[ContactPoint] = dc.field(default_factory=list)
+    # None: a foot on the ground (normal up, the pyramid along world x and y).
+    face: ContactFace | None = None
 
 
 @dc.dataclass
