@@ -106,7 +106,8 @@ STAGES = (
           telemetry=("contact_forces", "allocation_status"), parts=(
               Part("allocator", make.allocator, _same(
                   "desired_gaf", "desired_cop", "contact_positions", "active_contacts",
-                  "desired_moment"), _same("contact_forces", "allocation_status")),)),
+                  "desired_moment", "com_position"),
+                  _same("contact_forces", "allocation_status")),)),
     Stage("stepping", "controller",
           "P4: a capture-point step, the swing foot by a spring-damper",
           telemetry=("step_markers",), fault=False, config_key="controller.stepping", parts=(

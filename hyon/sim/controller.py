@@ -68,7 +68,7 @@ class Controller(Diagram):
         for i, (part, system) in enumerate(parts):  # provided[i + 1] is the part's own
             providers = provided[:i + 1] + provided[i + 2:]
             for port, signal in part.reads.items():
-                if not system.HasInputPort(port):  # no desired moment without the trunk term
+                if not system.HasInputPort(port):  # e.g. no desired moment without the trunk term
                     continue
                 if signal == "state":
                     if part.name != "kinematics":

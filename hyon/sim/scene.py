@@ -1,6 +1,7 @@
 """The scene the robot stands in: the floor, its steps and the trapdoors,
 welded to the world or on joints of their own, with the ground's friction,
-and the scene's static boxes (a table, a wall, a rail), each with its own."""
+and the scene's static boxes (a table, a wall, a rail), each with its own;
+and the contact normals and friction pyramids of the faces contacts press on."""
 
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialIner
 
 from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
-from hyon.scenario.schema import GroundStep, SceneBox, Trapdoor
+from hyon.scenario.schema import FACE_SIDES, GroundStep, Scenario, SceneBox, Trapdoor
+from systems.allocation.whole_wrench import Pyramids
 from systems.plant.pushes import PushSchedule
 
 
@@ -139,3 +141,42 @@ def robot_points(plant: MultibodyPlant, instance, robot: RobotInfo,
         for k, p in enumerate(p_WS):
             points[f"contact point {label}[{k}]"] = (p, radius)
     return points
+
+
+def face_axes(box: SceneBox, side: str) -> np.ndarray:
+    """(3, 3) rows n_W, t1_W, t2_W of the box's face ``side`` (one of
+    FACE_SIDES): its outward normal (from the surface toward the robot, which
+    pushes against it) and two of its edges, right-handed (t1 x t2 = n)."""
+    k = "xyz".index(side[1])
+    R_WBox = box_pose(box).rotation().matrix()
+    n, a, b = R_WBox[:, k], R_WBox[:, (k + 1) % 3], R_WBox[:, (k + 2) % 3]
+    return np.array([n, a, b]) if side[0] == "+" else np.array([-n, b, a])
+
+
+# A foot on the ground: normal up, the pyramid along world x and y (the
+# allocation's feet, bit for bit).
+GROUND_AXES = np.eye(3)[[2, 0, 1]]
+
+
+def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:
+    """Each contact point's normal and friction pyramid (world frame), and
+    whether it is a ground foot's (its contact has no ``face``): a face gives
+    its points its axes (``face_axes``) and its ``friction``, by default the
+    feet's ``controller.friction_coefficient``."""
+    boxes = {box.name: box for box in scenario.scene.boxes}
+    mu_feet = scenario.controller.friction_coefficient
+    axes, mu, ground = [], [], []
+    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
+        k = len(points.p_BS)
+        face = contact.face
+        if face is None:
+            frame, friction = GROUND_AXES, mu_feet
+        else:
+            assert face.side in FACE_SIDES and face.box in boxes  # checked on loading
+            frame = face_axes(boxes[face.box], face.side)
+            friction = mu_feet if face.friction is None else face.friction
+        axes += [frame] * k
+        mu += [float(friction)] * k
+        ground += [face is None] * k
+    n_W, t1_W, t2_W = np.array(axes).reshape(-1, 3, 3).transpose(1, 0, 2)
+    return Pyramids(n_W.copy(), t1_W.copy(), t2_W.copy(), np.array(mu)), np.array(ground)

@@ -20,9 +20,11 @@ from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.names import unknown_name
 from hyon.scenario.schema import Scenario
+from hyon.sim.scene import contact_pyramids
 from hyon.sim.stepping import step_stage
 from hyon.sim.support import point_allocation_settings
 from systems.allocation.allocator import Allocator
+from systems.allocation.whole_wrench import Pyramids
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
 from systems.kinematics import ContactKinematics
@@ -50,6 +52,13 @@ class ControllerModel:
     @property
     def gravity(self) -> np.ndarray:
         return self.plant.gravity_field().gravity_vector()
+
+    @property
+    def pyramids(self) -> tuple[Pyramids, np.ndarray | None]:
+        """Each point's normal and friction pyramid, and which points are feet
+        on the ground (None: all of them, the controller as without faces)."""
+        pyramids, ground = contact_pyramids(self.scenario, self.robot)
+        return pyramids, (None if ground.all() else ground)
 
 
 Built = dict[str, System]  # the systems made so far, by name
@@ -103,8 +112,10 @@ def upper_body_torque(m: ControllerModel, built: Built) -> UpperBodyTorque:
 def allocator(m: ControllerModel, built: Built) -> Allocator:
     c = m.scenario.controller
     weights, fixed = point_allocation_settings(m.scenario.robot, m.where)
+    pyramids, ground = m.pyramids
     return Allocator(built["kinematics"].num_contacts, c.allocation, c.friction_coefficient,
-                     weights, fixed, with_moment=m.with_moment)
+                     weights, fixed, with_moment=m.with_moment,
+                     pyramids=None if ground is None else pyramids, ground=ground)
 
 
 def stepping(m: ControllerModel, built: Built) -> System:

@@ -2,7 +2,10 @@
 
 ``pseudo_inverse`` is the paper's norm-minimal closed form; ``feasible`` is
 the same objective constrained to push-only forces inside a friction pyramid
-(see ``systems.allocation.feasible`` and docs/allocation.md).
+(see ``systems.allocation.feasible`` and docs/allocation.md). Points that are
+not ground feet (a hand on a face, with its own normal and pyramid) take the
+whole wrench (``systems.allocation.whole_wrench``) whenever one of them is
+active; while only ground feet are active, the law above runs unchanged.
 """
 
 from __future__ import annotations
@@ -14,6 +17,13 @@ from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
+from systems.allocation.whole_wrench import (
+    Pyramids,
+    WholeWrenchResult,
+    WrenchStatus,
+    whole_wrench_allocation,
+    wrench_rows,
+)
 from systems.leaf_utils import (
     ActiveSet,
     SplitStage,
@@ -48,26 +58,105 @@ def allocate(
     return result.f_S, int(result.kind), float(result.min_closed_form_fz)
 
 
+def wrench_kind(result: WholeWrenchResult) -> int:
+    """The whole wrench's status as the ``AllocationKind`` the report counts:
+    the request exactly with no pyramid face active is CLOSED_FORM (the
+    rows' least-norm forces), with faces active or the horizontal force cut
+    (D.9 generalised, as friction saturates it on the feet) CONSTRAINED, and
+    the nearest producible wrench (no fraction of the request producible)
+    CLAMPED_COP."""
+    if result.status is WrenchStatus.NEAREST_WRENCH:
+        return int(AllocationKind.CLAMPED_COP)
+    if result.status is WrenchStatus.EXACT and not result.active_faces.any():
+        return int(AllocationKind.CLOSED_FORM)
+    return int(AllocationKind.CONSTRAINED)
+
+
+def least_norm_normal_gaf(p_WS: np.ndarray, n_W: np.ndarray, p_WC: np.ndarray,
+                          f_P: np.ndarray, N_C: np.ndarray, weights: np.ndarray | None,
+                          fixed: dict[int, np.ndarray] | None) -> float:
+    """The largest normal GAF n_i . f_i of the wrench rows' weighted least-norm
+    forces, pyramids left out (the closed form's largest vertical GAF for
+    points with any normal): positive means a point would have to pull."""
+    k = len(p_WS)
+    A = wrench_rows(p_WS, p_WC, 1.0)
+    b = np.concatenate([f_P, N_C])
+    f = np.zeros(3 * k)
+    cols = slice(None)
+    if fixed:  # given (P5): the rest produce what is left
+        for i, f_i in fixed.items():
+            f[3 * i:3 * i + 3] = f_i
+        b = b - A @ f
+        cols = np.repeat([i not in fixed for i in range(k)], 3)
+        A = A[:, cols]
+    VA = A.T if weights is None else A.T / np.repeat(weights, 3)[cols, None]  # W^-1 A^T
+    try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b: a 6 x 6 solve, where the rows are independent
+        f_free = VA @ np.linalg.solve(A @ VA, b)
+    except np.linalg.LinAlgError:
+        f_free = np.full(len(VA), np.nan)
+    r = A @ f_free - b
+    if not r @ r <= 1e-18 * (b @ b):  # points on a line: the least-norm least squares
+        w = np.ones(len(VA)) if weights is None else np.repeat(weights, 3)[cols]
+        f_free = np.linalg.lstsq(A / np.sqrt(w), b, rcond=None)[0] / np.sqrt(w)
+    f[cols] = f_free
+    return float(np.einsum("ij,ij->i", f.reshape(-1, 3), n_W).max())
+
+
+def allocate_any_normals(
+    p_WS: np.ndarray,
+    pyramids: Pyramids,
+    p_WC: np.ndarray,
+    f_P: np.ndarray,
+    r_P: np.ndarray,
+    weights: np.ndarray | None = None,
+    fixed: dict[int, np.ndarray] | None = None,
+    moment: np.ndarray | None = None,
+) -> tuple[np.ndarray, int, float, float]:
+    """The whole wrench for the CoP stage's request: f_P at r_P (whose line
+    carries the roll and pitch of the moment, as on the feet) plus the yaw
+    ``moment[2]`` about the vertical, so about the CoM
+    ``N_C = (r_P - p_WC) x f_P + N_z e_z``. Returns (f_S, ``wrench_kind``,
+    ``least_norm_normal_gaf``, the commanded largest normal GAF)."""
+    N_C = np.cross(r_P - p_WC, f_P)
+    if moment is not None:
+        N_C[2] += moment[2]
+    result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed)
+    worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
+    commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
+    return result.f_S, wrench_kind(result), worst, commanded
+
+
 class ActiveSettings(NamedTuple):
     """The active set and its share of the per-point settings (re-indexed to
-    the active points), digested once per change of ``active_contacts``."""
+    the active points), digested once per change of ``active_contacts``;
+    ``pyramids`` of the active points when one of them is not a ground foot
+    (None: every active point is, today's law)."""
 
     active: ActiveSet
     weights: np.ndarray | None
     fixed: dict[int, np.ndarray] | None
+    pyramids: Pyramids | None = None
 
 
 class AllocatorLaw(LeafSystem):
     """The allocator's law: inputs as ``Allocator``'s; output ``signals`` =
     [f_S (3 alpha); allocation_status (3); fault (1)]. ``with_moment`` adds
-    the input ``desired_moment``."""
+    the input ``desired_moment``; ``pyramids`` with a point that is not
+    ``ground`` the input ``com_position``."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
-                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False):
+                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
+                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
+        self._ground = None if ground is None or np.all(ground) else \
+            np.asarray(ground, dtype=bool)
+        if self._ground is not None and (pyramids is None or method != "feasible"):
+            raise ValueError("points that are not ground feet need their pyramids and the "
+                             "feasible allocation")
+        self._pyramids = pyramids
         self._method = method
         self._mu = float(friction_coefficient)
         self._weights = None if weights is None else np.asarray(weights, dtype=float)
@@ -80,6 +169,10 @@ class AllocatorLaw(LeafSystem):
         self._active = self.DeclareVectorInputPort("active_contacts", alpha)
         self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
             else None
+        # The whole wrench's moments are about the CoM: only a diagram with
+        # contacts besides the feet reads it.
+        self._com_position = None if self._ground is None else \
+            self.DeclareVectorInputPort("com_position", 3)
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
@@ -94,11 +187,20 @@ class AllocatorLaw(LeafSystem):
             position = {int(j): i for i, j in enumerate(active.index)}
             weights = None if weights is None else weights[active.index]
             fixed = {position[j]: f for j, f in fixed.items() if j in position}
-        return ActiveSettings(active, weights, fixed or None)
+        if self._ground is None or not active.any_active:
+            return ActiveSettings(active, weights, fixed or None)
+        index = slice(None) if active.index is None else active.index
+        if self._ground[index].all():
+            return ActiveSettings(active, weights, fixed or None)
+        pyramids = Pyramids(*(np.ascontiguousarray(a[index]) for a in self._pyramids))
+        return ActiveSettings(active, weights, fixed or None, pyramids)
 
-    def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool) -> np.ndarray:
-        """[f_S; kind, the closed form's max f_z, the commanded max f_z; fault]."""
-        return np.concatenate([f_S.reshape(-1), [kind, worst, f_S[:, 2].max(), float(fault)]])
+    def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool,
+                 commanded: float | None = None) -> np.ndarray:
+        """[f_S; kind, the closed form's max f_z, the commanded max f_z; fault]
+        (``commanded``: the largest normal GAF, where not every point is a foot)."""
+        commanded = f_S[:, 2].max() if commanded is None else commanded
+        return np.concatenate([f_S.reshape(-1), [kind, worst, commanded, float(fault)]])
 
     def _calc(self, context) -> np.ndarray:
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
@@ -115,14 +217,24 @@ class AllocatorLaw(LeafSystem):
         moment = None if self._moment is None else self._moment.Eval(context)
         if moment is not None and not all_finite(moment):
             return self._signals(none, 0, 0.0, True)
-        f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu, settings.weights,
-                                    settings.fixed, moment)
+        commanded = None
+        if settings.pyramids is None:
+            f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu,
+                                        settings.weights, settings.fixed, moment)
+        else:
+            p_WC = self._com_position.Eval(context)
+            if not all_finite(p_WC):
+                return self._signals(none, 0, 0.0, True)
+            f_S, kind, worst, commanded = allocate_any_normals(
+                p_WS, settings.pyramids, p_WC, f_P, r_P, settings.weights, settings.fixed,
+                moment)
+            commanded = max(commanded, 0.0) if active.index is not None else commanded
         if not all_finite(f_S):
             return self._signals(none, kind, worst, True)
         if active.index is not None:
             none[active.index] = f_S
             f_S = none
-        return self._signals(f_S, kind, worst, False)
+        return self._signals(f_S, kind, worst, False, commanded)
 
 
 class Allocator(SplitStage):
@@ -134,14 +246,21 @@ class Allocator(SplitStage):
 
     ``weights`` (alpha) give the weighted pseudo-inverse W; ``fixed`` maps
     point indices to explicitly given forces; ``with_moment`` adds the input
-    ``desired_moment``."""
+    ``desired_moment``. ``pyramids`` (alpha: normal, axes, mu) and ``ground``
+    (alpha, bool: a foot on the ground) for contacts besides the feet: with a
+    point that is not ``ground`` the input ``com_position`` is added, and
+    while such a point is active the whole wrench over the active points
+    gives the forces (``allocate_any_normals``); the status then holds
+    ``wrench_kind``, the largest normal GAF of the least-norm forces and of
+    the commanded ones."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
-                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False):
+                 fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
+                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None):
         super().__init__("allocator_law", AllocatorLaw(
-            num_contacts, method, friction_coefficient, weights, fixed, with_moment),
-            {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
+            num_contacts, method, friction_coefficient, weights, fixed, with_moment, pyramids,
+            ground), {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
     def get_desired_gaf_input_port(self) -> InputPort:
         return self.GetInputPort("desired_gaf")
@@ -154,6 +273,10 @@ class Allocator(SplitStage):
 
     def get_active_contacts_input_port(self) -> InputPort:
         return self.GetInputPort("active_contacts")
+
+    def get_com_position_input_port(self) -> InputPort:
+        """Only where some point is not a ground foot."""
+        return self.GetInputPort("com_position")
 
     def get_contact_forces_output_port(self) -> OutputPort:
         return self.GetOutputPort("contact_forces")
