@@ -65,9 +65,12 @@ class BalancerLaw(LeafSystem):
     [f_u (3); fault (1)]. The gains are numeric parameters [K_P (1/s^2),
     K_D (1/s)] of the Context, so they can be changed while running."""
 
-    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
+    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
+                 ground: np.ndarray | None = None):
         super().__init__()
         self._mass = float(mass)
+        self._ground = None if ground is None or np.all(ground) else \
+            np.asarray(ground, dtype=float)
         self.gains_index = self.DeclareNumericParameter(BasicVector([kp, kd]))
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._com_velocity = self.DeclareVectorInputPort("com_velocity", 3)
@@ -84,6 +87,8 @@ class BalancerLaw(LeafSystem):
         weights = self._target_weights.Eval(context)
         if not all_finite(weights):
             return TargetWeights(target_weights(None, len(weights)), False)
+        if self._ground is not None and (weights * self._ground).sum() > 0.0:
+            weights = weights * self._ground  # aimed at the feet, as the CoP clamp's polygon
         return TargetWeights(target_weights(weights, len(weights)), True)
 
     def _calc(self, context) -> np.ndarray:
@@ -106,10 +111,15 @@ class Balancer(GainStage):
     """Inputs ``com_position``, ``com_velocity``, ``contact_positions``,
     ``com_target_weights`` (which points' centroid is the CoM target); outputs
     ``user_force`` f_u and ``fault``. The gains are numeric parameters of the
-    law's Context (``get_gains``, ``set_gains`` on this stage's Context)."""
+    law's Context (``get_gains``, ``set_gains`` on this stage's Context).
+    ``ground`` (per point, a foot on the ground): the target is the centroid
+    of the weighted feet's points while one of them has weight, so that a
+    contact on a scene face does not move it (the CoP clamp's polygon is the
+    feet's too)."""
 
-    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float):
-        super().__init__("balancer_law", BalancerLaw(mass, num_contacts, kp, kd),
+    def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
+                 ground: np.ndarray | None = None):
+        super().__init__("balancer_law", BalancerLaw(mass, num_contacts, kp, kd, ground),
                          {"user_force": 3, "fault": 1})
 
     def get_com_position_input_port(self) -> InputPort:

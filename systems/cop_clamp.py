@@ -107,14 +107,28 @@ def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float)
     return np.array([p_WCm[0] + t * f_P[0], p_WCm[1] + t * f_P[1], z_ground + 0.0 * t])
 
 
+def ground_points(active: np.ndarray, ground: np.ndarray | None) -> np.ndarray:
+    """The points the support polygon is taken over: the active ground feet's
+    (``ground``: a foot on the ground, per point), or every active point
+    while no ground foot is active or ``ground`` is None. A contact on a scene
+    face then changes neither the polygon nor the ground height of D.6: the
+    CoP is the feet's, and the whole-wrench allocation shares it out."""
+    if ground is None or not all_finite(active):  # a non-finite input stays one
+        return active
+    feet = np.where(ground, active, 0.0)
+    return feet if (feet > 0.5).any() else active
+
+
 class CopClampLaw(LeafSystem):
     """The clamp's law: inputs as ``CopClamp``'s; output ``signals`` =
     [f_P (3); r_P (3); fault (1)]. ``with_moment`` adds the input
-    ``desired_moment`` N (see ``cop_for_moment``)."""
+    ``desired_moment`` N (see ``cop_for_moment``); ``ground`` (a foot on
+    the ground, per point) limits the polygon to the feet (``ground_points``)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False):
+                 margin: float, with_moment: bool = False, ground: np.ndarray | None = None):
         super().__init__()
+        ground = None if ground is None or np.all(ground) else np.asarray(ground, dtype=bool)
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
         self._margin = float(margin)
@@ -126,9 +140,10 @@ class CopClampLaw(LeafSystem):
         self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
             else None
         # The active set changes with the support phase only, not every tick.
-        self._active_set = declare_cached(self, "active_set", ActiveSet.of(np.ones(num_contacts)),
-                                          lambda c: ActiveSet.of(self._active.Eval(c)),
-                                          {self._active.ticket()})
+        self._active_set = declare_cached(
+            self, "active_set", ActiveSet.of(np.ones(num_contacts)),
+            lambda c: ActiveSet.of(ground_points(self._active.Eval(c), ground)),
+            {self._active.ticket()})
         declare_signals_output(self, 7, self._calc)
 
     def _calc(self, context) -> np.ndarray:
@@ -158,13 +173,15 @@ class CopClamp(SplitStage):
     ``active_contacts`` (P4: the support polygon is that of the active points);
     outputs ``desired_gaf`` f_P (3), ``desired_cop`` r_P (3, on the mean
     contact height) and ``fault``; ``with_moment``: also the input
-    ``desired_moment`` N, carried by moving the CoP. The upper-body strategy,
-    past D.9's cut, is the next stage (systems.upper_body.UpperBodyStrategy)."""
+    ``desired_moment`` N, carried by moving the CoP; ``ground``: the points
+    that are feet on the ground, the only ones the polygon is taken over
+    while one is active (``ground_points``). The upper-body strategy, past
+    D.9's cut, is the next stage (systems.upper_body.UpperBodyStrategy)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int,
-                 margin: float, with_moment: bool = False):
+                 margin: float, with_moment: bool = False, ground: np.ndarray | None = None):
         super().__init__("cop_clamp_law",
-                         CopClampLaw(mass, gravity, num_contacts, margin, with_moment),
+                         CopClampLaw(mass, gravity, num_contacts, margin, with_moment, ground),
                          {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
 
     def get_user_force_input_port(self) -> InputPort:

@@ -22,6 +22,8 @@ from hyon.sim.controller import make_controller
 from hyon.sim.scene import contact_pyramids, face_axes
 from systems.allocation.allocator import Allocator, allocate, allocate_any_normals
 from systems.allocation.feasible import AllocationKind
+from systems.balancer import Balancer, balancer_user_force, support_center
+from systems.cop_clamp import CopClamp, desired_gaf_and_cop
 from tests.conftest import SCENARIOS, scenario
 
 STAND = "stand.yaml"
@@ -183,6 +185,13 @@ def test_the_hands_forces_hold_the_robot_statically(hand_controller):
                       for f, c in zip(frames, robot.contact_sets, strict=True)])
     p_WC = plant.CalcCenterOfMassPositionInWorld(ctx)
 
+    # The CoP is the feet's: D.6 and D.9 over the feet's points alone.
+    feet_f_P, feet_r_P, _ = desired_gaf_and_cop(np.zeros(3), p_WC, p_WS[ground],
+                                                controller.mass, plant.gravity_field()
+                                                .gravity_vector(), sc.controller.cop_margin)
+    np.testing.assert_array_equal(r_P, feet_r_P)
+    np.testing.assert_array_equal(f_P, feet_f_P)
+
     # Push-only, inside each pyramid, the hand carrying a share of the weight.
     n, t1, t2, mu = pyramids
     push = np.einsum("ij,ij->i", f_S, n)
@@ -252,3 +261,35 @@ def test_feet_alone_take_todays_law_and_a_face_the_whole_wrench(hand_controller)
                 np.testing.assert_array_equal(f_S[ground], want)
                 np.testing.assert_array_equal(f_S[~ground], 0.0)
                 np.testing.assert_array_equal(status, [kind, worst, f_S[:, 2].max()])
+
+
+def test_the_cop_clamp_and_the_balancer_keep_to_the_feet():
+    """With a face contact the support polygon, the ground height and the CoM
+    target are the active feet's; with no foot active, all active points'."""
+    rng = np.random.default_rng(7)
+    feet = np.c_[rng.uniform(-0.1, 0.1, (8, 2)), np.zeros(8)]
+    hand = np.array([[0.4, -0.3, 0.6]] * 2) + [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0]]
+    p_WS = np.vstack([feet, hand])
+    ground = np.array([True] * 8 + [False] * 2)
+    p_WC, v_WC = np.array([0.03, 0.02, 0.9]), np.array([0.1, -0.2, 0.0])
+    mass, kp, kd = 90.0, 50.0, 10.0
+    f_u = np.array([40.0, 90.0, 0.0])
+    clamp = CopClamp(mass, np.array([0.0, 0.0, -9.81]), 10, 0.01, ground=ground)
+    balancer = Balancer(mass, 10, kp, kd, ground=ground)
+    for active, points in ((np.ones(10), ground), (ground.astype(float), ground),
+                           (~ground * 1.0, ~ground)):
+        ctx = clamp.CreateDefaultContext()
+        for port, value in (("user_force", f_u), ("com_position", p_WC),
+                            ("contact_positions", p_WS.reshape(-1)), ("active_contacts", active)):
+            clamp.GetInputPort(port).FixValue(ctx, value)
+        f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WC, p_WS[points], mass, [0.0, 0.0, -9.81], 0.01)
+        np.testing.assert_array_equal(clamp.get_desired_gaf_output_port().Eval(ctx), f_P)
+        np.testing.assert_array_equal(clamp.get_desired_cop_output_port().Eval(ctx), r_P)
+        ctx = balancer.CreateDefaultContext()
+        for port, value in (("com_position", p_WC), ("com_velocity", v_WC),
+                            ("contact_positions", p_WS.reshape(-1)),
+                            ("com_target_weights", active)):
+            balancer.GetInputPort(port).FixValue(ctx, value)
+        want = balancer_user_force(p_WC, v_WC, support_center(p_WS[points]), mass, kp, kd)
+        np.testing.assert_allclose(balancer.get_user_force_output_port().Eval(ctx), want,
+                                   rtol=1e-14, atol=1e-12)

@@ -77,7 +77,7 @@ def _mass_and_contacts(built: Built) -> tuple[float, int]:
 
 def balancer(m: ControllerModel, built: Built) -> Balancer:
     c = m.scenario.controller.balancer
-    return Balancer(*_mass_and_contacts(built), c.kp, c.kd)
+    return Balancer(*_mass_and_contacts(built), c.kp, c.kd, ground=m.pyramids[1])
 
 
 def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
@@ -91,7 +91,7 @@ def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
 def cop_clamp(m: ControllerModel, built: Built) -> CopClamp:
     mass, alpha = _mass_and_contacts(built)
     return CopClamp(mass, m.gravity, alpha, m.scenario.controller.cop_margin,
-                    with_moment=m.with_moment)
+                    with_moment=m.with_moment, ground=m.pyramids[1])
 
 
 def upper_body_strategy(m: ControllerModel, built: Built) -> UpperBodyStrategy:
