@@ -88,6 +88,8 @@ def least_norm_normal_gaf(p_WS: np.ndarray, n_W: np.ndarray, p_WC: np.ndarray,
             f[3 * i:3 * i + 3] = f_i
         b = b - A @ f
         cols = np.repeat([i not in fixed for i in range(k)], 3)
+        if not cols.any():
+            return float(np.einsum("ij,ij->i", f.reshape(-1, 3), n_W).max())
         A = A[:, cols]
     VA = A.T if weights is None else A.T / np.repeat(weights, 3)[cols, None]  # W^-1 A^T
     try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b: a 6 x 6 solve, where the rows are independent
