@@ -26,7 +26,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import InputPort, LeafSystem, OutputPort, ValueProducer
 
-from systems.leaf_utils import SplitStage, all_finite, declare_signals_output
+from systems.leaf_utils import SplitStage, all_finite, check_robot_only, declare_signals_output
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,7 @@ class MultiContactKinematics(LeafSystem):
         """``mass_scale`` and ``p_BcmOffset`` (added to every body's CoM, in
         its own frame) make the controller's model deliberately wrong."""
         super().__init__()
+        check_robot_only(plant, model_instance)
         self._plant = plant
         plant_context = plant.CreateDefaultContext()
         self._instances = [model_instance]

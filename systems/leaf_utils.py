@@ -34,6 +34,16 @@ def all_finite(*arrays) -> bool:
     return True
 
 
+def check_robot_only(plant, model_instance) -> None:
+    """A stage that sets its plant's whole state from the robot's own [q; v]
+    and indexes joints by their plant-wide starts needs a plant holding the
+    robot alone (the controller's own model is one)."""
+    if (plant.num_positions() != plant.num_positions(model_instance)
+            or plant.num_velocities() != plant.num_velocities(model_instance)):
+        raise ValueError("the controller's plant must hold the robot's model instance "
+                         "alone (it moves nothing else)")
+
+
 def declare_cached(
     system: LeafSystem,
     description: str,

@@ -40,7 +40,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from systems.leaf_utils import GainStage, all_finite, declare_signals_output
+from systems.leaf_utils import GainStage, all_finite, check_robot_only, declare_signals_output
 
 
 def rotation_error(R_WB: np.ndarray, R_WB0: np.ndarray) -> np.ndarray:
@@ -87,6 +87,7 @@ class TrunkOrientationLaw(LeafSystem):
     def __init__(self, plant: MultibodyPlant, instance: ModelInstanceIndex, body_name: str,
                  kp: float, kd: float):
         super().__init__()
+        check_robot_only(plant, instance)
         self._plant = plant
         plant_context = plant.CreateDefaultContext()  # the initial posture
         self._body = plant.GetBodyByName(body_name, instance)
