@@ -192,6 +192,36 @@ def test_bisection_finds_the_threshold_and_resumes(tmp_path, monkeypatch):
     assert json.loads((out / "results.json").read_text()) == data
 
 
+def test_a_search_with_max_foot_lift_counts_a_lifted_foot_as_not_recovered(
+        tmp_path, monkeypatch):
+    """With ``search.max_foot_lift`` a run recovers only if every contact
+    body's lowest point stayed within it of the ground: the robot here stands
+    up to 37.3 N s but lifts a foot 1 mm per N s above 20 N s."""
+    calls: list = []
+    stand = fake_run(37.3, calls)
+
+    def run(**kwargs):
+        result = stand(**kwargs)
+        lift = max(0.0, calls[-1] - 20.0) * 1e-3
+        result.report["contact_bodies"] = {"left_foot": {"max_lift_m": 0.0},
+                                           "right_foot": {"max_lift_m": lift}}
+        return result
+
+    monkeypatch.setattr(hyon.sim.run, "run", run)
+    text = SEARCH.replace("tolerance: 0.5}", "tolerance: 0.5, max_foot_lift: 0.01}")
+    outcome = sw.run_sweep(sw.load_sweep(write_spec(tmp_path, text)), tmp_path / "out",
+                           sw.SerialExecutor(), progress=False)
+    for row in outcome.table.searches:  # 30 N s lifts the foot exactly 1 cm
+        assert 30.0 - 0.5 <= row["largest_recovered"] <= 30.0 < row["smallest_fallen"]
+    data = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert {row["max_foot_lift_m"] for row in data["rows"]} >= {0.0, 0.044}
+    # the same spec without the criterion: not falling is enough
+    outcome = sw.run_sweep(sw.load_sweep(write_spec(tmp_path, SEARCH)), tmp_path / "plain",
+                           sw.SerialExecutor(), progress=False)
+    assert all(37.3 - 0.5 <= row["largest_recovered"] <= 37.3
+               for row in outcome.table.searches)
+
+
 def test_bisection_counts_the_steps_at_the_largest_recovered_impulse(tmp_path, monkeypatch):
     """With stepping on, each row has the number of steps its run took, and
     each search the steps at the largest recovered impulse."""

@@ -17,8 +17,8 @@ from hyon.sweep.spec import Task
 from hyon.sweep.validation import naming, read_task
 
 RESULT_FIELDS = ("fell", "fall_time_s", "max_com_horizontal_error_m",
-                 "final_com_horizontal_error_m", "min_com_height_m", "sim_time_s",
-                 "wall_time_s", "error", "steps")  # steps: how many (stepping on)
+                 "final_com_horizontal_error_m", "min_com_height_m", "max_foot_lift_m",
+                 "sim_time_s", "wall_time_s", "error", "steps")  # steps: how many (stepping on)
 PROCESS_DIED = "the simulation process died"
 CONNECT_TIMEOUT = "20s"  # to a Dask scheduler
 
@@ -49,11 +49,20 @@ def run_task(task: Task) -> dict:
         row[field] = value
     row["fell"] = bool(row["fell"])
     row["error"] = row["error"] or ""
+    # The highest any contact body's lowest point rose above the ground
+    # (the report's contact_bodies.*.max_lift_m): whether the feet stayed down.
+    lifts = [b.get("max_lift_m") for b in report.get("contact_bodies", {}).values()]
+    row["max_foot_lift_m"] = max(lifts) if lifts and None not in lifts else None
     return row
 
 
-def recovered(row: dict) -> bool:
-    return not row["fell"] and not row["error"]
+def recovered(row: dict, max_foot_lift: float | None = None) -> bool:
+    """The run did not fall nor fail and, with ``max_foot_lift`` [m], every
+    contact body stayed within it of the ground."""
+    if row["fell"] or row["error"]:
+        return False
+    lift = row.get("max_foot_lift_m")
+    return max_foot_lift is None or (lift is not None and lift <= max_foot_lift)
 
 
 class SerialExecutor:

@@ -31,7 +31,7 @@ def _bisection(sweep: Sweep, point: dict) -> Chain:
     lo, hi = s.lo, s.hi
     probes = 1
     row = yield sweep.task({**point, s.name: hi})
-    if recovered(row):
+    if recovered(row, s.max_foot_lift):
         return {**point, "largest_recovered": hi, "smallest_fallen": None, "probes": probes,
                 "steps_at_largest": row.get("steps")}
     fallen, found, steps = hi, False, None
@@ -39,14 +39,14 @@ def _bisection(sweep: Sweep, point: dict) -> Chain:
         mid = 0.5 * (lo + fallen)
         probes += 1
         row = yield sweep.task({**point, s.name: mid})
-        if recovered(row):
+        if recovered(row, s.max_foot_lift):
             lo, found, steps = mid, True, row.get("steps")
         else:
             fallen = mid
     if not found:
         probes += 1
         row = yield sweep.task({**point, s.name: lo})
-        if not recovered(row):
+        if not recovered(row, s.max_foot_lift):
             return {**point, "largest_recovered": None, "smallest_fallen": lo,
                     "probes": probes, "steps_at_largest": None}
         steps = row.get("steps")

@@ -77,8 +77,10 @@ class Axis:
 @dc.dataclass
 class Search:
     """Bisection, per grid point, for the largest value that is recovered
-    (the run does not fall), between ``lo`` (assumed recovered, checked if
-    no probe above it is) and ``hi`` (probed first), to ``tolerance``."""
+    (the run does not fall and, with ``max_foot_lift``, every contact body
+    stays within it of the ground), between ``lo`` (assumed recovered,
+    checked if no probe above it is) and ``hi`` (probed first), to
+    ``tolerance``."""
 
     name: str = ""
     lo: float = finite(0.0)
@@ -86,6 +88,10 @@ class Search:
     # Required (> 0).
     tolerance: float = ranged(0.0, 0.0, math.inf, low_open=True, high_open=True)
     key: str = ""
+    # [m] The largest lift of a contact body's lowest point above the ground
+    # a recovery allows (the report's contact_bodies.*.max_lift_m); empty:
+    # not falling is enough.
+    max_foot_lift: float | None = ranged(None, 0.0, math.inf, high_open=True, unit="m")
 
 
 @dc.dataclass

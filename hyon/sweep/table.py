@@ -52,6 +52,8 @@ class ResultsTable:
         row = self.rows.get(task.key) or self.previous.get(task.key)
         if row is None or str(row.get("error") or "").startswith(PROCESS_DIED):
             return None  # never run, or its process died: run it (again)
+        if any(field not in row for field in RESULT_FIELDS):
+            return None  # a row of an older table lacks a column: run it again
         return {**row, **task.values, "key": task.key}
 
     def add(self, row: dict, order: tuple) -> None:
