@@ -148,6 +148,27 @@ class SteppingConfig:
 
 
 @dc.dataclass
+class ImuConfig:
+    """An IMU in the station (hyon.sim.station) on ``body``: its attitude
+    q_WI (the body's true orientation turned by the mounting, as an ideal
+    attitude filter gives it, plus noise), Drake's Gyroscope and
+    Accelerometer, each with noise resampled every control tick, the gyro
+    with a constant bias. Empty ``body``: no IMU, nothing is added."""
+
+    body: str = ""
+    # The IMU frame's orientation in the body [rad], as the estimator knows it.
+    mounting_rpy: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, MAX_ANGLE, "rad")
+    # The true mounting's deviation from that [rad]: the station's alone.
+    mounting_error_rpy: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, MAX_ANGLE, "rad")
+    # Standard deviation of the attitude's error, a rotation vector in I [rad].
+    attitude_noise: float = nonnegative(0.0, 1.0, "rad")
+    # The gyro's constant bias, in I [rad/s], and its noise's standard deviation.
+    gyro_bias: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 10.0, "rad/s")
+    gyro_noise: float = nonnegative(0.0, 10.0, "rad/s")
+    accel_noise: float = nonnegative(0.0, 100.0, "m/s^2")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -173,3 +194,4 @@ class ControllerConfig:
     trunk: TrunkConfig = dc.field(default_factory=TrunkConfig)
     upper_body: UpperBodyConfig = dc.field(default_factory=UpperBodyConfig)
     stepping: SteppingConfig = dc.field(default_factory=SteppingConfig)
+    imu: ImuConfig = dc.field(default_factory=ImuConfig)

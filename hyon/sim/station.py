@@ -4,7 +4,8 @@ the scheduled pushes; a Diagram exporting its ports, named by the robot's
 model instance (manipulation-style), for the controller to be wired to.
 
 Built in the same order every time: plant and scene graph, robot, ground,
-Finalize; the sensed state; the servo and its sensors; the pushes. Nothing
+Finalize; the sensed state; the servo and its sensors; the pushes; with an
+IMU configured, the IMU, the encoders and the measured torque. Nothing
 here draws: the viewer (hyon.view) is added around a built station, from its
 exported ports, and live pushes come in through its ``applied_spatial_force``
 input.
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common import RandomDistribution
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     ExternallyAppliedSpatialForceMultiplexer,
@@ -28,10 +30,11 @@ from pydrake.systems.primitives import (
     MatrixGain,
     RandomSource,
 )
+from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.names import check_actuated_names
+from hyon.scenario.names import check_actuated_names, unknown_name
 from hyon.scenario.schema import Scenario
 from hyon.sim.scene import (
     add_ground,
@@ -40,6 +43,7 @@ from hyon.sim.scene import (
     check_clear_of_boxes,
     robot_points,
 )
+from systems.plant.imu import ImuAttitude
 from systems.plant.pushes import PushSchedule, PushSource
 from systems.plant.torque_servo import TorqueServo
 
@@ -90,7 +94,92 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
         torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
             np.zeros(n))).get_output_port()
     builder.Connect(torque_noise, torque_servo.get_sensor_noise_input_port())
-    return sensed, torque_servo
+    return sensed, torque_servo, torque_noise
+
+
+# The sensor ports the station adds with an IMU (``<robot>.<name>``), and the
+# controller's inputs of the same names with ``controller.state: estimated``.
+SENSOR_PORTS = ("imu_attitude", "imu_angular_velocity", "imu_linear_acceleration",
+                "encoder_positions", "encoder_velocities", "measured_torque")
+
+
+def _with_noise(builder, name: str, port: OutputPort, bias, std: float, period: float
+                ) -> OutputPort:
+    """``port`` plus a constant ``bias`` and Gaussian noise of ``std``
+    resampled every ``period`` (Drake's C++ RandomSource, Gain, Adder); the
+    port itself when both are zero."""
+    terms = []
+    if np.any(np.asarray(bias) != 0.0):
+        terms.append(builder.AddNamedSystem(f"{name}_bias", ConstantVectorSource(
+            np.asarray(bias, dtype=float))).get_output_port())
+    if std > 0.0:
+        source = builder.AddNamedSystem(f"{name}_noise", RandomSource(
+            RandomDistribution.kGaussian, port.size(), period))
+        gain = builder.AddNamedSystem(f"{name}_noise_std", Gain(std, port.size()))
+        builder.Connect(source.get_output_port(), gain.get_input_port())
+        terms.append(gain.get_output_port())
+    if not terms:
+        return port
+    adder = builder.AddNamedSystem(name, Adder(1 + len(terms), port.size()))
+    for i, term in enumerate([port, *terms]):
+        builder.Connect(term, adder.get_input_port(i))
+    return adder.get_output_port()
+
+
+def _add_sensors(builder, plant, instance, robot: RobotInfo, c: ControllerConfig,
+                 sensed: OutputPort, servo_torque: OutputPort, torque_noise: OutputPort,
+                 where: str) -> dict[str, OutputPort]:
+    """The IMU on ``c.imu.body`` (its attitude, Drake's Gyroscope and
+    Accelerometer, with the scenario's mounting error, bias and noise), the
+    encoders (the actuated joints of the sensed state, actuator order: the
+    joint noise is theirs) and the torque sensors' reading (the delivered
+    torque plus their noise), by SENSOR_PORTS name."""
+    imu = c.imu
+    names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
+    if imu.body not in names:
+        raise unknown_name(where, "controller.imu.body", "body", imu.body, names)
+    body = plant.GetBodyByName(imu.body, instance)
+    R_MI = (RotationMatrix(RollPitchYaw(imu.mounting_rpy))
+            @ RotationMatrix(RollPitchYaw(imu.mounting_error_rpy)))
+    add, connect = builder.AddNamedSystem, builder.Connect
+    attitude = add("imu_attitude", ImuAttitude(body.index(), R_MI))
+    connect(plant.get_body_poses_output_port(), attitude.get_body_poses_input_port())
+    attitude_noise = _with_noise(builder, "imu_attitude_error", add(
+        "imu_attitude_zero", ConstantVectorSource(np.zeros(3))).get_output_port(), 0.0,
+        imu.attitude_noise, c.period)
+    connect(attitude_noise, attitude.get_attitude_noise_input_port())
+    gyro = add("imu_gyroscope", Gyroscope(body, RigidTransform(R_MI)))
+    accel = add("imu_accelerometer", Accelerometer(
+        body, RigidTransform(R_MI), plant.gravity_field().gravity_vector()))
+    for sensor in (gyro, accel):
+        connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        connect(plant.get_body_spatial_velocities_output_port(),
+                sensor.get_body_velocities_input_port())
+    connect(plant.get_body_spatial_accelerations_output_port(),
+            accel.get_body_accelerations_input_port())
+
+    n, nx = len(robot.joint_names), sensed.size()
+    rows = {"encoder_positions": [plant.GetJointByName(j, instance).position_start()
+                                  for j in robot.joint_names],
+            "encoder_velocities": list(robot.velocity_indices)}
+    ports = {"imu_attitude": attitude.get_attitude_output_port(),
+             "imu_angular_velocity": _with_noise(
+                 builder, "imu_angular_velocity", gyro.get_measurement_output_port(),
+                 imu.gyro_bias, imu.gyro_noise, c.period),
+             "imu_linear_acceleration": _with_noise(
+                 builder, "imu_linear_acceleration", accel.get_measurement_output_port(), 0.0,
+                 imu.accel_noise, c.period)}
+    for name, picked in rows.items():
+        select = np.zeros((n, nx))
+        select[np.arange(n), picked] = 1.0
+        picker = add(name, MatrixGain(select))
+        connect(sensed, picker.get_input_port())
+        ports[name] = picker.get_output_port()
+    measured = add("measured_torque", Adder(2, n))
+    connect(servo_torque, measured.get_input_port(0))
+    connect(torque_noise, measured.get_input_port(1))
+    ports["measured_torque"] = measured.get_output_port()
+    return ports
 
 
 class Station(Diagram):
@@ -104,6 +193,10 @@ class Station(Diagram):
       ``contact_results``, ``push_force`` (each scheduled push's force);
     - input ``applied_spatial_force``: forces on the plant's bodies besides
       the scheduled ones (the live view's pushes; an empty list without);
+    - with ``controller.imu.body``, outputs ``<robot>.<name>`` for each
+      SENSOR_PORTS name: the IMU's attitude q_WI, angular velocity and
+      specific force (in I), the encoders (actuator order) and the measured
+      torque;
     - outputs ``applied_spatial_force`` (every force applied to the bodies:
       the scheduled pushes, the trapdoors' holds, the input's) and
       ``query_object`` (the scene graph's, for drawing).
@@ -129,8 +222,8 @@ class Station(Diagram):
         self.plant, self.robot = plant, robot
         self.robot_name = plant.GetModelInstanceName(instance)
 
-        sensed, torque_servo = _add_torque_loop(builder, plant, instance, robot,
-                                                scenario.controller)
+        sensed, torque_servo, torque_noise = _add_torque_loop(builder, plant, instance, robot,
+                                                              scenario.controller)
         connect = builder.Connect
         pushes = builder.AddNamedSystem("pushes", PushSource([
             PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
@@ -162,6 +255,11 @@ class Station(Diagram):
         builder.ExportOutput(pushes.get_push_force_output_port(), "push_force")
         builder.ExportOutput(spatial_forces, "applied_spatial_force")
         builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+        if scenario.controller.imu.body:  # the sensors a controller without the state reads
+            for signal, port in _add_sensors(
+                    builder, plant, instance, robot, scenario.controller, sensed,
+                    torque_servo.get_torque_output_port(), torque_noise, where).items():
+                builder.ExportOutput(port, f"{name}.{signal}")
         builder.BuildInto(self)
         self.set_name("station")
 
@@ -180,6 +278,10 @@ class Station(Diagram):
 
     def get_torque_output_port(self) -> OutputPort:
         return self.GetOutputPort(self.port("torque"))
+
+    def get_sensor_output_port(self, name: str) -> OutputPort:
+        """The sensor port ``name`` (one of SENSOR_PORTS; with an IMU)."""
+        return self.GetOutputPort(self.port(name))
 
     def get_contact_results_output_port(self) -> OutputPort:
         return self.GetOutputPort("contact_results")

@@ -1,1 +1,2 @@
-"""The station's own systems: the hydraulic torque servo and the pushes."""
+"""The station's own systems: the hydraulic torque servo, the pushes and the
+IMU's attitude."""
