@@ -17,12 +17,14 @@ from hyon.view.inspector import inspected_systems, walk
 from tests.conftest import ROOT, SCENARIOS
 
 # stand: no optional stage; torso_push_trunk: the trunk term; step_push: the step;
-# the upper-body strategy layered on the trunk scenario.
+# the upper-body strategy layered on the trunk scenario; the state estimator
+# (switched by the value of controller.state) with the step.
 CASES = {
     "stand": ("stand.yaml", "{}"),
     "trunk": ("torso_push_trunk.yaml", "{}"),
     "upper_body": ("torso_push_trunk.yaml", "{controller: {upper_body: {enabled: true}}}"),
     "stepping": ("step_push.yaml", "{}"),
+    "estimated": ("step_push.yaml", "{controller: {state: estimated, imu: {body: pelvis}}}"),
 }
 
 

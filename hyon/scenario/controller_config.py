@@ -169,6 +169,17 @@ class ImuConfig:
 
 
 @dc.dataclass
+class EstimatorConfig:
+    """The state estimator (systems/estimation/estimator.py), with
+    ``controller.state: estimated``."""
+
+    # [m] the leg odometry's residual test: a foot farther off is dropped.
+    residual_threshold: float = positive(0.01, 1.0, "m")
+    # The gyro bias the estimator knows and subtracts, in I [rad/s].
+    gyro_bias: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 10.0, "rad/s")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -194,4 +205,9 @@ class ControllerConfig:
     trunk: TrunkConfig = dc.field(default_factory=TrunkConfig)
     upper_body: UpperBodyConfig = dc.field(default_factory=UpperBodyConfig)
     stepping: SteppingConfig = dc.field(default_factory=SteppingConfig)
+    # What the controller reads: "ground_truth", the simulated plant's state
+    # (with state_noise); "estimated", the IMU and the encoders through the
+    # state estimator (docs/estimation.md).
+    state: str = one_of("ground_truth", ("ground_truth", "estimated"))
     imu: ImuConfig = dc.field(default_factory=ImuConfig)
+    estimator: EstimatorConfig = dc.field(default_factory=EstimatorConfig)

@@ -79,7 +79,12 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     station = builder.AddNamedSystem("station", make_station(scenario, base_dir, where))
     controller = builder.AddNamedSystem("controller", make_controller(
         scenario, station.robot, base_dir, where))
-    builder.Connect(station.get_state_measured_output_port(), controller.get_state_input_port())
+    if controller.HasInputPort("state"):
+        builder.Connect(station.get_state_measured_output_port(),
+                        controller.get_state_input_port())
+    for name in controller.input_names:  # the sensors the state estimator reads
+        if name != "state":
+            builder.Connect(station.get_sensor_output_port(name), controller.GetInputPort(name))
     builder.Connect(controller.get_desired_torque_output_port(),
                     station.get_desired_torque_input_port())
 
@@ -106,7 +111,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         desired_moment=telemetry["desired_moment"],
         allocation_status=telemetry["allocation_status"], faults=telemetry["faults"],
         period=scenario.report.sample_period)
-    holds = [hold]
+    holds = [*controller.holds, hold]  # the controller's first: the telemetry reads them
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
     if viewer is None or not viewer.live:

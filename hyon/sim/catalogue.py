@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 from hyon.scenario.schema import Scenario
 from hyon.sim import stages as make
+from hyon.sim.station import SENSOR_PORTS
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,8 @@ class Stage:
     fault: bool = True  # has a ``fault`` output (non-finite input, safe output)
     # The scenario's key whose ``enabled`` switches an optional stage.
     config_key: str = ""
+    # With a value, the key itself switches it: on when it has this value.
+    config_value: str = ""
     # Its systems in the controller Diagram, its own first (named as the stage).
     parts: tuple[Part, ...] = ()
 
@@ -69,14 +72,29 @@ class Stage:
         config = scenario
         for part in self.config_key.split("."):
             config = getattr(config, part)
+        if self.config_value:
+            return config == self.config_value
         return bool(config.enabled)
 
 
-STATE = _same("state")  # the controller Diagram's input
+STATE = _same("state")  # the controller Diagram's input, or the estimator's
 COM = _same("com_position", "com_velocity", "contact_positions")
 JOINTS = _same("contact_jacobian", "joint_positions", "joint_velocities")
 
 STAGES = (
+    Stage("state_estimator", "controller",
+          "the robot state from the IMU, the encoders and the feet in stance",
+          config_key="controller.state", config_value="estimated", parts=(
+              Part("state_estimator", make.state_estimator, {
+                  **_same("imu_attitude", "imu_angular_velocity", "imu_linear_acceleration"),
+                  "joint_positions": "encoder_positions",
+                  "joint_velocities": "encoder_velocities",
+                  "stance_weights": "held_active_contacts"}, STATE),
+              # The stance a tick late: the step's active contacts depend on the state.
+              Part("stance_hold", make.stance_hold, {"u": "active_contacts"},
+                   {"held_active_contacts": "y"}),
+              Part("measured_torque", make.measured_torque, {"u": "measured_torque"},
+                   {"measured_torque": "y"}))),
     Stage("kinematics", "controller", "P1: CoM, contact points and J_S", parts=(
         Part("kinematics", make.kinematics, STATE, {**COM, **JOINTS}),)),
     Stage("balancer", "controller", "appendix D (D.7-D.8): the user force f_u", parts=(
@@ -125,6 +143,10 @@ STAGES = (
     Stage("pushes", "station", "the scenario's scheduled pushes", telemetry=("push_force",),
           fault=False),
 )
+
+# The signals the controller Diagram takes as its inputs, of the same names,
+# where no part provides them: the robot state, or the station's sensors.
+DIAGRAM_INPUTS = ("state", *SENSOR_PORTS)
 
 # What the support sources provide (hyon.sim.support), before every stage.
 SUPPORT_SIGNALS = ("active_contacts", "com_target_weights", "held_joints", "held_angles")

@@ -2,7 +2,9 @@
 catalogue's controller stages (hyon.sim.catalogue), each made by its
 function in hyon.sim.stages and wired by the signals the catalogue names.
 
-Input ``state``, the robot state [q; v] as the controller reads it; output
+Input ``state``, the robot state [q; v] as the controller reads it (with
+``controller.state: estimated`` instead the station's sensors, by their
+names, catalogue.DIAGRAM_INPUTS, read by the state estimator); output
 ``desired_torque`` for the torque servo (the sum of the stages' joint
 torques, catalogue.TORQUE_SIGNALS), and telemetry: ``contact_forces`` f_S,
 ``desired_cop`` r_P, ``faults`` (the fault flag of each stage in the diagram
@@ -27,6 +29,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.schema import Scenario
 from hyon.sim.catalogue import (
+    DIAGRAM_INPUTS,
     SUPPORT_SIGNALS,
     TORQUE_SIGNALS,
     controller_stages,
@@ -63,19 +66,18 @@ class Controller(Diagram):
                 parts.append((part, system))
                 provided.append({signal: system.GetOutputPort(port)
                                  for signal, port in part.provides.items()})
-        builder.ExportInput(built["kinematics"].get_state_input_port(), "state")
+        inputs: list[str] = []  # the Diagram's inputs, in the order they are exported
         # Each port a part reads: the last provider of its signal, the part left out.
         for i, (part, system) in enumerate(parts):  # provided[i + 1] is the part's own
             providers = provided[:i + 1] + provided[i + 2:]
             for port, signal in part.reads.items():
                 if not system.HasInputPort(port):  # e.g. no desired moment without the trunk term
                     continue
-                if signal == "state":
-                    if part.name != "kinematics":
-                        builder.ConnectInput("state", system.GetInputPort(port))
-                    continue
                 source = next((outputs[signal] for outputs in reversed(providers)
                                if signal in outputs), None)
+                if source is None and signal in DIAGRAM_INPUTS:
+                    connect_input(builder, inputs, signal, system.GetInputPort(port))
+                    continue
                 if source is None:
                     raise KeyError(f"{part.name}.{port} reads {signal!r}, which no part "
                                    "provides")
@@ -105,6 +107,9 @@ class Controller(Diagram):
         self.mass = built["kinematics"].total_mass
         self.num_contacts = built["kinematics"].num_contacts
         self.contact_labels = list(robot.contact_labels)
+        self.input_names = inputs
+        # Holds inside the controller, latched to the first tick with the build's.
+        self.holds = [built[name] for name in ("stance_hold",) if name in built]
 
     def stage(self, name: str):
         """One of ``stage_names``, by name."""
@@ -133,6 +138,16 @@ class Controller(Diagram):
 
     def get_desired_moment_output_port(self) -> OutputPort:
         return self.GetOutputPort("desired_moment")
+
+
+def connect_input(builder: DiagramBuilder, inputs: list[str], signal: str,
+                  port: InputPort) -> None:
+    """``port`` reads the Diagram's input ``signal``: the first reader exports it."""
+    if signal in inputs:
+        builder.ConnectInput(signal, port)
+    else:
+        builder.ExportInput(port, signal)
+        inputs.append(signal)
 
 
 def add_desired_moment(builder: DiagramBuilder, final: Signals) -> OutputPort:

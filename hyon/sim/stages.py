@@ -11,9 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import System
+from pydrake.systems.primitives import PassThrough, ZeroOrderHold
 
 from hyon.model.checks.gains import joint_inertias, note_tick_gains, tick_gains
 from hyon.model.loader import RobotInfo
@@ -27,6 +29,7 @@ from systems.allocation.allocator import Allocator
 from systems.allocation.whole_wrench import Pyramids
 from systems.balancer import Balancer
 from systems.cop_clamp import CopClamp
+from systems.estimation.estimator import StateEstimator
 from systems.kinematics import ContactKinematics
 from systems.torque_mapping import TorqueMapping
 from systems.trunk_orientation import TrunkOrientation
@@ -135,3 +138,26 @@ def torque_mapping(m: ControllerModel, built: Built) -> TorqueMapping:
     return TorqueMapping(gains.damping, gains.stiffness, robot.q0,
                          built["kinematics"].num_contacts, gains.hold_stiffness,
                          gains.hold_damping, c.null_space_damping)
+
+
+def state_estimator(m: ControllerModel, built: Built) -> StateEstimator:
+    """The estimator reads the station's IMU: ``controller.imu`` must name its body."""
+    c = m.scenario.controller
+    names = [m.plant.get_body(i).name() for i in m.plant.GetBodyIndices(m.instance)]
+    if c.imu.body not in names:
+        raise unknown_name(m.where, "controller.imu.body", "body", c.imu.body, names,
+                           "; controller.state: estimated reads the IMU on it")
+    return StateEstimator(m.plant, m.instance, m.scenario.robot.floating_base, c.imu.body,
+                          RotationMatrix(RollPitchYaw(c.imu.mounting_rpy)),
+                          m.robot.contact_sets, c.period, c.estimator.residual_threshold,
+                          np.array(c.estimator.gyro_bias, dtype=float))
+
+
+def stance_hold(m: ControllerModel, built: Built) -> ZeroOrderHold:
+    """The active contacts held for one control tick: the estimator's stance."""
+    return ZeroOrderHold(m.scenario.controller.period, len(m.robot.point_labels))
+
+
+def measured_torque(m: ControllerModel, built: Built) -> PassThrough:
+    """The torque sensors' reading, for the stages that read it."""
+    return PassThrough(len(m.robot.joint_names))
