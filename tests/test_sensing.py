@@ -10,6 +10,8 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from hyon.scenario.loading import read_scenario
+from hyon.sim.build import make_assembly
+from hyon.sim.run import run
 from hyon.sim.station import SENSOR_PORTS, make_station
 from tests.conftest import SCENARIOS
 
@@ -76,3 +78,76 @@ def _matrix(q: np.ndarray) -> np.ndarray:
 def test_an_unknown_imu_body_is_a_one_line_error():
     with pytest.raises(Exception, match=r"controller\.imu\.body.*unknown body 'torsoo'"):
         station_of("stand.yaml", "{controller: {imu: {body: torsoo}}}")
+
+
+ESTIMATED = "{controller: {state: estimated, imu: {body: pelvis}}}"
+
+
+def test_estimated_the_controller_reads_only_the_sensors():
+    loaded = read_scenario(SCENARIOS / "step_push.yaml", ESTIMATED)
+    assembly = make_assembly(loaded.scenario, SCENARIOS, "step_push.yaml")
+    controller = assembly.controller
+    inputs = [controller.get_input_port(i).get_name()
+              for i in range(controller.num_input_ports())]
+    assert inputs == list(SENSOR_PORTS)  # no state: the IMU, the encoders, the torque
+    assert controller.input_names == inputs
+    assert controller.fault_names[0] == "state_estimator"
+    estimator = controller.stage("state_estimator")
+    # the kinematics and the step read the estimate; the stance a tick late
+    hold = controller.GetSubsystemByName("stance_hold")
+    assert hold.period() == loaded.scenario.controller.period
+    assert assembly.holds[0] is hold
+    wired = {(into.get_system().get_name(), into.get_name()): source
+             for source, into in _connections(controller)}
+    assert wired[("kinematics", "state")] == ("state_estimator", "state")
+    assert wired[("state_estimator", "stance_weights")] == ("stance_hold", "y")
+    assert wired[("stance_hold", "u")] == ("stepping", "active_contacts")
+    assert estimator.num_states == assembly.plant.num_multibody_states(
+        assembly.station.robot.instance)
+
+
+def _connections(diagram):
+    """((source system, port name), destination InputPort) of ``diagram``'s wires."""
+    return [((out[0].get_name(), out[0].get_output_port(out[1]).get_name()),
+             into[0].get_input_port(into[1])) for into, out in diagram.connection_map().items()]
+
+
+def test_ground_truth_is_the_default_and_reads_the_state():
+    loaded = read_scenario(SCENARIOS / "step_push.yaml", "{controller: {imu: {body: pelvis}}}")
+    controller = make_assembly(loaded.scenario, SCENARIOS, "step_push.yaml").controller
+    assert controller.num_input_ports() == 1 and controller.input_names == ["state"]
+    assert "state_estimator" not in controller.stage_names and controller.holds == []
+
+
+def test_estimated_needs_an_imu():
+    with pytest.raises(Exception, match=r"controller\.imu\.body.*estimated"):
+        read = read_scenario(SCENARIOS / "stand.yaml", "{controller: {state: estimated}}")
+        make_assembly(read.scenario, SCENARIOS, "stand.yaml")
+
+
+# A gyro bias the estimator is not told (its attitude is the IMU filter's, so
+# the bias only offsets the base's angular velocity) and noise on every
+# channel of the IMU.
+NOISY_IMU = ("{body: pelvis, gyro_bias: [0.005, -0.005, 0.005], gyro_noise: 0.002, "
+             "accel_noise: 0.05, attitude_noise: 0.0005}")
+
+
+def hip_push_report(controller: str) -> dict:
+    # 3 s: the push from 1.0 to 1.5 s has settled (0.19 s) well before the end
+    loaded = read_scenario(SCENARIOS / "hip_push.yaml",
+                           f"{{duration: 3.0, controller: {controller}}}")
+    return run(scenario=loaded.scenario, base_dir=SCENARIOS, where="hip_push.yaml",
+               progress=False).report
+
+
+def test_hip_push_recovers_on_the_estimated_state():
+    truth = hip_push_report("{}")
+    estimated = hip_push_report(f"{{state: estimated, imu: {NOISY_IMU}}}")
+    assert not estimated["fell"]
+    assert estimated["faults"]["stage_fault_samples"]["state_estimator"] == 0
+    peak = [r["pushes"][0]["peak_com_deviation_m"] for r in (truth, estimated)]
+    assert abs(peak[1] - peak[0]) <= 0.2 * peak[0], peak
+    assert estimated["final_com_horizontal_error_m"] < 0.005
+    for foot, forces in truth["foot_force_z"].items():
+        rms = forces["rms_error_N"], estimated["foot_force_z"][foot]["rms_error_N"]
+        assert rms[1] <= 2.0 * rms[0], (foot, rms)
