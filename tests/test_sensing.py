@@ -75,6 +75,26 @@ def _matrix(q: np.ndarray) -> np.ndarray:
     return RotationMatrix(Quaternion(q)).matrix()
 
 
+def test_the_noise_is_drakes_random_sources_at_the_scenarios_deviations():
+    text = ("{controller: {imu: {body: pelvis, attitude_noise: 0.001, gyro_noise: 0.002, "
+            "accel_noise: 0.05}}}")
+    scenario, station = station_of("stand.yaml", text)
+    context = station.CreateDefaultContext()
+    for name, std in (("imu_attitude_error", 0.001), ("imu_angular_velocity", 0.002),
+                      ("imu_linear_acceleration", 0.05)):
+        source = station.GetSubsystemByName(f"{name}_noise")
+        gain = station.GetSubsystemByName(f"{name}_noise_std")
+        unit = source.get_output_port().Eval(source.GetMyContextFromRoot(context))
+        scaled = gain.get_output_port().Eval(gain.GetMyContextFromRoot(context))
+        assert len(unit) == 3 and np.any(unit != 0.0)
+        np.testing.assert_allclose(scaled, std * unit, rtol=1e-15)
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    gyro = station.get_sensor_output_port("imu_angular_velocity").Eval(context)
+    w_W = station.plant.GetBodyByName("pelvis").EvalSpatialVelocityInWorld(
+        plant_context).rotational()
+    assert 0.0 < np.abs(gyro - w_W).max() < 6 * 0.002  # at rest, one draw
+
+
 def test_an_unknown_imu_body_is_a_one_line_error():
     with pytest.raises(Exception, match=r"controller\.imu\.body.*unknown body 'torsoo'"):
         station_of("stand.yaml", "{controller: {imu: {body: torsoo}}}")
