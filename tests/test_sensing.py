@@ -31,8 +31,9 @@ def test_without_an_imu_the_station_has_no_sensor_ports():
     assert "imu_attitude" not in {s.get_name() for s in station.GetSystems()}
 
 
-def test_the_sensors_read_the_simulated_plant():
-    scenario, station = station_of("stand.yaml", IMU)
+@pytest.mark.parametrize("name", ["stand.yaml", "trapdoor.yaml"])  # trapdoors: more dofs
+def test_the_sensors_read_the_simulated_plant(name):
+    scenario, station = station_of(name, IMU)
     context = station.CreateDefaultContext()
     plant = station.plant
     plant_context = plant.GetMyContextFromRoot(context)
@@ -59,11 +60,11 @@ def test_the_sensors_read_the_simulated_plant():
     np.testing.assert_allclose(read["imu_linear_acceleration"],
                                R_WI.inverse() @ (A_W.translational() - g_W), atol=1e-9)
 
-    x = station.get_state_measured_output_port().Eval(context)
-    robot = station.robot
-    rows = [plant.GetJointByName(j).position_start() for j in robot.joint_names]
-    np.testing.assert_array_equal(read["encoder_positions"], x[rows])
-    np.testing.assert_array_equal(read["encoder_velocities"], x[robot.velocity_indices])
+    joints = [plant.GetJointByName(j) for j in station.robot.joint_names]
+    np.testing.assert_array_equal(read["encoder_positions"],
+                                  [j.GetOnePosition(plant_context) for j in joints])
+    np.testing.assert_array_equal(read["encoder_velocities"],
+                                  [j.GetOneVelocity(plant_context) for j in joints])
     # the torque sensors' reading: the delivered torque and their noise
     noise = station.GetSubsystemByName("torque_sensor_noise_std")
     np.testing.assert_allclose(read["measured_torque"], station.get_torque_output_port().Eval(

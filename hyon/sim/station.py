@@ -159,7 +159,10 @@ def _add_sensors(builder, plant, instance, robot: RobotInfo, c: ControllerConfig
             accel.get_body_accelerations_input_port())
 
     n, nx = len(robot.joint_names), sensed.size()
-    rows = {"encoder_positions": [plant.GetJointByName(j, instance).position_start()
+    # The joints' rows in the robot's own [q; v] (other instances, the trapdoors', move first).
+    in_state = {int(i): k for k, i in enumerate(plant.GetPositionsFromArray(
+        instance, np.arange(plant.num_positions(), dtype=float)))}
+    rows = {"encoder_positions": [in_state[plant.GetJointByName(j, instance).position_start()]
                                   for j in robot.joint_names],
             "encoder_velocities": list(robot.velocity_indices)}
     ports = {"imu_attitude": attitude.get_attitude_output_port(),
