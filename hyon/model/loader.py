@@ -88,6 +88,7 @@ class RobotInfo:
     qdot_max: np.ndarray  # no-load speed [rad/s] (inf: not limited)
     friction: np.ndarray  # actuator viscous friction [N m s/rad]
     velocity_indices: np.ndarray  # of each actuated joint in the robot state [q; v]
+    position_indices: np.ndarray  # the same, of its position
     hold_stiffness: np.ndarray  # local position servo gains (P7)
     hold_damping: np.ndarray
 
@@ -299,6 +300,10 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                                        + plant.get_joint(j).num_velocities()))
     in_state = {v: plant.num_positions(instance) + i for i, v in enumerate(velocities)}
     velocity_indices = np.array([in_state[a.joint().velocity_start()] for a in actuators])
+    # Other instances' dofs (the trapdoors') may come first in the plant's q.
+    q_row = {int(k): i for i, k in enumerate(plant.GetPositionsFromArray(
+        instance, np.arange(plant.num_positions(), dtype=float)))}
+    position_indices = np.array([q_row[a.joint().position_start()] for a in actuators])
     labels = [c.name or c.body for c in robot.contacts]
     point_labels = [f"{label}/{p.name or i}" for label, c in zip(labels, robot.contacts,
                                                                  strict=True)
@@ -311,7 +316,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
-                     hold_kp, hold_kd)
+                     position_indices, hold_kp, hold_kd)
 
 
 # A body origin this far below the ground the contact points stand on means

@@ -61,9 +61,7 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
     sensed = state
     if noise.position > 0.0 or noise.velocity > 0.0:
         std = np.zeros(nx)
-        position_rows = np.array([plant.GetJointByName(name, instance).position_start()
-                                  for name in robot.joint_names])
-        std[position_rows] = noise.position
+        std[robot.position_indices] = noise.position
         std[robot.velocity_indices] = noise.velocity
         source = builder.AddNamedSystem("joint_state_noise", RandomSource(
             RandomDistribution.kGaussian, nx, c.period))
@@ -159,11 +157,7 @@ def _add_sensors(builder, plant, instance, robot: RobotInfo, c: ControllerConfig
             accel.get_body_accelerations_input_port())
 
     n, nx = len(robot.joint_names), sensed.size()
-    # The joints' rows in the robot's own [q; v] (other instances, the trapdoors', move first).
-    in_state = {int(i): k for k, i in enumerate(plant.GetPositionsFromArray(
-        instance, np.arange(plant.num_positions(), dtype=float)))}
-    rows = {"encoder_positions": [in_state[plant.GetJointByName(j, instance).position_start()]
-                                  for j in robot.joint_names],
+    rows = {"encoder_positions": list(robot.position_indices),
             "encoder_velocities": list(robot.velocity_indices)}
     ports = {"imu_attitude": attitude.get_attitude_output_port(),
              "imu_angular_velocity": _with_noise(
