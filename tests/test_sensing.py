@@ -172,3 +172,26 @@ def test_hip_push_recovers_on_the_estimated_state():
     for foot, forces in truth["foot_force_z"].items():
         rms = forces["rms_error_N"], estimated["foot_force_z"][foot]["rms_error_N"]
         assert rms[1] <= 2.0 * rms[0], (foot, rms)
+
+
+@pytest.mark.parametrize("name", ["stand.yaml", "trapdoor.yaml"])  # trapdoors: more dofs
+def test_the_joint_state_noise_lands_on_the_robots_joints_only(name):
+    """controller.state_noise: each actuated joint's angle and rate get their
+    deviation, the floating base none, whichever dofs come first in the plant."""
+    _, station = station_of(name, "{controller: {state_noise: {position: 0.001, "
+                            "velocity: 0.01}}}")
+    gain = station.GetSubsystemByName("joint_state_noise_std")
+    gain_context = gain.CreateDefaultContext()
+    gain.get_input_port().FixValue(gain_context, np.ones(gain.get_input_port().size()))
+    std = gain.get_output_port().Eval(gain_context)  # the deviation of each state entry
+    robot = station.robot
+    expected = np.zeros(len(std))
+    expected[robot.position_indices] = 0.001
+    expected[robot.velocity_indices] = 0.01
+    np.testing.assert_array_equal(std, expected)
+    plant = station.plant
+    q = plant.GetPositionsFromArray(robot.instance, np.arange(plant.num_positions(),
+                                                               dtype=float))
+    joints = [plant.GetJointByName(j, robot.instance) for j in robot.joint_names]
+    np.testing.assert_array_equal(q[robot.position_indices],  # the joints' own rows
+                                  [j.position_start() for j in joints])
