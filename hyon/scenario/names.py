@@ -50,10 +50,11 @@ def check_names(plant, robot, instance, where: str) -> None:
                                    name, movable)
 
 
-def check_actuated_names(plant, instance, robot, pushes, plot, where: str) -> None:
+def check_actuated_names(plant, instance, robot, pushes, plot, where: str,
+                         imu_body: str = "") -> None:
     """After Finalize: the joint groups' and the plot's joints are actuated
     joints of the model (welds and fixed joints have no actuator), and every
-    push is on one of its bodies."""
+    push, and the IMU if there is one, is on one of its bodies."""
     actuated = [plant.get_joint_actuator(i).joint().name()
                 for i in plant.GetJointActuatorIndices(instance)]
     for group_name, group in robot.joint_groups.items():
@@ -71,3 +72,5 @@ def check_actuated_names(plant, instance, robot, pushes, plot, where: str) -> No
     for i, push in enumerate(pushes):
         if push.body not in bodies:
             raise unknown_name(where, f"pushes[{i}].body", "body", push.body, bodies)
+    if imu_body and imu_body not in bodies:
+        raise unknown_name(where, "controller.imu.body", "body", imu_body, bodies)

@@ -75,8 +75,12 @@ class Controller(Diagram):
                     continue
                 source = next((outputs[signal] for outputs in reversed(providers)
                                if signal in outputs), None)
-                if source is None and signal in DIAGRAM_INPUTS:
-                    connect_input(builder, inputs, signal, system.GetInputPort(port))
+                if source is None and signal in DIAGRAM_INPUTS:  # its first reader exports it
+                    if signal in inputs:
+                        builder.ConnectInput(signal, system.GetInputPort(port))
+                    else:
+                        builder.ExportInput(system.GetInputPort(port), signal)
+                        inputs.append(signal)
                     continue
                 if source is None:
                     raise KeyError(f"{part.name}.{port} reads {signal!r}, which no part "
@@ -138,16 +142,6 @@ class Controller(Diagram):
 
     def get_desired_moment_output_port(self) -> OutputPort:
         return self.GetOutputPort("desired_moment")
-
-
-def connect_input(builder: DiagramBuilder, inputs: list[str], signal: str,
-                  port: InputPort) -> None:
-    """``port`` reads the Diagram's input ``signal``: the first reader exports it."""
-    if signal in inputs:
-        builder.ConnectInput(signal, port)
-    else:
-        builder.ExportInput(port, signal)
-        inputs.append(signal)
 
 
 def add_desired_moment(builder: DiagramBuilder, final: Signals) -> OutputPort:

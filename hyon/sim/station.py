@@ -34,7 +34,7 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
-from hyon.scenario.names import check_actuated_names, unknown_name
+from hyon.scenario.names import check_actuated_names
 from hyon.scenario.schema import Scenario
 from hyon.sim.scene import (
     add_ground,
@@ -52,8 +52,9 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
     """The robot state as the controller reads it (exact, or with Gaussian
     joint noise added by Drake's C++ RandomSource, Gain and Adder), and the
     torque servo with its own sensors: the true joint velocities picked out
-    of the plant state, and torque-sensor noise. Returns (sensed state port,
-    servo)."""
+    of the plant state, and torque-sensor noise; with an IMU, the sensors
+    (``_add_sensors`` and the measured torque). Returns (sensed state port,
+    servo, the sensors' ports by SENSOR_PORTS name)."""
     state = plant.get_state_output_port(instance)
     noise, servo = c.state_noise, c.torque_servo
     n = len(robot.joint_names)
@@ -72,6 +73,18 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
         builder.Connect(gain.get_output_port(), adder.get_input_port(1))
         sensed = adder.get_output_port()
 
+    if servo.sensor_noise > 0.0:
+        source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
+            RandomDistribution.kGaussian, n, c.period))
+        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(servo.sensor_noise, n))
+        builder.Connect(source.get_output_port(), gain.get_input_port())
+        torque_noise = gain.get_output_port()
+    else:
+        torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
+            np.zeros(n))).get_output_port()
+    # The sensors a controller without the true state reads (with an IMU).
+    sensors = _add_sensors(builder, plant, instance, robot, c, sensed) if c.imu.body else {}
+
     torque_servo = builder.AddNamedSystem("torque_servo", TorqueServo(
         robot.tau_max, servo.bandwidth_hz, c.period, servo.delay_ticks, robot.qdot_max,
         robot.friction))
@@ -82,17 +95,13 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
     picker = builder.AddNamedSystem("servo_joint_velocities", MatrixGain(select))
     builder.Connect(state, picker.get_input_port())
     builder.Connect(picker.get_output_port(), torque_servo.get_joint_velocities_input_port())
-    if servo.sensor_noise > 0.0:
-        source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
-            RandomDistribution.kGaussian, n, c.period))
-        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(servo.sensor_noise, n))
-        builder.Connect(source.get_output_port(), gain.get_input_port())
-        torque_noise = gain.get_output_port()
-    else:
-        torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
-            np.zeros(n))).get_output_port()
     builder.Connect(torque_noise, torque_servo.get_sensor_noise_input_port())
-    return sensed, torque_servo, torque_noise
+    if sensors:  # the torque sensors' reading: the delivered torque plus their noise
+        measured = builder.AddNamedSystem("measured_torque", Adder(2, n))
+        builder.Connect(torque_servo.get_torque_output_port(), measured.get_input_port(0))
+        builder.Connect(torque_noise, measured.get_input_port(1))
+        sensors["measured_torque"] = measured.get_output_port()
+    return sensed, torque_servo, sensors
 
 
 # The sensor ports the station adds with an IMU (``<robot>.<name>``), and the
@@ -125,27 +134,19 @@ def _with_noise(builder, name: str, port: OutputPort, bias, std: float, period: 
 
 
 def _add_sensors(builder, plant, instance, robot: RobotInfo, c: ControllerConfig,
-                 sensed: OutputPort, servo_torque: OutputPort, torque_noise: OutputPort,
-                 where: str) -> dict[str, OutputPort]:
+                 sensed: OutputPort) -> dict[str, OutputPort]:
     """The IMU on ``c.imu.body`` (its attitude, Drake's Gyroscope and
-    Accelerometer, with the scenario's mounting error, bias and noise), the
-    encoders (the actuated joints of the sensed state, actuator order: the
-    joint noise is theirs) and the torque sensors' reading (the delivered
-    torque plus their noise), by SENSOR_PORTS name."""
+    Accelerometer, with the scenario's mounting error, bias and noise) and
+    the encoders (the actuated joints of the sensed state, actuator order:
+    the joint noise is theirs), by SENSOR_PORTS name."""
     imu = c.imu
-    names = [plant.get_body(i).name() for i in plant.GetBodyIndices(instance)]
-    if imu.body not in names:
-        raise unknown_name(where, "controller.imu.body", "body", imu.body, names)
-    body = plant.GetBodyByName(imu.body, instance)
+    body = plant.GetBodyByName(imu.body, instance)  # hyon.scenario.names checked it
     R_MI = (RotationMatrix(RollPitchYaw(imu.mounting_rpy))
             @ RotationMatrix(RollPitchYaw(imu.mounting_error_rpy)))
     add, connect = builder.AddNamedSystem, builder.Connect
-    attitude = add("imu_attitude", ImuAttitude(body.index(), R_MI))
-    connect(plant.get_body_poses_output_port(), attitude.get_body_poses_input_port())
     attitude_noise = _with_noise(builder, "imu_attitude_error", add(
         "imu_attitude_zero", ConstantVectorSource(np.zeros(3))).get_output_port(), 0.0,
         imu.attitude_noise, c.period)
-    connect(attitude_noise, attitude.get_attitude_noise_input_port())
     gyro = add("imu_gyroscope", Gyroscope(body, RigidTransform(R_MI)))
     accel = add("imu_accelerometer", Accelerometer(
         body, RigidTransform(R_MI), plant.gravity_field().gravity_vector()))
@@ -155,27 +156,26 @@ def _add_sensors(builder, plant, instance, robot: RobotInfo, c: ControllerConfig
                 sensor.get_body_velocities_input_port())
     connect(plant.get_body_spatial_accelerations_output_port(),
             accel.get_body_accelerations_input_port())
-
-    n, nx = len(robot.joint_names), sensed.size()
-    rows = {"encoder_positions": list(robot.position_indices),
-            "encoder_velocities": list(robot.velocity_indices)}
-    ports = {"imu_attitude": attitude.get_attitude_output_port(),
-             "imu_angular_velocity": _with_noise(
+    ports = {"imu_angular_velocity": _with_noise(
                  builder, "imu_angular_velocity", gyro.get_measurement_output_port(),
                  imu.gyro_bias, imu.gyro_noise, c.period),
              "imu_linear_acceleration": _with_noise(
                  builder, "imu_linear_acceleration", accel.get_measurement_output_port(), 0.0,
                  imu.accel_noise, c.period)}
+    attitude = add("imu_attitude", ImuAttitude(body.index(), R_MI))
+    connect(plant.get_body_poses_output_port(), attitude.get_body_poses_input_port())
+    connect(attitude_noise, attitude.get_attitude_noise_input_port())
+    ports = {"imu_attitude": attitude.get_attitude_output_port(), **ports}
+
+    n, nx = len(robot.joint_names), sensed.size()
+    rows = {"encoder_positions": list(robot.position_indices),
+            "encoder_velocities": list(robot.velocity_indices)}
     for name, picked in rows.items():
         select = np.zeros((n, nx))
         select[np.arange(n), picked] = 1.0
         picker = add(name, MatrixGain(select))
         connect(sensed, picker.get_input_port())
         ports[name] = picker.get_output_port()
-    measured = add("measured_torque", Adder(2, n))
-    connect(servo_torque, measured.get_input_port(0))
-    connect(torque_noise, measured.get_input_port(1))
-    ports["measured_torque"] = measured.get_output_port()
     return ports
 
 
@@ -211,7 +211,8 @@ class Station(Diagram):
         trapdoor_holds = add_trapdoors(plant, scene_graph, scenario.ground.trapdoors,
                                        scenario.ground.friction, floor)
         plant.Finalize()
-        check_actuated_names(plant, instance, robot_cfg, scenario.pushes, scenario.plot, where)
+        check_actuated_names(plant, instance, robot_cfg, scenario.pushes, scenario.plot, where,
+                             scenario.controller.imu.body)
         robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
         if scenario.scene.boxes:
             check_clear_of_boxes(scenario.scene.boxes, robot_points(
@@ -219,8 +220,8 @@ class Station(Diagram):
         self.plant, self.robot = plant, robot
         self.robot_name = plant.GetModelInstanceName(instance)
 
-        sensed, torque_servo, torque_noise = _add_torque_loop(builder, plant, instance, robot,
-                                                              scenario.controller)
+        sensed, torque_servo, sensors = _add_torque_loop(builder, plant, instance, robot,
+                                                         scenario.controller)
         connect = builder.Connect
         pushes = builder.AddNamedSystem("pushes", PushSource([
             PushSchedule(plant.GetBodyByName(p.body, instance).index(), np.array(p.p_BQ),
@@ -252,11 +253,8 @@ class Station(Diagram):
         builder.ExportOutput(pushes.get_push_force_output_port(), "push_force")
         builder.ExportOutput(spatial_forces, "applied_spatial_force")
         builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-        if scenario.controller.imu.body:  # the sensors a controller without the state reads
-            for signal, port in _add_sensors(
-                    builder, plant, instance, robot, scenario.controller, sensed,
-                    torque_servo.get_torque_output_port(), torque_noise, where).items():
-                builder.ExportOutput(port, f"{name}.{signal}")
+        for signal, port in sensors.items():  # with an IMU
+            builder.ExportOutput(port, f"{name}.{signal}")
         builder.BuildInto(self)
         self.set_name("station")
 
