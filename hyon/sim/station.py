@@ -73,15 +73,6 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
         builder.Connect(gain.get_output_port(), adder.get_input_port(1))
         sensed = adder.get_output_port()
 
-    if servo.sensor_noise > 0.0:
-        source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
-            RandomDistribution.kGaussian, n, c.period))
-        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(servo.sensor_noise, n))
-        builder.Connect(source.get_output_port(), gain.get_input_port())
-        torque_noise = gain.get_output_port()
-    else:
-        torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
-            np.zeros(n))).get_output_port()
     # The sensors a controller without the true state reads (with an IMU).
     sensors = _add_sensors(builder, plant, instance, robot, c, sensed) if c.imu.body else {}
 
@@ -95,6 +86,15 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
     picker = builder.AddNamedSystem("servo_joint_velocities", MatrixGain(select))
     builder.Connect(state, picker.get_input_port())
     builder.Connect(picker.get_output_port(), torque_servo.get_joint_velocities_input_port())
+    if servo.sensor_noise > 0.0:
+        source = builder.AddNamedSystem("torque_sensor_noise", RandomSource(
+            RandomDistribution.kGaussian, n, c.period))
+        gain = builder.AddNamedSystem("torque_sensor_noise_std", Gain(servo.sensor_noise, n))
+        builder.Connect(source.get_output_port(), gain.get_input_port())
+        torque_noise = gain.get_output_port()
+    else:
+        torque_noise = builder.AddNamedSystem("torque_sensor_noise", ConstantVectorSource(
+            np.zeros(n))).get_output_port()
     builder.Connect(torque_noise, torque_servo.get_sensor_noise_input_port())
     if sensors:  # the torque sensors' reading: the delivered torque plus their noise
         measured = builder.AddNamedSystem("measured_torque", Adder(2, n))
