@@ -46,6 +46,10 @@ def _summary(report: dict) -> str:
             lines.append(f"{foot}: vertical force measured {f['mean_measured_N']:.1f} N, "
                          f"desired {f['mean_desired_N']:.1f} N, rms error "
                          f"{f['rms_error_N']:.2f} N")
+        for face, f in report.get("face_normal_force", {}).items():
+            lines.append(f"{face}: force on its face measured {f['mean_measured_N']:.1f} N, "
+                         f"desired {f['mean_desired_N']:.1f} N, rms error "
+                         f"{f['rms_error_N']:.2f} N")
     bodies = report.get("contact_bodies", {})
     if bodies:
         lines.append("largest lift above the ground (lowest point / highest point): " + ", ".join(

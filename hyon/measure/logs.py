@@ -57,6 +57,12 @@ class RunLog:
         return self.meta["feet"]
 
     @property
+    def ground_feet(self) -> list[str]:
+        """The contact bodies on the ground (``feet`` but the face contacts)."""
+        faces = set(self.meta.get("face_contacts", ()))
+        return [f for f in self.meta["feet"] if f not in faces]
+
+    @property
     def pushes(self) -> list[dict]:
         return self.meta["pushes"]
 
@@ -135,6 +141,10 @@ def log_meta(assembly, scenario: Scenario) -> dict:
     return {
         "mass_kg": float(assembly.mass),
         "feet": list(robot.contact_labels),
+        # Contact bodies on a scene face (a hand on a table): not feet
+        # (``on_face`` is empty where no contact has a face).
+        "face_contacts": [label for label, face in zip(robot.contact_labels, robot.on_face,
+                                                        strict=False) if face],
         "points": [p.replace("/", ".") for p in robot.point_labels],
         "joints": list(robot.joint_names),
         "pushes": [{"body": p.body, "p_BQ": list(p.p_BQ), "force": list(p.force),

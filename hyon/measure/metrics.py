@@ -239,7 +239,7 @@ class ContactBodies:
         if self._first is None:
             self._first = log.at(0)
         self._last = log.at(-1)
-        for foot in log.feet:
+        for foot in log.ground_feet:
             tilt = float(log[f"tilt.{foot}"].max())
             self._max_tilt[foot] = max(self._max_tilt.get(foot, -math.inf), tilt)
             heights = self._heights(log, foot)
@@ -260,7 +260,7 @@ class ContactBodies:
         first, last = self._first, self._last
         r = last.meta.get("contact_sphere_radius", 0.0)
         out = {}
-        for foot in last.feet:
+        for foot in last.ground_feet:
             names = [p for p in last.meta["points"] if p.split(".", 1)[0] == foot]
             xy = [np.array([[log[f"point_{a}.{p}"] for a in "xy"] for p in names]).mean(axis=0)
                   for log in (first, last)]
@@ -306,7 +306,8 @@ class ExperimentStats:
     def _settled_stats(self, from_time: float) -> list:
         meta = self._meta
         return [CopTracking(from_time),
-                FootForceRms(meta["feet"], meta["mass_kg"] * GRAVITY, from_time),
+                FootForceRms([f for f in meta["feet"] if f not in meta.get("face_contacts", ())],
+                             meta["mass_kg"] * GRAVITY, from_time),
                 PullRequests(meta["points"], from_time)]
 
     def add(self, log: RunLog) -> None:

@@ -95,6 +95,8 @@ class ContactMonitor(LeafSystem):
         self._foot_of_body = {int(plant.GetBodyByName(c.body, robot.instance).index()): i
                               for i, c in enumerate(robot.contact_sets)}
         self._num_feet = len(robot.contact_sets)
+        # A face contact's force is measured but is not in the feet's CoP.
+        self._on_face = [bool(f) for f in robot.on_face] or [False] * self._num_feet
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareVectorOutputPort("measured_contact", self._num_feet + 2, self._calc,
@@ -117,6 +119,8 @@ class ContactMonitor(LeafSystem):
                 f_up = -info.contact_force().item(2)
             x, y, _ = info.contact_point().tolist()
             fz[foot] += f_up
+            if self._on_face[foot]:
+                continue
             mx += f_up * x
             my += f_up * y
             total += f_up
@@ -220,6 +224,11 @@ class Measurements:
                       for c in robot.contact_sets]
         self._p_BQ = [np.array(p.p_BQ, dtype=float).reshape(1, 3) for p in logs.pushes]
         self._point_bounds = np.cumsum([0] + [len(p) for p in self._p_BS])
+        # The support centre is the ground feet's (as the balancer's target):
+        # 1 on their points, None when every contact is a foot.
+        faces = robot.on_face or (False,) * len(self._p_BS)
+        self._ground_points = None if not any(faces) else np.repeat(
+            [0.0 if f else 1.0 for f in faces], [len(p) for p in self._p_BS])[:, None]
         # Each actuated joint's angle: its row in the robot's own state [q; v].
         in_plant = plant.GetPositionsFromArray(
             robot.instance, np.arange(plant.num_positions(), dtype=float))
@@ -270,6 +279,9 @@ class Measurements:
         L = self.layout
         m = np.empty((L.size, n))
         m[L.com] = com.T
+        if self._ground_points is not None:  # per sample: no foot active keeps them all
+            feet = weights * self._ground_points
+            weights = np.where(feet.sum(axis=0) > 0.0, feet, weights)
         m[L.support_center] = self._support_center(p_WS, weights)
         m[L.cop] = contact[nf:nf + 2]
         m[L.desired_cop] = cop_d[:2]

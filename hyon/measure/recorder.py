@@ -57,7 +57,7 @@ class RunRecorder:
         # Without drop_chunks the fall is watched as the logs grow.
         self._watch = self._fall if drop_chunks else FallWatch(*criterion)
         self._status = StatusStats(assembly.controller.fault_names)
-        balance = BalanceStats(meta["feet"], r.settle_time)
+        balance = BalanceStats(meta["feet"], r.settle_time, meta["face_contacts"])
         # The report's sections, in the report's order.
         self._sections = [balance, self._status, ExperimentStats(meta)]
         self._log_reductions = [balance, self._sections[2], self._plot]

@@ -61,8 +61,13 @@ class BalanceStats:
     (hyon.measure.logs.RunLog) chunk by chunk: the CoM over the whole run, the forces
     from ``settle_time`` on (the last sample alone if the run ends before)."""
 
-    def __init__(self, foot_labels: list[str], settle_time: float):
-        self._feet, self._settle = foot_labels, settle_time
+    def __init__(self, foot_labels: list[str], settle_time: float,
+                 face_labels: list[str] = ()):
+        # Face contacts (a hand on a table) are tracked as the feet are, but
+        # reported apart: their force is along the face's normal.
+        self._faces = list(face_labels)
+        self._feet = [f for f in foot_labels if f not in self._faces] + self._faces
+        self._settle = settle_time
         self._max_error, self._min_height = -math.inf, math.inf
         self._final_error: float | None = None
         self._forces = self._force_sums(settle_time)
@@ -119,12 +124,15 @@ class BalanceStats:
                         "mean_measured_N": sums[label]["sum_measured"] / n,
                         "mean_desired_N": sums[label]["sum_desired"] / n}
                 for label in self._feet}
+        faces = {label: feet.pop(label) for label in self._faces}
+        extra = {"face_normal_force": faces} if faces else {}
         return {
             "max_com_horizontal_error_m": self._max_error,
             "final_com_horizontal_error_m": self._final_error,
             "min_com_height_m": self._min_height,
             "foot_force_z": feet,
             "force_statistics_from_s": sums["first_t"],
+            **extra,
         }
 
 

@@ -91,6 +91,15 @@ class RobotInfo:
     position_indices: np.ndarray  # the same, of its position
     hold_stiffness: np.ndarray  # local position servo gains (P7)
     hold_damping: np.ndarray
+    # Per contact body: it presses on a scene face (robot.contacts[i].face),
+    # not the ground; the feet-only measures and checks leave it out.
+    on_face: tuple[bool, ...] = ()
+
+    @property
+    def ground_sets(self) -> list[ContactSet]:
+        """The contact sets of the ground feet (the contacts without a face)."""
+        faces = self.on_face or (False,) * len(self.contact_sets)
+        return [c for c, f in zip(self.contact_sets, faces, strict=True) if not f]
 
 
 # How the survey (hyon robot) maps a package nothing else maps.
@@ -312,11 +321,16 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     context = plant.CreateDefaultContext()
     check_mass_matrix(plant, context, instance, where)
     if controller is not None:
-        tau = static_torques(plant, context, instance, contact_sets, joint_names, controller)
+        # The feet's forces alone bound what standing needs: a face contact
+        # (a hand on a table) only unloads them.
+        feet = [c for c, f in zip(contact_sets, robot.contacts, strict=True) if f.face is None]
+        tau = static_torques(plant, context, instance, feet or contact_sets, joint_names,
+                             controller)
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
-                     position_indices, hold_kp, hold_kd)
+                     position_indices, hold_kp, hold_kd,
+                     tuple(c.face is not None for c in robot.contacts))
 
 
 # A body origin this far below the ground the contact points stand on means

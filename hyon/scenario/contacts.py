@@ -72,9 +72,10 @@ def check_support_spans(spans: Sequence[Span], where: str) -> None:
 
 def check_initial_support(plant, instance, contact_sets, where: str) -> None:
     """In the initial posture (the plant's default context) the contact
-    points must span a polygon and the CoM's ground projection must lie in
-    it: otherwise the robot starts falling (points of two feet on one line
-    side by side; one foot listed while the CoM is between both)."""
+    points (the ground feet's: the caller leaves out face contacts) must
+    span a polygon and the CoM's ground projection must lie in it:
+    otherwise the robot starts falling (points of two feet on one line side
+    by side; one foot listed while the CoM is between both)."""
     context = plant.CreateDefaultContext()
     W = plant.world_frame()
     p_WS = np.vstack([plant.CalcPointsPositions(

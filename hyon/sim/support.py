@@ -85,7 +85,8 @@ def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: st
     phases, spans = support_phases(scenario, robot, where)
     check_support_spans([contacts_span(robot), *spans], where)
     if model is not None:
-        check_initial_support(*model, robot.contact_sets, where)
+        # The ground feet's polygon (a face contact, a hand on a table, is not in it).
+        check_initial_support(*model, robot.ground_sets or robot.contact_sets, where)
     if phases:
         schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(
             phases, scenario.controller.period))
