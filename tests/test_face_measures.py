@@ -29,7 +29,7 @@ def test_a_hand_on_a_box_is_measured_apart_from_the_feet(X_WH, tmp_path):  # noq
     assert set(r["foot_force_z"]) == {"left_foot", "right_foot"}
     assert set(r["foot_force_rms_error_of_weight"]) == {"left_foot", "right_foot"}
     hand = r["face_normal_force"]["right_hand"]
-    assert hand["mean_desired_N"] > 100.0
+    assert hand["mean_desired_N"] > 50.0
     assert abs(hand["mean_measured_N"] - hand["mean_desired_N"]) < 0.05 * hand["mean_desired_N"]
 
 

@@ -65,6 +65,14 @@ class ContactFace:
     # The friction coefficient of the points' pyramids; none given:
     # ``controller.friction_coefficient``, the feet's.
     friction: float | None = nonnegative(None, 100.0)
+    # The fraction of the weight the contact's points carry along their
+    # normals together (the allocator's load share); none given: free, as
+    # the least-norm forces share it.
+    share: float | None = ranged(None, 0.0, 1.0)
+    # The allocator's weight on the points' force across the face, relative
+    # to the weight along the normal: large keeps the contact from pushing
+    # sideways against the feet (docs/allocation.md, "Load shares").
+    tangential_weight: float = positive(100.0, 1.0e6)
 
 
 @dc.dataclass

@@ -20,7 +20,7 @@ from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialIner
 from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import FACE_SIDES, GroundStep, Scenario, SceneBox, Trapdoor
-from systems.allocation.whole_wrench import Pyramids
+from systems.allocation.whole_wrench import LoadShare, Pyramids
 from systems.plant.pushes import PushSchedule
 
 
@@ -156,6 +156,22 @@ def face_axes(box: SceneBox, side: str) -> np.ndarray:
 # A foot on the ground: normal up, the pyramid along world x and y (the
 # allocation's feet, bit for bit).
 GROUND_AXES = np.eye(3)[[2, 0, 1]]
+
+
+def face_allocation(scenario: Scenario, robot: RobotInfo
+                    ) -> tuple[list[LoadShare], np.ndarray | None]:
+    """The face contacts' load shares (``face.share``, over each contact's
+    points) and every point's tangential weight (1 on the feet; None where
+    every one is 1, the allocation as without the key)."""
+    shares, tangential, start = [], [], 0
+    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
+        k = len(points.p_BS)
+        face = contact.face
+        if face is not None and face.share is not None:
+            shares.append(LoadShare(tuple(range(start, start + k)), float(face.share)))
+        tangential += [1.0 if face is None else float(face.tangential_weight)] * k
+        start += k
+    return shares, (None if all(c == 1.0 for c in tangential) else np.array(tangential))
 
 
 def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:

@@ -10,6 +10,7 @@ active; while only ground feet are active, the law above runs unchanged.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -18,6 +19,7 @@ from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
 from systems.allocation.whole_wrench import (
+    LoadShare,
     Pyramids,
     WholeWrenchResult,
     WrenchStatus,
@@ -113,16 +115,20 @@ def allocate_any_normals(
     weights: np.ndarray | None = None,
     fixed: dict[int, np.ndarray] | None = None,
     moment: np.ndarray | None = None,
+    shares: Sequence[LoadShare] = (),
+    tangential_weights: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int, float, float]:
     """The whole wrench for the CoP stage's request: f_P at r_P (whose line
     carries the roll and pitch of the moment, as on the feet) plus the yaw
     ``moment[2]`` about the vertical, so about the CoM
     ``N_C = (r_P - p_WC) x f_P + N_z e_z``. Returns (f_S, ``wrench_kind``,
-    ``least_norm_normal_gaf``, the commanded largest normal GAF)."""
+    ``least_norm_normal_gaf``, the commanded largest normal GAF). ``shares``
+    and ``tangential_weights``: ``whole_wrench_allocation``'s."""
     N_C = np.cross(r_P - p_WC, f_P)
     if moment is not None:
         N_C[2] += moment[2]
-    result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed)
+    result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed,
+                                     shares=shares, tangential_weights=tangential_weights)
     worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
     commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
     return result.f_S, wrench_kind(result), worst, commanded
@@ -138,6 +144,8 @@ class ActiveSettings(NamedTuple):
     weights: np.ndarray | None
     fixed: dict[int, np.ndarray] | None
     pyramids: Pyramids | None = None
+    shares: tuple[LoadShare, ...] = ()  # of the active points, re-indexed
+    tangential_weights: np.ndarray | None = None
 
 
 class AllocatorLaw(LeafSystem):
@@ -149,7 +157,9 @@ class AllocatorLaw(LeafSystem):
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
-                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None):
+                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
+                 shares: Sequence[LoadShare] = (),
+                 tangential_weights: np.ndarray | None = None):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
@@ -159,6 +169,10 @@ class AllocatorLaw(LeafSystem):
             raise ValueError("points that are not ground feet need their pyramids and the "
                              "feasible allocation")
         self._pyramids = pyramids
+        # For the whole wrench only: the feet's own law has no shares.
+        self._shares = tuple(shares)
+        self._tangential = None if tangential_weights is None else \
+            np.asarray(tangential_weights, dtype=float)
         self._method = method
         self._mu = float(friction_coefficient)
         self._weights = None if weights is None else np.asarray(weights, dtype=float)
@@ -195,7 +209,12 @@ class AllocatorLaw(LeafSystem):
         if self._ground[index].all():
             return ActiveSettings(active, weights, fixed or None)
         pyramids = Pyramids(*(np.ascontiguousarray(a[index]) for a in self._pyramids))
-        return ActiveSettings(active, weights, fixed or None, pyramids)
+        shares = self._shares
+        if active.index is not None:  # a share's active points; none active: no share
+            shares = tuple(LoadShare(points, s.share) for s in shares if (points := tuple(
+                position[j] for j in s.points if j in position)))
+        tangential = None if self._tangential is None else self._tangential[index]
+        return ActiveSettings(active, weights, fixed or None, pyramids, shares, tangential)
 
     def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool,
                  commanded: float | None = None) -> np.ndarray:
@@ -229,7 +248,7 @@ class AllocatorLaw(LeafSystem):
                 return self._signals(none, 0, 0.0, True)
             f_S, kind, worst, commanded = allocate_any_normals(
                 p_WS, settings.pyramids, p_WC, f_P, r_P, settings.weights, settings.fixed,
-                moment)
+                moment, settings.shares, settings.tangential_weights)
             commanded = max(commanded, 0.0) if active.index is not None else commanded
         if not all_finite(f_S):
             return self._signals(none, kind, worst, True)
@@ -254,15 +273,20 @@ class Allocator(SplitStage):
     while such a point is active the whole wrench over the active points
     gives the forces (``allocate_any_normals``); the status then holds
     ``wrench_kind``, the largest normal GAF of the least-norm forces and of
-    the commanded ones."""
+    the commanded ones. ``shares`` (point indices) and ``tangential_weights``
+    (alpha) go to the whole wrench (``whole_wrench_allocation``), over the
+    active points."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
-                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None):
+                 pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
+                 shares: Sequence[LoadShare] = (),
+                 tangential_weights: np.ndarray | None = None):
         super().__init__("allocator_law", AllocatorLaw(
             num_contacts, method, friction_coefficient, weights, fixed, with_moment, pyramids,
-            ground), {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
+            ground, shares, tangential_weights),
+            {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
     def get_desired_gaf_input_port(self) -> InputPort:
         return self.GetInputPort("desired_gaf")

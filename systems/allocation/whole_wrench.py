@@ -1,6 +1,6 @@
 """The whole wrench over any contact points: P5 for points with any normal.
 
-    minimise    sum_i w_i |f_i|^2
+    minimise    sum_i w_i ((n_i . f_i)^2 + c_i |f_i - (n_i . f_i) n_i|^2)
     subject to  sum_i f_i = f_P,   sum_i (p_i - p_C) x f_i = N_C,
                 sum_{i in S} n_i . f_i = s_S f_zP        (each load share S)
                 |t1_i . f_i| <= mu_i (-n_i . f_i),  |t2_i . f_i| <= mu_i (-n_i . f_i)
@@ -151,10 +151,15 @@ def whole_wrench_allocation(
     fixed: Mapping[int, np.ndarray] | None = None,
     shares: Sequence[LoadShare] = (),
     active_faces: np.ndarray | None = None,
+    tangential_weights: np.ndarray | None = None,
 ) -> WholeWrenchResult:
     """The module's problem for points ``p_WS`` (k, 3), the CoM ``p_WC``, the
     desired GAF ``f_P`` and ground-applied moment about the CoM ``N_C``
     (``sum_i (p_i - p_C) x f_i``), positive ``weights`` (None: ones).
+    ``tangential_weights`` (k, positive; None: ones, ``c_i`` above) multiply a
+    point's weight on its force across its normal: large on a hand, they keep
+    the moment rows from being met by a hand and the feet pushing against
+    each other (docs/allocation.md, "Load shares").
     ``fixed``: point -> its given force (P5, not checked), the rest produce
     what is left; a fixed member of a load share counts with its force.
     ``active_faces``: a previous result's, to start from its active faces (a
@@ -167,6 +172,10 @@ def whole_wrench_allocation(
     w = np.ones(k) if weights is None else np.asarray(weights, dtype=float).reshape(k)
     if not (w > 0.0).all():
         raise ValueError("weights must be positive")
+    c_t = None if tangential_weights is None else \
+        np.asarray(tangential_weights, dtype=float).reshape(k)
+    if c_t is not None and not (c_t > 0.0).all():
+        raise ValueError("tangential weights must be positive")
     fixed = {int(i): np.asarray(f, dtype=float).reshape(3) for i, f in (fixed or {}).items()}
     free = [i for i in range(k) if i not in fixed]
     d = p - p_C
@@ -218,7 +227,7 @@ def whole_wrench_allocation(
         f_free = np.zeros(0)
         if np.abs(b_vertical + b_horizontal).max() > TOL or np.abs(c).max(initial=0.0) > TOL:
             status, s = WrenchStatus.NEAREST_WRENCH, 0.0
-    elif (f_free := (ldp := LeastDistance(rows, D, np.repeat(1.0 / np.sqrt(w[free]), 3))
+    elif (f_free := (ldp := _least_distance(rows, D, w[free], sub, c_t, free)
                      ).solve(b_exact, start, infeasible)) is None:
         G = edge_generators(sub)
         if cone is None:
@@ -244,6 +253,31 @@ def whole_wrench_allocation(
         active[free] = ldp.active.reshape(len(free), faces)
     return WholeWrenchResult(f.reshape(k, 3), status, status is WrenchStatus.NEAREST_WRENCH,
                              produced[:3], produced[3:] * length, s, -1, active)
+
+
+class _Rotated(LeastDistance):
+    """``LeastDistance`` in each point's (n, t1, t2) coordinates ``g``, ``f =
+    Q g``: there the weight on the tangential components is diagonal."""
+
+    def __init__(self, A: np.ndarray, D: np.ndarray, sqrt_v: np.ndarray, Q: np.ndarray):
+        super().__init__(A @ Q, D @ Q, sqrt_v)
+        self.Q = Q
+
+    def solve(self, b, start=None, give_up=None, patience=8, svd=False):  # noqa: D102
+        g = super().solve(b, start, give_up, patience, svd)
+        return None if g is None else self.Q @ g
+
+
+def _least_distance(rows: np.ndarray, D: np.ndarray, w: np.ndarray, sub: Pyramids,
+                    c_t: np.ndarray | None, free: list[int]) -> LeastDistance:
+    """The least-distance problem of the free points' weights: world axes as
+    before where no tangential weight differs from one, else rotated."""
+    sqrt_v = np.repeat(1.0 / np.sqrt(w), 3)
+    if c_t is None or np.all(c_t[free] == 1.0):
+        return LeastDistance(rows, D, sqrt_v)
+    Q = _per_point(np.stack([sub.n_W, sub.t1_W, sub.t2_W], axis=2))
+    scale = np.stack([np.ones(len(free)), c_t[free], c_t[free]], axis=1).reshape(-1)
+    return _Rotated(rows, D, sqrt_v / np.sqrt(scale), Q)
 
 
 def is_ground_set(pyramids: Pyramids) -> bool:
