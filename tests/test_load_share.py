@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from hyon.cli import main
+from hyon.model.checks.standing import static_torques
 from hyon.sim.controller import make_controller
+from hyon.sim.scene import contact_pyramids, face_allocation
 from systems.allocation.whole_wrench import (
     LoadShare,
     pyramids_from_normals,
@@ -92,3 +94,22 @@ def test_bad_shares_are_one_line(X_WH, tmp_path, capsys, change, words):  # noqa
                  "--scenario-text", json.dumps(data)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and words in err[0], err
+
+
+def test_the_static_torques_carry_the_hands_share():
+    """The pre-run effort check's torques with a face contact
+    (``check_face_static_torques``): the hand's share is its arm's to hold.
+    lean_on_table.yaml's 20 % needs 74.6 N m at the right shoulder, 30 %
+    120 N m (its limit, from the arms' cylinder, 105 N m)."""
+    shoulder = {}
+    for share in (0.0, 0.2, 0.3):
+        sc = scenario("lean_on_table.yaml")
+        sc.robot.contacts[2].face.share = share
+        plant, robot = stand_plant(sc, "lean_on_table.yaml")
+        faces = (*contact_pyramids(sc, robot), *face_allocation(sc, robot))
+        tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
+                             robot.contact_sets, robot.joint_names, sc.controller, faces)
+        shoulder[share] = abs(tau[robot.joint_names.index("r_shoulder_flexion")])
+    assert shoulder[0.2] == pytest.approx(74.6, abs=0.1)
+    assert shoulder[0.3] == pytest.approx(120.1, abs=0.1)
+    assert shoulder[0.0] == pytest.approx(10.1, abs=0.1)  # the arm itself, the hand unloaded

@@ -17,6 +17,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia
 
+from hyon.model.checks.standing import check_static_torques, static_torques
+from hyon.model.joints import group_effort_limits
 from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import FACE_SIDES, GroundStep, Scenario, SceneBox, Trapdoor
@@ -172,6 +174,20 @@ def face_allocation(scenario: Scenario, robot: RobotInfo
         tangential += [1.0 if face is None else float(face.tangential_weight)] * k
         start += k
     return shares, (None if all(c == 1.0 for c in tangential) else np.array(tangential))
+
+
+def check_face_static_torques(scenario: Scenario, plant: MultibodyPlant, robot: RobotInfo,
+                              where: str) -> None:
+    """The pre-run effort-limit check (hyon.model.checks.standing) with the
+    face contacts carrying what the controller gives them (their shares),
+    not the feet alone: a hand's load is its arm's to hold."""
+    pyramids, ground = contact_pyramids(scenario, robot)
+    shares, tangential = face_allocation(scenario, robot)
+    tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
+                         robot.contact_sets, robot.joint_names, scenario.controller,
+                         (pyramids, ground, shares, tangential))
+    check_static_torques(tau, robot.tau_max, robot.joint_names,
+                         set(group_effort_limits(scenario.robot)), where)
 
 
 def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:

@@ -22,7 +22,7 @@ from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.names import unknown_name
 from hyon.scenario.schema import Scenario
-from hyon.sim.scene import contact_pyramids, face_allocation
+from hyon.sim.scene import check_face_static_torques, contact_pyramids, face_allocation
 from hyon.sim.stepping import step_stage
 from hyon.sim.support import point_allocation_settings
 from systems.allocation.allocator import Allocator
@@ -117,6 +117,8 @@ def allocator(m: ControllerModel, built: Built) -> Allocator:
     weights, fixed = point_allocation_settings(m.scenario.robot, m.where)
     pyramids, ground = m.pyramids
     shares, tangential = face_allocation(m.scenario, m.robot)
+    if ground is not None:  # the feet's check ran on loading
+        check_face_static_torques(m.scenario, m.plant, m.robot, m.where)
     return Allocator(built["kinematics"].num_contacts, c.allocation, c.friction_coefficient,
                      weights, fixed, with_moment=m.with_moment,
                      pyramids=None if ground is None else pyramids, ground=ground,

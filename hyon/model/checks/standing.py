@@ -20,7 +20,8 @@ from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import Robot
-from systems.allocation.allocator import allocate
+from systems.allocation.allocator import allocate, allocate_any_normals
+from systems.allocation.whole_wrench import LoadShare, Pyramids
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import ContactSet, multi_contact_jacobian
 from systems.torque_mapping import contact_torques
@@ -78,11 +79,14 @@ def check_mass_matrix(plant: MultibodyPlant, context, instance: ModelInstanceInd
 
 def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
                    contact_sets: list[ContactSet], actuated_joints: list[str],
-                   controller: ControllerConfig) -> np.ndarray:
+                   controller: ControllerConfig, faces: tuple | None = None) -> np.ndarray:
     """tau = J_S^T f_S (25) at rest in the initial posture, with the contact
     forces the CoP clamp and the allocator give the robot's weight: the
     torques that hold it statically on those forces (what the controller
-    commands once the CoM has settled over its target)."""
+    commands once the CoM has settled over its target). ``faces``:
+    (pyramids, ground, shares, tangential weights) of every point, for
+    contacts on scene faces: the CoP over the ground feet, the forces the
+    whole wrench's, as the controller has them."""
     W = plant.world_frame()
     p_WS, J_WS = [], []
     for contact in contact_sets:
@@ -102,11 +106,26 @@ def static_torques(plant: MultibodyPlant, context, instance: ModelInstanceIndex,
     # At rest with no CoM error the balancer's force is zero (D.7-D.8): the
     # GAF is the weight and the CoP the CoM's projection (P3, D.6).
     f_u = np.zeros(3)
-    f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, mass, gravity, controller.cop_margin)
-    f_S = allocate(controller.allocation, p_WS, f_P, r_P, controller.friction_coefficient)[0]
+    if faces is None:
+        f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, mass, gravity,
+                                          controller.cop_margin)
+        f_S = allocate(controller.allocation, p_WS, f_P, r_P, controller.friction_coefficient)[0]
+    else:
+        f_S = _face_forces(p_WS, p_WCm, mass, gravity, controller, *faces)
     n = len(actuated_joints)
     q0 = np.zeros(n)
     return contact_torques(J_S, f_S.reshape(-1), q0, q0, np.zeros(n), np.zeros(n), q0)
+
+
+def _face_forces(p_WS: np.ndarray, p_WCm: np.ndarray, mass: float, gravity: np.ndarray,
+                 controller: ControllerConfig, pyramids: Pyramids, ground: np.ndarray,
+                 shares: list[LoadShare], tangential: np.ndarray | None) -> np.ndarray:
+    """The weight's forces with face contacts: D.6 over the feet, the whole
+    wrench over every point."""
+    f_P, r_P, _ = desired_gaf_and_cop(np.zeros(3), p_WCm, p_WS[ground], mass, gravity,
+                                      controller.cop_margin)
+    return allocate_any_normals(p_WS, pyramids, p_WCm, f_P, r_P, shares=shares,
+                                tangential_weights=tangential)[0]
 
 
 def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list[str],
