@@ -180,6 +180,31 @@ class EstimatorConfig:
 
 
 @dc.dataclass
+class ReachConfig:
+    """A hand brought onto its scene face (systems.contacts.reach), its
+    contact switched on at arrival and its ``face.share`` ramped in; off by
+    default (docs/contacts.md)."""
+
+    enabled: bool = False
+    # The face contact it brings, by its label (robot.contacts[i].name).
+    contact: str = ""
+    # Where the mean of the contact's points is to come to rest, on the face
+    # (the points' centres: the face plus the contact spheres' radius) [m].
+    point: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 100.0, "m")
+    stiffness: float = nonnegative(400.0, 1.0e6, "N/m")
+    damping: float = nonnegative(40.0, 1.0e5, "N s/m")
+    max_force: float = nonnegative(60.0, 1.0e4, "N")
+    # The via point's height over the point, along the face's normal [m].
+    clearance: float = nonnegative(0.05, 2.0, "m")
+    tolerance: float = positive(0.01, 1.0, "m")
+    speed_tolerance: float = positive(0.02, 10.0, "m/s")
+    dwell: float = nonnegative(0.1, 10.0, "s")
+    # The share's ramp in from arrival [s].
+    ramp: float = nonnegative(0.5, 100.0, "s")
+    start: float = nonnegative(0.0, MAX_DURATION_S, "s")
+
+
+@dc.dataclass
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
@@ -211,3 +236,4 @@ class ControllerConfig:
     state: str = one_of("ground_truth", ("ground_truth", "estimated"))
     imu: ImuConfig = dc.field(default_factory=ImuConfig)
     estimator: EstimatorConfig = dc.field(default_factory=EstimatorConfig)
+    reach: ReachConfig = dc.field(default_factory=ReachConfig)

@@ -122,9 +122,9 @@ STAGES = (
                    _same("trunk_jacobian", "strategy_moment"), _same("upper_body_torque")))),
     Stage("allocator", "controller", "P5 (eqs 22-24): the contact forces f_S",
           telemetry=("contact_forces", "allocation_status"), parts=(
-              Part("allocator", make.allocator, _same(
+              Part("allocator", make.allocator, {**_same(
                   "desired_gaf", "desired_cop", "contact_positions", "active_contacts",
-                  "desired_moment", "com_position"),
+                  "desired_moment", "com_position"), "face_shares": "load_share"},
                   _same("contact_forces", "allocation_status")),)),
     Stage("stepping", "controller",
           "P4: a capture-point step, the swing foot by a spring-damper",
@@ -135,6 +135,17 @@ STAGES = (
                   "support_com_target_weights": "com_target_weights"},
                   _same("active_contacts", "com_target_weights", "swing_torque",
                         "step_markers")),)),
+    Stage("reach", "controller",
+          "a hand onto its scene face: its contact on at arrival, its share ramped in",
+          config_key="controller.reach", parts=(
+              Part("reach", make.reach, _same("hand_position", "hand_velocity",
+                                              "hand_jacobian"),
+                   _same("reach_torque", "load_share", "arrived")),
+              Part("reach_hand", make.reach_hand, {**COM, **JOINTS},
+                   _same("hand_position", "hand_velocity", "hand_jacobian")),
+              Part("reach_contacts", make.reach_contacts,
+                   {"support_active_contacts": "active_contacts", "arrived": "arrived"},
+                   _same("active_contacts")))),
     Stage("torque_mapping", "controller", "P6 (eq 25): tau = J_S^T f_S - D qdot", parts=(
         Part("torque_mapping", make.torque_mapping, {
             **JOINTS, **_same("active_contacts", "held_joints", "held_angles",
@@ -153,7 +164,8 @@ SUPPORT_SIGNALS = ("active_contacts", "com_target_weights", "held_joints", "held
 # The joint torques summed into the controller's ``desired_torque``, in this
 # order: the torque mapping's (eq 25), the swing foot's, the trunk term's and
 # the upper-body strategy's.
-TORQUE_SIGNALS = ("joint_torque", "swing_torque", "trunk_torque", "upper_body_torque")
+TORQUE_SIGNALS = ("joint_torque", "swing_torque", "trunk_torque", "upper_body_torque",
+                  "reach_torque")
 
 # The controller's outputs that the run holds from the last control tick,
 # in the hold's order: the stages' telemetry, the moment the CoP carries

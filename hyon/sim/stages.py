@@ -28,6 +28,8 @@ from hyon.sim.support import point_allocation_settings
 from systems.allocation.allocator import Allocator
 from systems.allocation.whole_wrench import Pyramids
 from systems.balancer import Balancer
+from systems.contacts.hand_point import ContactGate, HandPoint
+from systems.contacts.reach import Reach, ReachSettings
 from systems.cop_clamp import CopClamp
 from systems.estimation.estimator import StateEstimator
 from systems.kinematics import ContactKinematics
@@ -117,12 +119,55 @@ def allocator(m: ControllerModel, built: Built) -> Allocator:
     weights, fixed = point_allocation_settings(m.scenario.robot, m.where)
     pyramids, ground = m.pyramids
     shares, tangential = face_allocation(m.scenario, m.robot)
-    if ground is not None:  # the feet's check ran on loading
+    if ground is not None and not c.reach.enabled:  # the feet's check ran on loading
         check_face_static_torques(m.scenario, m.plant, m.robot, m.where)
+    if c.reach.enabled:  # the reach's load share is the one share, read every tick
+        points = reach_points(m)
+        if [s.points for s in shares] != [tuple(points)]:
+            raise key_error(m.where, "controller.reach.contact", "the reach ramps in its "
+                            "contact's face.share, the one share of the scenario: give that "
+                            "contact a face.share and leave it out of the other faces")
     return Allocator(built["kinematics"].num_contacts, c.allocation, c.friction_coefficient,
                      weights, fixed, with_moment=m.with_moment,
                      pyramids=None if ground is None else pyramids, ground=ground,
-                     shares=shares, tangential_weights=tangential)
+                     shares=shares, tangential_weights=tangential,
+                     dynamic_shares=c.reach.enabled)
+
+
+def reach_points(m: ControllerModel) -> list[int]:
+    """The indices of the reach's contact's points; it must press on a face."""
+    label = m.scenario.controller.reach.contact
+    labels = list(m.robot.contact_labels)
+    if label not in labels:
+        raise unknown_name(m.where, "controller.reach.contact", "contact", label, labels)
+    i = labels.index(label)
+    if m.scenario.robot.contacts[i].face is None:
+        faced = [lab for lab, c in zip(labels, m.scenario.robot.contacts, strict=True) if c.face]
+        raise unknown_name(m.where, "controller.reach.contact", "contact with a face", label,
+                           faced)
+    start = sum(len(c.p_BS) for c in m.robot.contact_sets[:i])
+    return list(range(start, start + len(m.robot.contact_sets[i].p_BS)))
+
+
+def reach(m: ControllerModel, built: Built) -> Reach:
+    c = m.scenario.controller
+    r = c.reach
+    points = reach_points(m)
+    pyramids, _ = contact_pyramids(m.scenario, m.robot)
+    share = m.scenario.robot.contacts[m.robot.contact_labels.index(r.contact)].face.share
+    settings = ReachSettings(np.array(r.point), pyramids.n_W[points[0]], r.max_force,
+                             r.clearance, tolerance=r.tolerance,
+                             speed_tolerance=r.speed_tolerance, dwell=r.dwell,
+                             share=0.0 if share is None else share, ramp=r.ramp, start=r.start)
+    return Reach(len(m.robot.joint_names), settings, r.stiffness, r.damping, c.period)
+
+
+def reach_hand(m: ControllerModel, built: Built) -> HandPoint:
+    return HandPoint(len(m.robot.point_labels), len(m.robot.joint_names), reach_points(m))
+
+
+def reach_contacts(m: ControllerModel, built: Built) -> ContactGate:
+    return ContactGate(len(m.robot.point_labels), reach_points(m))
 
 
 def stepping(m: ControllerModel, built: Built) -> System:

@@ -146,6 +146,7 @@ class ActiveSettings(NamedTuple):
     pyramids: Pyramids | None = None
     shares: tuple[LoadShare, ...] = ()  # of the active points, re-indexed
     tangential_weights: np.ndarray | None = None
+    share_index: tuple[int, ...] = ()  # each share's in the stage's list
 
 
 class AllocatorLaw(LeafSystem):
@@ -159,7 +160,7 @@ class AllocatorLaw(LeafSystem):
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
                  pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
                  shares: Sequence[LoadShare] = (),
-                 tangential_weights: np.ndarray | None = None):
+                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
@@ -189,6 +190,9 @@ class AllocatorLaw(LeafSystem):
         # contacts besides the feet reads it.
         self._com_position = None if self._ground is None else \
             self.DeclareVectorInputPort("com_position", 3)
+        # Each share's value per tick (a reach ramping its hand's in).
+        self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
+            if dynamic_shares and self._shares else None
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
@@ -209,12 +213,15 @@ class AllocatorLaw(LeafSystem):
         if self._ground[index].all():
             return ActiveSettings(active, weights, fixed or None)
         pyramids = Pyramids(*(np.ascontiguousarray(a[index]) for a in self._pyramids))
-        shares = self._shares
+        shares, kept = self._shares, tuple(range(len(self._shares)))
         if active.index is not None:  # a share's active points; none active: no share
-            shares = tuple(LoadShare(points, s.share) for s in shares if (points := tuple(
-                position[j] for j in s.points if j in position)))
+            mapped = [(r, tuple(position[j] for j in s.points if j in position))
+                      for r, s in enumerate(shares)]
+            kept = tuple(r for r, points in mapped if points)
+            shares = tuple(LoadShare(points, shares[r].share) for r, points in mapped if points)
         tangential = None if self._tangential is None else self._tangential[index]
-        return ActiveSettings(active, weights, fixed or None, pyramids, shares, tangential)
+        return ActiveSettings(active, weights, fixed or None, pyramids, shares, tangential,
+                              kept)
 
     def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool,
                  commanded: float | None = None) -> np.ndarray:
@@ -246,9 +253,14 @@ class AllocatorLaw(LeafSystem):
             p_WC = self._com_position.Eval(context)
             if not all_finite(p_WC):
                 return self._signals(none, 0, 0.0, True)
+            shares = settings.shares
+            if self._face_shares is not None and shares:
+                values = self._face_shares.Eval(context)
+                shares = tuple(LoadShare(s.points, float(values[r]))
+                               for s, r in zip(shares, settings.share_index, strict=True))
             f_S, kind, worst, commanded = allocate_any_normals(
                 p_WS, settings.pyramids, p_WC, f_P, r_P, settings.weights, settings.fixed,
-                moment, settings.shares, settings.tangential_weights)
+                moment, shares, settings.tangential_weights)
             commanded = max(commanded, 0.0) if active.index is not None else commanded
         if not all_finite(f_S):
             return self._signals(none, kind, worst, True)
@@ -275,17 +287,18 @@ class Allocator(SplitStage):
     ``wrench_kind``, the largest normal GAF of the least-norm forces and of
     the commanded ones. ``shares`` (point indices) and ``tangential_weights``
     (alpha) go to the whole wrench (``whole_wrench_allocation``), over the
-    active points."""
+    active points; ``dynamic_shares`` adds the input ``face_shares`` (one
+    value per share, read every tick in place of the shares' own)."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
                  pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
                  shares: Sequence[LoadShare] = (),
-                 tangential_weights: np.ndarray | None = None):
+                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False):
         super().__init__("allocator_law", AllocatorLaw(
             num_contacts, method, friction_coefficient, weights, fixed, with_moment, pyramids,
-            ground, shares, tangential_weights),
+            ground, shares, tangential_weights, dynamic_shares),
             {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
     def get_desired_gaf_input_port(self) -> InputPort:
