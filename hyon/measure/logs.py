@@ -141,10 +141,9 @@ def log_meta(assembly, scenario: Scenario) -> dict:
     return {
         "mass_kg": float(assembly.mass),
         "feet": list(robot.contact_labels),
-        # Contact bodies on a scene face (a hand on a table): not feet
-        # (``on_face`` is empty where no contact has a face).
+        # Contact bodies on a scene face (a hand on a table): not feet.
         "face_contacts": [label for label, face in zip(robot.contact_labels, robot.on_face,
-                                                        strict=False) if face],
+                                                        strict=True) if face],
         "points": [p.replace("/", ".") for p in robot.point_labels],
         "joints": list(robot.joint_names),
         "pushes": [{"body": p.body, "p_BQ": list(p.p_BQ), "force": list(p.force),

@@ -96,7 +96,7 @@ class ContactMonitor(LeafSystem):
                               for i, c in enumerate(robot.contact_sets)}
         self._num_feet = len(robot.contact_sets)
         # A face contact's force is measured but is not in the feet's CoP.
-        self._on_face = [bool(f) for f in robot.on_face] or [False] * self._num_feet
+        self._on_face = [bool(f) for f in robot.on_face]
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareVectorOutputPort("measured_contact", self._num_feet + 2, self._calc,
@@ -226,9 +226,8 @@ class Measurements:
         self._point_bounds = np.cumsum([0] + [len(p) for p in self._p_BS])
         # The support centre is the ground feet's (as the balancer's target):
         # 1 on their points, None when every contact is a foot.
-        faces = robot.on_face or (False,) * len(self._p_BS)
-        self._ground_points = None if not any(faces) else np.repeat(
-            [0.0 if f else 1.0 for f in faces], [len(p) for p in self._p_BS])[:, None]
+        self._ground_points = None if not any(robot.on_face) else np.repeat(
+            [0.0 if f else 1.0 for f in robot.on_face], [len(p) for p in self._p_BS])[:, None]
         # Each actuated joint's angle: its row in the robot's own state [q; v].
         in_plant = plant.GetPositionsFromArray(
             robot.instance, np.arange(plant.num_positions(), dtype=float))

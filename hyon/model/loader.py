@@ -93,13 +93,12 @@ class RobotInfo:
     hold_damping: np.ndarray
     # Per contact body: it presses on a scene face (robot.contacts[i].face),
     # not the ground; the feet-only measures and checks leave it out.
-    on_face: tuple[bool, ...] = ()
+    on_face: tuple[bool, ...]
 
     @property
     def ground_sets(self) -> list[ContactSet]:
         """The contact sets of the ground feet (the contacts without a face)."""
-        faces = self.on_face or (False,) * len(self.contact_sets)
-        return [c for c, f in zip(self.contact_sets, faces, strict=True) if not f]
+        return [c for c, f in zip(self.contact_sets, self.on_face, strict=True) if not f]
 
 
 # How the survey (hyon robot) maps a package nothing else maps.
