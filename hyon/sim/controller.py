@@ -33,6 +33,7 @@ from hyon.sim.catalogue import (
     SUPPORT_SIGNALS,
     TORQUE_SIGNALS,
     controller_stages,
+    fault_stages,
 )
 from hyon.sim.stages import ControllerModel
 from hyon.sim.support import add_support_sources
@@ -91,7 +92,7 @@ class Controller(Diagram):
         torques = [final[name] for name in TORQUE_SIGNALS if name in final]
         torque = torques[0] if len(torques) == 1 else add_sum(builder, "torque_sum", torques)
         self.stage_names = [s.name for s in stages]
-        self.fault_names = [s.name for s in stages if s.fault]  # catalogue.fault_stages
+        self.fault_names = fault_stages(scenario)
         faults = builder.AddNamedSystem("faults", Multiplexer([1] * len(self.fault_names)))
         for i, name in enumerate(self.fault_names):
             builder.Connect(built[name].GetOutputPort("fault"), faults.get_input_port(i))
