@@ -190,16 +190,13 @@ def torque_mapping(m: ControllerModel, built: Built) -> TorqueMapping:
 
 
 def state_estimator(m: ControllerModel, built: Built) -> StateEstimator:
-    """The estimator reads the station's IMU: ``controller.imu`` must name its body."""
+    """The estimator reads the station's IMU: ``controller.imu`` must name its
+    body (that the model has it, hyon.scenario.names checks with the others)."""
     c = m.scenario.controller
-    names = [m.plant.get_body(i).name() for i in m.plant.GetBodyIndices(m.instance)]
     if not c.imu.body:
         raise key_error(m.where, "controller.imu.body", "is empty, but controller.state: "
                         "estimated reads the IMU; name the body it is on (e.g. "
                         f"{m.scenario.robot.floating_base})")
-    if c.imu.body not in names:
-        raise unknown_name(m.where, "controller.imu.body", "body", c.imu.body, names,
-                           "; controller.state: estimated reads the IMU on it")
     return StateEstimator(m.plant, m.instance, m.scenario.robot.floating_base, c.imu.body,
                           RotationMatrix(RollPitchYaw(c.imu.mounting_rpy)),
                           m.robot.contact_sets, c.period, c.estimator.residual_threshold,
