@@ -59,19 +59,11 @@ def _add_torque_loop(builder, plant, instance, robot: RobotInfo, c: ControllerCo
     noise, servo = c.state_noise, c.torque_servo
     n = len(robot.joint_names)
     nx = state.size()
-    sensed = state
-    if noise.position > 0.0 or noise.velocity > 0.0:
-        std = np.zeros(nx)
-        std[robot.position_indices] = noise.position
-        std[robot.velocity_indices] = noise.velocity
-        source = builder.AddNamedSystem("joint_state_noise", RandomSource(
-            RandomDistribution.kGaussian, nx, c.period))
-        gain = builder.AddNamedSystem("joint_state_noise_std", Gain(std))
-        adder = builder.AddNamedSystem("sensed_state", Adder(2, nx))
-        builder.Connect(source.get_output_port(), gain.get_input_port())
-        builder.Connect(state, adder.get_input_port(0))
-        builder.Connect(gain.get_output_port(), adder.get_input_port(1))
-        sensed = adder.get_output_port()
+    std = np.zeros(nx)
+    std[robot.position_indices] = noise.position
+    std[robot.velocity_indices] = noise.velocity
+    sensed = _with_noise(builder, "joint_state", state, 0.0, std, c.period,
+                         sum_name="sensed_state")
 
     # The sensors a controller without the true state reads (with an IMU).
     sensors = _add_sensors(builder, plant, instance, robot, c, sensed) if c.imu.body else {}
@@ -110,24 +102,26 @@ SENSOR_PORTS = ("imu_attitude", "imu_angular_velocity", "imu_linear_acceleration
                 "encoder_positions", "encoder_velocities", "measured_torque")
 
 
-def _with_noise(builder, name: str, port: OutputPort, bias, std: float, period: float
-                ) -> OutputPort:
-    """``port`` plus a constant ``bias`` and Gaussian noise of ``std``
-    resampled every ``period`` (Drake's C++ RandomSource, Gain, Adder); the
+def _with_noise(builder, name: str, port: OutputPort, bias, std, period: float,
+                sum_name: str = "") -> OutputPort:
+    """``port`` plus a constant ``bias`` and Gaussian noise of ``std`` (one
+    for all entries, or one each) resampled every ``period`` (Drake's C++
+    RandomSource, Gain, Adder, the sum named ``sum_name`` or ``name``); the
     port itself when both are zero."""
     terms = []
     if np.any(np.asarray(bias) != 0.0):
         terms.append(builder.AddNamedSystem(f"{name}_bias", ConstantVectorSource(
             np.asarray(bias, dtype=float))).get_output_port())
-    if std > 0.0:
+    if np.any(np.asarray(std) > 0.0):
         source = builder.AddNamedSystem(f"{name}_noise", RandomSource(
             RandomDistribution.kGaussian, port.size(), period))
-        gain = builder.AddNamedSystem(f"{name}_noise_std", Gain(std, port.size()))
+        gain = builder.AddNamedSystem(f"{name}_noise_std", Gain(std, port.size())
+                                      if np.ndim(std) == 0 else Gain(np.asarray(std)))
         builder.Connect(source.get_output_port(), gain.get_input_port())
         terms.append(gain.get_output_port())
     if not terms:
         return port
-    adder = builder.AddNamedSystem(name, Adder(1 + len(terms), port.size()))
+    adder = builder.AddNamedSystem(sum_name or name, Adder(1 + len(terms), port.size()))
     for i, term in enumerate([port, *terms]):
         builder.Connect(term, adder.get_input_port(i))
     return adder.get_output_port()
