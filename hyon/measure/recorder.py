@@ -58,9 +58,10 @@ class RunRecorder:
         self._watch = self._fall if drop_chunks else FallWatch(*criterion)
         self._status = StatusStats(assembly.controller.fault_names)
         balance = BalanceStats(meta["feet"], r.settle_time, meta["face_contacts"])
+        experiments = ExperimentStats(meta)
         # The report's sections, in the report's order.
-        self._sections = [balance, self._status, ExperimentStats(meta)]
-        self._log_reductions = [balance, self._sections[2], self._plot]
+        self._sections = [balance, self._status, experiments]
+        self._log_reductions = [balance, experiments, self._plot]
         self._steps: dict = {}
 
     def update(self, root_context) -> float | None:
