@@ -243,6 +243,23 @@ def test_a_foot_that_moves_is_dropped_and_the_other_followed(robot, knee):
         assert out["fault"][0] == 0.0
 
 
+def test_a_contact_that_may_not_anchor_never_votes(robot):
+    """As a hand on a scene face: in stance, it moves 45 mm, yet it is neither
+    anchored nor dropped, and the estimate is the other foot's, exact."""
+    plant, instance, info = robot
+    est = StateEstimator(plant, instance, "pelvis", "pelvis", RigidTransform(),
+                         info.contact_sets, PERIOD, THRESHOLD, anchoring=[True, False])
+    context, x0 = anchored(robot, est)
+    latched, _ = est.anchors(context)
+    np.testing.assert_array_equal(latched, np.arange(latched.size) < 4)
+    x = moved_right_foot(robot, x0, 0.1)
+    out = tick(est, context, PERIOD, imu_inputs(robot, x, "pelvis", RotationMatrix()),
+               stance(robot, 1, 1))
+    np.testing.assert_array_equal(out["dropped_feet"], [0.0, 0.0])
+    assert out["fault"][0] == 0.0
+    assert base_error(robot, out["state"], x)["position"] < EXACT
+
+
 def test_every_foot_dropped_is_a_fault_and_the_estimate_is_propagated(robot):
     est = make(robot)
     context, x0 = anchored(robot, est)

@@ -200,7 +200,8 @@ def state_estimator(m: ControllerModel, built: Built) -> StateEstimator:
     return StateEstimator(m.plant, m.instance, m.scenario.robot.floating_base, c.imu.body,
                           RotationMatrix(RollPitchYaw(c.imu.mounting_rpy)),
                           m.robot.contact_sets, c.period, c.estimator.residual_threshold,
-                          np.array(c.estimator.gyro_bias, dtype=float))
+                          np.array(c.estimator.gyro_bias, dtype=float),
+                          anchoring=[not face for face in m.robot.on_face])
 
 
 def stance_hold(m: ControllerModel, built: Built) -> ZeroOrderHold:

@@ -4,7 +4,8 @@ an IMU and the joint encoders, for a controller that cannot read the plant.
 The base's attitude and angular velocity come from the IMU (attitude.py), its
 position and velocity from the feet in stance (leg_odometry.py); the joints
 pass through. The stance comes from the support schedule or the step stage
-(``stance_weights``), never from force sensing.
+(``stance_weights``), never from force sensing; a contact on a scene face
+(a hand) does not anchor it.
 
 The joint kinematics use the controller's own plant, its Context kept in a
 cache entry (as ContactKinematics does), with the base at the world origin
@@ -15,6 +16,7 @@ velocity relative to the base B, in B, from one pass of Drake's kinematics.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +76,7 @@ class StateEstimatorLaw(LeafSystem):
     def __init__(self, plant: MultibodyPlant, model_instance: ModelInstanceIndex,
                  base_body: str, imu_body: str, X_MI: RigidTransform | RotationMatrix,
                  contact_sets: list[ContactSet], period: float, residual_threshold: float,
-                 gyro_bias: np.ndarray | None = None):
+                 gyro_bias: np.ndarray | None = None, anchoring: Sequence[bool] | None = None):
         super().__init__()
         if not (period > 0.0 and residual_threshold > 0.0):
             raise ValueError("the period and the residual threshold must be positive")
@@ -127,6 +129,12 @@ class StateEstimatorLaw(LeafSystem):
                                         for i, (_, p) in enumerate(self._feet)])
         k, nc = len(body_of_point), len(contact_sets)
         self._bodies = (body_of_point == np.arange(nc)[:, None]).astype(float)
+        # A contact that may not anchor (a hand on a moving or unknown surface)
+        # never votes, whatever the stance says.
+        anchoring = np.ones(nc) if anchoring is None else np.asarray(anchoring, dtype=float)
+        if anchoring.shape != (nc,):
+            raise ValueError(f"anchoring has {anchoring.size} entries for {nc} contact sets")
+        self._anchoring = anchoring[body_of_point]
         self._threshold = float(residual_threshold)
         self.num_contacts, self.num_contact_bodies = k, nc
 
@@ -167,6 +175,7 @@ class StateEstimatorLaw(LeafSystem):
         x_prev = context.get_discrete_state(self.estimate_index).value()
         q_in, w_I, f_I = (p.Eval(context) for p in (self._attitude, self._gyro, self._accel))
         q, qdot, weights = (p.Eval(context) for p in (self._q, self._qdot, self._weights))
+        weights = weights * self._anchoring
         q_WI = unit_quaternion(q_in) if all_finite(q_in, w_I, f_I, q, qdot, weights) else None
         if q_WI is None:  # hold the last good state
             return EstimatorTick(np.concatenate([x_prev, np.zeros(2 * nc), [1.0]]))
@@ -242,14 +251,17 @@ class StateEstimator(SplitStage):
     held; or every voting foot dropped: the propagated estimate).
 
     ``X_MI`` is the IMU frame's pose in ``imu_body`` (only its rotation is
-    used); ``gyro_bias`` (in I) is subtracted from the gyro's reading."""
+    used); ``gyro_bias`` (in I) is subtracted from the gyro's reading;
+    ``anchoring`` (one per contact set, default all) says which contacts may
+    anchor the leg odometry: the others never vote, in stance or not."""
 
     def __init__(self, plant: MultibodyPlant, model_instance: ModelInstanceIndex,
                  base_body: str, imu_body: str, X_MI: RigidTransform | RotationMatrix,
                  contact_sets: list[ContactSet], period: float,
-                 residual_threshold: float = 0.01, gyro_bias: np.ndarray | None = None):
+                 residual_threshold: float = 0.01, gyro_bias: np.ndarray | None = None,
+                 anchoring: Sequence[bool] | None = None):
         law = StateEstimatorLaw(plant, model_instance, base_body, imu_body, X_MI, contact_sets,
-                                period, residual_threshold, gyro_bias)
+                                period, residual_threshold, gyro_bias, anchoring)
         super().__init__("state_estimator", law, law.signal_sizes)
         self.num_joints = law.num_joints
         self.num_contacts = law.num_contacts
