@@ -16,6 +16,7 @@ from hyon.cli import main
 from hyon.measure.logs import RunLog, read_log
 from hyon.measure.metrics import (
     ExperimentStats,
+    PullRequests,
     Settling,
     experiment_report,
     settling_time,
@@ -276,3 +277,15 @@ def test_results_unknown_experiment(capsys):
     code = main(["results", "--only", "fig9"])
     err = capsys.readouterr().err
     assert code == 2 and "--only fig9" in err and "paper_session" in err
+
+
+def test_a_zero_force_off_by_rounding_is_not_a_pull():
+    """A point at its pyramid's apex comes out of the allocation 1e-13 N
+    either side of zero: no pull; a real pull is counted with its size."""
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    columns = {"point_fz_desired.a": np.array([100.0, -1e-13, 0.0, -2.5]),
+               "point_fz_desired.b": np.array([200.0, 50.0, -3e-13, 80.0])}
+    pulls = PullRequests(["a", "b"], 0.0)
+    pulls.add(RunLog(t, columns))
+    assert pulls.result()["commanded_pulls"] == {"pull_sample_fraction": 0.25,
+                                                 "max_pull_N": 2.5}

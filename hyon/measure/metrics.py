@@ -73,9 +73,16 @@ class FootForceRms:
             foot: math.sqrt(s / self._n) / self._weight for foot, s in self._sum_sq.items()}}
 
 
+# A desired reaction below -PULL_TOLERANCE [N] is a pull. The allocations'
+# forces are exact to about 1e-11 of the request (1e-8 N on a full-size robot):
+# a point at its pyramid's apex, zero force, comes out 1e-13 N either side.
+PULL_TOLERANCE = 1e-6
+
+
 class PullRequests:
-    """How often, and how hard, the allocation asks a preset point to pull,
-    from ``from_time`` on."""
+    """How often, and how hard, the allocation asks a preset point to pull
+    (its desired vertical reaction below ``-PULL_TOLERANCE``), from
+    ``from_time`` on."""
 
     def __init__(self, points: list[str], from_time: float):
         self._points, self._from = points, from_time
@@ -88,12 +95,13 @@ class PullRequests:
         fz = np.vstack([log[f"point_fz_desired.{p}"][keep] for p in self._points])
         worst = fz.min(axis=0)
         self._n += worst.size
-        self._pulls += int(np.count_nonzero(worst < 0.0))
+        self._pulls += int(np.count_nonzero(worst < -PULL_TOLERANCE))
         self._worst = min(self._worst, float(worst.min()))
 
     def result(self) -> dict:
+        worst = -self._worst if -self._worst > PULL_TOLERANCE else 0.0
         return {"commanded_pulls": {"pull_sample_fraction": self._pulls / self._n,
-                                    "max_pull_N": max(0.0, -self._worst)}}
+                                    "max_pull_N": worst}}
 
 
 class Settling:
