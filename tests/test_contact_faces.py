@@ -251,7 +251,7 @@ def test_feet_alone_take_todays_law_and_a_face_the_whole_wrench(hand_controller)
             f_S = stage.get_contact_forces_output_port().Eval(ctx).reshape(-1, 3)
             status = stage.get_allocation_status_output_port().Eval(ctx)
             if active.all():
-                want, kind, worst, commanded = allocate_any_normals(p_WS, pyramids, p_WC, f_P,
+                want, kind, worst, commanded, _ = allocate_any_normals(p_WS, pyramids, p_WC, f_P,
                                                                     r_P)
                 np.testing.assert_array_equal(status, [kind, worst, commanded])
                 np.testing.assert_array_equal(f_S, want)

@@ -131,7 +131,8 @@ def allocator(m: ControllerModel, built: Built) -> Allocator:
                      weights, fixed, with_moment=m.with_moment,
                      pyramids=None if ground is None else pyramids, ground=ground,
                      shares=shares, tangential_weights=tangential,
-                     dynamic_shares=c.reach.enabled)
+                     dynamic_shares=c.reach.enabled,
+                     period=None if ground is None else c.period)
 
 
 def reach_points(m: ControllerModel) -> list[int]:

@@ -14,10 +14,11 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
+from pydrake.systems.framework import EventStatus, InputPort, LeafSystem, OutputPort
 
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
+from systems.allocation.warm_wrench import WarmWrench
 from systems.allocation.whole_wrench import (
     LoadShare,
     Pyramids,
@@ -106,6 +107,12 @@ def least_norm_normal_gaf(p_WS: np.ndarray, n_W: np.ndarray, p_WC: np.ndarray,
     return float(np.einsum("ij,ij->i", f.reshape(-1, 3), n_W).max())
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (numpy's cross costs tens of microseconds)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def allocate_any_normals(
     p_WS: np.ndarray,
     pyramids: Pyramids,
@@ -117,21 +124,28 @@ def allocate_any_normals(
     moment: np.ndarray | None = None,
     shares: Sequence[LoadShare] = (),
     tangential_weights: np.ndarray | None = None,
-) -> tuple[np.ndarray, int, float, float]:
+    warm: WarmWrench | None = None,
+    active_faces: np.ndarray | None = None,
+) -> tuple[np.ndarray, int, float, float, np.ndarray | None]:
     """The whole wrench for the CoP stage's request: f_P at r_P (whose line
     carries the roll and pitch of the moment, as on the feet) plus the yaw
     ``moment[2]`` about the vertical, so about the CoM
     ``N_C = (r_P - p_WC) x f_P + N_z e_z``. Returns (f_S, ``wrench_kind``,
-    ``least_norm_normal_gaf``, the commanded largest normal GAF). ``shares``
-    and ``tangential_weights``: ``whole_wrench_allocation``'s."""
-    N_C = np.cross(r_P - p_WC, f_P)
+    ``least_norm_normal_gaf``, the commanded largest normal GAF, the active
+    faces). ``shares`` and ``tangential_weights``: ``whole_wrench_allocation``'s;
+    ``warm``, for the same pyramids, weights and shares (no ``fixed``), tries
+    ``active_faces`` (the last tick's) first."""
+    N_C = _cross(r_P - p_WC, f_P)
     if moment is not None:
         N_C[2] += moment[2]
-    result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed,
-                                     shares=shares, tangential_weights=tangential_weights)
+    if warm is not None:
+        result = warm.allocate(p_WS, p_WC, f_P, N_C, [s.share for s in shares], active_faces)
+    else:
+        result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed,
+                                         shares=shares, tangential_weights=tangential_weights)
     worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
     commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
-    return result.f_S, wrench_kind(result), worst, commanded
+    return result.f_S, wrench_kind(result), worst, commanded, result.active_faces
 
 
 class ActiveSettings(NamedTuple):
@@ -147,20 +161,30 @@ class ActiveSettings(NamedTuple):
     shares: tuple[LoadShare, ...] = ()  # of the active points, re-indexed
     tangential_weights: np.ndarray | None = None
     share_index: tuple[int, ...] = ()  # each share's in the stage's list
+    warm: WarmWrench | None = None  # with a period: the last tick's faces tried first
+
+
+# Pyramid faces per point in the discrete state ``active_faces``: four, and a
+# push row where mu = 0 (whole_wrench.face_rows).
+_FACES = 5
 
 
 class AllocatorLaw(LeafSystem):
     """The allocator's law: inputs as ``Allocator``'s; output ``signals`` =
     [f_S (3 alpha); allocation_status (3); fault (1)]. ``with_moment`` adds
     the input ``desired_moment``; ``pyramids`` with a point that is not
-    ``ground`` the input ``com_position``."""
+    ``ground`` the input ``com_position``, and with a ``period`` (and no
+    ``fixed`` forces) the discrete state ``active_faces`` (alpha x 5, 0/1),
+    the whole wrench's active pyramid faces at the last tick, updated every
+    period from t = 0 and tried first at the next (warm_wrench.py)."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
                  pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
                  shares: Sequence[LoadShare] = (),
-                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False):
+                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False,
+                 period: float | None = None):
         super().__init__()
         if method not in ALLOCATION_METHODS:
             raise ValueError(f"allocation method {method!r}; valid: {ALLOCATION_METHODS}")
@@ -193,12 +217,33 @@ class AllocatorLaw(LeafSystem):
         # Each share's value per tick (a reach ramping its hand's in).
         self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
             if dynamic_shares and self._shares else None
+        # The last tick's active faces start the next tick's whole wrench.
+        self._faces = None
+        if self._ground is not None and period is not None and not self._fixed:
+            if not period > 0.0:
+                raise ValueError("the allocator's period must be positive")
+            self._faces = self.DeclareDiscreteState(np.zeros(alpha * _FACES))
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
             self, "active_settings", self._active_settings(np.ones(alpha)),
             lambda c: self._active_settings(self._active.Eval(c)), {self._active.ticket()})
-        declare_signals_output(self, 3 * alpha + 4, self._calc)
+        if self._faces is None:
+            declare_signals_output(self, 3 * alpha + 4, lambda c: self._calc(c)[0])
+            return
+        # The output and the update share one computation per tick.
+        self._tick = declare_cached(
+            self, "allocation_tick", (np.zeros(3 * alpha + 4), np.zeros(alpha * _FACES)),
+            self._calc, {self.all_input_ports_ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "signals", 3 * alpha + 4,
+            lambda c, output: output.SetFromVector(self._tick.Eval(c)[0]),
+            prerequisites_of_calc={self._tick.ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        discrete_state.get_mutable_vector(self._faces).SetFromVector(self._tick.Eval(context)[1])
+        return EventStatus.Succeeded()
 
     def _active_settings(self, active_in: np.ndarray) -> ActiveSettings:
         active = ActiveSet.of(active_in)
@@ -220,8 +265,9 @@ class AllocatorLaw(LeafSystem):
             kept = tuple(r for r, points in mapped if points)
             shares = tuple(LoadShare(points, shares[r].share) for r, points in mapped if points)
         tangential = None if self._tangential is None else self._tangential[index]
+        warm = None if self._faces is None else WarmWrench(pyramids, weights, tangential, shares)
         return ActiveSettings(active, weights, fixed or None, pyramids, shares, tangential,
-                              kept)
+                              kept, warm)
 
     def _signals(self, f_S: np.ndarray, kind: int, worst: float, fault: bool,
                  commanded: float | None = None) -> np.ndarray:
@@ -230,7 +276,23 @@ class AllocatorLaw(LeafSystem):
         commanded = f_S[:, 2].max() if commanded is None else commanded
         return np.concatenate([f_S.reshape(-1), [kind, worst, commanded, float(fault)]])
 
-    def _calc(self, context) -> np.ndarray:
+    def _calc(self, context) -> tuple[np.ndarray, np.ndarray | None]:
+        """(signals, the active faces after this tick: the state's where the
+        whole wrench did not run; None without the state)."""
+        faces = None if self._faces is None else \
+            context.get_discrete_state(self._faces).value()
+        signals, active_faces = self._signals_of(context, faces)
+        if active_faces is None:
+            return signals, faces
+        settings = self._settings.Eval(context)
+        index = slice(None) if settings.active.index is None else settings.active.index
+        table = faces.reshape(self._alpha, _FACES).copy()
+        table[index] = 0.0
+        table[index, :active_faces.shape[1]] = active_faces
+        return signals, table.reshape(-1)
+
+    def _signals_of(self, context, faces: np.ndarray | None
+                    ) -> tuple[np.ndarray, np.ndarray | None]:
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
@@ -239,35 +301,41 @@ class AllocatorLaw(LeafSystem):
         none = np.zeros((self._alpha, 3))
         finite = active.finite and all_finite(p_WS, f_P, r_P)
         if not finite or not active.any_active:
-            return self._signals(none, 0, 0.0, not finite)  # safe: no contact force
+            return self._signals(none, 0, 0.0, not finite), None  # safe: no contact force
         if active.index is not None:  # distribute over the active points only
             p_WS = p_WS[active.index]
         moment = None if self._moment is None else self._moment.Eval(context)
         if moment is not None and not all_finite(moment):
-            return self._signals(none, 0, 0.0, True)
-        commanded = None
+            return self._signals(none, 0, 0.0, True), None
+        commanded, active_faces = None, None
         if settings.pyramids is None:
             f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu,
                                         settings.weights, settings.fixed, moment)
         else:
             p_WC = self._com_position.Eval(context)
             if not all_finite(p_WC):
-                return self._signals(none, 0, 0.0, True)
+                return self._signals(none, 0, 0.0, True), None
             shares = settings.shares
             if self._face_shares is not None and shares:
                 values = self._face_shares.Eval(context)
                 shares = tuple(LoadShare(s.points, float(values[r]))
                                for s, r in zip(shares, settings.share_index, strict=True))
-            f_S, kind, worst, commanded = allocate_any_normals(
+            warm, last = settings.warm, None
+            if warm is not None:
+                index = slice(None) if active.index is None else active.index
+                last = faces.reshape(self._alpha, _FACES)[index, :warm.faces] > 0.5
+            f_S, kind, worst, commanded, active_faces = allocate_any_normals(
                 p_WS, settings.pyramids, p_WC, f_P, r_P, settings.weights, settings.fixed,
-                moment, shares, settings.tangential_weights)
+                moment, shares, settings.tangential_weights, warm, last)
+            if warm is None:
+                active_faces = None
             commanded = max(commanded, 0.0) if active.index is not None else commanded
         if not all_finite(f_S):
-            return self._signals(none, kind, worst, True)
+            return self._signals(none, kind, worst, True), None
         if active.index is not None:
             none[active.index] = f_S
             f_S = none
-        return self._signals(f_S, kind, worst, False, commanded)
+        return self._signals(f_S, kind, worst, False, commanded), active_faces
 
 
 class Allocator(SplitStage):
@@ -288,17 +356,22 @@ class Allocator(SplitStage):
     the commanded ones. ``shares`` (point indices) and ``tangential_weights``
     (alpha) go to the whole wrench (``whole_wrench_allocation``), over the
     active points; ``dynamic_shares`` adds the input ``face_shares`` (one
-    value per share, read every tick in place of the shares' own)."""
+    value per share, read every tick in place of the shares' own). ``period``
+    (the control period), with such points and no ``fixed``, keeps the whole
+    wrench's active faces in the Context from tick to tick
+    (``AllocatorLaw``): the same forces, to rounding, at a fraction of the
+    cost."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
                  fixed: dict[int, np.ndarray] | None = None, with_moment: bool = False,
                  pyramids: Pyramids | None = None, ground: np.ndarray | None = None,
                  shares: Sequence[LoadShare] = (),
-                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False):
+                 tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False,
+                 period: float | None = None):
         super().__init__("allocator_law", AllocatorLaw(
             num_contacts, method, friction_coefficient, weights, fixed, with_moment, pyramids,
-            ground, shares, tangential_weights, dynamic_shares),
+            ground, shares, tangential_weights, dynamic_shares, period),
             {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
 
     def get_desired_gaf_input_port(self) -> InputPort:

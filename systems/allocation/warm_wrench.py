@@ -1,0 +1,124 @@
+"""The whole wrench in a control loop: last tick's active faces tried first.
+
+Between two control ticks the contact points, the CoM and the request move
+little, so the pyramid faces held at equality at the optimum are, as a rule,
+the last tick's. With the active faces S known, the problem of
+``whole_wrench.py`` (in the scaled coordinates y of ``LeastDistance``) is an
+equality-constrained least-norm problem, solved by one linear system:
+
+    min |y|^2  s.t.  E y = r,  E = [A_y; B_y; D_y,S],  r = [b; c; 0]
+    y = E^T lam,  (E E^T) lam = r
+
+and its solution is the optimum exactly when it is inside every pyramid
+(``D_y y >= 0``) and the multipliers of the faces in S are not negative (the
+KKT conditions; the objective is strictly convex, so the optimum is unique).
+Otherwise ``whole_wrench_allocation`` runs from scratch, started from S.
+
+What does not change while the active points stay the same (the faces, the
+rotation into each point's (n, t1, t2) axes, the weights, the load-share
+rows) is built once (``WarmWrench``); a tick builds only the six wrench rows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from systems.allocation.least_distance import TOL
+from systems.allocation.whole_wrench import (
+    LoadShare,
+    Pyramids,
+    WholeWrenchResult,
+    WrenchStatus,
+    face_rows,
+    whole_wrench_allocation,
+    wrench_rows,
+)
+
+
+class WarmWrench:
+    """``whole_wrench_allocation`` for one set of points, pyramids, weights,
+    tangential weights and load-share points (no fixed forces), with the
+    previous solution's active faces tried first (module doc)."""
+
+    def __init__(self, pyramids: Pyramids, weights: np.ndarray | None = None,
+                 tangential_weights: np.ndarray | None = None,
+                 shares: Sequence[LoadShare] = ()) -> None:
+        self.pyramids = Pyramids(*(np.asarray(a, dtype=float) for a in pyramids))
+        n_W = self.pyramids.n_W
+        k = len(n_W)
+        self.weights = None if weights is None else np.asarray(weights, dtype=float)
+        self.tangential_weights = None if tangential_weights is None else \
+            np.asarray(tangential_weights, dtype=float)
+        w = np.ones(k) if self.weights is None else self.weights
+        c_t = np.ones(k) if self.tangential_weights is None else self.tangential_weights
+        self.share_points = tuple(s.points for s in shares)
+        D = face_rows(self.pyramids)
+        self.faces = len(D) // k
+        B = np.zeros((len(shares), 3 * k))
+        for r, points in enumerate(self.share_points):
+            for i in points:
+                B[r, 3 * i:3 * i + 3] = n_W[i]
+        # y = f / sqrt_v in each point's (n, t1, t2) axes where a tangential
+        # weight is not one (as whole_wrench's _Rotated), else in world axes.
+        self.Q = None
+        sqrt_v = np.repeat(1.0 / np.sqrt(w), 3)
+        if np.any(c_t != 1.0):
+            Q = np.zeros((k, 3, k, 3))
+            Q[np.arange(k), :, np.arange(k), :] = np.stack(
+                [n_W, self.pyramids.t1_W, self.pyramids.t2_W], axis=2)
+            self.Q = Q.reshape(3 * k, 3 * k)
+            sqrt_v = sqrt_v / np.sqrt(np.stack([np.ones(k), c_t, c_t], axis=1).reshape(-1))
+            D, B = D @ self.Q, B @ self.Q
+        self.sqrt_v = sqrt_v
+        self.D_y, self.B_y = D * sqrt_v, B * sqrt_v
+
+    def allocate(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
+                 share_values: Sequence[float],
+                 active_faces: np.ndarray | None) -> WholeWrenchResult:
+        """The forces for this tick: ``active_faces`` (k, faces), the last
+        tick's, tried first; else the full solution started from them."""
+        p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
+        result = None
+        if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
+            result = self._with_faces(p, p_WC, f_P, N_C, share_values,
+                                      np.asarray(active_faces, dtype=bool))
+        if result is not None:
+            return result
+        shares = tuple(LoadShare(points, float(s))
+                       for points, s in zip(self.share_points, share_values, strict=True))
+        return whole_wrench_allocation(p, self.pyramids, p_WC, f_P, N_C, self.weights,
+                                       shares=shares, active_faces=active_faces,
+                                       tangential_weights=self.tangential_weights)
+
+    def _with_faces(self, p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
+                    share_values: Sequence[float],
+                    active_faces: np.ndarray) -> WholeWrenchResult | None:
+        """The optimum if ``active_faces`` are its active faces, else None."""
+        k = len(p)
+        d = p - p_WC
+        length = math.sqrt(float((d * d).sum()) / k) or 1.0
+        scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
+        A = wrench_rows(p, p_WC, length)
+        A_y = (A if self.Q is None else A @ self.Q) * self.sqrt_v
+        S = active_faces.reshape(-1)
+        E = np.vstack([A_y, self.B_y, self.D_y[S]])
+        m = 6 + len(self.B_y)
+        r = np.zeros(len(E))
+        r[:3], r[3:6] = f_P / scale, N_C / (length * scale)
+        r[6:m] = np.asarray(share_values, dtype=float) * (f_P[2] / scale)
+        try:
+            lam = np.linalg.solve(E @ E.T, r)
+        except np.linalg.LinAlgError:
+            return None
+        y = E.T @ lam
+        if (lam[m:] < 0.0).any() or (self.D_y @ y).min() < -TOL \
+                or np.abs(E[:m] @ y - r[:m]).max() > TOL:
+            return None
+        g = self.sqrt_v * y
+        f = scale * (g if self.Q is None else self.Q @ g)
+        produced = A @ f
+        return WholeWrenchResult(f.reshape(k, 3), WrenchStatus.EXACT, False, produced[:3],
+                                 produced[3:] * length, 1.0, -1, S.reshape(k, self.faces))

@@ -1,0 +1,117 @@
+"""The whole wrench started from the last tick's active faces
+(systems/allocation/warm_wrench.py, and the allocator keeping them in its
+Context): the same forces as a cold solution, whatever the faces given."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from systems.allocation.allocator import Allocator
+from systems.allocation.warm_wrench import WarmWrench
+from systems.allocation.whole_wrench import LoadShare, WrenchStatus, whole_wrench_allocation
+from tests.test_whole_wrench import contact_set, random_feasible_forces, wrench
+
+# Both solutions are the unique optimum, each exact to the solver's TOL (1e-11
+# of the request's scale): they agree to a few of those.
+AGREE = 1e-9
+
+
+def problem(rng: np.random.Generator):
+    """A random contact set, weights, tangential weights and a load share, and
+    a wrench that forces inside the pyramids produce."""
+    p, pyr, p_WC = contact_set(rng)
+    k = len(p)
+    w = rng.uniform(0.5, 2.0, k)
+    c_t = np.where(np.arange(k) < 4, rng.uniform(1.0, 20.0), 1.0) if rng.random() < 0.5 \
+        else None
+    f_true = random_feasible_forces(rng, pyr)
+    target = wrench(p, p_WC, f_true)
+    share = float(np.sum(pyr.n_W[:4] * f_true[:4])) / target[2]
+    return p, pyr, p_WC, w, c_t, (LoadShare((0, 1, 2, 3), share),), target
+
+
+def cold(p, pyr, p_WC, w, c_t, shares, target):
+    return whole_wrench_allocation(p, pyr, p_WC, target[:3], target[3:], w, shares=shares,
+                                   tangential_weights=c_t)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_any_faces_given_give_the_cold_forces(seed: int) -> None:
+    """Given the right faces (one solve), no faces, every face or random ones
+    (the full solution), the forces are the cold solution's."""
+    rng = np.random.default_rng(seed)
+    for _ in range(30):
+        p, pyr, p_WC, w, c_t, shares, target = problem(rng)
+        reference = cold(p, pyr, p_WC, w, c_t, shares, target)
+        assert reference.status is WrenchStatus.EXACT
+        warm = WarmWrench(pyr, w, c_t, shares)
+        scale = np.linalg.norm(target[:3])
+        right = reference.active_faces
+        for faces in (right, np.zeros_like(right), np.ones_like(right),
+                      rng.random(right.shape) < 0.2, None):
+            result = warm.allocate(p, p_WC, target[:3], target[3:], [shares[0].share], faces)
+            assert result.status is WrenchStatus.EXACT
+            assert np.abs(result.f_S - reference.f_S).max() <= AGREE * scale
+
+
+def test_a_slowly_moving_request_is_solved_from_the_last_faces() -> None:
+    """Along a path of requests, each started from the last one's faces: the
+    one-solve path holds at nearly every step, with the cold forces."""
+    rng = np.random.default_rng(7)
+    p, pyr, p_WC, w, c_t, shares, target = problem(rng)
+    warm = WarmWrench(pyr, w, c_t, shares)
+    scale = np.linalg.norm(target[:3])
+    faces, held = None, 0
+    steps = 200
+    for step in range(steps):
+        request = target * (1.0 + 0.02 * np.sin(0.05 * step))
+        request[:2] += 0.01 * scale * np.cos(0.03 * step)
+        reference = cold(p, pyr, p_WC, w, c_t, shares, request)
+        if reference.status is not WrenchStatus.EXACT:
+            continue
+        held += faces is not None and warm._with_faces(
+            p, p_WC, request[:3], request[3:], [shares[0].share], faces) is not None
+        result = warm.allocate(p, p_WC, request[:3], request[3:], [shares[0].share], faces)
+        assert np.abs(result.f_S - reference.f_S).max() <= AGREE * scale
+        faces = result.active_faces
+    assert held >= 0.9 * steps
+
+
+def test_the_allocator_keeps_its_faces_in_the_context() -> None:
+    """The stage with a period: its Context's active faces are the last
+    tick's (they certify that tick's optimum alone, in one solve), and each
+    tick's forces are the stateless stage's."""
+    rng = np.random.default_rng(11)
+    p, pyr, p_WC, w, c_t, shares, target = problem(rng)
+    k = len(p)
+    ground = np.zeros(k, dtype=bool)
+    args = (k, "feasible", 0.8)
+    kwargs = dict(weights=w, pyramids=pyr, ground=ground, shares=shares, tangential_weights=c_t)
+    stateful, stateless = Allocator(*args, **kwargs, period=1e-3), Allocator(*args, **kwargs)
+    law = stateful.law
+    warm = WarmWrench(pyr, w, c_t, shares)
+    ctx, ctx0 = stateful.CreateDefaultContext(), stateless.CreateDefaultContext()
+    law_ctx = stateful.GetSubsystemContext(law, ctx)
+    assert law_ctx.num_discrete_state_groups() == 1 and ctx0.num_discrete_state_groups() == 0
+    for tick in range(5):
+        f_P = target[:3] * (1.0 + 0.01 * tick)
+        # f_P through r_P: the part of the producible moment across f_P.
+        r_P = p_WC + np.cross(f_P, target[3:]) / (f_P @ f_P)
+        for system, context in ((stateful, ctx), (stateless, ctx0)):
+            for port, value in (("desired_gaf", f_P), ("desired_cop", r_P),
+                                ("contact_positions", p.reshape(-1)),
+                                ("active_contacts", np.ones(k)), ("com_position", p_WC)):
+                system.GetInputPort(port).FixValue(context, value)
+        ctx.SetTime(tick * 1e-3)
+        f_S = stateful.get_contact_forces_output_port().Eval(ctx)
+        want = stateless.get_contact_forces_output_port().Eval(ctx0)
+        scale = np.linalg.norm(f_P)
+        assert np.abs(f_S - want).max() <= AGREE * scale
+        np.testing.assert_array_equal(stateful.get_allocation_status_output_port().Eval(ctx)[0],
+                                      stateless.get_allocation_status_output_port().Eval(ctx0)[0])
+        law_ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(law_ctx))
+        faces = law_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
+        held = warm._with_faces(p, p_WC, f_P, np.cross(r_P - p_WC, f_P), [shares[0].share],
+                                faces)
+        assert held is not None and np.abs(held.f_S.reshape(-1) - f_S).max() <= AGREE * scale
