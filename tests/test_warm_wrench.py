@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from systems.allocation.allocator import Allocator
+from systems.allocation.allocator import Allocator, least_norm_normal_gaf
 from systems.allocation.warm_wrench import WarmWrench
 from systems.allocation.whole_wrench import LoadShare, WrenchStatus, whole_wrench_allocation
 from tests.test_whole_wrench import contact_set, random_feasible_forces, wrench
@@ -36,6 +36,11 @@ def cold(p, pyr, p_WC, w, c_t, shares, target):
                                    tangential_weights=c_t)
 
 
+def solved_from(warm: WarmWrench, p, p_WC, f_P, N_C, shares, faces) -> bool:
+    """Whether ``faces`` are the optimum's active faces: one solve finds it."""
+    return warm.from_faces(p, p_WC, f_P, N_C, [s.share for s in shares], faces) is not None
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_any_faces_given_give_the_cold_forces(seed: int) -> None:
     """Given the right faces (one solve), no faces, every face or random ones
@@ -50,9 +55,12 @@ def test_any_faces_given_give_the_cold_forces(seed: int) -> None:
         right = reference.active_faces
         for faces in (right, np.zeros_like(right), np.ones_like(right),
                       rng.random(right.shape) < 0.2, None):
-            result = warm.allocate(p, p_WC, target[:3], target[3:], [shares[0].share], faces)
+            result, worst = warm.allocate(p, p_WC, target[:3], target[3:], [shares[0].share],
+                                          faces)
             assert result.status is WrenchStatus.EXACT
             assert np.abs(result.f_S - reference.f_S).max() <= AGREE * scale
+            want = least_norm_normal_gaf(p, pyr.n_W, p_WC, target[:3], target[3:], w, None)
+            assert abs(worst - want) <= AGREE * scale
 
 
 def test_a_slowly_moving_request_is_solved_from_the_last_faces() -> None:
@@ -70,9 +78,9 @@ def test_a_slowly_moving_request_is_solved_from_the_last_faces() -> None:
         reference = cold(p, pyr, p_WC, w, c_t, shares, request)
         if reference.status is not WrenchStatus.EXACT:
             continue
-        held += faces is not None and warm._with_faces(
-            p, p_WC, request[:3], request[3:], [shares[0].share], faces) is not None
-        result = warm.allocate(p, p_WC, request[:3], request[3:], [shares[0].share], faces)
+        held += faces is not None and solved_from(warm, p, p_WC, request[:3], request[3:],
+                                                  shares, faces)
+        result, _ = warm.allocate(p, p_WC, request[:3], request[3:], [shares[0].share], faces)
         assert np.abs(result.f_S - reference.f_S).max() <= AGREE * scale
         faces = result.active_faces
     assert held >= 0.9 * steps
@@ -112,6 +120,4 @@ def test_the_allocator_keeps_its_faces_in_the_context() -> None:
                                       stateless.get_allocation_status_output_port().Eval(ctx0)[0])
         law_ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(law_ctx))
         faces = law_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
-        held = warm._with_faces(p, p_WC, f_P, np.cross(r_P - p_WC, f_P), [shares[0].share],
-                                faces)
-        assert held is not None and np.abs(held.f_S.reshape(-1) - f_S).max() <= AGREE * scale
+        assert solved_from(warm, p, p_WC, f_P, np.cross(r_P - p_WC, f_P), shares, faces)

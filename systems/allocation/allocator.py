@@ -138,12 +138,15 @@ def allocate_any_normals(
     N_C = _cross(r_P - p_WC, f_P)
     if moment is not None:
         N_C[2] += moment[2]
+    worst = None
     if warm is not None:
-        result = warm.allocate(p_WS, p_WC, f_P, N_C, [s.share for s in shares], active_faces)
+        result, worst = warm.allocate(p_WS, p_WC, f_P, N_C, [s.share for s in shares],
+                                      active_faces)
     else:
         result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed,
                                          shares=shares, tangential_weights=tangential_weights)
-    worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
+    if worst is None:
+        worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
     commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
     return result.f_S, wrench_kind(result), worst, commanded, result.active_faces
 
@@ -226,8 +229,8 @@ class AllocatorLaw(LeafSystem):
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
-            self, "active_settings", self._active_settings(np.ones(alpha)),
-            lambda c: self._active_settings(self._active.Eval(c)), {self._active.ticket()})
+            self, "active_settings", self.active_settings(np.ones(alpha)),
+            lambda c: self.active_settings(self._active.Eval(c)), {self._active.ticket()})
         if self._faces is None:
             declare_signals_output(self, 3 * alpha + 4, lambda c: self._calc(c)[0])
             return
@@ -245,7 +248,7 @@ class AllocatorLaw(LeafSystem):
         discrete_state.get_mutable_vector(self._faces).SetFromVector(self._tick.Eval(context)[1])
         return EventStatus.Succeeded()
 
-    def _active_settings(self, active_in: np.ndarray) -> ActiveSettings:
+    def active_settings(self, active_in: np.ndarray) -> ActiveSettings:
         active = ActiveSet.of(active_in)
         weights, fixed = self._weights, self._fixed
         if active.index is not None:

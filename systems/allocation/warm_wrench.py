@@ -74,41 +74,65 @@ class WarmWrench:
             D, B = D @ self.Q, B @ self.Q
         self.sqrt_v = sqrt_v
         self.D_y, self.B_y = D * sqrt_v, B * sqrt_v
+        self._w_inv = np.repeat(1.0 / w, 3)
 
     def allocate(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
-                 share_values: Sequence[float],
-                 active_faces: np.ndarray | None) -> WholeWrenchResult:
+                 share_values: Sequence[float], active_faces: np.ndarray | None
+                 ) -> tuple[WholeWrenchResult, float | None]:
         """The forces for this tick: ``active_faces`` (k, faces), the last
-        tick's, tried first; else the full solution started from them."""
+        tick's, tried first; else the full solution started from them. With
+        them the largest normal GAF n_i . f_i of the wrench rows' weighted
+        least-norm forces, pyramids left out (``allocator.least_norm_normal_gaf``
+        from the same rows; None where they are dependent, e.g. collinear
+        points)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
+        A, b, length, scale = _scaled_rows(p, p_WC, f_P, N_C)
         result = None
         if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
-            result = self._with_faces(p, p_WC, f_P, N_C, share_values,
+            result = self._with_faces(A, b, length, scale, share_values,
                                       np.asarray(active_faces, dtype=bool))
-        if result is not None:
-            return result
-        shares = tuple(LoadShare(points, float(s))
-                       for points, s in zip(self.share_points, share_values, strict=True))
-        return whole_wrench_allocation(p, self.pyramids, p_WC, f_P, N_C, self.weights,
-                                       shares=shares, active_faces=active_faces,
-                                       tangential_weights=self.tangential_weights)
+        if result is None:
+            shares = tuple(LoadShare(points, float(s))
+                           for points, s in zip(self.share_points, share_values, strict=True))
+            result = whole_wrench_allocation(p, self.pyramids, p_WC, f_P, N_C, self.weights,
+                                             shares=shares, active_faces=active_faces,
+                                             tangential_weights=self.tangential_weights)
+        return result, self._least_norm_normal_gaf(A, b, scale)
 
-    def _with_faces(self, p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
+    def from_faces(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray,
+                   N_C: np.ndarray, share_values: Sequence[float],
+                   active_faces: np.ndarray) -> WholeWrenchResult | None:
+        """The optimum if ``active_faces`` are its active faces (one solve),
+        else None."""
+        A, b, length, scale = _scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
+                                           p_WC, f_P, N_C)
+        return self._with_faces(A, b, length, scale, share_values,
+                                np.asarray(active_faces, dtype=bool))
+
+    def _least_norm_normal_gaf(self, A: np.ndarray, b: np.ndarray, scale: float
+                               ) -> float | None:
+        VA = A.T * self._w_inv[:, None]  # W^-1 A^T
+        try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b
+            f = VA @ np.linalg.solve(A @ VA, b)
+        except np.linalg.LinAlgError:
+            return None
+        if np.abs(A @ f - b).max() > TOL:
+            return None
+        return scale * float(np.einsum("ij,ij->i", f.reshape(-1, 3), self.pyramids.n_W).max())
+
+    def _with_faces(self, A: np.ndarray, b: np.ndarray, length: float, scale: float,
                     share_values: Sequence[float],
                     active_faces: np.ndarray) -> WholeWrenchResult | None:
-        """The optimum if ``active_faces`` are its active faces, else None."""
-        k = len(p)
-        d = p - p_WC
-        length = math.sqrt(float((d * d).sum()) / k) or 1.0
-        scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
-        A = wrench_rows(p, p_WC, length)
+        """The optimum if ``active_faces`` are its active faces, else None.
+        ``A`` the wrench rows and ``b`` the request, both scaled as
+        whole_wrench_allocation scales them (``length``, ``scale``)."""
         A_y = (A if self.Q is None else A @ self.Q) * self.sqrt_v
         S = active_faces.reshape(-1)
         E = np.vstack([A_y, self.B_y, self.D_y[S]])
         m = 6 + len(self.B_y)
         r = np.zeros(len(E))
-        r[:3], r[3:6] = f_P / scale, N_C / (length * scale)
-        r[6:m] = np.asarray(share_values, dtype=float) * (f_P[2] / scale)
+        r[:6] = b
+        r[6:m] = np.asarray(share_values, dtype=float) * b[2]
         try:
             lam = np.linalg.solve(E @ E.T, r)
         except np.linalg.LinAlgError:
@@ -120,5 +144,18 @@ class WarmWrench:
         g = self.sqrt_v * y
         f = scale * (g if self.Q is None else self.Q @ g)
         produced = A @ f
+        k = len(f) // 3
         return WholeWrenchResult(f.reshape(k, 3), WrenchStatus.EXACT, False, produced[:3],
                                  produced[3:] * length, 1.0, -1, S.reshape(k, self.faces))
+
+
+def _scaled_rows(p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """(A, b, length, scale): the wrench rows and the request as
+    whole_wrench_allocation scales them (moments over the points' rms
+    distance from the CoM, the request over its size)."""
+    d = p - p_WC
+    length = math.sqrt(float((d * d).sum()) / len(p)) or 1.0
+    scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
+    return wrench_rows(p, p_WC, length), np.concatenate([f_P, N_C / length]) / scale, \
+        length, scale
