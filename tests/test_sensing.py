@@ -195,3 +195,23 @@ def test_the_joint_state_noise_lands_on_the_robots_joints_only(name):
     joints = [plant.GetJointByName(j, robot.instance) for j in robot.joint_names]
     np.testing.assert_array_equal(q[robot.position_indices],  # the joints' own rows
                                   [j.position_start() for j in joints])
+
+
+@pytest.mark.parametrize("name, duration", [("trapdoor.yaml", 3.5),  # the drop at 2 s
+                                            ("uneven_ground.yaml", 2.5)])
+def test_a_foot_that_drops_and_uneven_ground_stand_on_the_estimated_state(name, duration):
+    """The trapdoor's foot falls 2 cm under a foot in stance (the residual
+    test's case); on uneven ground the feet stand at two heights. With the
+    noisy, biased IMU each stands with no estimator fault and its CoM within
+    1.5x the ground-truth run's largest error, plus 1 mm for the noise."""
+    reports = []
+    for controller in ("{}", f"{{state: estimated, imu: {NOISY_IMU}}}"):
+        loaded = read_scenario(SCENARIOS / name,
+                               f"{{duration: {duration}, controller: {controller}}}")
+        reports.append(run(scenario=loaded.scenario, base_dir=SCENARIOS, where=name,
+                           progress=False).report)
+    truth, estimated = reports
+    assert not truth["fell"] and not estimated["fell"]
+    assert estimated["faults"]["stage_fault_samples"]["state_estimator"] == 0
+    assert estimated["max_com_horizontal_error_m"] <= \
+        1.5 * truth["max_com_horizontal_error_m"] + 0.001
