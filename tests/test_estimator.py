@@ -15,7 +15,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from hyon.model.loader import add_robot, finalize_robot
 from systems.estimation.estimator import StateEstimator
-from systems.estimation.leg_odometry import consensus
+from systems.estimation.leg_odometry import consensus, leg_odometry
 from tests.conftest import SCENARIOS, scenario
 
 PERIOD = 1e-3  # [s]
@@ -367,3 +367,29 @@ def test_the_residual_test_drops_the_foot_that_moved():
     assert not kept.any() and r[0] == pytest.approx(0.05)
     kept, r = consensus(three, w, np.zeros(3, dtype=bool), p_pred, THRESHOLD)
     assert not kept.any() and not r.any()
+
+
+def test_a_foot_rocking_on_its_edge_is_read_from_the_edge_alone():
+    """A lone foot in stance (the other swinging) rocks on its front edge as
+    the swing leg lifts: its two front points stay pinned, the two back ones
+    rise at 0.5 m/s. Their mean implies a sinking base; past the point speed
+    limit the back points do not vote, their anchors are released, and the
+    estimate is the truth (the base at rest) exactly. Once they are still,
+    they are anchored afresh where the estimate puts them."""
+    p_BS = np.array([[0.15, 0.05, -0.9], [0.15, -0.05, -0.9],
+                     [-0.07, 0.05, -0.9], [-0.07, -0.05, -0.9]])
+    rising = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.5], [0.0, 0.0, 0.5]])
+    everything = dict(p_WB=np.zeros(3), v_WB=np.zeros(3), a_W=np.zeros(3), dt=PERIOD,
+                      R_WB=np.eye(3), w_WB=np.zeros(3), weights=np.ones(4),
+                      anchors=p_BS.copy(), latched=np.ones(4, dtype=bool),
+                      bodies=np.ones((1, 4)), threshold=THRESHOLD)
+    moved = p_BS + PERIOD * rising  # the back points a tick later, the base still
+    plain = leg_odometry(p_BS=moved, v_BS_B=rising, **everything)
+    assert plain.v_WB[2] == pytest.approx(-0.25) and not plain.dropped.any()
+    gated = leg_odometry(p_BS=moved, v_BS_B=rising, point_speed_limit=0.1, **everything)
+    assert np.abs(gated.p_WB).max() < 1e-15 and np.abs(gated.v_WB).max() < 1e-15
+    assert gated.latched.tolist() == [True, True, False, False]
+    still = leg_odometry(p_BS=moved, v_BS_B=np.zeros((4, 3)), point_speed_limit=0.1,
+                         **{**everything, "latched": gated.latched, "anchors": gated.anchors})
+    assert still.latched.all()
+    np.testing.assert_allclose(still.anchors, moved, rtol=0, atol=1e-15)

@@ -101,7 +101,8 @@ def test_an_unknown_imu_body_is_a_one_line_error():
         station_of("stand.yaml", "{controller: {imu: {body: torsoo}}}")
 
 
-ESTIMATED = "{controller: {state: estimated, imu: {body: pelvis}}}"
+ESTIMATED_CONTROLLER = "{state: estimated, imu: {body: pelvis}}"
+ESTIMATED = f"{{controller: {ESTIMATED_CONTROLLER}}}"
 
 
 def test_estimated_the_controller_reads_only_the_sensors():
@@ -215,3 +216,22 @@ def test_a_foot_that_drops_and_uneven_ground_stand_on_the_estimated_state(name, 
     assert estimated["faults"]["stage_fault_samples"]["state_estimator"] == 0
     assert estimated["max_com_horizontal_error_m"] <= \
         1.5 * truth["max_com_horizontal_error_m"] + 0.001
+
+
+def test_step_push_steps_and_stands_on_the_estimated_state():
+    """The stance foot rocks on its edge as the swing leg lifts (its back
+    points move at 1 to 4 m/s though it is in stance): the point speed limit
+    keeps them out of the odometry. With a perfect IMU the step lands where
+    the ground-truth run's does, within 15 % of its reach, and the robot
+    stands."""
+    reports = []
+    for controller in ("{}", ESTIMATED_CONTROLLER):
+        loaded = read_scenario(SCENARIOS / "step_push.yaml",
+                               f"{{duration: 2.5, controller: {controller}}}")
+        reports.append(run(scenario=loaded.scenario, base_dir=SCENARIOS,
+                           where="step_push.yaml", progress=False).report)
+    truth, estimated = reports
+    assert not truth["fell"] and not estimated["fell"]
+    (step,), (want,) = estimated["steps"], truth["steps"]
+    assert step["foot"] == want["foot"] and step["touchdown_time_s"] is not None
+    assert abs(step["reach_m"] - want["reach_m"]) <= 0.15 * want["reach_m"]

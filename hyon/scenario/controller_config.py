@@ -177,6 +177,10 @@ class EstimatorConfig:
     residual_threshold: float = positive(0.01, 1.0, "m")
     # The gyro bias the estimator knows and subtracts, in I [rad/s].
     gyro_bias: list[float] = vector(lambda: [0.0, 0.0, 0.0], 3, 10.0, "rad/s")
+    # [m/s] a stance point whose implied base velocity is farther than this
+    # from the IMU's prediction is not pinned (a foot rocking on an edge): it
+    # neither votes nor keeps its anchor until it agrees again.
+    point_speed_limit: float = positive(0.1, 100.0, "m/s")
 
 
 @dc.dataclass

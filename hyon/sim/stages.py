@@ -202,7 +202,8 @@ def state_estimator(m: ControllerModel, built: Built) -> StateEstimator:
                           RotationMatrix(RollPitchYaw(c.imu.mounting_rpy)),
                           m.robot.contact_sets, c.period, c.estimator.residual_threshold,
                           np.array(c.estimator.gyro_bias, dtype=float),
-                          anchoring=[not face for face in m.robot.on_face])
+                          anchoring=[not face for face in m.robot.on_face],
+                          point_speed_limit=c.estimator.point_speed_limit)
 
 
 def stance_hold(m: ControllerModel, built: Built) -> ZeroOrderHold:

@@ -76,7 +76,8 @@ class StateEstimatorLaw(LeafSystem):
     def __init__(self, plant: MultibodyPlant, model_instance: ModelInstanceIndex,
                  base_body: str, imu_body: str, X_MI: RigidTransform | RotationMatrix,
                  contact_sets: list[ContactSet], period: float, residual_threshold: float,
-                 gyro_bias: np.ndarray | None = None, anchoring: Sequence[bool] | None = None):
+                 gyro_bias: np.ndarray | None = None, anchoring: Sequence[bool] | None = None,
+                 point_speed_limit: float = math.inf):
         super().__init__()
         if not (period > 0.0 and residual_threshold > 0.0):
             raise ValueError("the period and the residual threshold must be positive")
@@ -136,6 +137,7 @@ class StateEstimatorLaw(LeafSystem):
             raise ValueError(f"anchoring has {anchoring.size} entries for {nc} contact sets")
         self._anchoring = anchoring[body_of_point]
         self._threshold = float(residual_threshold)
+        self._speed_limit = float(point_speed_limit)
         self.num_contacts, self.num_contact_bodies = k, nc
 
         self._attitude = self.DeclareVectorInputPort("imu_attitude", len(ImuAttitude.get_fields()))
@@ -200,7 +202,7 @@ class StateEstimatorLaw(LeafSystem):
         odometry = leg_odometry(
             x_prev[self._position], x_prev[self._linear], a_W,
             0.0 if math.isnan(t_prev) else t - t_prev, R_WB, w_WB, p_BS, v_BS_B, weights,
-            rows[:, 1:], rows[:, 0] > 0.5, self._bodies, self._threshold)
+            rows[:, 1:], rows[:, 0] > 0.5, self._bodies, self._threshold, self._speed_limit)
 
         x = np.empty(self.num_states)
         x[self._quaternion], x[self._position] = q_WB, odometry.p_WB
@@ -253,15 +255,17 @@ class StateEstimator(SplitStage):
     ``X_MI`` is the IMU frame's pose in ``imu_body`` (only its rotation is
     used); ``gyro_bias`` (in I) is subtracted from the gyro's reading;
     ``anchoring`` (one per contact set, default all) says which contacts may
-    anchor the leg odometry: the others never vote, in stance or not."""
+    anchor the leg odometry: the others never vote, in stance or not;
+    ``point_speed_limit`` [m/s]: leg_odometry's (default: no limit)."""
 
     def __init__(self, plant: MultibodyPlant, model_instance: ModelInstanceIndex,
                  base_body: str, imu_body: str, X_MI: RigidTransform | RotationMatrix,
                  contact_sets: list[ContactSet], period: float,
                  residual_threshold: float = 0.01, gyro_bias: np.ndarray | None = None,
-                 anchoring: Sequence[bool] | None = None):
+                 anchoring: Sequence[bool] | None = None, point_speed_limit: float = math.inf):
         law = StateEstimatorLaw(plant, model_instance, base_body, imu_body, X_MI, contact_sets,
-                                period, residual_threshold, gyro_bias, anchoring)
+                                period, residual_threshold, gyro_bias, anchoring,
+                                point_speed_limit)
         super().__init__("state_estimator", law, law.signal_sizes)
         self.num_joints = law.num_joints
         self.num_contacts = law.num_contacts

@@ -28,6 +28,7 @@ previous one propagated with the IMU's acceleration:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,19 +104,26 @@ class Odometry:
 def leg_odometry(p_WB: np.ndarray, v_WB: np.ndarray, a_W: np.ndarray, dt: float,
                  R_WB: np.ndarray, w_WB: np.ndarray, p_BS: np.ndarray, v_BS_B: np.ndarray,
                  weights: np.ndarray, anchors: np.ndarray, latched: np.ndarray,
-                 bodies: np.ndarray, threshold: float) -> Odometry:
+                 bodies: np.ndarray, threshold: float,
+                 point_speed_limit: float = math.inf) -> Odometry:
     """The estimate at this tick (module doc) from the previous one (p_WB,
     v_WB, dt ago), the IMU's a_W, R_WB and w_WB, the points' p_BS and v_BS_B
     (k x 3, from the joints), their stance ``weights`` (k,) and anchors
     (k x 3, valid where ``latched``); ``bodies`` (nb x k) is 1 where point j
-    is on body b, else 0."""
+    is on body b, else 0. ``point_speed_limit`` [m/s]: a point in stance
+    whose implied base velocity is farther than that from the prediction
+    moves (a foot rocking on an edge): it does not vote, and its anchor is
+    released, to be latched afresh once it agrees again."""
     p_pred, v_pred = propagate(p_WB, v_WB, a_W, dt)
     stance = weights > 0.5
+    v_i = implied_base_velocities(w_WB, R_WB, p_BS, v_BS_B)
+    if dt > 0.0 and math.isfinite(point_speed_limit):
+        stance = stance & (_norms(v_i - v_pred) <= point_speed_limit)
     voting = stance & latched
     W_b = bodies * (weights * voting)  # each body's row of its voting points' weights
     w_b = W_b.sum(axis=1)
     p_b = W_b @ implied_base_positions(anchors, R_WB, p_BS)
-    v_b = W_b @ implied_base_velocities(w_WB, R_WB, p_BS, v_BS_B)
+    v_b = W_b @ v_i
     voted = w_b > 0.0
     share = 1.0 / np.where(voted, w_b, 1.0)[:, None]  # rows of bodies that did not vote are 0
     p_b, v_b = p_b * share, v_b * share
