@@ -88,37 +88,16 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     builder.Connect(controller.get_desired_torque_output_port(),
                     station.get_desired_torque_input_port())
 
-    ports = [controller.GetOutputPort(name) for name in catalogue.TELEMETRY]
-    sizes = [port.size() for port in ports]
-    mux = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
-    for i, port in enumerate(ports):
-        builder.Connect(port, mux.get_input_port(i))
-    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(
-        scenario.controller.period, sum(sizes)))
-    builder.Connect(mux.get_output_port(), hold.get_input_port())
-    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
-    builder.Connect(hold.get_output_port(), split.get_input_port())
-    telemetry = {name: split.get_output_port(i) for i, name in enumerate(catalogue.TELEMETRY)}
-
-    measurement_logs = add_measurement_logs(
-        builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
-        robot_state=station.get_state_output_port(),
-        contact_results=station.get_contact_results_output_port(),
-        contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
-        torque=station.get_torque_output_port(),
-        push_force=station.get_push_force_output_port(),
-        com_target_weights=controller.get_com_target_weights_output_port(),
-        desired_moment=telemetry["desired_moment"],
-        allocation_status=telemetry["allocation_status"], faults=telemetry["faults"],
-        period=scenario.report.sample_period)
+    hold, telemetry = add_telemetry_hold(builder, {
+        name: controller.GetOutputPort(name) for name in catalogue.TELEMETRY},
+        scenario.controller.period)
+    measurement_logs = add_run_logs(builder, scenario, station, telemetry,
+                                    controller.get_com_target_weights_output_port())
     holds = [*controller.holds, hold]  # the controller's first: the telemetry reads them
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
     if viewer is None or not viewer.live:
-        none = AbstractValue.Make([ExternallyAppliedSpatialForce()])
-        none.set_value([])
-        source = builder.AddNamedSystem("no_live_pushes", ConstantValueSource(none))
-        builder.Connect(source.get_output_port(), station.get_applied_spatial_force_input_port())
+        add_no_live_pushes(builder, station)
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")
     release_notes()  # every check of the build has passed (hyon.model.notes)
@@ -138,14 +117,60 @@ def make_simulation(scenario: Scenario, base_dir: Path, where: str,
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
     assembly.diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    # Every hold starts at its input's initial value, so the logs' first
-    # sample shows the controller's first tick rather than zeros (Drake's
-    # ZeroOrderHold::LatchInputPortToState, which pydrake does not bind).
-    for hold in assembly.holds:
-        hold_context = hold.GetMyMutableContextFromRoot(context)
-        hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
+    latch_holds(assembly.holds, context)
     if viewer is not None:
         viewer.prepare(simulator, assembly)
     if initialize:
         simulator.Initialize()
     return assembly, simulator
+
+
+def add_telemetry_hold(builder: DiagramBuilder, ports: dict[str, OutputPort], period: float
+                       ) -> tuple[ZeroOrderHold, dict[str, OutputPort]]:
+    """One C++ ZeroOrderHold sampling ``ports`` every ``period`` (a
+    Multiplexer in, a Demultiplexer out); returns it and the held ports by
+    name."""
+    sizes = [port.size() for port in ports.values()]
+    mux = builder.AddNamedSystem("telemetry", Multiplexer(sizes))
+    for i, port in enumerate(ports.values()):
+        builder.Connect(port, mux.get_input_port(i))
+    hold = builder.AddNamedSystem("sampled_telemetry", ZeroOrderHold(period, sum(sizes)))
+    builder.Connect(mux.get_output_port(), hold.get_input_port())
+    split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
+    builder.Connect(hold.get_output_port(), split.get_input_port())
+    return hold, {name: split.get_output_port(i) for i, name in enumerate(ports)}
+
+
+def add_run_logs(builder: DiagramBuilder, scenario: Scenario, station: Station,
+                 telemetry: dict[str, OutputPort], com_target_weights: OutputPort
+                 ) -> MeasurementLogs:
+    """The logs the report is rebuilt from: the station's signals and the
+    held ``telemetry`` (catalogue.TELEMETRY by name)."""
+    return add_measurement_logs(
+        builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
+        robot_state=station.get_state_output_port(),
+        contact_results=station.get_contact_results_output_port(),
+        contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
+        torque=station.get_torque_output_port(),
+        push_force=station.get_push_force_output_port(),
+        com_target_weights=com_target_weights,
+        desired_moment=telemetry["desired_moment"],
+        allocation_status=telemetry["allocation_status"], faults=telemetry["faults"],
+        period=scenario.report.sample_period)
+
+
+def add_no_live_pushes(builder: DiagramBuilder, station: Station) -> None:
+    """An empty list of forces into the station's ``applied_spatial_force``."""
+    none = AbstractValue.Make([ExternallyAppliedSpatialForce()])
+    none.set_value([])
+    source = builder.AddNamedSystem("no_live_pushes", ConstantValueSource(none))
+    builder.Connect(source.get_output_port(), station.get_applied_spatial_force_input_port())
+
+
+def latch_holds(holds: list[ZeroOrderHold], root_context) -> None:
+    """Every hold starts at its input's initial value, so the logs' first
+    sample shows the controller's first tick rather than zeros (Drake's
+    ZeroOrderHold::LatchInputPortToState, which pydrake does not bind)."""
+    for hold in holds:
+        hold_context = hold.GetMyMutableContextFromRoot(root_context)
+        hold_context.SetDiscreteState(hold.get_input_port().Eval(hold_context))
