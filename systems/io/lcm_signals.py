@@ -1,0 +1,175 @@
+"""LeafSystems between vectors and Drake's ``lcmt_drake_signal`` (the named
+doubles of systems.io.signals): ``SignalEncoder`` puts its named vector
+inputs into one message stamped with the context's time; ``SignalDecoder``
+checks a received message (``check_signal``) and hands out its groups, the
+last good values held or zeros when it cannot be used; ``SafeCommand``
+replaces a command by joint damping while a fault is raised. The messages
+travel through Drake's LcmPublisherSystem and LcmSubscriberSystem.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from drake import lcmt_drake_signal
+from pydrake.common.containers import namedview
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from systems.io.signals import (
+    NO_MESSAGE,
+    OK,
+    SILENT,
+    SignalLayout,
+    check_signal,
+    safe_command,
+    stamp_s,
+    stamp_us,
+)
+from systems.leaf_utils import SplitStage
+
+# The decoder's link state: the stamp of the last good message [s] (NaN:
+# none yet) and the application's wall-time silence flag.
+LinkState = namedview("LinkState", ["last_good_time", "silent"])
+
+
+def empty_message() -> AbstractValue:
+    return AbstractValue.Make(lcmt_drake_signal())
+
+
+class SignalEncoder(LeafSystem):
+    """Vector inputs named as the layout's groups; abstract output
+    ``message``: one ``lcmt_drake_signal`` of all of them, in order, its
+    ``timestamp`` the context's time [us]."""
+
+    def __init__(self, layout: SignalLayout):
+        super().__init__()
+        self._names = list(layout.names)
+        self._inputs = [self.DeclareVectorInputPort(group, size)
+                        for group, size in layout.sizes.items()]
+        self.DeclareAbstractOutputPort("message", empty_message, self._calc)
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        message = lcmt_drake_signal()
+        message.timestamp = stamp_us(context.get_time())
+        message.val = np.concatenate([p.Eval(context) for p in self._inputs]).tolist()
+        message.coord = self._names
+        message.dim = len(self._names)
+        output.set_value(message)
+
+    def get_message_output_port(self):
+        return self.GetOutputPort("message")
+
+
+class SignalDecoderLaw(LeafSystem):
+    """The decoder's law (``SignalDecoder``): abstract input ``message``;
+    output ``signals`` = [the layout's values; fault; status]. The values are
+    the message's when ``check_signal`` passes it, else the last good ones
+    (``hold``) or zeros. Discrete state, updated every ``period``: the last
+    good values and the ``LinkState``. A message is stale when its stamp is
+    more than ``timeout`` behind the context's time; with ``gap_check``, one
+    that follows the last good message by more than ``timeout`` is refused
+    too (the controller's sensors)."""
+
+    def __init__(self, layout: SignalLayout, period: float, timeout: float, hold: bool,
+                 gap_check: bool):
+        super().__init__()
+        self._expected = layout.names
+        self._n = layout.size
+        self._timeout, self._hold, self._gap = timeout, hold, gap_check
+        self._message = self.DeclareAbstractInputPort("message", empty_message())
+        self._held = self.DeclareDiscreteState(self._n)
+        self._link = self.DeclareDiscreteState(LinkState([math.nan, 0.0])[:])
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("signals", self._n + 2, self._calc)
+
+    def check(self, context: Context) -> tuple[int, str, lcmt_drake_signal]:
+        """(status, why, message) of the message at the input now."""
+        message = self._message.Eval(context)
+        link = LinkState(context.get_discrete_state(self._link).get_value())
+        if link.silent:
+            return SILENT, "nothing received within the timeout", message
+        if not message.coord and not message.val and math.isnan(link.last_good_time):
+            return NO_MESSAGE, "nothing received yet", message
+        status, why = check_signal(
+            message.coord, message.val, self._expected, stamp_s(message.timestamp),
+            now=context.get_time(), timeout=self._timeout,
+            last_good=link.last_good_time if self._gap else math.nan)
+        return status, why, message
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        status, _, message = self.check(context)
+        if status == OK:
+            values = np.asarray(message.val, dtype=float)
+        elif self._hold:
+            values = context.get_discrete_state(self._held).get_value()
+        else:
+            values = np.zeros(self._n)
+        output.SetFromVector(np.concatenate([values, [float(status != OK), float(status)]]))
+
+    def _update(self, context: Context, state) -> None:
+        status, _, message = self.check(context)
+        if status == OK:
+            state.get_mutable_vector(self._held).SetFromVector(message.val)
+            link = LinkState(state.get_vector(self._link).get_value().copy())
+            link.last_good_time = stamp_s(message.timestamp)
+            state.get_mutable_vector(self._link).SetFromVector(link[:])
+
+    def set_silent(self, context: Context, silent: bool) -> None:
+        """Raises (or clears) the wall-time silence flag in ``context``."""
+        link = LinkState(context.get_discrete_state(self._link).get_value().copy())
+        link.silent = float(silent)
+        context.SetDiscreteState(self._link, link[:])
+
+
+class SignalDecoder(SplitStage):
+    """``SignalDecoderLaw`` and a C++ Demultiplexer: input ``message``,
+    outputs named as the layout's groups, ``fault`` (1 while the message
+    cannot be used) and ``status`` (systems.io.signals' codes)."""
+
+    def __init__(self, layout: SignalLayout, period: float, timeout: float, hold: bool,
+                 gap_check: bool = False):
+        law = SignalDecoderLaw(layout, period, timeout, hold, gap_check)
+        super().__init__("decoder", law, {**layout.sizes, "fault": 1, "status": 1})
+
+    def check(self, context: Context) -> tuple[int, str]:
+        """(status, why) now; ``context`` is this decoder's."""
+        status, why, _ = self.law.check(self.GetSubsystemContext(self.law, context))
+        return status, why
+
+    def set_silent(self, context: Context, silent: bool) -> None:
+        self.law.set_silent(self.law_context(context), silent)
+
+    def get_message_input_port(self):
+        return self.GetInputPort("message")
+
+    def get_fault_output_port(self):
+        return self.GetOutputPort("fault")
+
+    def get_status_output_port(self):
+        return self.GetOutputPort("status")
+
+
+class SafeCommand(LeafSystem):
+    """Inputs ``desired_torque``, ``joint_velocities`` (n each), ``fault``
+    (1); output ``command``: the desired torque, or while the fault is
+    raised the joint damping ``safe_command`` (-D qdot)."""
+
+    def __init__(self, damping: np.ndarray):
+        super().__init__()
+        n = len(damping)
+        self._damping = np.asarray(damping, dtype=float)
+        self._desired = self.DeclareVectorInputPort("desired_torque", n)
+        self._velocities = self.DeclareVectorInputPort("joint_velocities", n)
+        self._fault = self.DeclareVectorInputPort("fault", 1)
+        self.DeclareVectorOutputPort("command", n, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        if self._fault.Eval(context)[0] > 0.5:
+            output.SetFromVector(safe_command(self._damping, self._velocities.Eval(context)))
+        else:
+            output.SetFromVector(self._desired.Eval(context))
+
+    def get_command_output_port(self):
+        return self.GetOutputPort("command")
