@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import importlib.metadata
 import sys
+import time
 from pathlib import Path
 
 from hyon import __version__
@@ -114,6 +115,120 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _link_options(args: argparse.Namespace):
+    """``--lcm`` and the link's options, checked (hyon.hardware.links)."""
+    from hyon.hardware.links import LinkOptions, check_options
+
+    return check_options(LinkOptions(
+        url=args.lcm, channel_prefix=args.channel_prefix,
+        lockstep=getattr(args, "lockstep", False), realtime=getattr(args, "realtime", False),
+        timeout=args.timeout, wait=args.wait))
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    """``hyon sim --lcm``: the station alone, the controller over LCM."""
+    from hyon.hardware.links import open_lcm
+    from hyon.hardware.sim_run import run_station
+    from hyon.view.live import Viewer, quiet_meshcat
+
+    options = _link_options(args)
+    loaded = read_scenario(args.scenario, args.scenario_text)
+    scenario, path = loaded.scenario, Path(args.scenario)
+    args.graphviz = None
+    outs = check_run_outputs(args, list(loaded.inputs))
+    say = sys.stderr if outs["report"] is not None and outs["report"].stdout else sys.stdout
+    lcm = open_lcm(options)
+    viewer = None
+    if args.meshcat or outs["html"] is not None:
+        viewer = Viewer(quiet_meshcat(), record=outs["html"] is not None)
+        if args.meshcat:
+            print(f"Meshcat: {viewer.url}", file=say, flush=True)
+    result = run_station(scenario=scenario, base_dir=path.resolve().parent, where=loaded.where,
+                         lcm=lcm, options=options, progress=not args.quiet, viewer=viewer,
+                         log_paths=[o.path for o in outs["log"]])
+    for written in result.written_logs:
+        print(f"wrote {written}", file=say, flush=True)
+    writes = [
+        (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
+        (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
+        (outs["html"], lambda o: print(f"wrote {o.path} ({viewer.write_html(o.path) / 1e6:.1f} "
+                                       "MB)", file=say, flush=True)),
+    ]
+    failed = [*result.failed_outputs, *write_all(writes, say)]
+    print(_summary(result.report), file=say, flush=True)
+    if failed:
+        raise OutputError("; ".join(failed))
+    if args.meshcat:
+        print("serving Meshcat until Ctrl+C", file=say, flush=True)
+        while True:
+            time.sleep(1.0)
+    return 0
+
+
+def cmd_control(args: argparse.Namespace) -> int:
+    """``hyon control --lcm``: the controller alone, the station over LCM."""
+    from hyon.hardware.controller_side import make_controller_process, serve
+    from hyon.hardware.links import open_lcm
+
+    if args.meshcat:
+        raise ScenarioError("--meshcat: hyon control does not serve the inspector; give "
+                            "--meshcat to hyon sim, which holds the plant")
+    options = _link_options(args)
+    loaded = read_scenario(args.scenario, args.scenario_text)
+    lcm = open_lcm(options)
+    process = make_controller_process(loaded.scenario, Path(args.scenario).resolve().parent,
+                                      loaded.where, lcm, options)
+    done = serve(process, lcm, options)
+    print(f"control: answered {done['ticks']} ticks up to t = {done['time_s']:.3f} s, "
+          f"{done['fault_ticks']} on the fault command", file=sys.stderr, flush=True)
+    return 0 if done["started"] else 1
+
+
+def _add_link_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options ``hyon sim`` and ``hyon control`` share (docs/hardware.md)."""
+    from hyon.hardware.links import DEFAULT_URL, LinkOptions
+
+    o = LinkOptions()
+    parser.add_argument("scenario", help="scenario YAML file, e.g. scenarios/hip_push.yaml")
+    parser.add_argument("--scenario-text", default="{}",
+                        help="YAML layered over the scenario file, e.g. '{duration: 2}'")
+    parser.add_argument("--lcm", default=DEFAULT_URL, metavar="URL",
+                        help=f"the LCM URL both processes use (default {DEFAULT_URL})")
+    parser.add_argument("--channel-prefix", default="", metavar="PREFIX",
+                        help="the channels' prefix (default: the robot's model instance name)")
+    parser.add_argument("--timeout", type=float, default=o.timeout, metavar="S",
+                        help=f"a message older than this or silence this long is a fault "
+                        f"(default {o.timeout:g} s)")
+    parser.add_argument("--wait", type=float, default=o.wait, metavar="S",
+                        help=f"how long to wait for the other process (default {o.wait:g} s)")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the run in Meshcat (hyon sim only)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
+
+
+def register_link_commands(sub) -> None:
+    """``hyon sim`` and ``hyon control``: the station and the controller in
+    two processes over LCM."""
+    sim = sub.add_parser("sim", help="simulate the station alone; the controller over LCM")
+    _add_link_arguments(sim)
+    sim.add_argument("--lockstep", action="store_true",
+                     help="wait for the command of every control tick (deterministic)")
+    sim.add_argument("--realtime", action="store_true", help="pace the simulation to the "
+                     "wall clock")
+    sim.add_argument("--report", metavar="FILE.json",
+                     help="write the run report as JSON ('-': standard output)")
+    sim.add_argument("--log", metavar="FILE.npz", action="append",
+                     help="write every logged signal (.npz or .csv; may be repeated)")
+    sim.add_argument("--plot", metavar="FILE.png", help="write the Fig. 6 style figure")
+    sim.add_argument("--html", metavar="FILE.html",
+                     help="record the run and write Meshcat's standalone replay")
+    sim.set_defaults(func=cmd_sim)
+    control = sub.add_parser("control", help="run the controller alone; the station over LCM")
+    _add_link_arguments(control)
+    control.set_defaults(func=cmd_control)
+
+
 def write_figure(out: Output, log: RunLog, name: str, duration: float,
                  steps: list[dict] | tuple = ()) -> None:
     from hyon.measure.plots import run_title, write_plot
@@ -197,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     from hyon.commands.robot import register as register_robot_command
 
     register_robot_command(sub)  # hyon robot
+    register_link_commands(sub)  # hyon sim, hyon control
     return parser
 
 

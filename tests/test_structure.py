@@ -30,10 +30,11 @@ MAY_IMPORT = {
     "hyon.view": BASE | {"hyon.model", "hyon.measure"},
     "hyon.sim": BASE | {"hyon.model", "hyon.measure", "hyon.view"},
     "hyon.sweep": BASE | {"hyon.model", "hyon.measure", "hyon.sim"},
+    "hyon.hardware": BASE | {"hyon.model", "hyon.measure", "hyon.view", "hyon.sim"},
     "hyon.commands": BASE | {"hyon.model", "hyon.measure", "hyon.view", "hyon.sim",
                              "hyon.sweep"},
     "hyon.cli": BASE | {"hyon", "hyon.model", "hyon.measure", "hyon.view", "hyon.sim",
-                        "hyon.sweep", "hyon.commands"},
+                        "hyon.sweep", "hyon.commands", "hyon.hardware"},
     "hyon.__main__": {"hyon.cli"},
     "hyon": set(),
 }

@@ -1,0 +1,1 @@
+"""The station and the controller in two processes over LCM (docs/hardware.md)."""
