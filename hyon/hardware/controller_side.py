@@ -185,7 +185,8 @@ class ControllerLoop:
             say(f"control: sensor messages again at t = {t:.3f} s")
         status, why = decoder.check(self.decoder_context)
         if status != self.status:
-            say(f"control: sensors at t = {t:.3f} s: {why}: fault command (joint damping)"
+            say(f"control: sensors at t = {t:.3f} s cannot be used ({STATUS_NAMES[status]}: "
+                f"{why}): fault command (joint damping)"
                 if status != OK else f"control: sensors good again at t = {t:.3f} s")
             self.status = status
         self.fault_ticks += status != OK
