@@ -22,7 +22,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from drake import lcmt_drake_signal
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -46,7 +45,7 @@ from hyon.scenario.schema import Scenario
 from hyon.sim.build import latch_holds
 from hyon.sim.controller import Controller, make_controller
 from hyon.sim.station import make_station
-from systems.io.lcm_signals import SafeCommand, SignalDecoder, SignalEncoder
+from systems.io.lcm_signals import SafeCommand, Signal, SignalDecoder, SignalEncoder
 from systems.io.signals import OK, STATUS_NAMES, stamp_s
 
 TELEMETRY_PORTS = ("contact_forces", "desired_cop", "desired_moment", "allocation_status",
@@ -76,7 +75,7 @@ def make_controller_process(scenario: Scenario, base_dir: Path, where: str, lcm:
     builder = DiagramBuilder()
     add, connect = builder.AddNamedSystem, builder.Connect
     subscriber = add("sensor_subscriber", LcmSubscriberSystem.Make(
-        names.sensors, lcmt_drake_signal, lcm))
+        names.sensors, Signal, lcm))
     decoder = add("sensor_decoder", SignalDecoder(sensor_layout(robot), period, options.timeout,
                                                   hold=True, gap_check=True))
     connect(subscriber.get_output_port(), decoder.get_message_input_port())
@@ -108,7 +107,7 @@ def make_controller_process(scenario: Scenario, base_dir: Path, where: str, lcm:
     for name, channel, encoder in (("command", names.command, command),
                                    ("telemetry", names.telemetry, telemetry)):
         publisher = add(f"{name}_publisher", LcmPublisherSystem.Make(
-            channel, lcmt_drake_signal, lcm, publish_triggers={TriggerType.kForced}))
+            channel, Signal, lcm, publish_triggers={TriggerType.kForced}))
         connect(encoder.get_message_output_port(), publisher.get_input_port())
         publishers.append(publisher)
     diagram = builder.Build()

@@ -10,6 +10,7 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.lcm import LcmSubscriberSystem
 
 from hyon.hardware.links import say
+from systems.io.lcm_signals import Signal
 
 
 class Inbox:
@@ -19,7 +20,7 @@ class Inbox:
     def __init__(self, subscriber: LcmSubscriberSystem, channel: str):
         self.subscriber, self.channel = subscriber, channel
         self.count = 0
-        self._value = AbstractValue.Make(lcmt_drake_signal())
+        self._value = AbstractValue.Make(Signal())
 
     def take(self) -> lcmt_drake_signal | None:
         """The newest message received since the last ``take``, or None."""

@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from drake import lcmt_drake_signal
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -48,7 +47,7 @@ from hyon.sim.build import (
 from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS, make_station
 from hyon.view.live import Viewer
-from systems.io.lcm_signals import SignalDecoder, SignalEncoder
+from systems.io.lcm_signals import Signal, SignalDecoder, SignalEncoder
 from systems.io.signals import OK, STATUS_NAMES
 
 
@@ -98,7 +97,7 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
     for name in SENSOR_PORTS:
         connect(station.get_sensor_output_port(name), encoder.GetInputPort(name))
     publisher = add("sensor_publisher", LcmPublisherSystem.Make(
-        names.sensors, lcmt_drake_signal, lcm, publish_period=period))
+        names.sensors, Signal, lcm, publish_period=period))
     connect(encoder.get_message_output_port(), publisher.get_input_port())
 
     subscribers, decoders = {}, {}
@@ -106,7 +105,7 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
             ("command", names.command, command_layout(robot), False),
             ("telemetry", names.telemetry, telemetry_layout(scenario, robot), True)):
         subscribers[name] = add(f"{name}_subscriber", LcmSubscriberSystem.Make(
-            channel, lcmt_drake_signal, lcm))
+            channel, Signal, lcm))
         decoders[name] = add(f"{name}_decoder", SignalDecoder(layout, period, options.timeout,
                                                               hold=hold))
         connect(subscribers[name].get_output_port(), decoders[name].get_message_input_port())
