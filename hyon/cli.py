@@ -151,8 +151,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     writes = [
         (outs["report"], lambda o: write_json(o.path, result.report, option=o.option)),
         (outs["plot"], lambda o: write_figure(o, result.log, path.name, scenario.duration)),
-        (outs["html"], lambda o: print(f"wrote {o.path} ({viewer.write_html(o.path) / 1e6:.1f} "
-                                       "MB)", file=say, flush=True)),
+        (outs["html"], lambda o: viewer.write_html(o.path)),
     ]
     failed = [*result.failed_outputs, *write_all(writes, say)]
     print(_summary(result.report), file=say, flush=True)
