@@ -5,17 +5,20 @@ command, with one line, and the run goes on."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from drake import lcmt_drake_signal
 from pydrake.lcm import DrakeLcm
 
 from hyon.hardware.controller_side import ControllerLoop, make_controller_process
-from hyon.hardware.links import LinkOptions
+from hyon.hardware.links import LinkOptions, sensor_layout
 from hyon.hardware.sim_run import run_station
 from hyon.scenario.loading import read_scenario
 from hyon.sim.run import run
+from hyon.sim.station import SENSOR_PORTS, make_station
 from systems.io.signals import stamp_us
 from tests.conftest import SCENARIOS
 
@@ -94,8 +97,6 @@ def _message(k: int, kind: str) -> lcmt_drake_signal:
     m = lcmt_drake_signal()
     m.timestamp = stamp_us(k * 0.001)
     if kind == "nan":
-        from hyon.hardware.links import sensor_layout
-        from hyon.sim.station import make_station
         loaded = read_scenario(SCENARIOS / "hip_push.yaml", ESTIMATED.format(duration=0.06))
         station = make_station(loaded.scenario, SCENARIOS, "hip_push.yaml")
         m.coord = list(sensor_layout(station.robot).names)
@@ -105,3 +106,37 @@ def _message(k: int, kind: str) -> lcmt_drake_signal:
         m.val = [0.0] * 33
     m.dim = len(m.val)
     return m
+
+
+def test_silence_puts_the_controller_on_joint_damping_once(capfd):
+    """The first sensors answered, then nothing for the timeout (wall): one
+    line, and a command of joint damping on the last good velocities."""
+    loaded = read_scenario(SCENARIOS / "hip_push.yaml", ESTIMATED.format(duration=1.0))
+    options = replace(OPTIONS, lockstep=False, timeout=0.05)
+    lcm = DrakeLcm("memq://")
+    process = make_controller_process(loaded.scenario, SCENARIOS, "hip_push.yaml", lcm, options)
+    loop = ControllerLoop(process, lcm, options)
+    commands = []
+    lcm.Subscribe("hyon_humanoid.command",
+                  lambda data: commands.append(lcmt_drake_signal.decode(data)))
+    station = make_station(process.scenario, SCENARIOS, "hip_push.yaml")
+    context = station.CreateDefaultContext()
+    station.plant.SetVelocities(station.plant.GetMyMutableContextFromRoot(context),
+                                np.full(station.plant.num_velocities(), 0.01))
+    values = np.concatenate([station.get_sensor_output_port(name).Eval(context)
+                             for name in SENSOR_PORTS])
+    m = lcmt_drake_signal()
+    m.timestamp, m.coord = 0, list(sensor_layout(station.robot).names)
+    m.val, m.dim = values.tolist(), len(values)
+    lcm.Publish("hyon_humanoid.sensors", m.encode())
+    loop.poll()
+    loop.poll()  # the command, received
+    assert loop.started and len(commands) == 1
+    time.sleep(0.06)
+    loop.poll()
+    loop.poll()
+    assert len(commands) == 2 and loop.silent
+    qdot = station.GetOutputPort("hyon_humanoid.encoder_velocities").Eval(context)
+    np.testing.assert_allclose(commands[1].val, -station.robot.damping * qdot)
+    err = capfd.readouterr().err
+    assert err.count("no sensor message for 0.05 s") == 1

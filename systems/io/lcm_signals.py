@@ -137,8 +137,15 @@ class SignalDecoderLaw(LeafSystem):
             state.get_mutable_vector(self._link).SetFromVector(link[:])
 
     def set_silent(self, context: Context, silent: bool) -> None:
-        """Raises (or clears) the wall-time silence flag in ``context``."""
+        """Raises (or clears) the wall-time silence flag in ``context``;
+        raising it first keeps the message at the input as the last good
+        one, if it is (no tick may have stored it yet)."""
         link = LinkState(context.get_discrete_state(self._link).get_value().copy())
+        if silent and not link.silent:
+            status, _, message = self.check(context)
+            if status == OK:
+                context.SetDiscreteState(self._held, np.asarray(message.val, dtype=float))
+                link.last_good_time = stamp_s(message.timestamp)
         link.silent = float(silent)
         context.SetDiscreteState(self._link, link[:])
 
