@@ -116,13 +116,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _link_options(args: argparse.Namespace):
-    """``--lcm`` and the link's options, checked (hyon.hardware.links)."""
-    from hyon.hardware.links import LinkOptions, check_options
+    """``--link-config``, then ``--lcm`` and the link's options, checked
+    (hyon.hardware.links)."""
+    from hyon.hardware.links import load_options
 
-    return check_options(LinkOptions(
-        url=args.lcm, channel_prefix=args.channel_prefix,
-        lockstep=getattr(args, "lockstep", False), realtime=getattr(args, "realtime", False),
-        timeout=args.timeout, wait=args.wait))
+    names = ("channel_prefix", "lockstep", "realtime", "timeout", "wait")
+    return load_options(args.link_config, {"url": args.lcm, **{
+        name: getattr(args, name, None) for name in names}})
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -184,21 +184,25 @@ def cmd_control(args: argparse.Namespace) -> int:
 
 
 def _add_link_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options ``hyon sim`` and ``hyon control`` share (docs/hardware.md)."""
-    from hyon.hardware.links import DEFAULT_URL, LinkOptions
+    """The options ``hyon sim`` and ``hyon control`` share (docs/hardware.md);
+    each left out takes the --link-config file's value, else the default."""
+    from hyon.hardware.links import LinkOptions
 
     o = LinkOptions()
     parser.add_argument("scenario", help="scenario YAML file, e.g. scenarios/hip_push.yaml")
     parser.add_argument("--scenario-text", default="{}",
                         help="YAML layered over the scenario file, e.g. '{duration: 2}'")
-    parser.add_argument("--lcm", default=DEFAULT_URL, metavar="URL",
-                        help=f"the LCM URL both processes use (default {DEFAULT_URL})")
-    parser.add_argument("--channel-prefix", default="", metavar="PREFIX",
+    parser.add_argument("--link-config", metavar="FILE.yaml",
+                        help="the link's options as YAML (url, channel_prefix, lockstep, "
+                        "realtime, timeout, wait); the command line's override them")
+    parser.add_argument("--lcm", metavar="URL",
+                        help=f"the LCM URL both processes use (default {o.url})")
+    parser.add_argument("--channel-prefix", metavar="PREFIX",
                         help="the channels' prefix (default: the robot's model instance name)")
-    parser.add_argument("--timeout", type=float, default=o.timeout, metavar="S",
+    parser.add_argument("--timeout", type=float, metavar="S",
                         help=f"a message older than this or silence this long is a fault "
                         f"(default {o.timeout:g} s)")
-    parser.add_argument("--wait", type=float, default=o.wait, metavar="S",
+    parser.add_argument("--wait", type=float, metavar="S",
                         help=f"how long to wait for the other process (default {o.wait:g} s)")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the run in Meshcat (hyon sim only)")
@@ -211,10 +215,10 @@ def register_link_commands(sub) -> None:
     two processes over LCM."""
     sim = sub.add_parser("sim", help="simulate the station alone; the controller over LCM")
     _add_link_arguments(sim)
-    sim.add_argument("--lockstep", action="store_true",
+    sim.add_argument("--lockstep", action="store_true", default=None,
                      help="wait for the command of every control tick (deterministic)")
-    sim.add_argument("--realtime", action="store_true", help="pace the simulation to the "
-                     "wall clock")
+    sim.add_argument("--realtime", action="store_true", default=None,
+                     help="pace the simulation to the wall clock")
     sim.add_argument("--report", metavar="FILE.json",
                      help="write the run report as JSON ('-': standard output)")
     sim.add_argument("--log", metavar="FILE.npz", action="append",

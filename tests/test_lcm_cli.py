@@ -57,3 +57,20 @@ def test_no_controller_within_the_wait_is_one_line(capsys):
     line = one_line_error(capsys, "sim", str(SCENARIOS / "hip_push.yaml"), "--scenario-text",
                           IMU, "--lcm", "memq://", "--wait", "0.2", "--quiet")
     assert "--wait 0.2" in line and "hyon control" in line
+
+
+def test_a_link_config_file_is_read_typed_and_the_command_line_overrides_it(tmp_path, capsys):
+    from hyon.hardware.links import load_options
+
+    path = tmp_path / "link.yaml"
+    path.write_text("url: memq://\ntimeout: 0.25\nlockstep: true\n")
+    options = load_options(str(path), {"timeout": 0.5, "wait": None})
+    assert (options.url, options.timeout, options.lockstep, options.wait) == (
+        "memq://", 0.5, True, 60.0)
+    path.write_text("url: memq://\ntimeoutt: 0.25\n")
+    line = one_line_error(capsys, "sim", STAND, "--link-config", str(path))
+    assert "--link-config" in line and "timeoutt" in line and "valid keys" in line
+    assert "channel_prefix" in line
+    path.write_text("timeout: soon\n")
+    line = one_line_error(capsys, "control", STAND, "--link-config", str(path))
+    assert "--link-config" in line

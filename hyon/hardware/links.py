@@ -3,16 +3,16 @@
 three messages' layouts (docs/hardware.md). Both ends build the layouts
 from the same scenario, so they agree on every entry's name and place."""
 
-from __future__ import annotations
-
 import math
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
+import yaml
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.lcm import DrakeLcm
 
 from hyon.model.loader import RobotInfo
-from hyon.scenario.errors import ScenarioError
+from hyon.scenario.errors import ScenarioError, choices
 from hyon.scenario.schema import Scenario
 from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS
@@ -27,7 +27,8 @@ ALLOCATION_STATUS = ("solver", "iterations", "residual")
 
 @dataclass
 class LinkOptions:
-    """The command line's LCM settings of ``hyon sim`` and ``hyon control``."""
+    """The LCM settings of ``hyon sim`` and ``hyon control``: a
+    ``--link-config`` YAML file of these keys, then the command line's."""
 
     url: str = DEFAULT_URL  # DrakeLcm's URL: udpm://ADDR:PORT?ttl=0, or memq:// in one process
     channel_prefix: str = ""  # the channels' prefix; empty: the robot's model instance name
@@ -50,6 +51,21 @@ def check_options(options: LinkOptions) -> LinkOptions:
         raise ScenarioError(f"--channel-prefix {prefix!r}: letters, digits, '_', '-' and "
                             "'.' only")
     return options
+
+
+def load_options(config: str | None, given: dict) -> LinkOptions:
+    """The options of the ``config`` YAML file (LinkOptions' keys, read by
+    Drake's yaml_load_typed; None: the defaults), then the ``given`` ones
+    that are not None (the command line's), checked."""
+    options = LinkOptions()
+    if config:
+        try:
+            options = yaml_load_typed(schema=LinkOptions, filename=config, defaults=options)
+        except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as e:
+            raise ScenarioError(f"--link-config {config}: {' '.join(str(e).split())[:200]}; "
+                                f"valid keys: {choices(f.name for f in fields(LinkOptions))}"
+                                ) from None
+    return check_options(replace(options, **{k: v for k, v in given.items() if v is not None}))
 
 
 def open_lcm(options: LinkOptions) -> DrakeLcm:
