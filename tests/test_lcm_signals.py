@@ -77,6 +77,12 @@ def test_a_message_older_than_the_timeout_is_stale():
     assert status == STALE and "0.200 s old" in why
 
 
+def test_a_message_stamped_ahead_of_the_receiver_by_more_than_the_timeout_is_stale():
+    assert check_signal(NAMES, VALUES, NAMES, 1.05, now=1.0, timeout=0.1)[0] == OK
+    status, why = check_signal(NAMES, VALUES, NAMES, 1e6, now=1.0, timeout=0.1)
+    assert status == STALE and "ahead" in why
+
+
 def test_a_gap_longer_than_the_timeout_since_the_last_good_message_is_refused():
     assert check_signal(NAMES, VALUES, NAMES, 1.0, now=1.0, last_good=0.95,
                         timeout=0.1)[0] == OK

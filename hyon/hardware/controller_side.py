@@ -168,6 +168,10 @@ class ControllerLoop:
         t = k * period  # the station's tick, the same double as its own
         if self.started and t < context.get_time():
             return  # older than one answered already
+        if t > scenario.duration + period:  # the controller would run to it
+            say(f"control: dropped a sensor message stamped {t:.3f} s, past the scenario's "
+                f"end ({scenario.duration:g} s)")
+            return
         if not self.started:
             context.SetTime(t)  # the station's time, should it have started first
             self.process.sensors.deliver(context)

@@ -78,7 +78,8 @@ def check_signal(names: Sequence[str], values: Sequence[float], expected: Sequen
                  timeout: float = math.inf) -> tuple[int, str]:
     """(status, why) of a received message: its entries' ``names`` and
     ``values`` against the ``expected`` names, its ``stamp`` [s] against
-    the receiver's time ``now`` (older than ``timeout``: stale) and the
+    the receiver's time ``now`` (older, or newer, by more than ``timeout``:
+    stale) and the
     stamp of the last good message ``last_good`` (NaN: none; a gap longer
     than ``timeout``). ``(OK, "")`` when it can be used."""
     if len(values) != len(expected) or len(names) != len(values):
@@ -93,6 +94,9 @@ def check_signal(names: Sequence[str], values: Sequence[float], expected: Sequen
         return NOT_FINITE, f"{names[i]} is {v[i]}"
     if now - stamp > timeout:
         return STALE, f"its stamp {stamp:.3f} s is {now - stamp:.3f} s old (timeout {timeout:g} s)"
+    if stamp - now > timeout:  # a clock of its own, or a stamp made up
+        return STALE, (f"its stamp {stamp:.3f} s is {stamp - now:.3f} s ahead of {now:.3f} s "
+                       f"(timeout {timeout:g} s)")
     if math.isfinite(last_good) and stamp - last_good > timeout:
         return GAP, (f"{stamp - last_good:.3f} s since the last good message at "
                      f"{last_good:.3f} s (timeout {timeout:g} s)")
