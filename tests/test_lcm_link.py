@@ -140,3 +140,10 @@ def test_silence_puts_the_controller_on_joint_damping_once(capfd):
     np.testing.assert_allclose(commands[1].val, -station.robot.damping * qdot)
     err = capfd.readouterr().err
     assert err.count("no sensor message for 0.05 s") == 1
+
+
+def test_two_lockstep_runs_give_the_same_report():
+    reports = [both(0.05)[1] for _ in range(2)]
+    for r in reports:
+        del r["wall_time_s"], r["realtime_factor"]
+    assert reports[0] == reports[1]
