@@ -21,8 +21,9 @@ from systems.io.signals import SignalLayout
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 URL_SCHEMES = ("udpm://", "memq://")
 XYZ = ("x", "y", "z")
-# The allocator's status entries (systems/allocation/allocator.py).
-ALLOCATION_STATUS = ("solver", "iterations", "residual")
+# The allocator's status entries (systems/allocation/allocator.py, Allocator):
+# the allocation's kind, the closed form's and the commanded largest vertical GAF.
+ALLOCATION_STATUS = ("kind", "closed_form_max_fz", "commanded_max_fz")
 
 
 @dataclass
