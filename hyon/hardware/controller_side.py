@@ -83,9 +83,9 @@ def make_controller_process(scenario: Scenario, base_dir: Path, where: str, lcm:
     for name in controller.input_names:
         connect(decoder.GetOutputPort(name), controller.GetInputPort(name))
     safe = add("safe_command", SafeCommand(robot.damping))
-    connect(controller.get_desired_torque_output_port(), safe.GetInputPort("desired_torque"))
-    connect(decoder.GetOutputPort("encoder_velocities"), safe.GetInputPort("joint_velocities"))
-    connect(decoder.get_fault_output_port(), safe.GetInputPort("fault"))
+    connect(controller.get_desired_torque_output_port(), safe.get_desired_torque_input_port())
+    connect(decoder.GetOutputPort("encoder_velocities"), safe.get_joint_velocities_input_port())
+    connect(decoder.get_fault_output_port(), safe.get_fault_input_port())
 
     command = add("command_encoder", SignalEncoder(command_layout(robot)))
     connect(safe.get_command_output_port(), command.GetInputPort("desired_torque"))

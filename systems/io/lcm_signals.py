@@ -198,5 +198,14 @@ class SafeCommand(LeafSystem):
         else:
             output.SetFromVector(self._desired.Eval(context))
 
+    def get_desired_torque_input_port(self):
+        return self.GetInputPort("desired_torque")
+
+    def get_joint_velocities_input_port(self):
+        return self.GetInputPort("joint_velocities")
+
+    def get_fault_input_port(self):
+        return self.GetInputPort("fault")
+
     def get_command_output_port(self):
         return self.GetOutputPort("command")
