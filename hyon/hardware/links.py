@@ -99,6 +99,8 @@ def estimated(scenario: Scenario, where: str) -> Scenario:
         raise ScenarioError(f"{where}: key 'controller.imu.body': the controller over LCM "
                             "reads the sensors only (controller.state: estimated), and they "
                             "need an IMU: give its body, e.g. pelvis")
+    if c.state != "estimated":
+        say(f"{where}: controller.state: estimated over LCM (the scenario's: {c.state})")
     return replace(scenario, controller=replace(c, state="estimated"))
 
 
