@@ -7,7 +7,7 @@
    simulated seconds of the scenario, then times the allocation of each tick
    in their order (``allocate_any_normals``, the whole wrench with the
    allocator's status figures): cold, and started from the last tick's
-   active faces as the allocator does (``warm_wrench.py``). Prints the median
+   active faces as the allocator does (``warm_start.py``). Prints the median
    and p90 microseconds per call (wall and this process's CPU, each call
    timed alone) and the largest difference of their forces.
 2. Times the full diagram (``controller_benchmark.full_seconds``: CPU s per
@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.controller_benchmark import cpu_model, full_seconds, spread  # noqa: E402
 from hyon.scenario.loading import load_scenario  # noqa: E402
 from hyon.sim.build import make_assembly  # noqa: E402
-from systems.allocation.allocator import allocate_any_normals  # noqa: E402
-from systems.allocation.whole_wrench import LoadShare  # noqa: E402
+from systems.allocation.wrench.request import allocate_any_normals  # noqa: E402
+from systems.allocation.wrench.whole_wrench import LoadShare  # noqa: E402
 
 INPUTS = ("contact_positions", "desired_gaf", "desired_cop", "active_contacts",
           "com_position")

@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from systems.allocation.whole_wrench import Pyramids, pyramids_from_normals  # noqa: E402
+from systems.allocation.wrench.whole_wrench import Pyramids, pyramids_from_normals  # noqa: E402
 from systems.contacts.support_region import static_support_region  # noqa: E402
 from tests.test_support_region import MASS, contact_set, feet  # noqa: E402
 

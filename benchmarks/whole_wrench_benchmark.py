@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from systems.allocation.whole_wrench import WrenchStatus, whole_wrench_allocation  # noqa: E402
+from systems.allocation.wrench.whole_wrench import WrenchStatus, whole_wrench_allocation  # noqa: E402
 from tests.test_whole_wrench import (  # noqa: E402
     WEIGHT,
     contact_set,

@@ -20,8 +20,9 @@ from hyon.model.loader import add_robot, finalize_robot
 from hyon.scenario.schema import FACE_SIDES, SceneBox
 from hyon.sim.controller import make_controller
 from hyon.sim.scene import contact_pyramids, face_axes
-from systems.allocation.allocator import Allocator, allocate, allocate_any_normals
+from systems.allocation.allocator import Allocator, allocate
 from systems.allocation.feasible import AllocationKind
+from systems.allocation.wrench.request import allocate_any_normals
 from systems.balancer import Balancer, balancer_user_force, support_center
 from systems.cop_clamp import CopClamp, desired_gaf_and_cop
 from tests.conftest import SCENARIOS, scenario

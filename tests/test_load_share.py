@@ -15,7 +15,7 @@ from hyon.cli import main
 from hyon.model.checks.standing import static_torques
 from hyon.sim.controller import make_controller
 from hyon.sim.scene import contact_pyramids, face_allocation
-from systems.allocation.whole_wrench import (
+from systems.allocation.wrench.whole_wrench import (
     LoadShare,
     pyramids_from_normals,
     whole_wrench_allocation,

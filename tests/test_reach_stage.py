@@ -11,7 +11,7 @@ import pytest
 
 from hyon.sim.run import run
 from systems.allocation.allocator import Allocator
-from systems.allocation.whole_wrench import LoadShare, pyramids_from_normals
+from systems.allocation.wrench.whole_wrench import LoadShare, pyramids_from_normals
 from systems.contacts.hand_point import ContactGate, HandPoint
 from tests.conftest import SCENARIOS, scenario
 

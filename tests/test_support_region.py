@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from systems.allocation.whole_wrench import (
+from systems.allocation.wrench.whole_wrench import (
     LoadShare,
     Pyramids,
     WrenchStatus,

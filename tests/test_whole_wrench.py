@@ -1,4 +1,4 @@
-"""Tests of the whole-wrench allocation (systems.allocation.whole_wrench) on
+"""Tests of the whole-wrench allocation (systems.allocation.wrench.whole_wrench) on
 random non-coplanar contact sets (2 to 4 bodies of 4 points, normals within
 90 deg of up, mu 0.3 to 1), against the same stated problem solved by Clarabel
 through MathematicalProgram; and the ground-foot sets' path, bit for bit."""
@@ -11,7 +11,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolutionResult,
 
 from systems.allocation.allocator import allocate
 from systems.allocation.closed_form import pseudo_inverse_allocation
-from systems.allocation.whole_wrench import (
+from systems.allocation.wrench.whole_wrench import (
     LoadShare,
     Pyramids,
     WrenchStatus,

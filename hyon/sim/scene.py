@@ -22,7 +22,7 @@ from hyon.model.joints import group_effort_limits
 from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import FACE_SIDES, GroundStep, Scenario, SceneBox, Trapdoor
-from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.plant.pushes import PushSchedule
 
 

@@ -26,7 +26,7 @@ from hyon.sim.scene import check_face_static_torques, contact_pyramids, face_all
 from hyon.sim.stepping import step_stage
 from hyon.sim.support import point_allocation_settings
 from systems.allocation.allocator import Allocator
-from systems.allocation.whole_wrench import Pyramids
+from systems.allocation.wrench.whole_wrench import Pyramids
 from systems.balancer import Balancer
 from systems.contacts.hand_point import ContactGate, HandPoint
 from systems.contacts.reach import Reach, ReachSettings

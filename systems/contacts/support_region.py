@@ -33,7 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.solvers import ClpSolver, MathematicalProgram, SolutionResult
 
-from systems.allocation.whole_wrench import LoadShare, Pyramids, edge_generators, wrench_rows
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids, edge_generators, wrench_rows
 
 # An LP optimum less than this beyond an inner edge (m) closes the edge: it is
 # on the region's boundary. CLP's vertices are exact to about 1e-12 m here.

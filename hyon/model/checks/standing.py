@@ -20,8 +20,9 @@ from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
 from hyon.scenario.schema import Robot
-from systems.allocation.allocator import allocate, allocate_any_normals
-from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.allocation.allocator import allocate
+from systems.allocation.wrench.request import allocate_any_normals
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.cop_clamp import desired_gaf_and_cop
 from systems.kinematics import ContactSet, multi_contact_jacobian
 from systems.torque_mapping import contact_torques

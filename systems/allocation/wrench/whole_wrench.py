@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from systems.allocation.feasible import feasible_allocation
-from systems.allocation.least_distance import TOL, Cone, LeastDistance, nearest_wrench
+from systems.allocation.wrench.least_distance import TOL, Cone, LeastDistance, nearest_wrench
 
 
 class Pyramids(NamedTuple):

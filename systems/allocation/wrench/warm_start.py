@@ -26,8 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from systems.allocation.least_distance import TOL
-from systems.allocation.whole_wrench import (
+from systems.allocation.wrench.least_distance import TOL
+from systems.allocation.wrench.whole_wrench import (
     LoadShare,
     Pyramids,
     WholeWrenchResult,
@@ -82,7 +82,7 @@ class WarmWrench:
         """The forces for this tick: ``active_faces`` (k, faces), the last
         tick's, tried first; else the full solution started from them. With
         them the largest normal GAF n_i . f_i of the wrench rows' weighted
-        least-norm forces, pyramids left out (``allocator.least_norm_normal_gaf``
+        least-norm forces, pyramids left out (``request.least_norm_normal_gaf``
         from the same rows; None where they are dependent, e.g. collinear
         points)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)

@@ -1,5 +1,5 @@
 """The whole wrench started from the last tick's active faces
-(systems/allocation/warm_wrench.py, and the allocator keeping them in its
+(systems/allocation/wrench/warm_start.py, and the allocator keeping them in its
 Context): the same forces as a cold solution, whatever the faces given."""
 
 from __future__ import annotations
@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from systems.allocation.allocator import Allocator, least_norm_normal_gaf
-from systems.allocation.warm_wrench import WarmWrench
-from systems.allocation.whole_wrench import LoadShare, WrenchStatus, whole_wrench_allocation
+from systems.allocation.allocator import Allocator
+from systems.allocation.wrench.request import least_norm_normal_gaf
+from systems.allocation.wrench.warm_start import WarmWrench
+from systems.allocation.wrench.whole_wrench import LoadShare, WrenchStatus, whole_wrench_allocation
 from tests.test_whole_wrench import contact_set, random_feasible_forces, wrench
 
 # Both solutions are the unique optimum, each exact to the solver's TOL (1e-11

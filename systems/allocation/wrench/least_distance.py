@@ -1,4 +1,4 @@
-"""The solvers behind systems/allocation/whole_wrench.py, numpy only: the
+"""The solvers behind systems/allocation/wrench/whole_wrench.py, numpy only: the
 active-set NNLS of Lawson and Hanson on a Gram matrix, the least-distance
 problem over the friction pyramids (rows eliminated once per call, so every
 right-hand side reuses the factorisation), the largest producible fraction
