@@ -9,7 +9,8 @@ reactions, up positive [N]; angles [rad]; positions in the world frame [m]):
   touches); ``desired_cop_x, _y``: the CoP clamp's output;
 - ``base_roll, base_pitch, base_yaw``: floating base attitude;
 - ``fz_measured.<foot>``, ``fz_desired.<foot>``: each contact body's measured
-  vertical force and the sum of its desired contact forces;
+  vertical force and the sum of its desired contact forces' vertical parts
+  (a contact on a scene face: both along the face's normal, push positive);
 - ``q.<joint>``, ``tau.<joint>``: joint angles and delivered torques [N m];
 - ``push<i>.force_x, _y, _z``: push i's force while active (else 0);
   ``push<i>.point_x, _y, _z``: where its point of application is;

@@ -10,8 +10,9 @@ side in one vector (a C++ ``Multiplexer``, ``MeasurementLogs.rows``),
 
 - ``robot_state``: the simulated plant's state of the robot, [q; v]
   (``plant.get_state_output_port(instance)``);
-- ``measured_contact``: each contact body's vertical ground reaction and the
-  CoP, from the plant's ``ContactResults`` (``ContactMonitor``, the only Python
+- ``measured_contact``: each contact body's vertical ground reaction (a
+  face contact's: the face's push along its normal) and the CoP, from the
+  plant's ``ContactResults`` (``ContactMonitor``, the only Python
   system here: contact forces cannot be rebuilt from the state afterwards);
 - ``contact_forces``: the desired per-point forces f_S, the allocator's output
   held from the last control tick (the assembly's ``sampled_telemetry``);
@@ -83,20 +84,26 @@ class MonitorLayout:
 
 class ContactMonitor(LeafSystem):
     """Input ``contact_results`` (the simulated plant's); output
-    ``measured_contact``: each contact body's vertical ground reaction [N, up],
-    then the CoP (x, y) [m] of all their point contacts, NaN when none touches.
+    ``measured_contact``: each contact body's vertical ground reaction [N, up]
+    (a face contact's: the reaction along its face's normal ``n_W``, the push
+    positive), then the CoP (x, y) [m] of the ground feet's point contacts,
+    NaN when none touches.
 
     Evaluated only by its log, once per report sample, and written for
     pydrake's per-call cost: at most five calls into Drake per contact, plain
     floats, each contact body found by its index in one dictionary."""
 
-    def __init__(self, plant: MultibodyPlant, robot: RobotInfo):
+    def __init__(self, plant: MultibodyPlant, robot: RobotInfo,
+                 face_normals: list[np.ndarray | None] | None = None):
         super().__init__()
         self._foot_of_body = {int(plant.GetBodyByName(c.body, robot.instance).index()): i
                               for i, c in enumerate(robot.contact_sets)}
         self._num_feet = len(robot.contact_sets)
         # A face contact's force is measured but is not in the feet's CoP.
         self._on_face = [bool(f) for f in robot.on_face]
+        # Per contact body, its face's unit normal (None: a foot, measured
+        # along z as before, to the last bit).
+        self._normal = check_face_normals(face_normals, robot)
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareVectorOutputPort("measured_contact", self._num_feet + 2, self._calc,
@@ -111,21 +118,41 @@ class ContactMonitor(LeafSystem):
             info = contact(i)
             foot = foot_of(int(info.bodyB_index()))
             if foot is not None:  # contact_force() is the force on body B
-                f_up = info.contact_force().item(2)
+                sign = 1.0
             else:
                 foot = foot_of(int(info.bodyA_index()))
                 if foot is None:
                     continue
-                f_up = -info.contact_force().item(2)
+                sign = -1.0
+            if self._on_face[foot]:  # along the face's normal, not in the CoP
+                fz[foot] += sign * float(self._normal[foot] @ info.contact_force())
+                continue
+            f_up = sign * info.contact_force().item(2)
             x, y, _ = info.contact_point().tolist()
             fz[foot] += f_up
-            if self._on_face[foot]:
-                continue
             mx += f_up * x
             my += f_up * y
             total += f_up
         cop = [mx / total, my / total] if total > 1e-9 else [np.nan, np.nan]
         output.SetFromVector(fz + cop)
+
+
+def check_face_normals(face_normals: list[np.ndarray | None] | None, robot: RobotInfo
+                       ) -> list[np.ndarray | None]:
+    """Per contact body, its face's unit normal n_W (3,) as a float array,
+    None for a ground foot; ``face_normals`` None: every face's normal +z
+    (a level top face)."""
+    if face_normals is None:
+        face_normals = [np.array([0.0, 0.0, 1.0]) if f else None for f in robot.on_face]
+    if len(face_normals) != len(robot.on_face):
+        raise ValueError(f"{len(face_normals)} face normals for "
+                         f"{len(robot.on_face)} contact bodies")
+    normals = []
+    for n, on_face in zip(face_normals, robot.on_face, strict=True):
+        if (n is None) == bool(on_face):
+            raise ValueError("a face normal for each face contact and none for a foot")
+        normals.append(None if n is None else np.asarray(n, dtype=float).reshape(3))
+    return normals
 
 
 # The signals the measurement log records, in its rows' order.
@@ -144,18 +171,24 @@ class MeasurementLogs:
     rows: dict[str, slice]
     base_body: str  # the floating base, whose attitude is measured
     pushes: list[Push]
+    # Per contact body, its face's unit normal n_W (None: a ground foot).
+    face_normals: list[np.ndarray | None]
 
 
 def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: RobotInfo,
                          base_body: str, pushes: list[Push], *, period: float,
-                         contact_results: OutputPort, **signals: OutputPort
-                         ) -> MeasurementLogs:
+                         contact_results: OutputPort,
+                         face_normals: list[np.ndarray | None] | None = None,
+                         **signals: OutputPort) -> MeasurementLogs:
     """The contact monitor and one log, every ``period`` seconds, of every
     signal the measurements are rebuilt from: ``signals`` names each LOGGED
     one's port but ``measured_contact``, the monitor's output
     (``robot_state`` and ``contact_results``: the simulated plant's, as its
-    station exports them)."""
-    monitor = builder.AddNamedSystem("contact_monitor", ContactMonitor(plant, robot))
+    station exports them). ``face_normals``: per contact body, the unit
+    normal n_W of the face it presses on, None for a ground foot (None:
+    every face level, +z); a face contact's force is measured along it."""
+    normals = check_face_normals(face_normals, robot)
+    monitor = builder.AddNamedSystem("contact_monitor", ContactMonitor(plant, robot, normals))
     builder.Connect(contact_results, monitor.get_input_port())
     ports = {**signals, "measured_contact": monitor.get_output_port()}
     if set(ports) != set(LOGGED):
@@ -168,7 +201,7 @@ def add_measurement_logs(builder: DiagramBuilder, plant: MultibodyPlant, robot: 
     sink.set_name("measurement_log")
     bounds = np.cumsum([0, *sizes])
     rows = {name: slice(int(bounds[i]), int(bounds[i + 1])) for i, name in enumerate(LOGGED)}
-    return MeasurementLogs(monitor, sink, rows, base_body, list(pushes))
+    return MeasurementLogs(monitor, sink, rows, base_body, list(pushes), normals)
 
 
 def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
@@ -183,6 +216,23 @@ def points_in_world(X_WB: np.ndarray, p_BQ: np.ndarray) -> np.ndarray:
     p_WQ[..., 2] = (z[..., 0] * p_BQ[:, 0] + (z[..., 1] * p_BQ[:, 1] + z[..., 2] * p_BQ[:, 2])
                     + p[..., 2])
     return p_WQ
+
+
+def desired_pushes(f_S: np.ndarray, point_bounds: np.ndarray,
+                   face_normals: list[np.ndarray | None]) -> np.ndarray:
+    """(bodies, N): each contact body's desired push from the allocator's
+    forces f_S (3 alpha, N; GAFs, point-major): -(the sum of its points'
+    f_Sz) on a foot; on a face, -(the sum of n_W . f_S), along its normal
+    (contact body i has the points ``point_bounds[i]:point_bounds[i + 1]``)."""
+    b = point_bounds
+    out = np.empty((len(face_normals), f_S.shape[1]))
+    for i, n in enumerate(face_normals):
+        if n is None:
+            out[i] = -f_S[2::3][b[i]:b[i + 1]].sum(axis=0)
+        else:
+            f = f_S[3 * b[i]:3 * b[i + 1]].reshape(-1, 3, f_S.shape[1])  # (points, 3, N)
+            out[i] = -np.einsum("j,pjn->n", n, f)
+    return out
 
 
 @dataclass
@@ -224,6 +274,7 @@ class Measurements:
                       for c in robot.contact_sets]
         self._p_BQ = [np.array(p.p_BQ, dtype=float).reshape(1, 3) for p in logs.pushes]
         self._point_bounds = np.cumsum([0] + [len(p) for p in self._p_BS])
+        self._face_normals = logs.face_normals
         # The support centre is the ground feet's (as the balancer's target):
         # 1 on their points, None when every contact is a foot.
         self._ground_points = None if not any(robot.on_face) else np.repeat(
@@ -286,8 +337,7 @@ class Measurements:
         m[L.desired_cop] = cop_d[:2]
         m[L.base_rpy] = rpy.T
         m[L.measured_fz] = contact[:nf]
-        b = self._point_bounds
-        m[L.desired_fz] = [-f_Sz[b[i]:b[i + 1]].sum(axis=0) for i in range(nf)]
+        m[L.desired_fz] = desired_pushes(f_S, self._point_bounds, self._face_normals)
         m[L.push] = push
 
         S = self.signal_layout

@@ -32,6 +32,7 @@ from hyon.model.notes import release_notes
 from hyon.scenario.schema import Scenario
 from hyon.sim import catalogue
 from hyon.sim.controller import Controller, make_controller
+from hyon.sim.scene import face_normals
 from hyon.sim.station import Station, make_station
 from hyon.view.live import Viewer
 
@@ -150,6 +151,7 @@ def add_run_logs(builder: DiagramBuilder, scenario: Scenario, station: Station,
         builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
         contact_results=station.get_contact_results_output_port(),
+        face_normals=face_normals(scenario),
         contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
         torque=station.get_torque_output_port(),
         push_force=station.get_push_force_output_port(),

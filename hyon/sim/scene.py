@@ -212,3 +212,12 @@ def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np
         ground += [face is None] * k
     n_W, t1_W, t2_W = np.array(axes).reshape(-1, 3, 3).transpose(1, 0, 2)
     return Pyramids(n_W.copy(), t1_W.copy(), t2_W.copy(), np.array(mu)), np.array(ground)
+
+
+def face_normals(scenario: Scenario) -> list[np.ndarray | None]:
+    """Per contact body, the unit normal n_W of the face it presses on (the
+    first row of ``face_axes``), None for a ground foot."""
+    boxes = {box.name: box for box in scenario.scene.boxes}
+    return [None if contact.face is None
+            else face_axes(boxes[contact.face.box], contact.face.side)[0]
+            for contact in scenario.robot.contacts]
