@@ -81,13 +81,20 @@ def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> Standin
 
 def geometry_of(assembly, where: str) -> StandingGeometry:
     """A built assembly's ``kinematics`` stage outputs in the default (initial
-    standing) context."""
+    standing) context. The polygon and the height are the ground feet's: a
+    contact on a scene face (a hand on a wall) is left out, as the CoP clamp
+    and the balancer leave it out (all contacts where none is a foot)."""
     context = assembly.diagram.CreateDefaultContext()
     kinematics = assembly.stage("kinematics")
     k_context = kinematics.GetMyContextFromRoot(context)
     com = np.array(kinematics.get_com_position_output_port().Eval(k_context))
     p_WS = np.array(kinematics.get_contact_positions_output_port().Eval(k_context))
     p_WS = p_WS.reshape(-1, 3)
+    robot = assembly.robot
+    if any(robot.on_face) and not all(robot.on_face):
+        feet = np.repeat([not f for f in robot.on_face],
+                         [len(np.reshape(c.p_BS, (-1, 3))) for c in robot.contact_sets])
+        p_WS = p_WS[feet]
     gravity = float(np.linalg.norm(assembly.controller_plant.gravity_field().gravity_vector()))
     height = float(com[2] - p_WS[:, 2].mean())
     if not height > 0.0:
