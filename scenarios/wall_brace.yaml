@@ -24,7 +24,7 @@ robot:
     l_wrist_adduction: 0.0708
     # The hips shifted 13 mm away from the wall (both legs leaning 0.0173 rad,
     # the feet kept flat), so that the CoM starts over the feet's centre
-    # (0.4 mm off) with the arm raised.
+    # sideways with the arm raised (10.8 mm toward the wall otherwise).
     l_hip_adduction: 0.0173
     r_hip_adduction: 0.0173
     l_ankle_inversion: -0.0173

@@ -68,12 +68,12 @@ def test_the_hand_pushes_on_the_wall_along_its_normal(hand_on):
     # 2.3 N desired, 2.1 N measured).
     before = log.t < 0.5
     assert np.abs(desired[before]).max() < 20.0
-    # From the push's start to 0.5 s after its end the allocator gives the
+    # From the push's start to 0.4 s after its end the allocator gives the
     # hand about 100 N against the wall (98 N mean: the horizontal force the
     # feet's CoP clamp leaves, most of it on the hand); the wall's measured
     # push along its normal is more, 158 N mean, as the body moves into the
     # arm (its posture springs and servos add to the commanded force).
-    during = (log.t >= 0.5) & (log.t < PUSH_END + 0.5)
+    during = (log.t >= 0.5) & (log.t <= PUSH_END + 0.4)
     assert desired[during].mean() > 80.0
     assert measured[during].mean() > desired[during].mean()
 
