@@ -45,13 +45,29 @@ def desired_gaf_and_cop(
     """Returns (f_P, r_P, s): desired GAF, desired CoP [x, y, z_ground] and the
     fraction s in [0, 1] of the horizontal GAF kept by the clamp. ``p_WS``
     holds the active contact points only."""
-    # Plain floats: a handful of scalars, where numpy's per-call cost dominates.
-    fx, fy, fz = (float(f_u[i] + mass * gravity[i]) for i in range(3))  # P3
     points = p_WS.tolist()
     z_ground = sum(p[2] for p in points) / len(points)
+    return gaf_and_cop_in_polygon(f_u, p_WCm, sp.convex_hull(points), z_ground, mass,
+                                  gravity, margin)
+
+
+def gaf_and_cop_in_polygon(
+    f_u: np.ndarray,
+    p_WCm: np.ndarray,
+    hull: list[sp.Point],
+    z_ground: float,
+    mass: float,
+    gravity: np.ndarray,
+    margin: float,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``desired_gaf_and_cop`` with the support polygon given: ``hull``, its
+    counter-clockwise vertices (x, y), and the ground height ``z_ground`` of
+    D.6. The polygon may be any convex region the CoP is to stay in (the
+    static support region of feet and a hand, systems.contacts.region_clamp)."""
+    # Plain floats: a handful of scalars, where numpy's per-call cost dominates.
+    fx, fy, fz = (float(f_u[i] + mass * gravity[i]) for i in range(3))  # P3
     h = float(p_WCm[2]) - z_ground
     cx, cy = float(p_WCm[0]), float(p_WCm[1])
-    hull = sp.convex_hull(points)
     # the hull's edges moved inward by the margin
     planes = sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
     if fz >= 0.0 or not planes or any(ax * cx + ay * cy > b for ax, ay, b in planes):
@@ -71,8 +87,14 @@ def moment_fraction(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
     and the CoP stays in the polygon of the ``support`` points (x, y first)
     shrunk by ``margin``. 0 when f_P has no vertical push or the support no
     area."""
+    return moment_fraction_in_polygon(f_P, r_P, N, sp.convex_hull(support.tolist()), margin)
+
+
+def moment_fraction_in_polygon(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
+                               hull: list[sp.Point], margin: float) -> float:
+    """``moment_fraction`` with the support polygon given by its
+    counter-clockwise vertices ``hull``."""
     fz = float(f_P[2])
-    hull = sp.convex_hull(support.tolist())
     if fz >= 0.0 or len(hull) < 3:
         return 0.0
     return sp.ray_exit_fraction_planes(sp.inward_half_planes(hull, margin),
@@ -86,7 +108,14 @@ def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.nda
     moment N's roll and pitch about the CoM. Force first: the shift is cut
     where it would leave the support polygon (shrunk by the margin), and
     dropped when f_P has no vertical push (``moment_fraction``)."""
-    t = moment_fraction(f_P, r_P, N, p_WS, margin)
+    return cop_for_moment_in_polygon(f_P, r_P, N, sp.convex_hull(p_WS.tolist()), margin)
+
+
+def cop_for_moment_in_polygon(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
+                              hull: list[sp.Point], margin: float) -> np.ndarray:
+    """``cop_for_moment`` with the support polygon given by its
+    counter-clockwise vertices ``hull``."""
+    t = moment_fraction_in_polygon(f_P, r_P, N, hull, margin)
     if t == 0.0:
         return r_P
     fz = float(f_P[2])

@@ -1,0 +1,220 @@
+"""The CoP clamp (D.6, D.9) over the static support region of the active
+contacts, for a diagram with contacts on scene faces (a hand on a table, a
+wall or a rail).
+
+While a face contact is active and carries load (its load share is free, or
+positive), the polygon the desired CoP r_P is held in is the active
+contacts' static support region (Bretl and Lall,
+systems.contacts.support_region): the CoM ground positions at which forces
+in the contacts' friction pyramids, the shares held, balance the weight.
+Otherwise it is the active ground feet's polygon, exactly as
+systems.cop_clamp (``ground_points``). The ground height of D.6 is the
+active feet's mean height either way.
+
+    Delta_xy = -h f_Pxy / f_Pz                        D.6
+    r_P = p_WCm,xy + s Delta_xy,  s in [0, 1] largest with r_P in R (shrunk)   D.9
+
+R costs milliseconds (a few dozen LPs), so it is computed once per change of
+its key: the active points and the shares, each rounded to ``share_step``
+(a reach ramping its hand's share in changes the region 1 / share_step times,
+not every tick). The region and its key are abstract state of the Context,
+stored by a per-tick update; a tick whose key differs from the stored one
+computes the region afresh (one cache entry, read by the output and by the
+update alike), so the region always belongs to the tick's contacts. It is
+taken at the contact positions of the tick it is computed on: contacts in
+stance do not move.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from systems import support_polygon as sp
+from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.contacts.support_region import static_support_region
+from systems.cop_clamp import CopClamp, cop_for_moment_in_polygon, gaf_and_cop_in_polygon
+from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
+
+# The shares' rounding in the region's key, a fraction of the weight.
+SHARE_STEP = 0.01
+
+
+@dataclass(frozen=True)
+class RegionMemo:
+    """A support polygon and the key it was computed for (None: never)."""
+
+    key: tuple | None
+    polygon: tuple[sp.Point, ...]
+    # Whether it is the static support region (a face contact carrying load),
+    # rather than the active feet's polygon.
+    from_region: bool
+
+
+def region_key(active: np.ndarray, share_values: Sequence[float], step: float) -> tuple:
+    """What the region depends on besides the (stationary) contact positions:
+    the active points and each share in units of ``step`` (-1: free)."""
+    return (tuple(np.flatnonzero(active > 0.5).tolist()),
+            tuple(-1 if v is None else int(round(v / step)) for v in share_values))
+
+
+def support_polygon_of(
+    p_WS: np.ndarray,
+    active: np.ndarray,
+    ground: np.ndarray,
+    pyramids: Pyramids,
+    shares: Sequence[LoadShare],
+    share_values: Sequence[float | None],
+    step: float,
+) -> RegionMemo:
+    """The polygon the CoP is held in for the contacts ``active`` (per point)
+    at ``p_WS`` (alpha x 3): the static support region of the active points
+    (their ``pyramids``, the ``shares`` over global point indices with the
+    values ``share_values``, None: free, each rounded to ``step``) while an
+    active point that is not ``ground`` belongs to a contact that carries
+    load; otherwise the convex hull of the active ground feet's points (of
+    every active point while none is a foot), as systems.cop_clamp. An empty
+    region (no CoM position balances) gives the feet's polygon too."""
+    key = region_key(active, share_values, step)
+    on = active > 0.5
+    feet = on & ground
+    hull_points = p_WS[feet] if feet.any() else p_WS[on]
+    feet_polygon = RegionMemo(key, tuple(sp.convex_hull(hull_points.tolist())), False)
+    faces = on & ~ground
+    if not faces.any():
+        return feet_polygon
+    index = np.flatnonzero(on)
+    position = {int(j): i for i, j in enumerate(index)}
+    exact, unloaded = [], np.zeros(len(on), dtype=bool)
+    for share, value, units in zip(shares, share_values, key[1], strict=True):
+        points = tuple(position[j] for j in share.points if j in position)
+        if value is None or not points:
+            continue
+        if units <= 0:
+            unloaded[list(share.points)] = True
+        exact.append(LoadShare(points, max(units, 0) * step))
+    if not (faces & ~unloaded).any():  # every active face contact carries nothing
+        return feet_polygon
+    n, t1, t2, mu = (a[index] for a in pyramids)
+    vertices, _ = static_support_region(p_WS[index], n, t1, t2, mu, 1.0, shares=exact)
+    if len(vertices) < 3:
+        return feet_polygon
+    return RegionMemo(key, tuple((float(x), float(y)) for x, y in vertices), True)
+
+
+class RegionCopClampLaw(LeafSystem):
+    """The clamp's law over the support region: inputs and output as
+    systems.cop_clamp.CopClampLaw's ([f_P (3); r_P (3); fault (1)]), plus
+    ``face_shares`` (one value per share, the allocator's) with
+    ``dynamic_shares``. ``ground`` (per point, a foot on the ground),
+    ``pyramids`` (per point) and ``shares`` (global point indices; their
+    ``share`` None for a free contact) describe the contacts; ``period`` is
+    the control tick at which the stored region is brought up to date."""
+
+    def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int, margin: float,
+                 ground: np.ndarray, pyramids: Pyramids, shares: Sequence[LoadShare],
+                 period: float, with_moment: bool = False, dynamic_shares: bool = False,
+                 share_step: float = SHARE_STEP):
+        super().__init__()
+        self._mass = float(mass)
+        self._gravity = np.asarray(gravity, dtype=float).copy()
+        self._margin = float(margin)
+        self._ground = np.asarray(ground, dtype=bool).copy()
+        self._pyramids = Pyramids(*(np.asarray(a, dtype=float).copy() for a in pyramids))
+        self._shares = tuple(shares)
+        self._step = float(share_step)
+        self._user_force = self.DeclareVectorInputPort("user_force", 3)
+        self._com_position = self.DeclareVectorInputPort("com_position", 3)
+        self._contact_positions = self.DeclareVectorInputPort(
+            "contact_positions", 3 * num_contacts)
+        self._active = self.DeclareVectorInputPort("active_contacts", num_contacts)
+        self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
+            else None
+        self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
+            if dynamic_shares and self._shares else None
+        empty = RegionMemo(None, (), False)
+        self.memo_index = self.DeclareAbstractState(AbstractValue.Make(empty))
+        self._region = declare_cached(
+            self, "support_region", empty, self._calc_region,
+            {self.all_input_ports_ticket(), self.abstract_state_ticket(self.memo_index)})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
+        declare_signals_output(self, 7, self._calc)
+
+    def _share_values(self, context) -> list[float | None]:
+        if self._face_shares is not None:
+            return [float(v) for v in self._face_shares.Eval(context)]
+        return [None if s.share is None else float(s.share) for s in self._shares]
+
+    def _calc_region(self, context) -> RegionMemo:
+        """The stored region while its key holds, else the region afresh."""
+        memo = context.get_abstract_state(self.memo_index).get_value()
+        active = self._active.Eval(context)
+        values = self._share_values(context)
+        if not all_finite(active, np.array([0.0 if v is None else v for v in values])):
+            return memo
+        if memo.key == region_key(active, values, self._step):
+            return memo
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        if not all_finite(p_WS):
+            return memo
+        return support_polygon_of(p_WS, active, self._ground, self._pyramids, self._shares,
+                                  values, self._step)
+
+    def _store_region(self, context, state) -> EventStatus:
+        memo = self._region.Eval(context)
+        if memo is context.get_abstract_state(self.memo_index).get_value():
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self.memo_index).set_value(memo)
+        return EventStatus.Succeeded()
+
+    def _calc(self, context) -> np.ndarray:
+        f_u = self._user_force.Eval(context)
+        p_WCm = self._com_position.Eval(context)
+        p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
+        active = self._active.Eval(context)
+        finite = all_finite(active)
+        on = active > 0.5 if finite else np.ones(len(active), dtype=bool)
+        feet = on & self._ground
+        points = p_WS[feet] if feet.any() else p_WS[on] if on.any() else p_WS
+        memo = self._region.Eval(context)
+        if not (finite and on.any() and memo.polygon and all_finite(f_u, p_WCm, points)):
+            # safe: gravity compensation, CoP at the centre of the finite points
+            rows = points[np.isfinite(points).all(axis=1)]
+            r_P = rows.mean(axis=0) if len(rows) else np.zeros(3)
+            return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
+        rows = points.tolist()
+        z_ground = sum(p[2] for p in rows) / len(rows)  # D.6: the feet's ground
+        # The feet's polygon as systems.cop_clamp takes it, at this tick's positions.
+        hull = list(memo.polygon) if memo.from_region else sp.convex_hull(rows)
+        f_P, r_P, _ = gaf_and_cop_in_polygon(f_u, p_WCm, hull, z_ground, self._mass,
+                                             self._gravity, self._margin)
+        if self._moment is not None:
+            N = self._moment.Eval(context)
+            if not all_finite(N):
+                return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
+            r_P = cop_for_moment_in_polygon(f_P, r_P, N, hull, self._margin)
+        return np.concatenate([f_P, r_P, [0.0]])
+
+
+class RegionCopClamp(CopClamp):
+    """The CoP clamp stage over the support region (``RegionCopClampLaw``):
+    the ports (and their getters) of systems.cop_clamp.CopClamp, plus
+    ``face_shares`` with ``dynamic_shares``."""
+
+    def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int, margin: float,
+                 ground: np.ndarray, pyramids: Pyramids, shares: Sequence[LoadShare],
+                 period: float, with_moment: bool = False, dynamic_shares: bool = False):
+        SplitStage.__init__(self, "cop_clamp_law",
+                         RegionCopClampLaw(mass, gravity, num_contacts, margin, ground,
+                                           pyramids, shares, period, with_moment,
+                                           dynamic_shares),
+                         {"desired_gaf": 3, "desired_cop": 3, "fault": 1})
+
+    def support_polygon(self, context) -> tuple[sp.Point, ...]:
+        """The polygon the law's Context holds (stored at the last tick)."""
+        law = self.GetSubsystemContext(self.law, context)
+        return law.get_abstract_state(self.law.memo_index).get_value().polygon
