@@ -66,9 +66,12 @@ class BalancerLaw(LeafSystem):
     K_D (1/s)] of the Context, so they can be changed while running."""
 
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
-                 ground: np.ndarray | None = None):
+                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None):
         super().__init__()
         self._mass = float(mass)
+        # p_TO: the CoM target moved off the target points' centroid (world x, y).
+        self._offset = None if target_offset is None or not np.any(target_offset) else \
+            np.append(np.asarray(target_offset, dtype=float)[:2], 0.0)
         self._ground = None if ground is None or np.all(ground) else \
             np.asarray(ground, dtype=float)
         self.gains_index = self.DeclareNumericParameter(BasicVector([kp, kd]))
@@ -100,6 +103,8 @@ class BalancerLaw(LeafSystem):
             return SAFE_SIGNALS  # pure gravity compensation, fault raised
         kp, kd = context.get_numeric_parameter(self.gains_index).value()
         p_target = target.weights.dot(p_WS.reshape(-1, 3))
+        if self._offset is not None:
+            p_target = p_target + self._offset
         f_x, f_y, f_z = balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd)
         return np.array([f_x, f_y, f_z, 0.0])
 
@@ -115,11 +120,14 @@ class Balancer(GainStage):
     ``ground`` (per point, a foot on the ground): the target is the centroid
     of the weighted feet's points while one of them has weight, so that a
     contact on a scene face does not move it (the CoP clamp's polygon is the
-    feet's too)."""
+    feet's too). ``target_offset`` (x, y; world) moves the target off that
+    centroid, e.g. past the toes while a hand on a table carries a share
+    (the CoP clamp's region then reaches there: systems.contacts.region_clamp)."""
 
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
-                 ground: np.ndarray | None = None):
-        super().__init__("balancer_law", BalancerLaw(mass, num_contacts, kp, kd, ground),
+                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None):
+        super().__init__("balancer_law",
+                         BalancerLaw(mass, num_contacts, kp, kd, ground, target_offset),
                          {"user_force": 3, "fault": 1})
 
     def get_com_position_input_port(self) -> InputPort:

@@ -21,6 +21,9 @@ class BalancerConfig:
 
     kp: float = nonnegative(50.0, 1.0e4, "1/s^2")
     kd: float = nonnegative(10.0, 1.0e3, "1/s")
+    # The CoM target moved off the target points' centre by this (world x, y)
+    # [m]: past the feet while a hand on a face carries a share.
+    target_offset: list[float] = vector(lambda: [0.0, 0.0], 2, 10.0, "m")
 
 
 @dc.dataclass
