@@ -107,9 +107,9 @@ STAGES = (
                   "desired_moment", "trunk_torque", "trunk_lean", "trunk_jacobian")),)),
     Stage("cop_clamp", "controller", "P3, D.6, D.9: the desired GAF f_P and CoP r_P",
           telemetry=("desired_cop",), parts=(
-              Part("cop_clamp", make.cop_clamp, _same(
+              Part("cop_clamp", make.cop_clamp, {**_same(
                   "user_force", "com_position", "contact_positions", "active_contacts",
-                  "desired_moment"),
+                  "desired_moment"), "face_shares": "load_share"},
                   {**_same("desired_gaf", "desired_cop"), "clamp_fault": "fault"}),)),
     Stage("upper_body_strategy", "controller",
           "past the CoP bound: part of the cut force kept, its moment N_u by the trunk",

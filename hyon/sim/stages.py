@@ -30,6 +30,7 @@ from systems.allocation.wrench.whole_wrench import Pyramids
 from systems.balancer import Balancer
 from systems.contacts.hand_point import ContactGate, HandPoint
 from systems.contacts.reach import Reach, ReachSettings
+from systems.contacts.region_clamp import RegionCopClamp
 from systems.cop_clamp import CopClamp
 from systems.estimation.estimator import StateEstimator
 from systems.kinematics import ContactKinematics
@@ -82,7 +83,8 @@ def _mass_and_contacts(built: Built) -> tuple[float, int]:
 
 def balancer(m: ControllerModel, built: Built) -> Balancer:
     c = m.scenario.controller.balancer
-    return Balancer(*_mass_and_contacts(built), c.kp, c.kd, ground=m.pyramids[1])
+    return Balancer(*_mass_and_contacts(built), c.kp, c.kd, ground=m.pyramids[1],
+                    target_offset=np.array(c.target_offset))
 
 
 def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
@@ -94,9 +96,18 @@ def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
 
 
 def cop_clamp(m: ControllerModel, built: Built) -> CopClamp:
+    """With a contact on a scene face, the CoP is held in the active contacts'
+    static support region while a face contact carries load
+    (systems.contacts.region_clamp); feet alone, the feet's polygon."""
     mass, alpha = _mass_and_contacts(built)
-    return CopClamp(mass, m.gravity, alpha, m.scenario.controller.cop_margin,
-                    with_moment=m.with_moment, ground=m.pyramids[1])
+    c = m.scenario.controller
+    pyramids, ground = m.pyramids
+    if ground is None:
+        return CopClamp(mass, m.gravity, alpha, c.cop_margin, with_moment=m.with_moment)
+    shares, _ = face_allocation(m.scenario, m.robot)
+    return RegionCopClamp(mass, m.gravity, alpha, c.cop_margin, ground, pyramids, shares,
+                          c.period, with_moment=m.with_moment,
+                          dynamic_shares=c.reach.enabled)
 
 
 def upper_body_strategy(m: ControllerModel, built: Built) -> UpperBodyStrategy:

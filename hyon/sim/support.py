@@ -3,6 +3,8 @@ names to the stages' index arrays."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.primitives import AffineSystem
@@ -11,6 +13,8 @@ from hyon.model.loader import RobotInfo
 from hyon.scenario.contacts import Span, check_initial_support, check_support_spans
 from hyon.scenario.errors import choices, key_error
 from hyon.scenario.schema import Robot, Scenario
+from hyon.sim.scene import contact_pyramids, face_allocation
+from systems.contacts.support_region import static_support_region
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
 
@@ -76,6 +80,18 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str
     return phases, spans
 
 
+def initial_region(scenario: Scenario, robot: RobotInfo) -> Callable[[np.ndarray], np.ndarray]:
+    """The static support region of every contact point at ``p_WS`` (alpha x 3,
+    the scenario's order), the faces' shares held: vertices (N, 2)."""
+    pyramids, _ = contact_pyramids(scenario, robot)
+    shares, _ = face_allocation(scenario, robot)
+
+    def region(p_WS: np.ndarray) -> np.ndarray:
+        return static_support_region(p_WS, *pyramids, 1.0, shares=shares)[0]
+
+    return region
+
+
 def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: str,
                         model: tuple[MultibodyPlant, object] | None = None) -> dict:
     """The four schedule signals: a SupportSchedule (its state, updated at the
@@ -85,8 +101,13 @@ def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: st
     phases, spans = support_phases(scenario, robot, where)
     check_support_spans([contacts_span(robot), *spans], where)
     if model is not None:
-        # The ground feet's polygon (a face contact, a hand on a table, is not in it).
-        check_initial_support(*model, robot.ground_sets or robot.contact_sets, where)
+        # The ground feet's polygon (a face contact, a hand on a table, is not in
+        # it), or with face contacts on their faces from the start the static
+        # support region of all of them, as the CoP clamp holds the CoP in.
+        region = initial_region(scenario, robot) if any(robot.on_face) and \
+            not scenario.controller.reach.enabled else None
+        check_initial_support(*model, robot.ground_sets or robot.contact_sets, where,
+                              region, robot.contact_sets)
     if phases:
         schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(
             phases, scenario.controller.period))
