@@ -64,12 +64,28 @@ def gaf_and_cop_in_polygon(
     counter-clockwise vertices (x, y), and the ground height ``z_ground`` of
     D.6. The polygon may be any convex region the CoP is to stay in (the
     static support region of feet and a hand, systems.contacts.region_clamp)."""
+    # the hull's edges moved inward by the margin
+    planes = sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
+    return gaf_and_cop_in_planes(f_u, p_WCm, hull, planes, z_ground, mass, gravity, margin)
+
+
+def gaf_and_cop_in_planes(
+    f_u: np.ndarray,
+    p_WCm: np.ndarray,
+    hull: list[sp.Point],
+    planes: list[tuple[float, float, float]],
+    z_ground: float,
+    mass: float,
+    gravity: np.ndarray,
+    margin: float,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``gaf_and_cop_in_polygon`` with the polygon's half-planes moved inward
+    by the margin given too (``sp.inward_half_planes(hull, margin)``; empty
+    for fewer than 3 vertices), for a polygon that outlasts the tick."""
     # Plain floats: a handful of scalars, where numpy's per-call cost dominates.
     fx, fy, fz = (float(f_u[i] + mass * gravity[i]) for i in range(3))  # P3
     h = float(p_WCm[2]) - z_ground
     cx, cy = float(p_WCm[0]), float(p_WCm[1])
-    # the hull's edges moved inward by the margin
-    planes = sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
     if fz >= 0.0 or not planes or any(ax * cx + ay * cy > b for ax, ay, b in planes):
         x, y = sp.nearest_point(sp.shrink(hull, margin), (cx, cy))
         return np.array([0.0, 0.0, min(fz, 0.0)]), np.array([x, y, z_ground]), 0.0

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -37,7 +38,12 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from systems import support_polygon as sp
 from systems.allocation.whole_wrench import LoadShare, Pyramids
 from systems.contacts.support_region import static_support_region
-from systems.cop_clamp import CopClamp, cop_for_moment_in_polygon, gaf_and_cop_in_polygon
+from systems.cop_clamp import (
+    CopClamp,
+    cop_for_moment_in_polygon,
+    gaf_and_cop_in_planes,
+    gaf_and_cop_in_polygon,
+)
 from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
 
 # The shares' rounding in the region's key, a fraction of the weight.
@@ -53,12 +59,23 @@ class RegionMemo:
     # Whether it is the static support region (a face contact carrying load),
     # rather than the active feet's polygon.
     from_region: bool
+    # The points D.6's ground height is taken over (the active feet's, or
+    # every active point while no foot is), and the feet's polygon.
+    points: np.ndarray = dc_field(default_factory=lambda: np.zeros(0, dtype=int))
+    # The region's edges moved inward by the clamp's margin (empty: not the region).
+    planes: tuple[tuple[float, float, float], ...] = ()
 
 
-def region_key(active: np.ndarray, share_values: Sequence[float], step: float) -> tuple:
+# No region: before the first tick, or an input not finite.
+NO_REGION = RegionMemo(None, (), False)
+
+
+def region_key(active: np.ndarray, share_values: Sequence[float | None],
+               step: float) -> tuple:
     """What the region depends on besides the (stationary) contact positions:
-    the active points and each share in units of ``step`` (-1: free)."""
-    return (tuple(np.flatnonzero(active > 0.5).tolist()),
+    the active points (``active``'s bytes: compared every tick, so cheap) and
+    each share in units of ``step`` (-1: free)."""
+    return (np.ascontiguousarray(active > 0.5).tobytes(),
             tuple(-1 if v is None else int(round(v / step)) for v in share_values))
 
 
@@ -70,6 +87,7 @@ def support_polygon_of(
     shares: Sequence[LoadShare],
     share_values: Sequence[float | None],
     step: float,
+    margin: float = 0.0,
 ) -> RegionMemo:
     """The polygon the CoP is held in for the contacts ``active`` (per point)
     at ``p_WS`` (alpha x 3): the static support region of the active points
@@ -78,12 +96,13 @@ def support_polygon_of(
     active point that is not ``ground`` belongs to a contact that carries
     load; otherwise the convex hull of the active ground feet's points (of
     every active point while none is a foot), as systems.cop_clamp. An empty
-    region (no CoM position balances) gives the feet's polygon too."""
+    region (no CoM position balances) gives the feet's polygon too. ``margin``:
+    the clamp's, for the region's inward half-planes."""
     key = region_key(active, share_values, step)
     on = active > 0.5
     feet = on & ground
-    hull_points = p_WS[feet] if feet.any() else p_WS[on]
-    feet_polygon = RegionMemo(key, tuple(sp.convex_hull(hull_points.tolist())), False)
+    points = np.flatnonzero(feet if feet.any() else on)
+    feet_polygon = RegionMemo(key, tuple(sp.convex_hull(p_WS[points].tolist())), False, points)
     faces = on & ~ground
     if not faces.any():
         return feet_polygon
@@ -91,19 +110,21 @@ def support_polygon_of(
     position = {int(j): i for i, j in enumerate(index)}
     exact, unloaded = [], np.zeros(len(on), dtype=bool)
     for share, value, units in zip(shares, share_values, key[1], strict=True):
-        points = tuple(position[j] for j in share.points if j in position)
-        if value is None or not points:
+        held = tuple(position[j] for j in share.points if j in position)
+        if value is None or not held:
             continue
         if units <= 0:
             unloaded[list(share.points)] = True
-        exact.append(LoadShare(points, max(units, 0) * step))
+        exact.append(LoadShare(held, max(units, 0) * step))
     if not (faces & ~unloaded).any():  # every active face contact carries nothing
         return feet_polygon
     n, t1, t2, mu = (a[index] for a in pyramids)
     vertices, _ = static_support_region(p_WS[index], n, t1, t2, mu, 1.0, shares=exact)
     if len(vertices) < 3:
         return feet_polygon
-    return RegionMemo(key, tuple((float(x), float(y)) for x, y in vertices), True)
+    polygon = [(float(x), float(y)) for x, y in vertices]
+    return RegionMemo(key, tuple(polygon), True, points,
+                      tuple(sp.inward_half_planes(polygon, margin)))
 
 
 class RegionCopClampLaw(LeafSystem):
@@ -127,6 +148,7 @@ class RegionCopClampLaw(LeafSystem):
         self._pyramids = Pyramids(*(np.asarray(a, dtype=float).copy() for a in pyramids))
         self._shares = tuple(shares)
         self._step = float(share_step)
+        self._fixed_values = [None if s.share is None else float(s.share) for s in self._shares]
         self._user_force = self.DeclareVectorInputPort("user_force", 3)
         self._com_position = self.DeclareVectorInputPort("com_position", 3)
         self._contact_positions = self.DeclareVectorInputPort(
@@ -136,10 +158,9 @@ class RegionCopClampLaw(LeafSystem):
             else None
         self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
             if dynamic_shares and self._shares else None
-        empty = RegionMemo(None, (), False)
-        self.memo_index = self.DeclareAbstractState(AbstractValue.Make(empty))
+        self.memo_index = self.DeclareAbstractState(AbstractValue.Make(NO_REGION))
         self._region = declare_cached(
-            self, "support_region", empty, self._calc_region,
+            self, "support_region", NO_REGION, self._calc_region,
             {self.all_input_ports_ticket(), self.abstract_state_ticket(self.memo_index)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
         declare_signals_output(self, 7, self._calc)
@@ -147,7 +168,7 @@ class RegionCopClampLaw(LeafSystem):
     def _share_values(self, context) -> list[float | None]:
         if self._face_shares is not None:
             return [float(v) for v in self._face_shares.Eval(context)]
-        return [None if s.share is None else float(s.share) for s in self._shares]
+        return self._fixed_values
 
     def _calc_region(self, context) -> RegionMemo:
         """The stored region while its key holds, else the region afresh."""
@@ -155,14 +176,14 @@ class RegionCopClampLaw(LeafSystem):
         active = self._active.Eval(context)
         values = self._share_values(context)
         if not all_finite(active, np.array([0.0 if v is None else v for v in values])):
-            return memo
+            return NO_REGION  # the output's fault
         if memo.key == region_key(active, values, self._step):
             return memo
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         if not all_finite(p_WS):
-            return memo
+            return NO_REGION
         return support_polygon_of(p_WS, active, self._ground, self._pyramids, self._shares,
-                                  values, self._step)
+                                  values, self._step, self._margin)
 
     def _store_region(self, context, state) -> EventStatus:
         memo = self._region.Eval(context)
@@ -175,23 +196,24 @@ class RegionCopClampLaw(LeafSystem):
         f_u = self._user_force.Eval(context)
         p_WCm = self._com_position.Eval(context)
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
-        active = self._active.Eval(context)
-        finite = all_finite(active)
-        on = active > 0.5 if finite else np.ones(len(active), dtype=bool)
-        feet = on & self._ground
-        points = p_WS[feet] if feet.any() else p_WS[on] if on.any() else p_WS
         memo = self._region.Eval(context)
-        if not (finite and on.any() and memo.polygon and all_finite(f_u, p_WCm, points)):
+        points = p_WS[memo.points] if len(memo.points) else p_WS
+        if not (memo.key is not None and memo.polygon and len(memo.points)
+                and all_finite(f_u, p_WCm, points)):
             # safe: gravity compensation, CoP at the centre of the finite points
             rows = points[np.isfinite(points).all(axis=1)]
             r_P = rows.mean(axis=0) if len(rows) else np.zeros(3)
             return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
         rows = points.tolist()
         z_ground = sum(p[2] for p in rows) / len(rows)  # D.6: the feet's ground
-        # The feet's polygon as systems.cop_clamp takes it, at this tick's positions.
-        hull = list(memo.polygon) if memo.from_region else sp.convex_hull(rows)
-        f_P, r_P, _ = gaf_and_cop_in_polygon(f_u, p_WCm, hull, z_ground, self._mass,
-                                             self._gravity, self._margin)
+        if memo.from_region:
+            hull = list(memo.polygon)
+            f_P, r_P, _ = gaf_and_cop_in_planes(f_u, p_WCm, hull, list(memo.planes), z_ground,
+                                                self._mass, self._gravity, self._margin)
+        else:  # the feet's polygon as systems.cop_clamp takes it, at this tick's positions
+            hull = sp.convex_hull(rows)
+            f_P, r_P, _ = gaf_and_cop_in_polygon(f_u, p_WCm, hull, z_ground, self._mass,
+                                                 self._gravity, self._margin)
         if self._moment is not None:
             N = self._moment.Eval(context)
             if not all_finite(N):
