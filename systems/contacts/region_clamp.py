@@ -65,6 +65,11 @@ class RegionMemo:
     # The region's edges moved inward by the clamp's margin (empty: not the region).
     planes: tuple[tuple[float, float, float], ...] = ()
 
+    def __deepcopy__(self, memo: dict) -> RegionMemo:
+        # Immutable: the Context's copies of its state (every tick, for the
+        # update event) share it rather than copy its vertices.
+        return self
+
 
 # No region: before the first tick, or an input not finite.
 NO_REGION = RegionMemo(None, (), False)
@@ -159,9 +164,13 @@ class RegionCopClampLaw(LeafSystem):
         self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
             if dynamic_shares and self._shares else None
         self.memo_index = self.DeclareAbstractState(AbstractValue.Make(NO_REGION))
-        self._region = declare_cached(
-            self, "support_region", NO_REGION, self._calc_region,
-            {self.all_input_ports_ticket(), self.abstract_state_ticket(self.memo_index)})
+        # Recomputed when the active set or the shares' input changes (the
+        # positions are read then, not followed: contacts in stance stay put).
+        prerequisites = {self._active.ticket(), self.abstract_state_ticket(self.memo_index)}
+        if self._face_shares is not None:
+            prerequisites.add(self._face_shares.ticket())
+        self._region = declare_cached(self, "support_region", NO_REGION, self._calc_region,
+                                      prerequisites)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
         declare_signals_output(self, 7, self._calc)
 
@@ -187,6 +196,8 @@ class RegionCopClampLaw(LeafSystem):
 
     def _store_region(self, context, state) -> EventStatus:
         memo = self._region.Eval(context)
+        if memo.key is None:  # an input was not finite when the contacts changed: retry
+            memo = self._calc_region(context)
         if memo is context.get_abstract_state(self.memo_index).get_value():
             return EventStatus.DidNothing()
         state.get_mutable_abstract_state(self.memo_index).set_value(memo)
