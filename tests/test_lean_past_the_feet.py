@@ -1,0 +1,59 @@
+"""scenarios/lean_past_the_feet.yaml: the shipped humanoid leans on
+lean_on_table.yaml's table with its CoM 5 cm in front of the toes, the right
+hand carrying 20 % of the weight; the CoP clamp holds the CoP in the static
+support region of the feet and the hand. Shortened to 5 s (the posture is
+held from the start): the full 10 s run measured the CoM 50.4 mm in front of
+the toes over its last 3 s, the hand's force 0.2 % below its share and the
+forces summing to the weight within 1e-5 (docs/contacts.md)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hyon.cli import main
+from tests.conftest import SCENARIOS
+
+SHARE = 0.2
+AHEAD = 0.05  # the CoM target's distance in front of the toes [m]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> tuple[dict, dict]:
+    folder = tmp_path_factory.mktemp("lean_past")
+    report, log = folder / "r.json", folder / "log.npz"
+    assert main(["run", str(SCENARIOS / "lean_past_the_feet.yaml"), "--quiet",
+                 "--report", str(report), "--log", str(log),
+                 "--scenario-text", "{duration: 5.0}"]) == 0
+    with np.load(log, allow_pickle=True) as data:
+        return json.loads(report.read_text()), {k: data[k] for k in data.files}
+
+
+def test_it_stands_leaning_past_its_toes(run):
+    report, log = run
+    assert not report["fell"]
+    assert report["min_com_height_m"] > 0.8
+    assert all(b["max_lift_m"] < 1e-3 for b in report["contact_bodies"].values())
+    assert all(n == 0 for n in report["faults"]["stage_fault_samples"].values())
+    toes = np.max([log[k] for k in log if k.startswith("point_x.") and "_foot.front" in k],
+                  axis=0)
+    last = log["t"] >= log["t"][-1] - 3.0
+    ahead = log["com_x"][last] - toes[last]
+    # Measured 50.4 mm (std 0.01 mm): within 5 mm, a tenth of the lean and
+    # half the clamp's margin; and past the toes at every sample.
+    assert abs(ahead.mean() - AHEAD) < 0.005
+    assert (log["com_x"] - toes).min() > 0.04
+
+
+def test_the_hand_carries_its_share_and_the_forces_the_weight(run):
+    report, _ = run
+    weight = report["mass_kg"] * 9.81
+    hand = report["face_normal_force"]["right_hand"]
+    assert hand["mean_desired_N"] == pytest.approx(SHARE * weight, rel=1e-9)
+    # Measured 0.2 % below its share: asserted within 3.5 %, as lean_on_table's.
+    assert abs(hand["mean_measured_N"] / (SHARE * weight) - 1.0) < 0.035
+    total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
+                                          for f in report["foot_force_z"].values())
+    assert total == pytest.approx(weight, rel=1e-3)
