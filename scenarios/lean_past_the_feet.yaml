@@ -31,3 +31,7 @@ robot:
     r_wrist_flexion: 0.9812
 controller:
   balancer: {kp: 50.0, kd: 10.0, target_offset: [0.16, 0.0]}
+plot:
+  axis: x
+  base_angle: pitch
+  hip_joints: [l_ankle_flexion, r_ankle_flexion]

@@ -4,7 +4,7 @@ hand carrying 20 % of the weight; the CoP clamp holds the CoP in the static
 support region of the feet and the hand. Shortened to 5 s (the posture is
 held from the start): the full 10 s run measured the CoM 50.4 mm in front of
 the toes over its last 3 s, the hand's force 0.2 % below its share and the
-forces summing to the weight within 1e-5 (docs/contacts.md)."""
+forces summing to the weight within 2e-6 (docs/contacts.md)."""
 
 from __future__ import annotations
 

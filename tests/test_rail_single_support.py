@@ -3,7 +3,7 @@ foot and stands on its right foot and its right hand on a rail at its right,
 the CoM 2 cm outside the stance foot's polygon, toward the rail. Shortened
 to 6 s (the left foot is up from 2 s): the full 10 s run measured the CoM
 20.9 mm outside the foot over its last 3 s, the hand's force 1.4 % below its
-share and the forces summing to the weight within 1e-5 (docs/contacts.md)."""
+share and the forces summing to the weight within 3e-5 (docs/contacts.md)."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def test_it_stands_on_one_foot_and_the_hand(run):
     assert all(n == 0 for n in report["faults"]["stage_fault_samples"].values())
     assert report["contact_bodies"]["right_foot"]["max_lift_m"] < 1e-3
     last = log["t"] >= log["t"][-1] - 3.0
-    # The left foot up (measured 5.3 to 5.9 cm over the soles' spheres).
+    # The left foot up (its points measured 5.5 to 6.2 cm up).
     assert _points(log, "z", "left_foot")[:, last].min() > 0.03
     assert report["foot_force_z"]["left_foot"]["mean_measured_N"] < 1.0
 

@@ -20,8 +20,9 @@ its key: the active points and the shares, each rounded to ``share_step``
 not every tick). The region and its key are abstract state of the Context,
 stored by a per-tick update; a tick whose key differs from the stored one
 computes the region afresh (one cache entry, read by the output and by the
-update alike), so the region always belongs to the tick's contacts. It is
-taken at the contact positions of the tick it is computed on: contacts in
+update alike, depending on the active contacts, the shares' input and the
+stored region only), so the region always belongs to the tick's contacts. It
+is taken at the contact positions of the tick it is computed on: contacts in
 stance do not move.
 """
 
