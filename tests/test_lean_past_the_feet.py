@@ -12,6 +12,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from hyon.cli import main
 from tests.conftest import SCENARIOS
@@ -57,3 +58,17 @@ def test_the_hand_carries_its_share_and_the_forces_the_weight(run):
     total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
                                           for f in report["foot_force_z"].values())
     assert total == pytest.approx(weight, rel=1e-3)
+
+
+def test_a_posture_outside_the_region_is_refused(capsys):
+    """The initial check takes the static support region of the feet and the
+    hand with its share: with a share of 0 that is the feet's polygon, which
+    the CoM, 5 cm past the toes, is outside."""
+    contacts = yaml.safe_load((SCENARIOS / "lean_on_table.yaml").read_text())["robot"]["contacts"]
+    contacts[2]["face"]["share"] = 0.0
+    text = json.dumps({"robot": {"contacts": contacts}})
+    assert main(["run", str(SCENARIOS / "lean_past_the_feet.yaml"), "--quiet",
+                 "--scenario-text", text]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1
+    assert "key 'robot.contacts'" in error and "50 mm outside the static support region" in error
