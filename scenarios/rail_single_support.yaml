@@ -8,7 +8,7 @@
 # posture. The shipped arm reaches it abducted sideways, the elbow bent as in
 # stand.yaml: shoulder adduction -1.0 rad, elbow -0.3 rad, the wrist turned
 # back by as much (flexion 0.3, adduction 1.0, its limit) so that the hand's lower
-# corners lie level on the top, 0.65 m to the right of the right foot's
+# corners lie level on the top, 0.70 m to the right of the right foot's
 # centre. (The arm hanging ends 0.2 m lower; a straight elbow makes the arm a
 # strut, whose force along it the joint torques do not set.) The legs lean
 # the pelvis toward the rail (hip adduction 0.2616 rad, the ankles turned
