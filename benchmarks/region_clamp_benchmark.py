@@ -19,7 +19,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.contacts.region_clamp import RegionCopClamp, support_polygon_of
 from systems.cop_clamp import CopClamp
 

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from systems import support_polygon as sp
-from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.contacts.region_clamp import RegionCopClamp, support_polygon_of
 from systems.contacts.support_region import static_support_region
 from systems.cop_clamp import CopClamp, desired_gaf_and_cop

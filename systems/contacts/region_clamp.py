@@ -37,7 +37,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from systems import support_polygon as sp
-from systems.allocation.whole_wrench import LoadShare, Pyramids
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.contacts.support_region import static_support_region
 from systems.cop_clamp import (
     CopClamp,
