@@ -18,7 +18,7 @@ axes:
 search:
   name: impulse_Ns        # |F| * 0.1 s
   lo: 0.0
-  hi: 100.0
+  hi: 250.0
   tolerance: 1.0
 derived:
   push_s: 0.1
