@@ -243,12 +243,14 @@ def plot_map(path: Path, rows: list[MapRow], geometry: StandingGeometry,
                         "315"])
     ax.set_rlabel_position(202.5)
     ax.set_title(f"{title}\n[N s], pelvis push for 0.1 s", fontsize=10)
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
-              frameon=False)
+    # Variant labels (a list of contacts, say) are long: one column, and the
+    # figure grown to hold the legend rather than cut it.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=1 if len(labels) > 1
+              else 2, fontsize=8, frameon=False)
     fig.tight_layout()
     fmt = Path(path).suffix.lower().lstrip(".") or "png"
     try:
-        write_output(path, lambda f: fig.savefig(f, format=fmt), "--png")
+        write_output(path, lambda f: fig.savefig(f, format=fmt, bbox_inches="tight"), "--png")
     finally:
         plt.close(fig)
 
