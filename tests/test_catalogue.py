@@ -18,13 +18,16 @@ from tests.conftest import ROOT, SCENARIOS
 
 # stand: no optional stage; torso_push_trunk: the trunk term; step_push: the step;
 # the upper-body strategy layered on the trunk scenario; the state estimator
-# (switched by the value of controller.state) with the step.
+# (switched by the value of controller.state) with the step; the share ramps
+# (switched by support phases that add a face contact with a share).
 CASES = {
     "stand": ("stand.yaml", "{}"),
     "trunk": ("torso_push_trunk.yaml", "{}"),
     "upper_body": ("torso_push_trunk.yaml", "{controller: {upper_body: {enabled: true}}}"),
     "stepping": ("step_push.yaml", "{}"),
     "estimated": ("step_push.yaml", "{controller: {state: estimated, imu: {body: pelvis}}}"),
+    "share_ramps": ("lean_on_table.yaml", "{controller: {support_schedule: [{start: 0.0, "
+                    "active_contacts: [left_foot, right_foot]}, {start: 1.0, ramp: 0.5}]}}"),
 }
 
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from hyon.scenario.schema import Scenario
 from hyon.sim import stages as make
 from hyon.sim.station import SENSOR_PORTS
+from hyon.sim.support import ramped_face_contacts
 
 
 @dataclass(frozen=True)
@@ -60,15 +61,19 @@ class Stage:
     config_value: str = ""
     # Its systems in the controller Diagram, its own first (named as the stage).
     parts: tuple[Part, ...] = ()
+    # In place of a key: whether the scenario has the stage.
+    switch: Callable[[Scenario], bool] | None = None
 
     @property
     def optional(self) -> bool:
-        return bool(self.config_key)
+        return bool(self.config_key) or self.switch is not None
 
     def enabled(self, scenario: Scenario) -> bool:
         """Whether ``scenario`` has this stage in its diagram."""
         if not self.optional:
             return True
+        if self.switch is not None:
+            return self.switch(scenario)
         config = scenario
         for part in self.config_key.split("."):
             config = getattr(config, part)
@@ -95,6 +100,12 @@ STAGES = (
                    {"held_active_contacts": "y"}),
               Part("measured_torque", make.measured_torque, {"u": "measured_torque"},
                    {"measured_torque": "y"}))),
+    Stage("share_ramps", "controller",
+          "a face contact's share ramped in and out as the support phases add or drop it",
+          fault=False, switch=lambda scenario: bool(ramped_face_contacts(scenario)), parts=(
+              Part("share_ramps", make.share_ramps,
+                   {"support_active_contacts": "active_contacts"},
+                   _same("active_contacts", "load_share")),)),
     Stage("kinematics", "controller", "P1: CoM, contact points and J_S", parts=(
         Part("kinematics", make.kinematics, STATE, {**COM, **JOINTS}),)),
     Stage("balancer", "controller", "appendix D (D.7-D.8): the user force f_u", parts=(

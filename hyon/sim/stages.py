@@ -24,13 +24,14 @@ from hyon.scenario.names import unknown_name
 from hyon.scenario.schema import Scenario
 from hyon.sim.scene import check_face_static_torques, contact_pyramids, face_allocation
 from hyon.sim.stepping import step_stage
-from hyon.sim.support import point_allocation_settings
+from hyon.sim.support import point_allocation_settings, ramped_face_contacts, share_schedule
 from systems.allocation.allocator import Allocator
 from systems.allocation.wrench.whole_wrench import Pyramids
 from systems.balancer import Balancer
 from systems.contacts.hand_point import ContactGate, HandPoint
 from systems.contacts.reach import Reach, ReachSettings
 from systems.contacts.region_clamp import RegionCopClamp
+from systems.contacts.share_ramps import ShareRamps
 from systems.cop_clamp import CopClamp
 from systems.estimation.estimator import StateEstimator
 from systems.kinematics import ContactKinematics
@@ -58,6 +59,13 @@ class ControllerModel:
     @property
     def gravity(self) -> np.ndarray:
         return self.plant.gravity_field().gravity_vector()
+
+    @property
+    def dynamic_shares(self) -> bool:
+        """Whether the face shares are read every tick (input ``face_shares``):
+        the reach ramps its contact's in, or support phases ramp theirs."""
+        c = self.scenario.controller
+        return c.reach.enabled or bool(ramped_face_contacts(self.scenario))
 
     @property
     def pyramids(self) -> tuple[Pyramids, np.ndarray | None]:
@@ -107,7 +115,7 @@ def cop_clamp(m: ControllerModel, built: Built) -> CopClamp:
     shares, _ = face_allocation(m.scenario, m.robot)
     return RegionCopClamp(mass, m.gravity, alpha, c.cop_margin, ground, pyramids, shares,
                           c.period, with_moment=m.with_moment,
-                          dynamic_shares=c.reach.enabled)
+                          dynamic_shares=m.dynamic_shares)
 
 
 def upper_body_strategy(m: ControllerModel, built: Built) -> UpperBodyStrategy:
@@ -142,8 +150,20 @@ def allocator(m: ControllerModel, built: Built) -> Allocator:
                      weights, fixed, with_moment=m.with_moment,
                      pyramids=None if ground is None else pyramids, ground=ground,
                      shares=shares, tangential_weights=tangential,
-                     dynamic_shares=c.reach.enabled,
+                     dynamic_shares=m.dynamic_shares,
                      period=None if ground is None else c.period)
+
+
+def share_ramps(m: ControllerModel, built: Built) -> ShareRamps:
+    """The face shares ramped in and out by the support phases that add or
+    drop their contacts. The reach ramps its contact's share itself."""
+    if m.scenario.controller.reach.enabled:
+        raise key_error(m.where, "controller.reach.enabled", "the reach ramps its contact's "
+                        "share from arrival, and the support phases add or drop a contact "
+                        "with a face.share (whose share they ramp): use one of the two")
+    shares, _ = face_allocation(m.scenario, m.robot)
+    return ShareRamps(len(m.robot.point_labels), [s.points for s in shares],
+                      share_schedule(m.scenario), m.scenario.controller.period)
 
 
 def reach_points(m: ControllerModel) -> list[int]:

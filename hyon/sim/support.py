@@ -14,6 +14,7 @@ from hyon.scenario.contacts import Span, check_initial_support, check_support_sp
 from hyon.scenario.errors import choices, key_error
 from hyon.scenario.schema import Robot, Scenario
 from hyon.sim.scene import contact_pyramids, face_allocation
+from systems.contacts.share_ramps import ShareSchedule
 from systems.contacts.support_region import static_support_region
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
 
@@ -78,6 +79,33 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str
         phases.append(SupportPhase(phase.start, active, target, held, angles, phase.ramp))
         previous_angles = angles
     return phases, spans
+
+
+def ramped_face_contacts(scenario: Scenario) -> list[int]:
+    """The indices (in ``robot.contacts``) of the face contacts with a
+    ``face.share`` whose activity the support phases change: their shares
+    are ramped (systems.contacts.share_ramps), not stepped."""
+    phases = scenario.controller.support_schedule
+    ramped = []
+    for i, contact in enumerate(scenario.robot.contacts):
+        if contact.face is None or contact.face.share is None:
+            continue
+        active = {not p.active_contacts or contact.name in p.active_contacts for p in phases}
+        if len(active) > 1:
+            ramped.append(i)
+    return ramped
+
+
+def share_schedule(scenario: Scenario) -> ShareSchedule:
+    """The support phases as each face share sees them (in the order of
+    ``face_allocation``'s shares): whether each phase lists its contact."""
+    faced = [c for c in scenario.robot.contacts if c.face is not None and
+             c.face.share is not None]
+    phases = scenario.controller.support_schedule
+    return ShareSchedule(
+        [p.start for p in phases], [p.ramp for p in phases],
+        [[float(not p.active_contacts or c.name in p.active_contacts) for c in faced]
+         for p in phases], [float(c.face.share) for c in faced])
 
 
 def initial_region(scenario: Scenario, robot: RobotInfo) -> Callable[[np.ndarray], np.ndarray]:
