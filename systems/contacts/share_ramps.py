@@ -113,8 +113,9 @@ class ShareRamps(LeafSystem):
 
     The shares' values and which are held are discrete state, set at
     initialisation, half a tick before the first tick of each phase and,
-    during a ramp, before each tick, to the values at that tick (an event
-    that changes nothing does nothing, so the readers' digests stay valid);
+    during a ramp, before each tick, to the values at that tick (a ramp's
+    tick that changes nothing does nothing, so the readers' digests stay
+    valid);
     ``load_share`` is a state output port, ``active_contacts`` depends on
     the input and that state only."""
 
