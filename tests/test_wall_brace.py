@@ -86,15 +86,21 @@ def test_with_the_hand_contact_off_the_same_push_topples_it(hand_off):
     assert log["fz_measured.left_hand"].max() > 50.0
 
 
-def test_the_recovery_maps_bound_is_the_feet_s():
+def test_the_recovery_maps_bound_is_the_clamps_region():
     """The capture-point bound of a scene with a hand on a wall takes the
-    ground feet's polygon and height, not the hand's points (1.2 m up,
-    0.8 m to the side)."""
-    geometry = standing_geometry(scenario("wall_brace.yaml"), SCENARIOS, "wall_brace.yaml")
-    hull = np.array(geometry.hull)
+    polygon the CoP clamp holds the CoP in: with the hand's contact off, the
+    ground feet's; with it on, the static support region, which the wall's
+    normal widens toward the wall and leaves as it was away from it. The
+    height is the feet's either way, not the hand's points' (1.2 m up)."""
+    off = standing_geometry(scenario("wall_brace.yaml", HAND_OFF), SCENARIOS, "wall_brace.yaml")
+    on = standing_geometry(scenario("wall_brace.yaml"), SCENARIOS, "wall_brace.yaml")
+    hull = np.array(off.hull)
     # The feet's outer corners (0.15 and -0.07 m from each ankle, 0.1 m
     # outboard of it); the stance is shifted 13 mm away from the wall.
     assert hull[:, 1].max() < 0.2 and hull[:, 1].min() > -0.2
     assert hull[:, 0].max() < 0.2
+    toward, away = 90.0, 270.0  # +y: the wall
+    assert on.edge_distance(toward) > 2.0 * off.edge_distance(toward)
+    assert on.edge_distance(away) == pytest.approx(off.edge_distance(away), abs=1e-6)
     # The CoM above the feet's points (0.88 m in stand.yaml's posture).
-    assert 0.85 < geometry.height < 0.9
+    assert 0.85 < on.height < 0.9 and on.height == off.height

@@ -81,9 +81,12 @@ def standing_geometry(scenario: Scenario, base_dir: Path, where: str) -> Standin
 
 def geometry_of(assembly, where: str) -> StandingGeometry:
     """A built assembly's ``kinematics`` stage outputs in the default (initial
-    standing) context. The polygon and the height are the ground feet's: a
-    contact on a scene face (a hand on a wall) is left out, as the CoP clamp
-    and the balancer leave it out (all contacts where none is a foot)."""
+    standing) context. The height is the ground feet's (a contact on a scene
+    face, a hand on a wall, is left out of it as the balancer leaves it out);
+    the polygon is the one the CoP clamp holds the CoP in: with a face
+    contact active and carrying load, the active contacts' static support
+    region (systems.contacts.region_clamp), else the ground feet's hull (all
+    contacts where none is a foot)."""
     context = assembly.diagram.CreateDefaultContext()
     kinematics = assembly.stage("kinematics")
     k_context = kinematics.GetMyContextFromRoot(context)
@@ -100,8 +103,11 @@ def geometry_of(assembly, where: str) -> StandingGeometry:
     if not height > 0.0:
         raise ScenarioError(f"{where}: the CoM is not above the contact points "
                             f"(height {height:.3f} m): no capture-point bound")
-    return StandingGeometry(assembly.mass, gravity, com, height,
-                            convex_hull(p_WS[:, :2].tolist()))
+    hull = convex_hull(p_WS[:, :2].tolist())
+    clamp = assembly.stage("cop_clamp")
+    if hasattr(clamp, "current_polygon"):  # the region clamp's, the feet's where no face loads
+        hull = [tuple(p[:2]) for p in clamp.current_polygon(clamp.GetMyContextFromRoot(context))]
+    return StandingGeometry(assembly.mass, gravity, com, height, hull)
 
 
 @dataclass

@@ -175,6 +175,10 @@ class RegionCopClampLaw(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
         declare_signals_output(self, 7, self._calc)
 
+    def region(self, context) -> RegionMemo:
+        """The region of ``context``'s contacts and shares (the cache entry)."""
+        return self._region.Eval(context)
+
     def _share_values(self, context) -> list[float | None]:
         if self._face_shares is not None:
             return [float(v) for v in self._face_shares.Eval(context)]
@@ -252,3 +256,9 @@ class RegionCopClamp(CopClamp):
         """The polygon the law's Context holds (stored at the last tick)."""
         law = self.GetSubsystemContext(self.law, context)
         return law.get_abstract_state(self.law.memo_index).get_value().polygon
+
+    def current_polygon(self, context) -> tuple[sp.Point, ...]:
+        """The polygon of the contacts and shares ``context``'s inputs give
+        now (the stored one while its key holds, else computed afresh)."""
+        law = self.GetSubsystemContext(self.law, context)
+        return self.law.region(law).polygon
