@@ -10,7 +10,7 @@ import pytest
 from drake import lcmt_drake_signal
 from pydrake.common.value import AbstractValue
 
-from systems.io.lcm_signals import SafeCommand, SignalDecoder, SignalEncoder
+from systems.io.lcm_signals import SafeCommand, Signal, SignalDecoder, SignalEncoder
 from systems.io.signals import (
     GAP,
     NO_MESSAGE,
@@ -170,3 +170,26 @@ def test_the_safe_command_passes_the_desired_torque_without_a_fault():
     np.testing.assert_array_equal(safe.get_command_output_port().Eval(context), [5.0, 6.0])
     safe.GetInputPort("fault").FixValue(context, [1.0])
     np.testing.assert_array_equal(safe.get_command_output_port().Eval(context), [-2.0, -6.0])
+
+
+def test_signal_encodes_and_decodes_as_the_generated_code_does():
+    """The same bytes out, the same message back, for a layout seen before
+    and not, and the generated code's errors for a message it cannot read."""
+    generated = message(["a.x", "b.é", ""], [1.5, math.nan, -2.0], 0.123)
+    for _ in range(2):  # the second time, the names' bytes are known
+        m = Signal()
+        m.timestamp, m.coord, m.val, m.dim = generated.timestamp, ("a.x", "b.é", ""), \
+            (1.5, math.nan, -2.0), 3
+        assert m.encode() == generated.encode()
+        back = Signal.decode(generated.encode())
+        assert (back.timestamp, back.dim, back.coord) == (123000, 3, ("a.x", "b.é", ""))
+        np.testing.assert_array_equal(back.val, [1.5, math.nan, -2.0])
+    longer = generated.encode() + b"\0" * 8  # the generated code reads past its end
+    assert Signal.decode(longer).timestamp == lcmt_drake_signal.decode(longer).timestamp
+    short = message(["a.x", "b.é"], [1.5, 2.0, 3.0], 0.0)  # dim 3, two names
+    m = Signal()
+    m.timestamp, m.coord, m.val, m.dim = 0, tuple(short.coord), tuple(short.val), 3
+    with pytest.raises(IndexError):
+        m.encode()
+    with pytest.raises(ValueError, match="Decode error"):
+        Signal.decode(b"\0" * 24)

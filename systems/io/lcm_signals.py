@@ -9,7 +9,10 @@ travel through Drake's LcmPublisherSystem and LcmSubscriberSystem.
 
 from __future__ import annotations
 
+import functools
+import io
 import math
+import struct
 
 import numpy as np
 from drake import lcmt_drake_signal
@@ -34,14 +37,35 @@ from systems.leaf_utils import SplitStage
 LinkState = namedview("LinkState", ["last_good_time", "silent"])
 
 
+# lcmt_drake_signal on the wire (LCM's encoding, big-endian): the type's
+# fingerprint, dim (int32), dim doubles, dim strings (each a uint32 length
+# counting a trailing NUL, then the bytes and the NUL), timestamp (int64).
+_FINGERPRINT = lcmt_drake_signal._get_packed_fingerprint()
+_HEAD = struct.Struct(">i")
+_STAMP = struct.Struct(">q")
+_KNOWN_NAMES = 16  # the names blocks remembered (a process has a few layouts)
+
+
+@functools.cache
+def _doubles(n: int) -> struct.Struct:
+    return struct.Struct(f">{n}d")
+
+
 class Signal(lcmt_drake_signal):
-    """``lcmt_drake_signal`` that is cheap to copy: Drake copies a Python
-    message held in an AbstractValue by ``deepcopy``, entry by entry (132 us
-    for a message of the sensors); its entries here are tuples of floats
-    and strings, immutable, so a copy shares them. Give it to Drake's
-    LcmSubscriberSystem and LcmPublisherSystem as the message type."""
+    """``lcmt_drake_signal`` that is cheap to copy, encode and decode.
+
+    Drake copies a Python message held in an AbstractValue by ``deepcopy``,
+    entry by entry (132 us for a message of the sensors); its entries here
+    are tuples of floats and strings, immutable, so a copy shares them.
+    The generated code packs and parses every name of every message (about
+    0.1 ms a message); here the names' bytes are kept for each layout seen,
+    so a message of a known layout is three ``struct`` calls and one bytes
+    comparison, the bytes the same as the generated code's. Give it to
+    Drake's LcmSubscriberSystem and LcmPublisherSystem as the message type."""
 
     __slots__ = ()
+    _encoded: dict[tuple[str, ...], bytes] = {}  # names -> their bytes on the wire
+    _decoded: dict[bytes, tuple[str, ...]] = {}  # and back
 
     def __deepcopy__(self, memo) -> Signal:
         out = Signal()
@@ -49,9 +73,40 @@ class Signal(lcmt_drake_signal):
         out.val, out.coord = tuple(self.val), tuple(self.coord)
         return out
 
+    def encode(self) -> bytes:
+        names, n = self.coord, self.dim
+        if not (isinstance(names, tuple) and len(names) == n == len(self.val)):
+            return lcmt_drake_signal.encode(self)  # the generated code says what is wrong
+        block = Signal._encoded.get(names)
+        if block is None:
+            block = b"".join(struct.pack(">I", len(b) + 1) + b + b"\0"
+                             for b in (name.encode("utf-8") for name in names))
+            if len(Signal._encoded) < _KNOWN_NAMES:
+                Signal._encoded[names] = block
+        return b"".join((_FINGERPRINT, _HEAD.pack(n), _doubles(n).pack(*self.val), block,
+                         _STAMP.pack(self.timestamp)))
+
     @staticmethod
     def decode(data: bytes) -> Signal:
-        return Signal.__deepcopy__(lcmt_drake_signal.decode(data), None)
+        data = bytes(data)
+        if data[:8] == _FINGERPRINT and len(data) >= 20:
+            n = _HEAD.unpack_from(data, 8)[0]
+            start = 12 + 8 * n
+            names = Signal._decoded.get(data[start:-8]) if 0 <= n and start <= len(data) - 8 \
+                else None
+            if names is not None and len(names) == n:
+                out = Signal()
+                out.dim, out.coord = n, names
+                out.val = _doubles(n).unpack_from(data, 12)
+                out.timestamp = _STAMP.unpack_from(data, len(data) - 8)[0]
+                return out
+        buf = io.BytesIO(data)
+        out = Signal.__deepcopy__(lcmt_drake_signal.decode(buf), None)
+        # Remember the names only of a message parsed to its last byte, so
+        # that the quick path above gives what the generated code gives.
+        if buf.tell() == len(data) and len(Signal._decoded) < _KNOWN_NAMES:
+            Signal._decoded[data[12 + 8 * out.dim:-8]] = out.coord
+        return out
 
 
 def empty_message() -> AbstractValue:
