@@ -113,7 +113,7 @@ def make_controller_process(scenario: Scenario, base_dir: Path, where: str, lcm:
     diagram = builder.Build()
     diagram.set_name("hyon control")
     release_notes()
-    return ControllerProcess(diagram, controller, decoder, Inbox(subscriber, names.sensors),
+    return ControllerProcess(diagram, controller, decoder, Inbox(subscriber, names.sensors, lcm),
                              publishers, names, scenario)
 
 

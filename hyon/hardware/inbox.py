@@ -5,7 +5,6 @@ handling that turns a message no subscriber can decode into one line."""
 from __future__ import annotations
 
 from drake import lcmt_drake_signal
-from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.lcm import LcmSubscriberSystem
 
@@ -14,28 +13,38 @@ from systems.io.lcm_signals import Signal
 
 
 class Inbox:
-    """``subscriber``'s newest message as it arrives (the count of those
-    seen kept here: it is the process loop's, not the diagram's)."""
+    """``subscriber``'s newest message as it arrives, seen through a
+    subscription of its own to the same channel: the raw bytes kept and
+    decoded when taken (asking the subscriber, WaitForMessage, costs a
+    lock, a wait and a copy each time). What it keeps is the process
+    loop's, not the diagram's."""
 
-    def __init__(self, subscriber: LcmSubscriberSystem, channel: str):
+    def __init__(self, subscriber: LcmSubscriberSystem, channel: str, lcm: DrakeLcm):
         self.subscriber, self.channel = subscriber, channel
         self.count = 0
-        self._value = AbstractValue.Make(Signal())
+        self._newest: bytes | None = None
+        lcm.Subscribe(channel, self._receive)
+
+    def _receive(self, data: bytes) -> None:
+        self._newest = data
+        self.count += 1
 
     def take(self) -> lcmt_drake_signal | None:
-        """The newest message received since the last ``take``, or None."""
-        count = self.subscriber.WaitForMessage(self.count, self._value, 1e-9)
-        if count <= self.count:
+        """The newest message received since the last ``take``, or None
+        (also for bytes that are no message: ``handle`` said so)."""
+        data, self._newest = self._newest, None
+        if data is None:
             return None
-        self.count = count
-        return self._value.get_value()
+        try:
+            return Signal.decode(data)
+        except Exception:  # the subscriber's decoder refused them too
+            return None
 
     def deliver(self, root_context) -> None:
         """Puts the newest message into the subscriber's state now (its
         forced update), so the step that follows reads it."""
         context = self.subscriber.GetMyMutableContextFromRoot(root_context)
         self.subscriber.ExecuteForcedEvents(context, publish=False)
-
 
 def handle(lcm: DrakeLcm, timeout_ms: int) -> None:
     """Dispatches what has arrived, waiting up to ``timeout_ms``; a message

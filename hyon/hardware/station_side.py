@@ -128,8 +128,8 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
     release_notes()
     assembly = Assembly(diagram, station, controller, station.plant, robot, math.nan, logs,
                         holds, telemetry)
-    return StationProcess(assembly, publisher, Inbox(subscribers["command"], names.command),
-                          Inbox(subscribers["telemetry"], names.telemetry),
+    return StationProcess(assembly, publisher, Inbox(subscribers["command"], names.command, lcm),
+                          Inbox(subscribers["telemetry"], names.telemetry, lcm),
                           decoders["command"], remote, names, scenario)
 
 
