@@ -179,7 +179,9 @@ def cmd_control(args: argparse.Namespace) -> int:
                                       loaded.where, lcm, options)
     done = serve(process, lcm, options)
     print(f"control: answered {done['ticks']} ticks up to t = {done['time_s']:.3f} s, "
-          f"{done['fault_ticks']} on the fault command", file=sys.stderr, flush=True)
+          f"{done['fault_ticks']} on the fault command; each answer (sensors in hand to "
+          f"command sent) p50 {done['answer_ms']['p50']:.3f} ms, p99 "
+          f"{done['answer_ms']['p99']:.3f} ms", file=sys.stderr, flush=True)
     return 0 if done["started"] else 1
 
 

@@ -5,7 +5,8 @@ files) number by number.
 
 Two numbers agree within a relative 1e-9 plus an absolute tolerance by unit,
 read from the key's suffix: 1e-9 m, 1e-6 N (and N s, N m), 1e-9 rad, 1e-6 s;
-1e-9 for the rest. The wall time and the real-time factor are not compared.
+1e-9 for the rest. The wall time, the real-time factor and the LCM link's
+wall_timing are not compared.
 Prints every disagreement and exits 1 if there is any.
 """
 
@@ -19,7 +20,7 @@ from fnmatch import fnmatchcase
 import numpy as np
 
 RELATIVE = 1e-9
-IGNORED = {"wall_time_s", "realtime_factor"}
+IGNORED = {"wall_time_s", "realtime_factor", "wall_timing"}
 # Keys a later report may have that an earlier one lacks (docs/architecture.md,
 # "The stage catalogue"): the fault counts of stages whose fault is now wired,
 # and each contact body's largest lifts (patterns, as fnmatch reads them).

@@ -145,5 +145,5 @@ def test_silence_puts_the_controller_on_joint_damping_once(capfd):
 def test_two_lockstep_runs_give_the_same_report():
     reports = [both(0.05)[1] for _ in range(2)]
     for r in reports:
-        del r["wall_time_s"], r["realtime_factor"]
+        del r["wall_time_s"], r["realtime_factor"], r["lcm"]["wall_timing"]
     assert reports[0] == reports[1]

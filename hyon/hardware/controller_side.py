@@ -18,10 +18,13 @@ the station's, so two runs in lockstep are the same run.
 from __future__ import annotations
 
 import copy
+import math
 import time
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -138,16 +141,21 @@ class ControllerLoop:
         self.started = self.silent = self.done = False
         self.status, self.ticks, self.fault_ticks = OK, 0, 0
         self.last = time.monotonic()
+        self.answer_s = array("d")  # [s, wall] each answer, the sensors in hand to both sent
 
     def poll(self, timeout_ms: int = 0) -> None:
         """Handles the messages that have arrived (waiting up to ``timeout_ms``)."""
         handle(self.lcm, timeout_ms)
+        start = time.perf_counter()
         message = self.process.sensors.take()
         if message is None:
             self._quiet(time.monotonic() - self.last)
         else:
             self.last = time.monotonic()
+            answered = self.ticks
             self._answer(message)
+            if self.ticks > answered:
+                self.answer_s.append(time.perf_counter() - start)
 
     def _quiet(self, quiet: float) -> None:
         o = self.options
@@ -201,7 +209,15 @@ class ControllerLoop:
     def summary(self) -> dict:
         return {"ticks": self.ticks, "fault_ticks": self.fault_ticks,
                 "time_s": self.context.get_time(), "status": STATUS_NAMES[self.status],
-                "started": self.started}
+                "started": self.started, "answer_ms": quantiles_ms(self.answer_s)}
+
+
+def quantiles_ms(seconds) -> dict[str, float]:
+    """p50, p99 and the largest of wall durations [s], in ms (NaN: none)."""
+    if len(seconds) == 0:
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    p50, p99, top = np.percentile(np.asarray(seconds) * 1e3, [50.0, 99.0, 100.0])
+    return {"p50": float(p50), "p99": float(p99), "max": float(top)}
 
 
 def serve(process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions) -> dict:

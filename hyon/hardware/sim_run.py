@@ -104,7 +104,7 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
     recorder = RunRecorder(assembly, scenario, log_paths)
     if viewer is not None:
         viewer.prepare(simulator, assembly)
-    watch = CommandWatch(process)
+    watch = CommandWatch(process, lcm)
     simulator.set_monitor(watch)
     # Initialize publishes the sensors of t = 0 again, after the
     # initialization events (pushes, support phases): the command of the
@@ -173,7 +173,9 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
     report["lcm"] = {"url": options.url, "channels": vars(process.channels),
                      "lockstep": options.lockstep, "realtime": options.realtime,
                      "timeout_s": options.timeout, "command_fault_steps": watch.fault_steps,
-                     "ticks_not_waited_for": missed}
+                     "ticks_not_waited_for": missed,
+                     # wall-clock figures, not the run's: compare_runs leaves them out
+                     "wall_timing": watch.wall_timing()}
     return SimResult(process, report, recorder.log(), recorder.failed_outputs,
                      recorder.written_logs)
 

@@ -15,15 +15,19 @@ from __future__ import annotations
 
 import copy
 import math
+import struct
+import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus, TriggerType
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
+from hyon.hardware.controller_side import quantiles_ms
 from hyon.hardware.inbox import Inbox
 from hyon.hardware.links import (
     Channels,
@@ -48,7 +52,9 @@ from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS, make_station
 from hyon.view.live import Viewer
 from systems.io.lcm_signals import Signal, SignalDecoder, SignalEncoder
-from systems.io.signals import OK, STATUS_NAMES
+from systems.io.signals import OK, STATUS_NAMES, stamp_us
+
+STAMP = struct.Struct(">q")  # lcmt_drake_signal's timestamp, the last 8 bytes on the wire
 
 
 @dataclass
@@ -96,8 +102,11 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
     encoder = add("sensor_encoder", SignalEncoder(sensor_layout(robot)))
     for name in SENSOR_PORTS:
         connect(station.get_sensor_output_port(name), encoder.GetInputPort(name))
+    # Forced only: the simulator's monitor (CommandWatch) publishes each
+    # control tick's sensors at the end of its step, as a periodic publish
+    # would, and notes the wall time just before.
     publisher = add("sensor_publisher", LcmPublisherSystem.Make(
-        names.sensors, Signal, lcm, publish_period=period))
+        names.sensors, Signal, lcm, publish_triggers={TriggerType.kForced}))
     connect(encoder.get_message_output_port(), publisher.get_input_port())
 
     subscribers, decoders = {}, {}
@@ -148,13 +157,35 @@ def make_station_simulator(process: StationProcess, options: LinkOptions) -> Sim
 
 
 class CommandWatch:
-    """The simulator's monitor: one line when the command's status changes
-    (zero torque while it cannot be applied), and the steps it spent so."""
+    """The simulator's monitor: at the end of each step to a control tick
+    t_k it publishes the sensors of t_k; one line when the command's status
+    changes (zero torque while it cannot be applied), and the steps it
+    spent so. It also times the link on the wall clock (``wall_timing``):
+    each command's latency, from the sensors of t_k sent to the command
+    stamped t_k received, and the missed deadlines, the ticks t_{k+1} whose
+    step ended before the command of t_k came."""
 
-    def __init__(self, process: StationProcess):
+    def __init__(self, process: StationProcess, lcm: DrakeLcm):
         self.decoder = process.command_decoder
         self.channel = process.channels.command
+        self.period = process.scenario.controller.period
+        self.publisher = process.sensor_publisher
+        self._published = -1  # the stamp of the last sensors sent [us]
         self.status, self.fault_steps = OK, 0
+        self._sent: dict[int, float] = {}  # stamp [us] -> when its sensors went [s, wall]
+        self._newest = -1  # the newest command's stamp received [us]
+        self.latency_s = array("d")
+        self.deadline_ticks = self.missed = 0
+        lcm.Subscribe(self.channel, self._receive)
+
+    def _receive(self, data: bytes) -> None:
+        if len(data) < 20:  # no stamp: the decoder says what is wrong with it
+            return
+        stamp = STAMP.unpack_from(data, len(data) - 8)[0]  # the message's last field
+        sent = self._sent.pop(stamp, None)
+        if sent is not None:
+            self.latency_s.append(time.perf_counter() - sent)
+        self._newest = max(self._newest, stamp)
 
     def __call__(self, root_context) -> EventStatus:
         context = self.decoder.GetMyContextFromRoot(root_context)
@@ -170,4 +201,29 @@ class CommandWatch:
                 say(f"sim: the command on {self.channel} at t = {t:.3f} s cannot be applied "
                     f"({STATUS_NAMES[status]}: {why}): zero torque")
             self.status = status
+        self._publish(root_context)
         return EventStatus.Succeeded()
+
+    def _publish(self, root_context) -> None:
+        t = root_context.get_time()
+        k = round(t / self.period)
+        if abs(t - k * self.period) > 1e-9:
+            return  # a plant step between two control ticks
+        stamp = stamp_us(t)
+        if stamp <= self._published:
+            return  # sent already
+        if self._newest >= 0:  # from the first command on
+            self.deadline_ticks += 1
+            self.missed += self._newest < stamp_us((k - 1) * self.period)
+        for old in [s for s in self._sent if s < stamp - 1_000_000]:  # a second late: lost
+            del self._sent[old]
+        self._sent[stamp] = time.perf_counter()
+        self._published = stamp
+        self.publisher.ForcedPublish(self.publisher.GetMyContextFromRoot(root_context))
+
+    def wall_timing(self) -> dict:
+        return {"command_latency_ms": quantiles_ms(self.latency_s),
+                "commands_timed": len(self.latency_s), "deadline_ticks": self.deadline_ticks,
+                "missed_deadlines": self.missed,
+                "missed_fraction": self.missed / self.deadline_ticks if self.deadline_ticks
+                else 0.0}
