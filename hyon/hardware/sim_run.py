@@ -29,6 +29,10 @@ from hyon.view.live import Viewer
 from systems.io.signals import stamp_us
 
 RESEND_S = 0.1  # [s, wall] between the t = 0 sensors sent again while the controller starts
+# [s, wall] between the last tick's sensors sent again, free-running: DrakeLcm
+# keeps one message per subscription, the first that came, so a busy
+# controller may lose the last one and would wait --wait for more.
+LAST_RESEND_S = 0.002
 
 
 @dataclass
@@ -41,9 +45,9 @@ class SimResult:
 
 
 def _wait_for(lcm: DrakeLcm, inboxes: list[Inbox], stamp: int, timeout: float,
-              resend=None, idle=None) -> bool:
+              resend=None, idle=None, every: float = RESEND_S) -> bool:
     """Handles messages until every inbox's newest message has ``stamp``
-    [us], for up to ``timeout`` wall seconds (``resend()`` every RESEND_S;
+    [us], for up to ``timeout`` wall seconds (``resend()`` every ``every`` s;
     ``idle()`` after each handling: a controller in this process)."""
     start = sent = time.monotonic()
     newest = [None] * len(inboxes)
@@ -60,7 +64,7 @@ def _wait_for(lcm: DrakeLcm, inboxes: list[Inbox], stamp: int, timeout: float,
         now = time.monotonic()
         if now - start > timeout:
             return False
-        if resend is not None and now - sent > RESEND_S:
+        if resend is not None and now - sent > every:
             resend()
             sent = now
 
@@ -155,6 +159,10 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
                 if recorder.update(context) is not None:
                     break
             wall = time.perf_counter() - wall_start
+            if not options.lockstep and not error:  # the controller answers the last tick
+                _wait_for(lcm, [process.command], stamp_us(context.get_time()), options.timeout,
+                          lambda: publisher.ForcedPublish(publisher.GetMyContextFromRoot(
+                              context)), idle, every=LAST_RESEND_S)
             recorder.finish(context)
         except BaseException:
             recorder.abort()
