@@ -13,6 +13,7 @@ import functools
 import io
 import math
 import struct
+from typing import NamedTuple
 
 import numpy as np
 from drake import lcmt_drake_signal
@@ -25,16 +26,29 @@ from systems.io.signals import (
     OK,
     SILENT,
     SignalLayout,
-    check_signal,
+    check_content,
+    check_stamp,
     safe_command,
     stamp_s,
     stamp_us,
 )
-from systems.leaf_utils import SplitStage
+from systems.leaf_utils import SplitStage, declare_cached
 
 # The decoder's link state: the stamp of the last good message [s] (NaN:
 # none yet) and the application's wall-time silence flag.
 LinkState = namedview("LinkState", ["last_good_time", "silent"])
+
+
+class Content(NamedTuple):
+    """A received message's checks that need only the message: ``status``
+    and ``why`` from ``check_content``, its ``values`` (when OK), its
+    ``stamp`` [s] and whether it is ``empty`` (the default message)."""
+
+    status: int
+    why: str
+    values: np.ndarray | None
+    stamp: float
+    empty: bool
 
 
 # lcmt_drake_signal on the wire (LCM's encoding, big-endian): the type's
@@ -154,29 +168,41 @@ class SignalDecoderLaw(LeafSystem):
         self._n = layout.size
         self._timeout, self._hold, self._gap = timeout, hold, gap_check
         self._message = self.DeclareAbstractInputPort("message", empty_message())
+        # The checks of the message alone, once a message: the decoder reads
+        # it several times a tick (its output as time advances, its update).
+        self._content = declare_cached(
+            self, "message content", Content(NO_MESSAGE, "", None, 0.0, True),
+            self._read_content, {self.input_port_ticket(self._message.get_index())})
         self._held = self.DeclareDiscreteState(self._n)
         self._link = self.DeclareDiscreteState(LinkState([math.nan, 0.0])[:])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("signals", self._n + 2, self._calc)
 
-    def check(self, context: Context) -> tuple[int, str, lcmt_drake_signal]:
-        """(status, why, message) of the message at the input now."""
+    def _read_content(self, context: Context) -> Content:
         message = self._message.Eval(context)
+        status, why = check_content(message.coord, message.val, self._expected)
+        values = np.asarray(message.val, dtype=float) if status == OK else None
+        return Content(status, why, values, stamp_s(message.timestamp),
+                       not message.coord and not message.val)
+
+    def check(self, context: Context) -> tuple[int, str, Content]:
+        """(status, why, the message's content) of the message at the input now."""
+        content = self._content.Eval(context)
         link = LinkState(context.get_discrete_state(self._link).get_value())
         if link.silent:
-            return SILENT, "nothing received within the timeout", message
-        if not message.coord and not message.val and math.isnan(link.last_good_time):
-            return NO_MESSAGE, "nothing received yet", message
-        status, why = check_signal(
-            message.coord, message.val, self._expected, stamp_s(message.timestamp),
-            now=context.get_time(), timeout=self._timeout,
-            last_good=link.last_good_time if self._gap else math.nan)
-        return status, why, message
+            return SILENT, "nothing received within the timeout", content
+        if content.empty and math.isnan(link.last_good_time):
+            return NO_MESSAGE, "nothing received yet", content
+        if content.status != OK:
+            return content.status, content.why, content
+        status, why = check_stamp(content.stamp, now=context.get_time(), timeout=self._timeout,
+                                  last_good=link.last_good_time if self._gap else math.nan)
+        return status, why, content
 
     def _calc(self, context: Context, output: BasicVector) -> None:
-        status, _, message = self.check(context)
+        status, _, content = self.check(context)
         if status == OK:
-            values = np.asarray(message.val, dtype=float)
+            values = content.values
         elif self._hold:
             values = context.get_discrete_state(self._held).get_value()
         else:
@@ -184,11 +210,11 @@ class SignalDecoderLaw(LeafSystem):
         output.SetFromVector(np.concatenate([values, [float(status != OK), float(status)]]))
 
     def _update(self, context: Context, state) -> None:
-        status, _, message = self.check(context)
+        status, _, content = self.check(context)
         if status == OK:
-            state.get_mutable_vector(self._held).SetFromVector(message.val)
+            state.get_mutable_vector(self._held).SetFromVector(content.values)
             link = LinkState(state.get_vector(self._link).get_value().copy())
-            link.last_good_time = stamp_s(message.timestamp)
+            link.last_good_time = content.stamp
             state.get_mutable_vector(self._link).SetFromVector(link[:])
 
     def set_silent(self, context: Context, silent: bool) -> None:
@@ -197,10 +223,10 @@ class SignalDecoderLaw(LeafSystem):
         one, if it is (no tick may have stored it yet)."""
         link = LinkState(context.get_discrete_state(self._link).get_value().copy())
         if silent and not link.silent:
-            status, _, message = self.check(context)
+            status, _, content = self.check(context)
             if status == OK:
-                context.SetDiscreteState(self._held, np.asarray(message.val, dtype=float))
-                link.last_good_time = stamp_s(message.timestamp)
+                context.SetDiscreteState(self._held, content.values)
+                link.last_good_time = content.stamp
         link.silent = float(silent)
         context.SetDiscreteState(self._link, link[:])
 

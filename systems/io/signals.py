@@ -82,16 +82,32 @@ def check_signal(names: Sequence[str], values: Sequence[float], expected: Sequen
     stale) and the
     stamp of the last good message ``last_good`` (NaN: none; a gap longer
     than ``timeout``). ``(OK, "")`` when it can be used."""
+    status, why = check_content(names, values, expected)
+    if status != OK:
+        return status, why
+    return check_stamp(stamp, now=now, last_good=last_good, timeout=timeout)
+
+
+def check_content(names: Sequence[str], values: Sequence[float],
+                  expected: Sequence[str]) -> tuple[int, str]:
+    """``check_signal``'s checks of the message alone: its size, names and
+    values (once a message, however often its stamp is checked)."""
     if len(values) != len(expected) or len(names) != len(values):
         return WRONG_SIZE, (f"{len(values)} values and {len(names)} names, expected "
                             f"{len(expected)}")
-    if tuple(names) != tuple(expected):
+    if names is not expected and tuple(names) != tuple(expected):
         i = next(i for i, (a, b) in enumerate(zip(names, expected, strict=True)) if a != b)
         return WRONG_NAMES, f"entry {i} is {names[i]!r}, expected {expected[i]!r}"
     v = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(v)):
         i = int(np.flatnonzero(~np.isfinite(v))[0])
         return NOT_FINITE, f"{names[i]} is {v[i]}"
+    return OK, ""
+
+
+def check_stamp(stamp: float, *, now: float = -math.inf, last_good: float = math.nan,
+                timeout: float = math.inf) -> tuple[int, str]:
+    """``check_signal``'s checks of the stamp [s]: stale, ahead, a gap."""
     if now - stamp > timeout:
         return STALE, f"its stamp {stamp:.3f} s is {now - stamp:.3f} s old (timeout {timeout:g} s)"
     if stamp - now > timeout:  # a clock of its own, or a stamp made up
