@@ -45,6 +45,9 @@ def test_lockstep_over_memq_stands_and_is_the_one_process_run_within_a_tick_of_l
     assert not two["fell"] and two["sim_time_s"] == pytest.approx(0.3)
     assert loop.summary()["ticks"] == 302 and loop.summary()["fault_ticks"] == 0  # 0 twice
     assert two["lcm"]["command_fault_steps"] == 0 and two["lcm"]["ticks_not_waited_for"] == 0
+    timing = two["lcm"]["wall_timing"]  # in lockstep every command comes in time
+    assert (timing["deadline_ticks"], timing["missed_deadlines"]) == (300, 0)
+    assert timing["commands_timed"] == 301 and timing["command_latency_ms"]["p50"] > 0.0
     assert two["mass_kg"] == one["mass_kg"]
     assert two["faults"] == one["faults"]
     # One process, the controller reads the plant after its step at t_k (the

@@ -80,7 +80,7 @@ def test_two_processes_in_lockstep_over_udpm_are_the_split_run_in_one_process(tm
     assert not two["fell"] and two["sim_time_s"] == pytest.approx(0.5)
     assert two["lcm"]["command_fault_steps"] == 0 and two["lcm"]["ticks_not_waited_for"] == 0
     assert two["faults"]["stage_fault_samples"]["state_estimator"] == 0
-    assert "answered 502 ticks up to t = 0.500 s, 0 on the fault command" in err
+    assert "answered 502 ticks up to t = 0.500 s, 0 on the fault command; each answer" in err
     one = one_process_over_memq()
     assert one["lcm"].pop("url") == "memq://" and two["lcm"].pop("url") == url
     assert one["max_com_horizontal_error_m"] > 2e-3  # the push is in it
