@@ -12,6 +12,7 @@ import pytest
 
 from hyon.cli import main
 from tests.conftest import NEEDS_ROBOTS, SCENARIOS
+from tests.hand_share import check_hand_share
 
 pytestmark = NEEDS_ROBOTS
 
@@ -37,15 +38,7 @@ def test_the_g1_stands_with_its_hand_on_the_table(report):
 
 
 def test_the_hand_carries_its_share(report):
-    weight = report["mass_kg"] * 9.81
-    hand = report["face_normal_force"]["right_hand"]
-    assert hand["mean_desired_N"] == pytest.approx(SHARE * weight, rel=1e-9)
-    # The scenario's requirement: within 10 % of the share (3.1 % low measured).
-    assert abs(hand["mean_measured_N"] / (SHARE * weight) - 1.0) < 0.10
-    # Measured 1.05 N, 0.32 % of the weight: asserted below 1 %.
-    assert hand["rms_error_N"] < 0.01 * weight
-    total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
-                                          for f in report["foot_force_z"].values())
-    # A level top: the hand's normal force is vertical, and with the feet's it
-    # holds the weight (measured within 4e-7; asserted within 0.1 %).
-    assert total == pytest.approx(weight, rel=1e-3)
+    # The scenario's requirement: within 10 % of the share (3.1 % low
+    # measured); the rms error 1.05 N measured, 0.32 % of the weight, asserted
+    # below 1 %; feet and hand the weight within 4e-7 measured.
+    check_hand_share(report, "right_hand", SHARE, within=0.10, rms_of_weight=0.01)

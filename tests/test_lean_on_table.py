@@ -13,6 +13,7 @@ import pytest
 
 from hyon.cli import main
 from tests.conftest import SCENARIOS
+from tests.hand_share import check_hand_share
 
 SHARE = 0.2
 
@@ -37,14 +38,8 @@ def test_it_stands_with_the_hand_on_the_table(report):
 
 
 def test_the_hand_carries_its_share(report):
-    weight = report["mass_kg"] * 9.81
-    hand = report["face_normal_force"]["right_hand"]
-    assert hand["mean_desired_N"] == pytest.approx(SHARE * weight, rel=1e-9)
-    # Measured 2.2 % low (10 s and 5 s alike): within 5 %, asserted at 3.5 %.
-    assert abs(hand["mean_measured_N"] / (SHARE * weight) - 1.0) < 0.035
-    # Measured 0.45 % of the weight: asserted below 1 % (the target is 2 %).
-    assert hand["rms_error_N"] < 0.01 * weight
-    total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
-                                          for f in report["foot_force_z"].values())
-    # Measured within 4e-6 (10 s), 1e-6 (5 s); asserted within 0.1 % (target 0.5 %).
-    assert total == pytest.approx(weight, rel=1e-3)
+    # Measured 2.2 % low (10 s and 5 s alike): within 5 %, asserted at 3.5 %;
+    # the rms error 0.45 % of the weight measured, asserted below 1 % (the
+    # target is 2 %); feet and hand the weight within 4e-6 (10 s), 1e-6 (5 s)
+    # measured, asserted within 0.1 % (target 0.5 %).
+    check_hand_share(report, "right_hand", SHARE, within=0.035, rms_of_weight=0.01)

@@ -16,6 +16,7 @@ import yaml
 
 from hyon.cli import main
 from tests.conftest import SCENARIOS
+from tests.hand_share import check_hand_share
 
 SHARE = 0.2
 AHEAD = 0.05  # the CoM target's distance in front of the toes [m]
@@ -50,14 +51,8 @@ def test_it_stands_leaning_past_its_toes(run):
 
 def test_the_hand_carries_its_share_and_the_forces_the_weight(run):
     report, _ = run
-    weight = report["mass_kg"] * 9.81
-    hand = report["face_normal_force"]["right_hand"]
-    assert hand["mean_desired_N"] == pytest.approx(SHARE * weight, rel=1e-9)
     # Measured 0.2 % below its share: asserted within 3.5 %, as lean_on_table's.
-    assert abs(hand["mean_measured_N"] / (SHARE * weight) - 1.0) < 0.035
-    total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
-                                          for f in report["foot_force_z"].values())
-    assert total == pytest.approx(weight, rel=1e-3)
+    check_hand_share(report, "right_hand", SHARE, within=0.035)
 
 
 def test_a_posture_outside_the_region_is_refused(capsys):

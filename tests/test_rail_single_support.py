@@ -14,6 +14,7 @@ import pytest
 
 from hyon.cli import main
 from tests.conftest import SCENARIOS
+from tests.hand_share import check_hand_share
 
 SHARE = 0.1
 OUTSIDE = 0.02  # the CoM target's distance outside the stance foot [m]
@@ -59,11 +60,5 @@ def test_the_com_is_outside_the_stance_foot_toward_the_rail(run):
 
 def test_the_hand_carries_its_share_and_the_forces_the_weight(run):
     report, _ = run
-    weight = report["mass_kg"] * 9.81
-    hand = report["face_normal_force"]["right_hand"]
-    assert hand["mean_desired_N"] == pytest.approx(SHARE * weight, rel=1e-9)
     # Measured 1.4 % below: asserted within 5 %.
-    assert abs(hand["mean_measured_N"] / (SHARE * weight) - 1.0) < 0.05
-    total = hand["mean_measured_N"] + sum(f["mean_measured_N"]
-                                          for f in report["foot_force_z"].values())
-    assert total == pytest.approx(weight, rel=1e-3)
+    check_hand_share(report, "right_hand", SHARE, within=0.05)

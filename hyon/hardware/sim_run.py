@@ -24,7 +24,7 @@ from hyon.progress import Progress
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.schema import Scenario
 from hyon.sim.build import latch_holds
-from hyon.sim.run import MAX_CHUNK_S, PROGRESS_AFTER_S
+from hyon.sim.run import PROGRESS_AFTER_S, chunk_length, run_report
 from hyon.view.live import Viewer
 from systems.io.signals import stamp_us
 
@@ -71,7 +71,7 @@ def _wait_for(lcm: DrakeLcm, inboxes: list[Inbox], stamp: int, timeout: float,
 
 def _chunk_ends(duration: float) -> list[float]:
     """Where hyon.sim.run reads the logs, the same instants."""
-    chunk = min(MAX_CHUNK_S, max(0.25, duration / 40.0))
+    chunk = chunk_length(duration)
     ends, t = [], 0.0
     while t < duration:
         t = min(duration, t + chunk)
@@ -167,17 +167,7 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
         except BaseException:
             recorder.abort()
             raise
-    fell_at, why = (context.get_time(), "simulation failed") if error else recorder.fall
-    sim_time = float(context.get_time())
-    report = {
-        "fell": fell_at is not None, "fall_time_s": fell_at, "fall_reason": why,
-        "sim_time_s": sim_time, "wall_time_s": wall,
-        "realtime_factor": sim_time / wall if wall > 0 else None,
-        "mass_kg": assembly.mass,
-    }
-    if error:
-        report["error"] = error
-    report.update(recorder.report())
+    report = run_report(recorder, context.get_time(), wall, error, assembly.mass)
     report["lcm"] = {"url": options.url, "channels": vars(process.channels),
                      "lockstep": options.lockstep, "realtime": options.realtime,
                      "timeout_s": options.timeout, "command_fault_steps": watch.fault_steps,
