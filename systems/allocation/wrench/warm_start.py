@@ -74,7 +74,13 @@ class WarmWrench:
             D, B = D @ self.Q, B @ self.Q
         self.sqrt_v = sqrt_v
         self.D_y, self.B_y = D * sqrt_v, B * sqrt_v
-        self._w_inv = np.repeat(1.0 / w, 3)
+        self._w_inv = np.repeat(1.0 / w, 3)[:, None]
+        # wrench_rows' entries, filled in one assignment a tick: the force rows
+        # are constant, the moment rows' entries go where ``_moment_at`` says.
+        self._A0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0)
+        n = 3 * k
+        at = [(3, 1), (3, 2), (4, 0), (4, 2), (5, 0), (5, 1)]  # -z, y, z, -x, -y, x
+        self._moment_at = np.concatenate([r * n + np.arange(c, n, 3) for r, c in at])
 
     def allocate(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
                  share_values: Sequence[float], active_faces: np.ndarray | None
@@ -86,7 +92,7 @@ class WarmWrench:
         from the same rows; None where they are dependent, e.g. collinear
         points)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
-        A, b, length, scale = _scaled_rows(p, p_WC, f_P, N_C)
+        A, b, length, scale = self._scaled_rows(p, p_WC, f_P, N_C)
         result = None
         if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
             result = self._with_faces(A, b, length, scale, share_values,
@@ -104,14 +110,27 @@ class WarmWrench:
                    active_faces: np.ndarray) -> WholeWrenchResult | None:
         """The optimum if ``active_faces`` are its active faces (one solve),
         else None."""
-        A, b, length, scale = _scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
-                                           p_WC, f_P, N_C)
+        A, b, length, scale = self._scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
+                                                p_WC, f_P, N_C)
         return self._with_faces(A, b, length, scale, share_values,
                                 np.asarray(active_faces, dtype=bool))
 
+    def _scaled_rows(self, p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """(A, b, length, scale): the wrench rows and the request as
+        whole_wrench_allocation scales them (moments over the points' rms
+        distance from the CoM, the request over its size)."""
+        d = p - p_WC
+        length = math.sqrt(float((d * d).sum()) / len(p)) or 1.0
+        scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
+        x, y, z = (d / length).T
+        A = self._A0.copy()
+        A.flat[self._moment_at] = np.concatenate((-z, y, z, -x, -y, x))
+        return A, np.concatenate([f_P, N_C / length]) / scale, length, scale
+
     def _least_norm_normal_gaf(self, A: np.ndarray, b: np.ndarray, scale: float
                                ) -> float | None:
-        VA = A.T * self._w_inv[:, None]  # W^-1 A^T
+        VA = A.T * self._w_inv  # W^-1 A^T
         try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b
             f = VA @ np.linalg.solve(A @ VA, b)
         except np.linalg.LinAlgError:
@@ -143,19 +162,8 @@ class WarmWrench:
             return None
         g = self.sqrt_v * y
         f = scale * (g if self.Q is None else self.Q @ g)
-        produced = A @ f
         k = len(f) // 3
-        return WholeWrenchResult(f.reshape(k, 3), WrenchStatus.EXACT, False, produced[:3],
-                                 produced[3:] * length, 1.0, -1, S.reshape(k, self.faces))
+        # The rows are met to TOL: what the forces produce is the request.
+        return WholeWrenchResult(f.reshape(k, 3), WrenchStatus.EXACT, False, scale * b[:3],
+                                 scale * length * b[3:], 1.0, -1, S.reshape(k, self.faces))
 
-
-def _scaled_rows(p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(A, b, length, scale): the wrench rows and the request as
-    whole_wrench_allocation scales them (moments over the points' rms
-    distance from the CoM, the request over its size)."""
-    d = p - p_WC
-    length = math.sqrt(float((d * d).sum()) / len(p)) or 1.0
-    scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
-    return wrench_rows(p, p_WC, length), np.concatenate([f_P, N_C / length]) / scale, \
-        length, scale
