@@ -169,19 +169,27 @@ def cmd_control(args: argparse.Namespace) -> int:
     from hyon.hardware.controller_side import make_controller_process, serve
     from hyon.hardware.links import open_lcm
 
-    if args.meshcat:
-        raise ScenarioError("--meshcat: hyon control does not serve the inspector; give "
-                            "--meshcat to hyon sim, which holds the plant")
     options = _link_options(args)
     loaded = read_scenario(args.scenario, args.scenario_text)
     lcm = open_lcm(options)
     process = make_controller_process(loaded.scenario, Path(args.scenario).resolve().parent,
                                       loaded.where, lcm, options)
-    done = serve(process, lcm, options)
+    inspector = None
+    if args.meshcat:  # no plant here to draw: the inspector's page alone
+        from hyon.view.inspector import Inspector
+
+        inspector = Inspector()
+        inspector.attach(process.diagram, process.controller.stage_names)
+        print(f"inspector: {inspector.url}", file=sys.stderr, flush=True)
+    done = serve(process, lcm, options, inspector)
     print(f"control: answered {done['ticks']} ticks up to t = {done['time_s']:.3f} s, "
           f"{done['fault_ticks']} on the fault command; each answer (sensors in hand to "
           f"command sent) p50 {done['answer_ms']['p50']:.3f} ms, p99 "
           f"{done['answer_ms']['p99']:.3f} ms", file=sys.stderr, flush=True)
+    if inspector is not None:
+        print("serving the inspector until Ctrl+C", file=sys.stderr, flush=True)
+        while True:
+            time.sleep(1.0)
     return 0 if done["started"] else 1
 
 
@@ -207,7 +215,8 @@ def _add_link_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait", type=float, metavar="S",
                         help=f"how long to wait for the other process (default {o.wait:g} s)")
     parser.add_argument("--meshcat", action="store_true",
-                        help="show the run in Meshcat (hyon sim only)")
+                        help="hyon sim: show the run in Meshcat; hyon control: serve the "
+                        "controller's inspector page (its stages' ports, live)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--verbose", action="store_true", help="show every Drake parser warning")
 

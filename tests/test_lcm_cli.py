@@ -28,7 +28,6 @@ def one_line_error(capsys, *argv) -> str:
     (["control", STAND, "--lcm", "memq://", "--wait", "0"], ["--wait", "positive"]),
     (["sim", STAND, "--lcm", "memq://", "--timeout", "nan"], ["--timeout", "positive"]),
     (["sim", STAND, "--lcm", "memq://", "--channel-prefix", "a b"], ["--channel-prefix"]),
-    (["control", STAND, "--lcm", "memq://", "--meshcat"], ["--meshcat", "hyon sim"]),
     (["sim", STAND, "--lcm", "memq://", "--report", "/no/such/folder/r.json"], ["--report"]),
     (["sim", STAND, "--lcm", "memq://", "--report", "r.txt"], ["--report", "json"]),
     (["sim", STAND, "--lcm", "memq://"], ["controller.imu.body", "estimated"]),

@@ -150,3 +150,35 @@ def test_two_lockstep_runs_give_the_same_report():
     for r in reports:
         del r["wall_time_s"], r["realtime_factor"], r["lcm"]["wall_timing"]
     assert reports[0] == reports[1]
+
+
+def test_the_inspector_serves_the_controller_process_stages():
+    """``hyon control --meshcat``: the inspector's page lists the controller's
+    stages and, for a stage the page asked for, its ports' values as of the
+    last answer."""
+    import json
+    from urllib.request import urlopen
+
+    from hyon.view.inspector import Inspector
+
+    loaded = read_scenario(SCENARIOS / "hip_push.yaml", ESTIMATED.format(duration=0.1))
+    lcm = DrakeLcm("memq://")
+    process = make_controller_process(loaded.scenario, SCENARIOS, "hip_push.yaml", lcm, OPTIONS)
+    inspector = Inspector()
+    try:
+        inspector.attach(process.diagram, process.controller.stage_names)
+        paths = [entry["path"] for entry in inspector.listing]
+        assert "controller/balancer" in paths and "controller/state_estimator" in paths
+        page = urlopen(inspector.url, timeout=5).read().decode()
+        assert "controller/allocator" in page
+        # the page asks for the balancer; the run's answers then read it
+        urlopen(inspector.url + "snapshot.json?system=controller/balancer", timeout=5).read()
+        loop = ControllerLoop(process, lcm, OPTIONS, inspector)
+        run_station(scenario=loaded.scenario, base_dir=SCENARIOS, where="hip_push.yaml",
+                    lcm=lcm, options=OPTIONS, progress=False, idle=loop.poll)
+        snapshot = json.loads(urlopen(inspector.url + "snapshot.json", timeout=5).read())
+        assert snapshot["status"] == "done" and snapshot["time"] == pytest.approx(0.1)
+        outputs = snapshot["systems"]["controller/balancer"]["outputs"]
+        assert any(port["name"] == "user_force" for port in outputs)
+    finally:
+        inspector.close()

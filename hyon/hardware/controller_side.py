@@ -48,6 +48,7 @@ from hyon.scenario.schema import Scenario
 from hyon.sim.build import latch_holds
 from hyon.sim.controller import Controller, make_controller
 from hyon.sim.station import make_station
+from hyon.view.inspector import Inspector
 from systems.io.lcm_signals import SafeCommand, Signal, SignalDecoder, SignalEncoder
 from systems.io.signals import OK, STATUS_NAMES, stamp_s
 
@@ -127,8 +128,11 @@ class ControllerLoop:
     between messages is the loop's, not the controller's state: the
     simulator's Context holds that."""
 
-    def __init__(self, process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions):
+    def __init__(self, process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions,
+                 inspector: Inspector | None = None):
         self.process, self.lcm, self.options = process, lcm, options
+        # The live inspector's page (hyon.view.inspector), read after each answer.
+        self.inspector = inspector
         scenario = process.scenario
         self.simulator = Simulator(process.diagram)
         # Driven by the messages: the station keeps the time and the pace.
@@ -205,6 +209,10 @@ class ControllerLoop:
         self.ticks += 1
         if (k + 1) * period > scenario.duration:  # the station's last tick
             self.done = True
+        if self.inspector is not None:  # at most every PUBLISH_PERIOD_S of wall time
+            self.inspector.publish(context, "done" if self.done else "running",
+                                   f"answered t = {t:.3f} s ({STATUS_NAMES[status]})",
+                                   force=self.done)
 
     def summary(self) -> dict:
         return {"ticks": self.ticks, "fault_ticks": self.fault_ticks,
@@ -220,9 +228,11 @@ def quantiles_ms(seconds) -> dict[str, float]:
     return {"p50": float(p50), "p99": float(p99), "max": float(top)}
 
 
-def serve(process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions) -> dict:
-    """Answers the station until it is done (``ControllerLoop``)."""
-    loop = ControllerLoop(process, lcm, options)
+def serve(process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions,
+          inspector: Inspector | None = None) -> dict:
+    """Answers the station until it is done (``ControllerLoop``), the
+    ``inspector`` (when given) showing the controller's stages as it goes."""
+    loop = ControllerLoop(process, lcm, options, inspector)
     say(f"control: waiting for sensors on {process.channels.sensors}")
     while not loop.done:
         loop.poll(5)
