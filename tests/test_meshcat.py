@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import json
 import logging
+import os
 import re
 import signal
 import subprocess
@@ -393,8 +394,9 @@ def test_replay_draws_the_moment_at_the_com_and_the_cmp_beside_the_cop(tmp_path)
 def test_cli_meshcat_serves_until_interrupted():
     command = [sys.executable, "-m", "hyon", "run", STAND, "--meshcat", "--quiet",
                "--scenario-text", "{duration: 0.2}", "--realtime-rate", "2"]
+    # faulthandler: should it not exit, SIGABRT dumps every thread's stack.
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, cwd=ROOT)
+                               text=True, cwd=ROOT, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
     try:
         lines = []
         for line in process.stdout:
@@ -414,9 +416,15 @@ def test_cli_meshcat_serves_until_interrupted():
         assert b"hyon: the controller, live" in body and b"<svg" in body
         assert process.poll() is None  # still serving
         process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=20) == 0
+        try:
+            out, err = process.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGABRT)
+            out, err = process.communicate(timeout=20)
+            pytest.fail(f"no exit 20 s after Ctrl+C; its threads:\n{err[-6000:]}")
+        assert process.returncode == 0, err
         # Meshcat's URL once, and not Drake's own line beside it.
-        everything = text + process.stdout.read() + process.stderr.read()
+        everything = text + out + err
         assert everything.count(url.group(1)) == 1, everything
         assert "listening" not in everything, everything
     finally:

@@ -74,7 +74,9 @@ class WarmWrench:
             D, B = D @ self.Q, B @ self.Q
         self.sqrt_v = sqrt_v
         self.D_y, self.B_y = D * sqrt_v, B * sqrt_v
-        self._w_inv = np.repeat(1.0 / w, 3)[:, None]
+        # A_y = A Q diag(sqrt_v) in one product a tick.
+        self._to_y = np.diag(sqrt_v) if self.Q is None else self.Q * sqrt_v
+        self._w_inv = np.repeat(1.0 / w, 3)
         # wrench_rows' entries, filled in one assignment a tick: the force rows
         # are constant, the moment rows' entries go where ``_moment_at`` says.
         self._A0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0)
@@ -130,9 +132,9 @@ class WarmWrench:
 
     def _least_norm_normal_gaf(self, A: np.ndarray, b: np.ndarray, scale: float
                                ) -> float | None:
-        VA = A.T * self._w_inv  # W^-1 A^T
+        AW = A * self._w_inv  # A W^-1
         try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b
-            f = VA @ np.linalg.solve(A @ VA, b)
+            f = np.linalg.solve(AW @ A.T, b) @ AW
         except np.linalg.LinAlgError:
             return None
         if np.abs(A @ f - b).max() > TOL:
@@ -145,7 +147,7 @@ class WarmWrench:
         """The optimum if ``active_faces`` are its active faces, else None.
         ``A`` the wrench rows and ``b`` the request, both scaled as
         whole_wrench_allocation scales them (``length``, ``scale``)."""
-        A_y = (A if self.Q is None else A @ self.Q) * self.sqrt_v
+        A_y = A @ self._to_y
         S = active_faces.reshape(-1)
         E = np.vstack([A_y, self.B_y, self.D_y[S]])
         m = 6 + len(self.B_y)
