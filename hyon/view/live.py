@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import signal
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,6 +160,10 @@ class Viewer:
         """Says why the run stopped, then keeps the pages up (and runs again
         on every reset) until Ctrl+C."""
         self.session.after_run()
+        # Ctrl+C ends the serving: Python's own handler, whatever a library
+        # may have installed since the start.
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         print("serving until Ctrl+C (the reset control runs the scenario again)", flush=True)
         try:
             self.session.serve()
