@@ -18,6 +18,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -417,10 +418,13 @@ def test_cli_meshcat_serves_until_interrupted():
         assert process.poll() is None  # still serving
         # Ctrl+C, pressed again while it has not stopped: in 2 of 5 full-suite
         # runs one SIGINT left the serving loop running for 20 s (not seen alone).
-        for _ in range(4):
+        for presses in range(1, 5):
             process.send_signal(signal.SIGINT)
             try:
                 out, err = process.communicate(timeout=5)
+                if presses > 1:  # said in the run's warnings summary
+                    warnings.warn(f"hyon run --meshcat stopped at Ctrl+C number {presses}",
+                                  stacklevel=1)
                 break
             except subprocess.TimeoutExpired:
                 continue
