@@ -64,9 +64,14 @@ def gaf_and_cop_in_polygon(
     counter-clockwise vertices (x, y), and the ground height ``z_ground`` of
     D.6. The polygon may be any convex region the CoP is to stay in (the
     static support region of feet and a hand, systems.contacts.region_clamp)."""
-    # the hull's edges moved inward by the margin
-    planes = sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
-    return gaf_and_cop_in_planes(f_u, p_WCm, hull, planes, z_ground, mass, gravity, margin)
+    return gaf_and_cop_in_planes(f_u, p_WCm, hull, inward_planes(hull, margin), z_ground, mass,
+                                 gravity, margin)
+
+
+def inward_planes(hull: list[sp.Point], margin: float) -> list:
+    """The hull's edges moved inward by the margin (none for fewer than three
+    vertices)."""
+    return sp.inward_half_planes(hull, margin) if len(hull) >= 3 else []
 
 
 def gaf_and_cop_in_planes(
@@ -152,6 +157,30 @@ def centroidal_moment_pivot(f_P: np.ndarray, p_WCm: np.ndarray, z_ground: float)
     return np.array([p_WCm[0] + t * f_P[0], p_WCm[1] + t * f_P[1], z_ground + 0.0 * t])
 
 
+def fault_signals(points: np.ndarray, mass: float, gravity: np.ndarray) -> np.ndarray:
+    """A clamp's safe output, its fault raised: gravity compensation with the
+    CoP at the centre of the finite ``points`` (rows; the origin with none)."""
+    finite = points[np.isfinite(points).all(axis=1)]
+    r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)
+    return np.concatenate([mass * gravity, r_P, [1.0]])
+
+
+def clamp_signals(f_u: np.ndarray, p_WCm: np.ndarray, hull: list[sp.Point], planes: list,
+                  z_ground: float, mass: float, gravity: np.ndarray, margin: float,
+                  N: np.ndarray | None) -> np.ndarray:
+    """A clamp's output [f_P; r_P; fault]: D.6 and D.9 in the polygon ``hull``
+    (its ``planes``, ``inward_planes``), the CoP then moved for the moment N's
+    roll and pitch (N None: no moment input); a moment that is not finite is
+    dropped and raises the fault."""
+    f_P, r_P, _ = gaf_and_cop_in_planes(f_u, p_WCm, hull, planes, z_ground, mass, gravity,
+                                        margin)
+    if N is None:
+        return np.concatenate([f_P, r_P, [0.0]])
+    if not all_finite(N):
+        return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
+    return np.concatenate([f_P, cop_for_moment_in_polygon(f_P, r_P, N, hull, margin), [0.0]])
+
+
 def ground_points(active: np.ndarray, ground: np.ndarray | None) -> np.ndarray:
     """The points the support polygon is taken over: the active ground feet's
     (``ground``: a foot on the ground, per point), or every active point
@@ -199,18 +228,13 @@ class CopClampLaw(LeafSystem):
         if active.index is not None:
             p_WS = p_WS[active.index]
         if not (active.finite and all_finite(f_u, p_WCm, p_WS)):
-            # safe: gravity compensation, CoP at the centre of the finite points
-            finite = p_WS[np.isfinite(p_WS).all(axis=1)]
-            r_P = finite.mean(axis=0) if len(finite) else np.zeros(3)
-            return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
-        f_P, r_P, _ = desired_gaf_and_cop(f_u, p_WCm, p_WS, self._mass, self._gravity,
-                                          self._margin)
-        if self._moment is not None:
-            N = self._moment.Eval(context)
-            if not all_finite(N):
-                return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
-            r_P = cop_for_moment(f_P, r_P, N, p_WS, self._margin)
-        return np.concatenate([f_P, r_P, [0.0]])
+            return fault_signals(p_WS, self._mass, self._gravity)
+        points = p_WS.tolist()
+        z_ground = sum(p[2] for p in points) / len(points)  # D.6
+        hull = sp.convex_hull(points)  # once a tick, for the clamp and the moment
+        N = None if self._moment is None else self._moment.Eval(context)
+        return clamp_signals(f_u, p_WCm, hull, inward_planes(hull, self._margin), z_ground,
+                             self._mass, self._gravity, self._margin, N)
 
 
 class CopClamp(SplitStage):

@@ -39,12 +39,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from systems import support_polygon as sp
 from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.contacts.support_region import static_support_region
-from systems.cop_clamp import (
-    CopClamp,
-    cop_for_moment_in_polygon,
-    gaf_and_cop_in_planes,
-    gaf_and_cop_in_polygon,
-)
+from systems.cop_clamp import CopClamp, clamp_signals, fault_signals, inward_planes
 from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
 
 # The shares' rounding in the region's key, a fraction of the weight.
@@ -216,26 +211,17 @@ class RegionCopClampLaw(LeafSystem):
         points = p_WS[memo.points] if len(memo.points) else p_WS
         if not (memo.key is not None and memo.polygon and len(memo.points)
                 and all_finite(f_u, p_WCm, points)):
-            # safe: gravity compensation, CoP at the centre of the finite points
-            rows = points[np.isfinite(points).all(axis=1)]
-            r_P = rows.mean(axis=0) if len(rows) else np.zeros(3)
-            return np.concatenate([self._mass * self._gravity, r_P, [1.0]])
+            return fault_signals(points, self._mass, self._gravity)
         rows = points.tolist()
         z_ground = sum(p[2] for p in rows) / len(rows)  # D.6: the feet's ground
         if memo.from_region:
-            hull = list(memo.polygon)
-            f_P, r_P, _ = gaf_and_cop_in_planes(f_u, p_WCm, hull, list(memo.planes), z_ground,
-                                                self._mass, self._gravity, self._margin)
+            hull, planes = list(memo.polygon), list(memo.planes)
         else:  # the feet's polygon as systems.cop_clamp takes it, at this tick's positions
             hull = sp.convex_hull(rows)
-            f_P, r_P, _ = gaf_and_cop_in_polygon(f_u, p_WCm, hull, z_ground, self._mass,
-                                                 self._gravity, self._margin)
-        if self._moment is not None:
-            N = self._moment.Eval(context)
-            if not all_finite(N):
-                return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
-            r_P = cop_for_moment_in_polygon(f_P, r_P, N, hull, self._margin)
-        return np.concatenate([f_P, r_P, [0.0]])
+            planes = inward_planes(hull, self._margin)
+        N = None if self._moment is None else self._moment.Eval(context)
+        return clamp_signals(f_u, p_WCm, hull, planes, z_ground, self._mass, self._gravity,
+                             self._margin, N)
 
 
 class RegionCopClamp(CopClamp):
