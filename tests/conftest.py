@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import importlib.metadata
+import json
 import os
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
 
+from hyon.cli import main
+from hyon.measure.logs import RunLog, read_log
 from hyon.scenario.loading import load_scenario
 from hyon.sim.build import make_assembly
 
@@ -35,6 +38,15 @@ def installed(distribution: str) -> bool:
 NEEDS_ROBOTS = pytest.mark.skipif(not installed("example-robot-data"),
                                   reason="example-robot-data is not installed (pip install "
                                   "'hyon[robots]' or scripts/setup.sh --test)")
+
+
+def run_logged(folder: Path, name: str, text: str = "{}") -> tuple[dict, RunLog]:
+    """``hyon run`` of ``scenarios/name`` with ``--report`` and ``--log`` into
+    ``folder``: the report and the log."""
+    report, log = folder / "r.json", folder / "r.npz"
+    assert main(["run", str(SCENARIOS / name), "--quiet", "--report", str(report),
+                 "--log", str(log), "--scenario-text", text]) == 0
+    return json.loads(report.read_text()), read_log(log)
 
 
 def scenario(name: str, text: str = "{}"):

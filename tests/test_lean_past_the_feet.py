@@ -15,7 +15,8 @@ import pytest
 import yaml
 
 from hyon.cli import main
-from tests.conftest import SCENARIOS
+from hyon.measure.logs import RunLog
+from tests.conftest import SCENARIOS, run_logged
 from tests.hand_share import check_hand_share
 
 SHARE = 0.2
@@ -23,14 +24,9 @@ AHEAD = 0.05  # the CoM target's distance in front of the toes [m]
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory) -> tuple[dict, dict]:
-    folder = tmp_path_factory.mktemp("lean_past")
-    report, log = folder / "r.json", folder / "log.npz"
-    assert main(["run", str(SCENARIOS / "lean_past_the_feet.yaml"), "--quiet",
-                 "--report", str(report), "--log", str(log),
-                 "--scenario-text", "{duration: 5.0}"]) == 0
-    with np.load(log, allow_pickle=True) as data:
-        return json.loads(report.read_text()), {k: data[k] for k in data.files}
+def run(tmp_path_factory) -> tuple[dict, RunLog]:
+    return run_logged(tmp_path_factory.mktemp("lean_past"), "lean_past_the_feet.yaml",
+                      "{duration: 5.0}")
 
 
 def test_it_stands_leaning_past_its_toes(run):
@@ -39,9 +35,9 @@ def test_it_stands_leaning_past_its_toes(run):
     assert report["min_com_height_m"] > 0.8
     assert all(b["max_lift_m"] < 1e-3 for b in report["contact_bodies"].values())
     assert all(n == 0 for n in report["faults"]["stage_fault_samples"].values())
-    toes = np.max([log[k] for k in log if k.startswith("point_x.") and "_foot.front" in k],
+    toes = np.max([log[k] for k in log.columns if k.startswith("point_x.") and "_foot.front" in k],
                   axis=0)
-    last = log["t"] >= log["t"][-1] - 3.0
+    last = log.t >= log.t[-1] - 3.0
     ahead = log["com_x"][last] - toes[last]
     # Measured 50.4 mm (std 0.01 mm): within 5 mm, a tenth of the lean and
     # half the clamp's margin; and past the toes at every sample.

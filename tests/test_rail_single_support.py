@@ -7,13 +7,11 @@ share and the forces summing to the weight within 3e-5 (docs/contacts.md)."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
-from hyon.cli import main
-from tests.conftest import SCENARIOS
+from hyon.measure.logs import RunLog
+from tests.conftest import run_logged
 from tests.hand_share import check_hand_share
 
 SHARE = 0.1
@@ -21,18 +19,13 @@ OUTSIDE = 0.02  # the CoM target's distance outside the stance foot [m]
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory) -> tuple[dict, dict]:
-    folder = tmp_path_factory.mktemp("rail")
-    report, log = folder / "r.json", folder / "log.npz"
-    assert main(["run", str(SCENARIOS / "rail_single_support.yaml"), "--quiet",
-                 "--report", str(report), "--log", str(log),
-                 "--scenario-text", "{duration: 6.0}"]) == 0
-    with np.load(log, allow_pickle=True) as data:
-        return json.loads(report.read_text()), {k: data[k] for k in data.files}
+def run(tmp_path_factory) -> tuple[dict, RunLog]:
+    return run_logged(tmp_path_factory.mktemp("rail"), "rail_single_support.yaml",
+                      "{duration: 6.0}")
 
 
-def _points(log: dict, axis: str, body: str) -> np.ndarray:
-    return np.array([log[k] for k in log if k.startswith(f"point_{axis}.{body}.")])
+def _points(log: RunLog, axis: str, body: str) -> np.ndarray:
+    return np.array([log[k] for k in log.columns if k.startswith(f"point_{axis}.{body}.")])
 
 
 def test_it_stands_on_one_foot_and_the_hand(run):
@@ -41,7 +34,7 @@ def test_it_stands_on_one_foot_and_the_hand(run):
     assert report["min_com_height_m"] > 0.8
     assert all(n == 0 for n in report["faults"]["stage_fault_samples"].values())
     assert report["contact_bodies"]["right_foot"]["max_lift_m"] < 1e-3
-    last = log["t"] >= log["t"][-1] - 3.0
+    last = log.t >= log.t[-1] - 3.0
     # The left foot up (its points measured 5.5 to 6.2 cm up).
     assert _points(log, "z", "left_foot")[:, last].min() > 0.03
     assert report["foot_force_z"]["left_foot"]["mean_measured_N"] < 1.0
@@ -49,7 +42,7 @@ def test_it_stands_on_one_foot_and_the_hand(run):
 
 def test_the_com_is_outside_the_stance_foot_toward_the_rail(run):
     _, log = run
-    last = log["t"] >= log["t"][-1] - 3.0
+    last = log.t >= log.t[-1] - 3.0
     edge = _points(log, "y", "right_foot").min(axis=0)  # the outer edge, the rail's side
     outside = edge[last] - log["com_y"][last]
     # Measured 20.9 mm (std 0.04 mm): within 5 mm, a quarter of the lean past

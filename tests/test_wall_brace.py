@@ -10,15 +10,11 @@ wall"."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
-from hyon.cli import main
 from hyon.commands.recovery_map import standing_geometry
-from hyon.measure.logs import read_log
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import SCENARIOS, run_logged, scenario
 
 HAND_OFF = ("{controller: {support_schedule: [{start: 0.0, "
             "active_contacts: [left_foot, right_foot]}]}}")
@@ -27,22 +23,14 @@ UPRIGHT_AFTER = 2.0  # [s] after the push
 MAX_TILT = 0.1  # [rad]
 
 
-def _run(tmp_path_factory, name: str, text: str):
-    folder = tmp_path_factory.mktemp(name)
-    report, log = folder / "r.json", folder / "r.npz"
-    assert main(["run", str(SCENARIOS / "wall_brace.yaml"), "--quiet", "--report", str(report),
-                 "--log", str(log), "--scenario-text", text]) == 0
-    return json.loads(report.read_text()), read_log(log)
-
-
 @pytest.fixture(scope="module")
 def hand_on(tmp_path_factory):
-    return _run(tmp_path_factory, "on", "{}")
+    return run_logged(tmp_path_factory.mktemp("on"), "wall_brace.yaml")
 
 
 @pytest.fixture(scope="module")
 def hand_off(tmp_path_factory):
-    return _run(tmp_path_factory, "off", HAND_OFF)
+    return run_logged(tmp_path_factory.mktemp("off"), "wall_brace.yaml", HAND_OFF)
 
 
 def test_with_the_hand_on_the_wall_it_is_upright_two_seconds_after_the_push(hand_on):
