@@ -6,7 +6,6 @@ import argparse
 import contextlib
 import importlib.metadata
 import sys
-import time
 from pathlib import Path
 
 from hyon import __version__
@@ -129,7 +128,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     """``hyon sim --lcm``: the station alone, the controller over LCM."""
     from hyon.hardware.links import open_lcm
     from hyon.hardware.sim_run import run_station
-    from hyon.view.live import Viewer, quiet_meshcat
+    from hyon.view.live import Viewer, quiet_meshcat, serve_until_interrupted
 
     options = _link_options(args)
     loaded = read_scenario(args.scenario, args.scenario_text)
@@ -158,9 +157,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if failed:
         raise OutputError("; ".join(failed))
     if args.meshcat:
-        print("serving Meshcat until Ctrl+C", file=say, flush=True)
-        while True:
-            time.sleep(1.0)
+        serve_until_interrupted("serving Meshcat until Ctrl+C", say)
     return 0
 
 
@@ -168,6 +165,7 @@ def cmd_control(args: argparse.Namespace) -> int:
     """``hyon control --lcm``: the controller alone, the station over LCM."""
     from hyon.hardware.controller_side import make_controller_process, serve
     from hyon.hardware.links import open_lcm
+    from hyon.view.live import serve_until_interrupted
 
     options = _link_options(args)
     loaded = read_scenario(args.scenario, args.scenario_text)
@@ -187,9 +185,7 @@ def cmd_control(args: argparse.Namespace) -> int:
           f"command sent) p50 {done['answer_ms']['p50']:.3f} ms, p99 "
           f"{done['answer_ms']['p99']:.3f} ms", file=sys.stderr, flush=True)
     if inspector is not None:
-        print("serving the inspector until Ctrl+C", file=sys.stderr, flush=True)
-        while True:
-            time.sleep(1.0)
+        serve_until_interrupted("serving the inspector until Ctrl+C", sys.stderr)
     return 0 if done["started"] else 1
 
 

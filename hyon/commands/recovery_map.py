@@ -39,6 +39,7 @@ from hyon.sweep.cli import (
 from hyon.sweep.models import check_models
 from hyon.sweep.spec import describe
 from hyon.sweep.validation import read_task
+from systems.contacts.region_clamp import RegionCopClamp
 from systems.support_polygon import contains, convex_hull, ray_exit_fraction
 
 DIRECTION_AXIS = "direction_deg"
@@ -105,7 +106,7 @@ def geometry_of(assembly, where: str) -> StandingGeometry:
                             f"(height {height:.3f} m): no capture-point bound")
     hull = convex_hull(p_WS[:, :2].tolist())
     clamp = assembly.stage("cop_clamp")
-    if hasattr(clamp, "current_polygon"):  # the region clamp's, the feet's where no face loads
+    if isinstance(clamp, RegionCopClamp):  # the region, or the feet's where no face loads
         hull = [tuple(p[:2]) for p in clamp.current_polygon(clamp.GetMyContextFromRoot(context))]
     return StandingGeometry(assembly.mass, gravity, com, height, hull)
 

@@ -18,6 +18,7 @@ import logging
 import math
 import signal
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -160,16 +161,29 @@ class Viewer:
         """Says why the run stopped, then keeps the pages up (and runs again
         on every reset) until Ctrl+C."""
         self.session.after_run()
-        # Ctrl+C ends the serving: Python's own handler, whatever a library
-        # may have installed since the start.
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        own_ctrl_c()
         print("serving until Ctrl+C (the reset control runs the scenario again)", flush=True)
         try:
             self.session.serve()
         finally:
             if self.inspector is not None:
                 self.inspector.close()
+
+
+def own_ctrl_c() -> None:
+    """Ctrl+C ends a serving loop: Python's own SIGINT handler, installed again
+    whatever a library may have installed since the start (on the main
+    thread, the only one that may)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def serve_until_interrupted(line: str, file=None) -> None:
+    """Says ``line`` and keeps the process (its pages) up until Ctrl+C."""
+    own_ctrl_c()
+    print(line, file=file, flush=True)
+    while True:
+        time.sleep(1.0)
 
 
 def quiet_meshcat() -> Meshcat:
