@@ -113,7 +113,7 @@ def test_every_output_costs_each_law_one_call(stand, monkeypatch):
         return counted
 
     for stage, module, name in (("balancer", systems.balancer, "balancer_user_force"),
-                                ("cop_clamp", systems.cop_clamp, "desired_gaf_and_cop"),
+                                ("cop_clamp", systems.cop_clamp, "clamp_signals"),
                                 ("allocator", systems.allocation.allocator, "allocate"),
                                 ("torque_mapping", systems.torque_mapping, "contact_torques")):
         monkeypatch.setattr(module, name, counting(getattr(module, name), stage))
