@@ -9,10 +9,14 @@ controller (hyon.sim.controller, ``controller.state: estimated``), the
 while the sensor link is faulted) and two encoders and LcmPublisherSystems,
 forced only: the command, and the telemetry.
 
-Each sensor message at t_k advances the controller to t_k (its updates at
-the earlier ticks read the earlier messages, as in one process), then puts
-the message in and publishes the command and telemetry of t_k. Its time is
-the station's, so two runs in lockstep are the same run.
+Each sensor message at t_k is put in, and the command, then the telemetry,
+of t_k are published; only then does the controller advance to t_{k+1}
+(its updates at t_k, reading that message, as in one process), while the
+station steps (not after the first tick, whose sensors the station sends
+again after its initialization). A message that skips ticks advances it
+over them on the last message first; the last tick's sensors sent again
+get the same answer again. Its time is the station's, so two runs in
+lockstep are the same run.
 """
 
 from __future__ import annotations
@@ -62,7 +66,8 @@ class ControllerProcess:
     controller: Controller
     decoder: SignalDecoder
     sensors: Inbox
-    publishers: list[LcmPublisherSystem]
+    publishers: list[LcmPublisherSystem]  # the command's, then the telemetry's
+    sent: list[tuple[str, SignalEncoder]]  # each channel and the encoder of its message
     channels: Channels
     scenario: Scenario
 
@@ -118,7 +123,8 @@ def make_controller_process(scenario: Scenario, base_dir: Path, where: str, lcm:
     diagram.set_name("hyon control")
     release_notes()
     return ControllerProcess(diagram, controller, decoder, Inbox(subscriber, names.sensors, lcm),
-                             publishers, names, scenario)
+                             publishers, [(names.command, command), (names.telemetry, telemetry)],
+                             names, scenario)
 
 
 class ControllerLoop:
@@ -143,9 +149,13 @@ class ControllerLoop:
         process.diagram.SetRandomContext(self.context, RandomGenerator(scenario.random_seed))
         self.decoder_context = process.decoder.GetMyMutableContextFromRoot(self.context)
         self.started = self.silent = self.done = False
+        self.first_t = math.nan  # the first tick answered
         self.status, self.ticks, self.fault_ticks = OK, 0, 0
         self.last = time.monotonic()
-        self.answer_s = array("d")  # [s, wall] each answer, the sensors in hand to both sent
+        self.answer_s = array("d")  # [s, wall] each answer, the sensors in hand to the command sent
+        # The last answer's messages, sent again should the station repeat its
+        # sensors (it lost the answer): the controller has moved on since.
+        self.answered: tuple[float, list] | None = None
 
     def poll(self, timeout_ms: int = 0) -> None:
         """Handles the messages that have arrived (waiting up to ``timeout_ms``)."""
@@ -156,10 +166,7 @@ class ControllerLoop:
             self._quiet(time.monotonic() - self.last)
         else:
             self.last = time.monotonic()
-            answered = self.ticks
-            self._answer(message)
-            if self.ticks > answered:
-                self.answer_s.append(time.perf_counter() - start)
+            self._answer(message, start)
 
     def _quiet(self, quiet: float) -> None:
         o = self.options
@@ -173,12 +180,14 @@ class ControllerLoop:
             say(f"control: no sensor message for {o.wait:g} s: stopping")
             self.done = True
 
-    def _answer(self, message) -> None:
+    def _answer(self, message, start: float) -> None:
         scenario, decoder, context = self.process.scenario, self.process.decoder, self.context
         period = scenario.controller.period
         k = round(stamp_s(message.timestamp) / period)
         t = k * period  # the station's tick, the same double as its own
         if self.started and t < context.get_time():
+            if self.answered is not None and t == self.answered[0]:
+                self._send_again()
             return  # older than one answered already
         if t > scenario.duration + period:  # the controller would run to it
             say(f"control: dropped a sensor message stamped {t:.3f} s, past the scenario's "
@@ -189,7 +198,7 @@ class ControllerLoop:
             self.process.sensors.deliver(context)
             latch_holds(self.process.controller.holds, context)
             self.simulator.Initialize()
-            self.started = True
+            self.started, self.first_t = True, t
         else:
             if t > context.get_time():
                 self.simulator.AdvanceTo(t)
@@ -205,7 +214,12 @@ class ControllerLoop:
                 if status != OK else f"control: sensors good again at t = {t:.3f} s")
             self.status = status
         self.fault_ticks += status != OK
-        publish(self.process, context)
+        command, telemetry = self.process.publishers
+        command.ForcedPublish(command.GetMyContextFromRoot(context))
+        self.answer_s.append(time.perf_counter() - start)
+        telemetry.ForcedPublish(telemetry.GetMyContextFromRoot(context))
+        self.answered = (t, [(channel, encoder.get_message_output_port().Eval(
+            encoder.GetMyContextFromRoot(context))) for channel, encoder in self.process.sent])
         self.ticks += 1
         if (k + 1) * period > scenario.duration:  # the station's last tick
             self.done = True
@@ -213,6 +227,15 @@ class ControllerLoop:
             self.inspector.publish(context, "done" if self.done else "running",
                                    f"answered t = {t:.3f} s ({STATUS_NAMES[status]})",
                                    force=self.done)
+        # The updates of t_k, while the station steps (module doc); not at the
+        # first tick, whose sensors come again after the station's initialization.
+        if not self.done and t > self.first_t:
+            self.simulator.AdvanceTo((k + 1) * period)
+
+    def _send_again(self) -> None:
+        """The last answer's command and telemetry, as they were sent."""
+        for channel, message in self.answered[1]:
+            self.lcm.Publish(channel, message.encode())
 
     def summary(self) -> dict:
         return {"ticks": self.ticks, "fault_ticks": self.fault_ticks,
