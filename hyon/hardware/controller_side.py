@@ -47,6 +47,7 @@ from hyon.hardware.links import (
     sensor_layout,
     telemetry_layout,
 )
+from hyon.hardware.step_record import StepsSender
 from hyon.model.notes import release_notes
 from hyon.scenario.schema import Scenario
 from hyon.sim.build import latch_holds
@@ -156,6 +157,9 @@ class ControllerLoop:
         # The last answer's messages, sent again should the station repeat its
         # sensors (it lost the answer): the controller has moved on since.
         self.answered: tuple[float, list] | None = None
+        controller = process.controller
+        self.steps = StepsSender(controller, process.channels.steps, lcm) \
+            if controller.HasSubsystemNamed("stepping") else None
 
     def poll(self, timeout_ms: int = 0) -> None:
         """Handles the messages that have arrived (waiting up to ``timeout_ms``)."""
@@ -217,6 +221,8 @@ class ControllerLoop:
         command, telemetry = self.process.publishers
         command.ForcedPublish(command.GetMyContextFromRoot(context))
         self.answer_s.append(time.perf_counter() - start)
+        if self.steps is not None:  # before the telemetry: the station has both with it
+            self.steps.send(context, t)
         telemetry.ForcedPublish(telemetry.GetMyContextFromRoot(context))
         self.answered = (t, [(channel, encoder.get_message_output_port().Eval(
             encoder.GetMyContextFromRoot(context))) for channel, encoder in self.process.sent])

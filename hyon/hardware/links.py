@@ -83,12 +83,14 @@ class Channels:
     sensors: str
     command: str
     telemetry: str
+    steps: str
 
 
 def channels(options: LinkOptions, robot_name: str) -> Channels:
-    """``<prefix>.sensors``, ``<prefix>.command``, ``<prefix>.telemetry``."""
+    """``<prefix>.sensors``, ``.command``, ``.telemetry`` and ``.steps``."""
     prefix = options.channel_prefix or robot_name
-    return Channels(f"{prefix}.sensors", f"{prefix}.command", f"{prefix}.telemetry")
+    return Channels(*(f"{prefix}.{name}" for name in ("sensors", "command", "telemetry",
+                                                       "steps")))
 
 
 def estimated(scenario: Scenario, where: str) -> Scenario:

@@ -105,7 +105,8 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
         inbox.deliver(context)
     latch_holds(assembly.holds, context)
     assembly.mass = _controller_mass(process, context)
-    recorder = RunRecorder(assembly, scenario, log_paths)
+    recorder = RunRecorder(assembly, scenario, log_paths,
+                           steps=None if process.steps is None else process.steps.report)
     if viewer is not None:
         viewer.prepare(simulator, assembly)
     watch = CommandWatch(process, lcm)

@@ -39,6 +39,7 @@ from hyon.hardware.links import (
     sensor_layout,
     telemetry_layout,
 )
+from hyon.hardware.step_record import StepsInbox
 from hyon.model.notes import release_notes
 from hyon.scenario.schema import Scenario
 from hyon.sim import catalogue
@@ -61,7 +62,8 @@ STAMP = struct.Struct(">q")  # lcmt_drake_signal's timestamp, the last 8 bytes o
 class RemoteController:
     """What the report and the viewer ask of the controller that runs in
     the other process: its fault names, contact labels and stages; it has
-    no subsystems or ports here (no step markers, no steps report)."""
+    no subsystems or ports here (no step markers; the steps come in a
+    message of their own, ``StationProcess.steps``)."""
 
     fault_names: list[str]
     contact_labels: list[str]
@@ -84,6 +86,7 @@ class StationProcess:
     telemetry_decoder: SignalDecoder
     channels: Channels
     scenario: Scenario
+    steps: StepsInbox | None  # with stepping on: the controller's step record
 
 
 def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm,
@@ -139,7 +142,9 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
                         holds, telemetry)
     return StationProcess(assembly, publisher, Inbox(subscribers["command"], names.command, lcm),
                           Inbox(subscribers["telemetry"], names.telemetry, lcm),
-                          decoders["command"], remote, names, scenario)
+                          decoders["command"], remote, names, scenario,
+                          StepsInbox(names.steps, lcm, list(robot.contact_labels))
+                          if scenario.controller.stepping.enabled else None)
 
 
 def make_station_simulator(process: StationProcess, options: LinkOptions) -> Simulator:

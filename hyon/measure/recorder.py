@@ -9,7 +9,10 @@ long, for the figure (hyon.measure.logs.DecimatedLog); then the chunk is dropped
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+
+from pydrake.systems.framework import Context
 
 from hyon.measure.logs import PLOT_SAMPLES, DecimatedLog, LogColumns, LogWriter, RunLog
 from hyon.measure.metrics import ExperimentStats
@@ -32,9 +35,13 @@ class RunRecorder:
     (balance, experiments, the figure's kept log) and to the log files."""
 
     def __init__(self, assembly, scenario: Scenario, log_paths=(), drop_chunks: bool = True,
-                 plot_samples: int = PLOT_SAMPLES):
+                 plot_samples: int = PLOT_SAMPLES,
+                 steps: Callable[[Context], dict] | None = None):
         r = scenario.report
         self._assembly, self._drop = assembly, drop_chunks
+        # The report's steps of the root context (a controller in another
+        # process sends its own); by default the controller's step stage's.
+        self._steps_of = steps or (lambda context: stepping_report(assembly.controller, context))
         self.measurements = Measurements(assembly, drop_logs=drop_chunks)
         # Without drop_chunks the whole run is read once, at finish, as one chunk.
         self._whole = None if drop_chunks else Measurements(assembly)
@@ -83,7 +90,7 @@ class RunRecorder:
     def finish(self, root_context) -> None:
         """Takes in the rest of the run and the steps it took
         (hyon.measure.steps), and completes the log files."""
-        self._steps = stepping_report(self._assembly.controller, root_context)
+        self._steps = self._steps_of(root_context)
         if not self._drop:  # the whole run at once
             self._drop, self.measurements, self._watch = True, self._whole, self._fall
         self.update(root_context)

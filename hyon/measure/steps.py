@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from systems.stepping.records import Step
+
 
 def stepping_report(controller, root_context) -> dict:
     """The report's ``steps``: each step taken (trigger time, foot, planned
@@ -10,10 +14,16 @@ def stepping_report(controller, root_context) -> dict:
     if not controller.HasSubsystemNamed("stepping"):
         return {}
     stage = controller.GetSubsystemByName("stepping")
-    steps = stage.get_steps_output_port().Eval(stage.GetMyContextFromRoot(root_context))
-    labels = controller.contact_labels
     context = stage.GetMyContextFromRoot(root_context)
-    refused = stage.get_steps_refused_output_port().Eval(context)
+    return steps_section(stage.get_steps_output_port().Eval(context),
+                         stage.get_steps_refused_output_port().Eval(context),
+                         controller.contact_labels)
+
+
+def steps_section(steps: Sequence[Step], refused: Sequence[float],
+                  labels: Sequence[str]) -> dict:
+    """The report's ``steps`` of the step stage's record: its ``steps`` and
+    the times a step was ``refused``; ``labels`` name the contact sets."""
     return {"steps_refused_s": list(refused), "steps": [{
         "time_s": s.time, "foot": labels[s.foot], "landing_xy_m": list(s.landing),
         "reach_m": s.reach, "capturable": s.capturable, "touchdown_time_s": s.touchdown_time,
