@@ -2,9 +2,9 @@
 lean_on_table.yaml's table with its CoM 5 cm in front of the toes, the right
 hand carrying 20 % of the weight; the CoP clamp holds the CoP in the static
 support region of the feet and the hand. Shortened to 5 s (the posture is
-held from the start): the full 10 s run measured the CoM 50.4 mm in front of
-the toes over its last 3 s, the hand's force 0.2 % below its share and the
-forces summing to the weight within 2e-6 (docs/contacts.md)."""
+held from the start): the full 10 s run measured the CoM 50.2 mm in front of
+the toes over its last 3 s, the hand's force 0.01 % over its share and the
+forces summing to the weight within 1.4e-5 (docs/contacts.md)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_it_stands_leaning_past_its_toes(run):
                   axis=0)
     last = log.t >= log.t[-1] - 3.0
     ahead = log["com_x"][last] - toes[last]
-    # Measured 50.4 mm (std 0.01 mm): within 5 mm, a tenth of the lean and
+    # Measured 50.2 mm (std 0.02 mm): within 5 mm, a tenth of the lean and
     # half the clamp's margin; and past the toes at every sample.
     assert abs(ahead.mean() - AHEAD) < 0.005
     assert (log["com_x"] - toes).min() > 0.04
@@ -47,7 +47,7 @@ def test_it_stands_leaning_past_its_toes(run):
 
 def test_the_hand_carries_its_share_and_the_forces_the_weight(run):
     report, _ = run
-    # Measured 0.2 % below its share: asserted within 3.5 %, as lean_on_table's.
+    # Measured 0.01 % over its share: asserted within 3.5 %, as lean_on_table's.
     check_hand_share(report, "right_hand", SHARE, within=0.035)
 
 

@@ -99,8 +99,8 @@ def test_bad_shares_are_one_line(X_WH, tmp_path, capsys, change, words):  # noqa
 def test_the_static_torques_carry_the_hands_share():
     """The pre-run effort check's torques with a face contact
     (``check_face_static_torques``): the hand's share is its arm's to hold.
-    lean_on_table.yaml's 20 % needs 74.6 N m at the right shoulder, 30 %
-    120 N m (its limit, from the arms' cylinder, 105 N m)."""
+    lean_on_table.yaml's 20 % needs 81.2 N m at the right shoulder, 30 %
+    132 N m (its limit, from the arms' cylinder, 105 N m)."""
     shoulder = {}
     for share in (0.0, 0.2, 0.3):
         sc = scenario("lean_on_table.yaml")
@@ -110,6 +110,6 @@ def test_the_static_torques_carry_the_hands_share():
         tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
                              robot.contact_sets, robot.joint_names, sc.controller, faces)
         shoulder[share] = abs(tau[robot.joint_names.index("r_shoulder_flexion")])
-    assert shoulder[0.2] == pytest.approx(74.6, abs=0.1)
-    assert shoulder[0.3] == pytest.approx(120.1, abs=0.1)
-    assert shoulder[0.0] == pytest.approx(10.1, abs=0.1)  # the arm itself, the hand unloaded
+    assert shoulder[0.2] == pytest.approx(81.2, abs=0.1)
+    assert shoulder[0.3] == pytest.approx(131.6, abs=0.1)
+    assert shoulder[0.0] == pytest.approx(6.7, abs=0.1)  # the arm itself, the hand unloaded

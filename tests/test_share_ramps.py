@@ -139,8 +139,11 @@ def largest_foot_steps(log, t0: float, t1: float) -> dict[str, float]:
 def test_the_feet_take_the_hands_share_without_a_step(ramped):
     report, log = ramped.report, ramped.log
     assert not report["fell"]
-    assert report["min_com_height_m"] > 0.85
-    assert report["final_com_horizontal_error_m"] < 0.005
+    # The bow's CoM starts 0.835 m up; held at the balancer's target, 84.1 mm
+    # in front of the feet's centre (measured 84.6 mm at 3.5 s).
+    assert report["min_com_height_m"] > 0.8
+    offset = scenario("lean_on_table.yaml").controller.balancer.target_offset[0]
+    assert abs(report["final_com_horizontal_error_m"] - offset) < 0.005
     assert all(n == 0 for n in report["faults"]["stage_fault_samples"].values())
     assert np.all(np.diff(log.t) == pytest.approx(PERIOD))
     for t0, t1 in ((0.9, 1.7), (2.4, 3.2)):  # each phase change and its ramp
