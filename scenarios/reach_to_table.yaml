@@ -1,15 +1,19 @@
-# lean_on_table.yaml's table, the right arm starting from hanging down: the
-# reach (controller.reach, docs/contacts.md) brings the hand's points onto
-# the table top, switches the hand's contact on at arrival and ramps its
-# 20 % share in.
-base_scenario: lean_on_table.yaml
+# A table 0.43 m in front of the feet's centre, its top at 0.8256 m (nearer
+# than lean_on_table.yaml's, which the hand reaches only with the torso
+# bowed), the right arm starting from hanging down: the reach
+# (controller.reach, docs/contacts.md) brings the hand's points onto the
+# table top, switches the hand's contact on at arrival and ramps its 20 %
+# share in.
+base_scenario: stand.yaml
 duration: 6.0
 # The force figures once the share has ramped in (arrival near 2.0 s).
 report: {settle_time: 3.0}
 robot:
   initial_posture:
     r_shoulder_flexion: 0.0
+    r_shoulder_adduction: 0.0
     r_elbow: -0.8
+    r_wrist_flexion: 0.9
   joint_groups:
     # The posture springs pull the arm back toward hanging: soft, so that
     # the reach's spring holds the hand within its tolerance.
@@ -52,3 +56,6 @@ controller:
     max_force: 150.0
     clearance: 0.3
     start: 0.5
+scene:
+  boxes:
+    - {name: table, size: [0.4, 0.6, 0.8256], center: [0.537, -0.2, 0.4128]}
