@@ -103,10 +103,9 @@ def test_the_system_sets_each_tick_before_it():
 
 
 # The per-tick change a ramp allows a foot's desired vertical force: the
-# hand's own per tick is 183.8 N / 500 ticks = 0.37 N; measured 0.89 N at
-# most (the first tick with a share above 0, where the feet also trade 0.7 N
-# between them), 0.32 N standing before any phase, against 205 N for the
-# step. 1.5 N is 0.7 % of that step.
+# hand's own per tick is 183.8 N / 500 ticks = 0.37 N; measured 0.84 N at
+# most, 0.29 N standing before any phase, against 209 N for the step. 1.5 N
+# is 0.7 % of that step.
 FOOT_STEP_BOUND = 1.5  # [N per tick]
 
 
