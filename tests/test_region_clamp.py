@@ -1,5 +1,6 @@
 """systems/contacts/region_clamp.py: the CoP clamp over the static support
-region of feet and a hand on a table (the geometry of lean_on_table.yaml)."""
+region of feet and a hand on a table top 0.43 m in front of the feet (the table of
+reach_to_table.yaml)."""
 
 from __future__ import annotations
 
