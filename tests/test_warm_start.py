@@ -10,7 +10,12 @@ import pytest
 from systems.allocation.allocator import Allocator
 from systems.allocation.wrench.request import least_norm_normal_gaf
 from systems.allocation.wrench.warm_start import WarmWrench
-from systems.allocation.wrench.whole_wrench import LoadShare, WrenchStatus, whole_wrench_allocation
+from systems.allocation.wrench.whole_wrench import (
+    LoadShare,
+    WrenchStatus,
+    pyramids_from_normals,
+    whole_wrench_allocation,
+)
 from tests.test_whole_wrench import contact_set, random_feasible_forces, wrench
 
 # Both solutions are the unique optimum, each exact to the solver's TOL (1e-11
@@ -122,3 +127,38 @@ def test_the_allocator_keeps_its_faces_in_the_context() -> None:
         law_ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(law_ctx))
         faces = law_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
         assert solved_from(warm, p, p_WC, f_P, np.cross(r_P - p_WC, f_P), shares, faces)
+
+
+def test_many_face_sets_on_one_warm_wrench_give_the_cold_forces() -> None:
+    """More face sets than a WarmWrench keeps the rows of: each tried once,
+    then again, the forces and the least-norm figure are the cold ones."""
+    rng = np.random.default_rng(3)
+    p, pyr, p_WC, w, c_t, shares, target = problem(rng)
+    reference = cold(p, pyr, p_WC, w, c_t, shares, target)
+    want = least_norm_normal_gaf(p, pyr.n_W, p_WC, target[:3], target[3:], w, None)
+    warm = WarmWrench(pyr, w, c_t, shares)
+    scale = np.linalg.norm(target[:3])
+    sets = [rng.random(reference.active_faces.shape) < 0.1 for _ in range(40)]
+    for faces in [*sets, reference.active_faces, *sets[::-1]]:
+        result, worst = warm.allocate(p, p_WC, target[:3], target[3:], [shares[0].share], faces)
+        assert np.abs(result.f_S - reference.f_S).max() <= AGREE * scale
+        assert abs(worst - want) <= AGREE * scale
+
+
+def test_points_on_a_line_take_the_cold_figures() -> None:
+    """Collinear points (the wrench rows dependent): from any faces given,
+    the cold forces, and the least-norm figure where the rows produce the
+    request, else None (the caller's least squares then)."""
+    pyr = pyramids_from_normals(np.tile([0.0, 0.0, 1.0], (6, 1)), 0.8)
+    p = np.column_stack([np.linspace(-0.2, 0.3, 6), np.zeros(6), np.zeros(6)])
+    p_WC = np.array([0.05, 0.0, 0.9])
+    f_P = np.array([0.0, 0.0, 900.0])
+    warm = WarmWrench(pyr)
+    for N_C, producible in ((np.zeros(3), True), (np.array([50.0, 20.0, 0.0]), False)):
+        reference = whole_wrench_allocation(p, pyr, p_WC, f_P, N_C)
+        want = least_norm_normal_gaf(p, pyr.n_W, p_WC, f_P, N_C, None, None)
+        for faces in (None, reference.active_faces, np.ones_like(reference.active_faces)):
+            result, worst = warm.allocate(p, p_WC, f_P, N_C, [], faces)
+            assert np.abs(result.f_S - reference.f_S).max() <= AGREE * 900.0
+            assert (worst is not None) == producible
+            assert worst is None or abs(worst - want) <= AGREE * 900.0

@@ -16,7 +16,11 @@ Otherwise ``whole_wrench_allocation`` runs from scratch, started from S.
 
 What does not change while the active points stay the same (the faces, the
 rotation into each point's (n, t1, t2) axes, the weights, the load-share
-rows) is built once (``WarmWrench``); a tick builds only the six wrench rows.
+rows) is built once (``WarmWrench``), and the KKT rows below the wrench rows
+once per set S; a tick builds only the six wrench rows, and solves the KKT
+system and the least-norm status figure's 6 x 6 system in one call. The
+matrices are small: numpy's per-call overhead, not the arithmetic, sets the
+cost, so a tick makes as few numpy calls as it can.
 """
 
 from __future__ import annotations
@@ -36,6 +40,9 @@ from systems.allocation.wrench.whole_wrench import (
     whole_wrench_allocation,
     wrench_rows,
 )
+
+# The active-face sets whose KKT rows a WarmWrench keeps at once.
+_FACE_SETS = 16
 
 
 class WarmWrench:
@@ -74,15 +81,30 @@ class WarmWrench:
             D, B = D @ self.Q, B @ self.Q
         self.sqrt_v = sqrt_v
         self.D_y, self.B_y = D * sqrt_v, B * sqrt_v
-        # A_y = A Q diag(sqrt_v) in one product a tick.
+        # A_y = A Q diag(sqrt_v) = A to_y.
         self._to_y = np.diag(sqrt_v) if self.Q is None else self.Q * sqrt_v
-        self._w_inv = np.repeat(1.0 / w, 3)
-        # wrench_rows' entries, filled in one assignment a tick: the force rows
-        # are constant, the moment rows' entries go where ``_moment_at`` says.
-        self._A0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0)
         n = 3 * k
-        at = [(3, 1), (3, 2), (4, 0), (4, 2), (5, 0), (5, 1)]  # -z, y, z, -x, -y, x
-        self._moment_at = np.concatenate([r * n + np.arange(c, n, 3) for r, c in at])
+        self._k, self._n = k, n
+        # [A_y, A W^-1, A W^-1 N] in that one product: N (3k, k) has n_i in
+        # column i, so lam @ A W^-1 N are the normal GAFs n_i . f_i of the
+        # least-norm forces f = W^-1 A^T lam.
+        w_inv = np.repeat(1.0 / w, 3)
+        N = np.zeros((n, k))
+        N[np.arange(n), np.repeat(np.arange(k), 3)] = n_W.reshape(-1)
+        self._X = np.hstack([self._to_y, np.diag(w_inv), w_inv[:, None] * N])
+        # wrench_rows' entries, filled in one assignment a tick: the force rows
+        # are constant, the moment rows' entries go where ``_moment_at`` says,
+        # each +-(p_i - p_C) (``_moment_of`` its coordinate in the stacked d).
+        self._A0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0)
+        at = [(3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0), (4, 2, 0, -1.0),
+              (5, 0, 1, -1.0), (5, 1, 0, 1.0)]  # row, column, coordinate, sign
+        self._moment_at = np.concatenate([r * n + np.arange(c, n, 3) for r, c, _, _ in at])
+        self._moment_of = np.concatenate([np.arange(x, n, 3) for _, _, x, _ in at])
+        self._moment_sign = np.repeat([sign for *_, sign in at], k)
+        # The KKT rows each set of active faces S fixes (below the wrench rows),
+        # with every face row after them: pure functions of S, kept for the
+        # few sets a run meets (the faces rarely change from tick to tick).
+        self._face_sets: dict[bytes, np.ndarray] = {}
 
     def allocate(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
                  share_values: Sequence[float], active_faces: np.ndarray | None
@@ -95,17 +117,19 @@ class WarmWrench:
         points)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
         A, b, length, scale = self._scaled_rows(p, p_WC, f_P, N_C)
-        result = None
+        AX = A @ self._X
+        M = AX[:, self._n:2 * self._n] @ A.T  # A W^-1 A^T, the least-norm forces' rows
+        result, lam = None, None
         if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
-            result = self._with_faces(A, b, length, scale, share_values,
-                                      np.asarray(active_faces, dtype=bool))
+            result, lam = self._with_faces(AX[:, :self._n], b, length, scale, share_values,
+                                           np.asarray(active_faces, dtype=bool), M)
         if result is None:
             shares = tuple(LoadShare(points, float(s))
                            for points, s in zip(self.share_points, share_values, strict=True))
             result = whole_wrench_allocation(p, self.pyramids, p_WC, f_P, N_C, self.weights,
                                              shares=shares, active_faces=active_faces,
                                              tangential_weights=self.tangential_weights)
-        return result, self._least_norm_normal_gaf(A, b, scale)
+        return result, self._least_norm_normal_gaf(AX, M, b, scale, lam)
 
     def from_faces(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray,
                    N_C: np.ndarray, share_values: Sequence[float],
@@ -114,58 +138,90 @@ class WarmWrench:
         else None."""
         A, b, length, scale = self._scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
                                                 p_WC, f_P, N_C)
-        return self._with_faces(A, b, length, scale, share_values,
-                                np.asarray(active_faces, dtype=bool))
+        return self._with_faces(A @ self._to_y, b, length, scale, share_values,
+                                np.asarray(active_faces, dtype=bool))[0]
 
     def _scaled_rows(self, p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """(A, b, length, scale): the wrench rows and the request as
         whole_wrench_allocation scales them (moments over the points' rms
         distance from the CoM, the request over its size)."""
-        d = p - p_WC
-        length = math.sqrt(float((d * d).sum()) / len(p)) or 1.0
-        scale = max(math.sqrt(f_P @ f_P), math.sqrt(N_C @ N_C) / length) or 1.0
-        x, y, z = (d / length).T
+        d = (p - p_WC).reshape(-1)
+        length = math.sqrt(float(d @ d) / len(p)) or 1.0
+        fx, fy, fz = np.asarray(f_P, dtype=float).tolist()
+        nx, ny, nz = np.asarray(N_C, dtype=float).tolist()
+        scale = max(math.sqrt(fx * fx + fy * fy + fz * fz),
+                    math.sqrt(nx * nx + ny * ny + nz * nz) / length) or 1.0
         A = self._A0.copy()
-        A.flat[self._moment_at] = np.concatenate((-z, y, z, -x, -y, x))
-        return A, np.concatenate([f_P, N_C / length]) / scale, length, scale
+        A.flat[self._moment_at] = d[self._moment_of] * self._moment_sign / length
+        b = np.array([fx / scale, fy / scale, fz / scale,
+                      nx / length / scale, ny / length / scale, nz / length / scale])
+        return A, b, length, scale
 
-    def _least_norm_normal_gaf(self, A: np.ndarray, b: np.ndarray, scale: float
-                               ) -> float | None:
-        AW = A * self._w_inv  # A W^-1
-        try:  # f = W^-1 A^T (A W^-1 A^T)^-1 b
-            f = np.linalg.solve(AW @ A.T, b) @ AW
-        except np.linalg.LinAlgError:
+    def _least_norm_normal_gaf(self, AX: np.ndarray, M: np.ndarray, b: np.ndarray,
+                               scale: float, lam: np.ndarray | None) -> float | None:
+        """From ``lam``, (A W^-1 A^T) lam = b (None: solved here); the
+        least-norm forces are f = W^-1 A^T lam."""
+        if lam is None:
+            try:
+                lam = np.linalg.solve(M, b)
+            except np.linalg.LinAlgError:
+                return None
+        if np.abs(M @ lam - b).max() > TOL:  # A f = b, else the rows are dependent
             return None
-        if np.abs(A @ f - b).max() > TOL:
-            return None
-        return scale * float(np.einsum("ij,ij->i", f.reshape(-1, 3), self.pyramids.n_W).max())
+        return scale * float((lam @ AX[:, 2 * self._n:]).max())
 
-    def _with_faces(self, A: np.ndarray, b: np.ndarray, length: float, scale: float,
-                    share_values: Sequence[float],
-                    active_faces: np.ndarray) -> WholeWrenchResult | None:
-        """The optimum if ``active_faces`` are its active faces, else None.
-        ``A`` the wrench rows and ``b`` the request, both scaled as
+    def _face_rows(self, S: np.ndarray) -> np.ndarray:
+        """[0 (6 rows, for A_y); B_y; D_y,S; D_y]: the KKT rows below the
+        wrench rows for the active faces S, then every face row."""
+        key = S.tobytes()
+        rows = self._face_sets.get(key)
+        if rows is None:
+            if len(self._face_sets) >= _FACE_SETS:
+                self._face_sets.clear()
+            rows = np.vstack([np.zeros((6, self._n)), self.B_y, self.D_y[S], self.D_y])
+            self._face_sets[key] = rows
+        return rows
+
+    def _with_faces(self, A_y: np.ndarray, b: np.ndarray, length: float, scale: float,
+                    share_values: Sequence[float], active_faces: np.ndarray,
+                    M: np.ndarray | None = None
+                    ) -> tuple[WholeWrenchResult | None, np.ndarray | None]:
+        """(The optimum if ``active_faces`` are its active faces, else None;
+        with ``M`` = A W^-1 A^T, the solution of M lam = b, solved in the same
+        call as the KKT system, block-diagonal with it). ``A_y`` the wrench
+        rows in y and ``b`` the request, both scaled as
         whole_wrench_allocation scales them (``length``, ``scale``)."""
-        A_y = A @ self._to_y
         S = active_faces.reshape(-1)
-        E = np.vstack([A_y, self.B_y, self.D_y[S]])
+        rows = self._face_rows(S).copy()
+        rows[:6] = A_y
         m = 6 + len(self.B_y)
-        r = np.zeros(len(E))
+        eq = len(rows) - len(self.D_y)
+        E = rows[:eq]
+        both = M is not None
+        size = eq + 6 if both else eq
+        K = np.zeros((size, size))
+        np.matmul(E, E.T, out=K[:eq, :eq])
+        r = np.zeros(size)
         r[:6] = b
-        r[6:m] = np.asarray(share_values, dtype=float) * b[2]
+        b_z = b[2]
+        r[6:m] = [s * b_z for s in share_values]
+        if both:
+            K[eq:, eq:] = M
+            r[eq:] = b
         try:
-            lam = np.linalg.solve(E @ E.T, r)
-        except np.linalg.LinAlgError:
-            return None
-        y = E.T @ lam
-        if (lam[m:] < 0.0).any() or (self.D_y @ y).min() < -TOL \
-                or np.abs(E[:m] @ y - r[:m]).max() > TOL:
-            return None
-        g = self.sqrt_v * y
-        f = scale * (g if self.Q is None else self.Q @ g)
-        k = len(f) // 3
+            lam = np.linalg.solve(K, r)
+        except np.linalg.LinAlgError:  # the least-norm figure then solves M alone
+            return None, None
+        lam_M = lam[eq:] if both else None
+        lam = lam[:eq]
+        y = lam @ E
+        v = rows @ y  # [E y; D_y y]
+        if (eq > m and lam[m:].min() < 0.0) or v[eq:].min() < -TOL \
+                or np.abs(v[:m] - r[:m]).max() > TOL:
+            return None, lam_M
+        f = self.sqrt_v * y if self.Q is None else self._to_y @ y
+        f *= scale
         # The rows are met to TOL: what the forces produce is the request.
-        return WholeWrenchResult(f.reshape(k, 3), WrenchStatus.EXACT, False, scale * b[:3],
-                                 scale * length * b[3:], 1.0, -1, S.reshape(k, self.faces))
-
+        return WholeWrenchResult(f.reshape(self._k, 3), WrenchStatus.EXACT, False, scale * b[:3],
+                                 scale * length * b[3:], 1.0, -1, active_faces), lam_M
