@@ -122,8 +122,10 @@ def test_the_allocator_keeps_its_faces_in_the_context() -> None:
         want = stateless.get_contact_forces_output_port().Eval(ctx0)
         scale = np.linalg.norm(f_P)
         assert np.abs(f_S - want).max() <= AGREE * scale
-        np.testing.assert_array_equal(stateful.get_allocation_status_output_port().Eval(ctx)[0],
-                                      stateless.get_allocation_status_output_port().Eval(ctx0)[0])
+        status = stateful.get_allocation_status_output_port().Eval(ctx)
+        status0 = stateless.get_allocation_status_output_port().Eval(ctx0)
+        assert status[0] == status0[0]  # the kind; the least-norm and commanded normal GAFs:
+        assert np.abs(status[1:] - status0[1:]).max() <= AGREE * scale
         law_ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(law_ctx))
         faces = law_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
         assert solved_from(warm, p, p_WC, f_P, np.cross(r_P - p_WC, f_P), shares, faces)

@@ -68,8 +68,9 @@ def least_norm_normal_gaf(p_WS: np.ndarray, n_W: np.ndarray, p_WC: np.ndarray,
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (numpy's cross costs tens of microseconds)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def allocate_any_normals(
@@ -97,15 +98,16 @@ def allocate_any_normals(
     N_C = _cross(r_P - p_WC, f_P)
     if moment is not None:
         N_C[2] += moment[2]
-    worst = None
-    if warm is not None:
-        result, worst = warm.allocate(p_WS, p_WC, f_P, N_C, [s.share for s in shares],
-                                      active_faces)
+    worst = commanded = None
+    if warm is not None:  # commanded too where the last faces gave the forces
+        result, worst, commanded = warm.allocate_commanded(
+            p_WS, p_WC, f_P, N_C, [s.share for s in shares], active_faces)
     else:
         result = whole_wrench_allocation(p_WS, pyramids, p_WC, f_P, N_C, weights, fixed=fixed,
                                          shares=shares, tangential_weights=tangential_weights)
     if worst is None:
         worst = least_norm_normal_gaf(p_WS, pyramids.n_W, p_WC, f_P, N_C, weights, fixed)
-    commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
+    if commanded is None:
+        commanded = float(np.einsum("ij,ij->i", result.f_S, pyramids.n_W).max())
     return result.f_S, wrench_kind(result), worst, commanded, result.active_faces
 

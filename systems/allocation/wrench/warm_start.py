@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,6 +44,15 @@ from systems.allocation.wrench.whole_wrench import (
 
 # The active-face sets whose KKT rows a WarmWrench keeps at once.
 _FACE_SETS = 16
+
+
+class _FaceSet(NamedTuple):
+    """A set S of active faces: the rows multiplying y, [0 (6, the wrench
+    rows' place); B_y; D_y,S] (the KKT system's ``eq`` rows) then the tail
+    (``WarmWrench._tail``)."""
+
+    rows: np.ndarray
+    eq: int
 
 
 class WarmWrench:
@@ -101,10 +111,13 @@ class WarmWrench:
         self._moment_at = np.concatenate([r * n + np.arange(c, n, 3) for r, c, _, _ in at])
         self._moment_of = np.concatenate([np.arange(x, n, 3) for _, _, x, _ in at])
         self._moment_sign = np.repeat([sign for *_, sign in at], k)
+        # What y gives besides the KKT rows, in the same product: the faces
+        # D_y y, the forces f / scale = to_y y and their normal GAFs N^T f.
+        self._tail = np.vstack([self.D_y, self._to_y, N.T @ self._to_y])
         # The KKT rows each set of active faces S fixes (below the wrench rows),
-        # with every face row after them: pure functions of S, kept for the
-        # few sets a run meets (the faces rarely change from tick to tick).
-        self._face_sets: dict[bytes, np.ndarray] = {}
+        # with the tail after them: pure functions of S, kept for the few sets
+        # a run meets (the faces rarely change from tick to tick).
+        self._face_sets: dict[bytes, _FaceSet] = {}
 
     def allocate(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray,
                  share_values: Sequence[float], active_faces: np.ndarray | None
@@ -115,21 +128,30 @@ class WarmWrench:
         least-norm forces, pyramids left out (``request.least_norm_normal_gaf``
         from the same rows; None where they are dependent, e.g. collinear
         points)."""
+        return self.allocate_commanded(p_WS, p_WC, f_P, N_C, share_values, active_faces)[:2]
+
+    def allocate_commanded(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray,
+                           N_C: np.ndarray, share_values: Sequence[float],
+                           active_faces: np.ndarray | None
+                           ) -> tuple[WholeWrenchResult, float | None, float | None]:
+        """``allocate``'s, and the forces' largest normal GAF n_i . f_i where
+        the last faces gave them (None: the full solution ran)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
         A, b, length, scale = self._scaled_rows(p, p_WC, f_P, N_C)
         AX = A @ self._X
         M = AX[:, self._n:2 * self._n] @ A.T  # A W^-1 A^T, the least-norm forces' rows
-        result, lam = None, None
+        result, commanded, lam = None, None, None
         if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
-            result, lam = self._with_faces(AX[:, :self._n], b, length, scale, share_values,
-                                           np.asarray(active_faces, dtype=bool), M)
+            result, commanded, lam = self._with_faces(
+                AX[:, :self._n], b, length, scale, share_values,
+                np.asarray(active_faces, dtype=bool), M)
         if result is None:
             shares = tuple(LoadShare(points, float(s))
                            for points, s in zip(self.share_points, share_values, strict=True))
             result = whole_wrench_allocation(p, self.pyramids, p_WC, f_P, N_C, self.weights,
                                              shares=shares, active_faces=active_faces,
                                              tangential_weights=self.tangential_weights)
-        return result, self._least_norm_normal_gaf(AX, M, b, scale, lam)
+        return result, self._least_norm_normal_gaf(AX, M, b, scale, lam), commanded
 
     def from_faces(self, p_WS: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray,
                    N_C: np.ndarray, share_values: Sequence[float],
@@ -171,57 +193,54 @@ class WarmWrench:
             return None
         return scale * float((lam @ AX[:, 2 * self._n:]).max())
 
-    def _face_rows(self, S: np.ndarray) -> np.ndarray:
-        """[0 (6 rows, for A_y); B_y; D_y,S; D_y]: the KKT rows below the
-        wrench rows for the active faces S, then every face row."""
+    def _face_set(self, S: np.ndarray) -> _FaceSet:
         key = S.tobytes()
-        rows = self._face_sets.get(key)
-        if rows is None:
+        face_set = self._face_sets.get(key)
+        if face_set is None:
             if len(self._face_sets) >= _FACE_SETS:
                 self._face_sets.clear()
-            rows = np.vstack([np.zeros((6, self._n)), self.B_y, self.D_y[S], self.D_y])
-            self._face_sets[key] = rows
-        return rows
+            kkt = np.vstack([np.zeros((6, self._n)), self.B_y, self.D_y[S]])
+            face_set = _FaceSet(np.vstack([kkt, self._tail]), len(kkt))
+            self._face_sets[key] = face_set
+        return face_set
 
     def _with_faces(self, A_y: np.ndarray, b: np.ndarray, length: float, scale: float,
                     share_values: Sequence[float], active_faces: np.ndarray,
                     M: np.ndarray | None = None
-                    ) -> tuple[WholeWrenchResult | None, np.ndarray | None]:
+                    ) -> tuple[WholeWrenchResult | None, float | None, np.ndarray | None]:
         """(The optimum if ``active_faces`` are its active faces, else None;
-        with ``M`` = A W^-1 A^T, the solution of M lam = b, solved in the same
-        call as the KKT system, block-diagonal with it). ``A_y`` the wrench
-        rows in y and ``b`` the request, both scaled as
-        whole_wrench_allocation scales them (``length``, ``scale``)."""
-        S = active_faces.reshape(-1)
-        rows = self._face_rows(S).copy()
+        its largest normal GAF; with ``M`` = A W^-1 A^T, the solution of
+        M lam = b, solved in the same call as the KKT system, block-diagonal
+        with it). ``A_y`` the wrench rows in y and ``b`` the request, both
+        scaled as whole_wrench_allocation scales them (``length``, ``scale``)."""
+        face_set = self._face_set(active_faces.reshape(-1))
+        rows = face_set.rows.copy()
         rows[:6] = A_y
-        m = 6 + len(self.B_y)
-        eq = len(rows) - len(self.D_y)
+        m, eq = 6 + len(self.B_y), face_set.eq
         E = rows[:eq]
-        both = M is not None
-        size = eq + 6 if both else eq
+        size = eq if M is None else eq + 6
         K = np.zeros((size, size))
         np.matmul(E, E.T, out=K[:eq, :eq])
         r = np.zeros(size)
         r[:6] = b
         b_z = b[2]
         r[6:m] = [s * b_z for s in share_values]
-        if both:
+        if M is not None:
             K[eq:, eq:] = M
             r[eq:] = b
         try:
             lam = np.linalg.solve(K, r)
         except np.linalg.LinAlgError:  # the least-norm figure then solves M alone
-            return None, None
-        lam_M = lam[eq:] if both else None
+            return None, None, None
+        lam_M = None if M is None else lam[eq:]
         lam = lam[:eq]
-        y = lam @ E
-        v = rows @ y  # [E y; D_y y]
-        if (eq > m and lam[m:].min() < 0.0) or v[eq:].min() < -TOL \
+        v = rows @ (lam @ E)  # [E y; D_y y; f / scale; N^T f / scale]
+        faces, forces = eq + len(self.D_y), eq + len(self.D_y) + self._n
+        if (eq > m and lam[m:].min() < 0.0) or v[eq:faces].min() < -TOL \
                 or np.abs(v[:m] - r[:m]).max() > TOL:
-            return None, lam_M
-        f = self.sqrt_v * y if self.Q is None else self._to_y @ y
-        f *= scale
+            return None, None, lam_M
+        f = v[faces:forces] * scale
         # The rows are met to TOL: what the forces produce is the request.
-        return WholeWrenchResult(f.reshape(self._k, 3), WrenchStatus.EXACT, False, scale * b[:3],
-                                 scale * length * b[3:], 1.0, -1, active_faces), lam_M
+        result = WholeWrenchResult(f.reshape(self._k, 3), WrenchStatus.EXACT, False,
+                                   scale * b[:3], scale * length * b[3:], 1.0, -1, active_faces)
+        return result, scale * float(v[forces:].max()), lam_M
