@@ -65,11 +65,15 @@ def record(path: Path, duration: float) -> tuple[object, list[dict]]:
 
 def time_allocations(law, ticks: list[dict], warm: bool
                      ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-    """(wall us, CPU us, forces) per tick, each call timed alone."""
+    """(wall us, CPU us, forces) per tick, each call timed alone. The active
+    set's settings (and their ``WarmWrench``) are built once per change of
+    ``active_contacts``, as the law's cache entry builds them."""
     wall, cpu, forces = [], [], []
-    faces = None
+    faces, active, settings = None, None, None
     for tick in ticks:
-        settings = law.active_settings(tick["active_contacts"])
+        if active is None or not np.array_equal(tick["active_contacts"], active):
+            active = tick["active_contacts"]
+            settings = law.active_settings(active)
         index = slice(None) if settings.active.index is None else settings.active.index
         shares = settings.shares
         if "face_shares" in tick and shares:
