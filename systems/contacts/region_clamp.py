@@ -28,6 +28,7 @@ stance do not move.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -76,7 +77,7 @@ def region_key(active: np.ndarray, share_values: Sequence[float | None],
     """What the region depends on besides the (stationary) contact positions:
     the active points (``active``'s bytes: compared every tick, so cheap) and
     each share in units of ``step`` (-1: free)."""
-    return (np.ascontiguousarray(active > 0.5).tobytes(),
+    return ((active > 0.5).tobytes(),
             tuple(-1 if v is None else int(round(v / step)) for v in share_values))
 
 
@@ -184,7 +185,7 @@ class RegionCopClampLaw(LeafSystem):
         memo = context.get_abstract_state(self.memo_index).get_value()
         active = self._active.Eval(context)
         values = self._share_values(context)
-        if not all_finite(active, np.array([0.0 if v is None else v for v in values])):
+        if not (all_finite(active) and all(v is None or math.isfinite(v) for v in values)):
             return NO_REGION  # the output's fault
         if memo.key == region_key(active, values, self._step):
             return memo
