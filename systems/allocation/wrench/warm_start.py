@@ -95,22 +95,21 @@ class WarmWrench:
         self._to_y = np.diag(sqrt_v) if self.Q is None else self.Q * sqrt_v
         n = 3 * k
         self._k, self._n = k, n
-        # [A_y, A W^-1, A W^-1 N] in that one product: N (3k, k) has n_i in
-        # column i, so lam @ A W^-1 N are the normal GAFs n_i . f_i of the
-        # least-norm forces f = W^-1 A^T lam.
+        # AX = A [to_y, W^-1, W^-1 N, I] = [A_y, A W^-1, A W^-1 N, A]: N (3k, k)
+        # has n_i in column i, so lam @ A W^-1 N are the normal GAFs n_i . f_i
+        # of the least-norm forces f = W^-1 A^T lam. A is linear in d = p - p_C
+        # (wrench_rows: constant force rows, moment rows [d_i]x / L), so AX is
+        # too: AX = A0 X + [0; (d @ Y) / L], Y[(i, c)] = [e_c]x X_i, one product
+        # a tick.
         w_inv = np.repeat(1.0 / w, 3)
         N = np.zeros((n, k))
         N[np.arange(n), np.repeat(np.arange(k), 3)] = n_W.reshape(-1)
-        self._X = np.hstack([self._to_y, np.diag(w_inv), w_inv[:, None] * N])
-        # wrench_rows' entries, filled in one assignment a tick: the force rows
-        # are constant, the moment rows' entries go where ``_moment_at`` says,
-        # each +-(p_i - p_C) (``_moment_of`` its coordinate in the stacked d).
-        self._A0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0)
-        at = [(3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0), (4, 2, 0, -1.0),
-              (5, 0, 1, -1.0), (5, 1, 0, 1.0)]  # row, column, coordinate, sign
-        self._moment_at = np.concatenate([r * n + np.arange(c, n, 3) for r, c, _, _ in at])
-        self._moment_of = np.concatenate([np.arange(x, n, 3) for _, _, x, _ in at])
-        self._moment_sign = np.repeat([sign for *_, sign in at], k)
+        X = np.hstack([self._to_y, np.diag(w_inv), w_inv[:, None] * N, np.eye(n)])
+        self._AX0 = wrench_rows(np.zeros((k, 3)), np.zeros(3), 1.0) @ X
+        e_x = np.zeros((3, 3, 3))  # [e_c]x
+        for c, (r, s) in enumerate(((1, 2), (2, 0), (0, 1))):
+            e_x[c, s, r], e_x[c, r, s] = 1.0, -1.0
+        self._Y = np.einsum("crs,ksx->kcrx", e_x, X.reshape(k, 3, -1)).reshape(n, -1)
         # What y gives besides the KKT rows, in the same product: the faces
         # D_y y, the forces f / scale = to_y y and their normal GAFs N^T f.
         self._tail = np.vstack([self.D_y, self._to_y, N.T @ self._to_y])
@@ -137,9 +136,9 @@ class WarmWrench:
         """``allocate``'s, and the forces' largest normal GAF n_i . f_i where
         the last faces gave them (None: the full solution ran)."""
         p = np.asarray(p_WS, dtype=float).reshape(-1, 3)
-        A, b, length, scale = self._scaled_rows(p, p_WC, f_P, N_C)
-        AX = A @ self._X
-        M = AX[:, self._n:2 * self._n] @ A.T  # A W^-1 A^T, the least-norm forces' rows
+        AX, b, length, scale = self._scaled_rows(p, p_WC, f_P, N_C)
+        n = self._n
+        M = AX[:, n:2 * n] @ AX[:, 2 * n + self._k:].T  # A W^-1 A^T, the least-norm rows
         result, commanded, lam = None, None, None
         if active_faces is not None and np.shape(active_faces) == (len(p), self.faces):
             result, commanded, lam = self._with_faces(
@@ -158,27 +157,27 @@ class WarmWrench:
                    active_faces: np.ndarray) -> WholeWrenchResult | None:
         """The optimum if ``active_faces`` are its active faces (one solve),
         else None."""
-        A, b, length, scale = self._scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
-                                                p_WC, f_P, N_C)
-        return self._with_faces(A @ self._to_y, b, length, scale, share_values,
+        AX, b, length, scale = self._scaled_rows(np.asarray(p_WS, dtype=float).reshape(-1, 3),
+                                                 p_WC, f_P, N_C)
+        return self._with_faces(AX[:, :self._n], b, length, scale, share_values,
                                 np.asarray(active_faces, dtype=bool))[0]
 
     def _scaled_rows(self, p: np.ndarray, p_WC: np.ndarray, f_P: np.ndarray, N_C: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """(A, b, length, scale): the wrench rows and the request as
-        whole_wrench_allocation scales them (moments over the points' rms
-        distance from the CoM, the request over its size)."""
+        """(AX, b, length, scale): the wrench rows A times X (see __init__) and
+        the request, as whole_wrench_allocation scales them (moments over the
+        points' rms distance from the CoM, the request over its size)."""
         d = (p - p_WC).reshape(-1)
         length = math.sqrt(float(d @ d) / len(p)) or 1.0
         fx, fy, fz = np.asarray(f_P, dtype=float).tolist()
         nx, ny, nz = np.asarray(N_C, dtype=float).tolist()
         scale = max(math.sqrt(fx * fx + fy * fy + fz * fz),
                     math.sqrt(nx * nx + ny * ny + nz * nz) / length) or 1.0
-        A = self._A0.copy()
-        A.flat[self._moment_at] = d[self._moment_of] * self._moment_sign / length
+        AX = self._AX0.copy()
+        AX[3:] = (d @ self._Y).reshape(3, -1) / length
         b = np.array([fx / scale, fy / scale, fz / scale,
                       nx / length / scale, ny / length / scale, nz / length / scale])
-        return A, b, length, scale
+        return AX, b, length, scale
 
     def _least_norm_normal_gaf(self, AX: np.ndarray, M: np.ndarray, b: np.ndarray,
                                scale: float, lam: np.ndarray | None) -> float | None:
@@ -191,7 +190,7 @@ class WarmWrench:
                 return None
         if np.abs(M @ lam - b).max() > TOL:  # A f = b, else the rows are dependent
             return None
-        return scale * float((lam @ AX[:, 2 * self._n:]).max())
+        return scale * float((lam @ AX[:, 2 * self._n:2 * self._n + self._k]).max())
 
     def _face_set(self, S: np.ndarray) -> _FaceSet:
         key = S.tobytes()
