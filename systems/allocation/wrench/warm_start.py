@@ -220,13 +220,13 @@ class WarmWrench:
         size = eq if M is None else eq + 6
         K = np.zeros((size, size))
         np.matmul(E, E.T, out=K[:eq, :eq])
-        r = np.zeros(size)
-        r[:6] = b
-        b_z = b[2]
-        r[6:m] = [s * b_z for s in share_values]
+        b_list = b.tolist()
+        b_z = b_list[2]
+        r_list = b_list + [s * b_z for s in share_values] + [0.0] * (eq - m)
         if M is not None:
             K[eq:, eq:] = M
-            r[eq:] = b
+            r_list += b_list
+        r = np.array(r_list)
         try:
             lam = np.linalg.solve(K, r)
         except np.linalg.LinAlgError:  # the least-norm figure then solves M alone
@@ -240,6 +240,8 @@ class WarmWrench:
             return None, None, lam_M
         f = v[faces:forces] * scale
         # The rows are met to TOL: what the forces produce is the request.
-        result = WholeWrenchResult(f.reshape(self._k, 3), WrenchStatus.EXACT, False,
-                                   scale * b[:3], scale * length * b[3:], 1.0, -1, active_faces)
+        result = WholeWrenchResult(
+            f.reshape(self._k, 3), WrenchStatus.EXACT, False,
+            np.array([scale * x for x in b_list[:3]]),
+            np.array([scale * length * x for x in b_list[3:]]), 1.0, -1, active_faces)
         return result, scale * float(v[forces:].max()), lam_M
