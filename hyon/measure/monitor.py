@@ -104,6 +104,8 @@ class ContactMonitor(LeafSystem):
         # Per contact body, its face's unit normal (None: a foot, measured
         # along z as before, to the last bit).
         self._normal = check_face_normals(face_normals, robot)
+        # As plain floats: the face's reaction in three products, not a numpy call.
+        self._normal_xyz = [None if n is None else tuple(n.tolist()) for n in self._normal]
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareVectorOutputPort("measured_contact", self._num_feet + 2, self._calc,
@@ -125,7 +127,9 @@ class ContactMonitor(LeafSystem):
                     continue
                 sign = -1.0
             if self._on_face[foot]:  # along the face's normal, not in the CoP
-                fz[foot] += sign * float(self._normal[foot] @ info.contact_force())
+                nx, ny, nz = self._normal_xyz[foot]
+                fx, fy, f_z = info.contact_force().tolist()
+                fz[foot] += sign * (nx * fx + ny * fy + nz * f_z)
                 continue
             f_up = sign * info.contact_force().item(2)
             x, y, _ = info.contact_point().tolist()
