@@ -365,6 +365,31 @@ def test_process_pool_and_local_dask_cluster_give_the_same_table(tmp_path, capsy
     assert comparable(dask) == comparable(pool)
 
 
+def test_a_pool_replaced_every_few_runs_gives_the_serial_table(tmp_path, capsys, monkeypatch):
+    # pydrake keeps each run's Diagram alive, so the pool is replaced after
+    # RUNS_PER_WORKER runs a worker: here after 2, four times over 16 runs.
+    monkeypatch.setattr(sw.executors, "RUNS_PER_WORKER", 2)
+    spec = write_spec(tmp_path, GOOD)
+    pools = []
+    real = sw.executors.cf.ProcessPoolExecutor
+
+    def counted(*args, **kwargs):
+        pools.append(real(*args, **kwargs))
+        return pools[-1]
+
+    monkeypatch.setattr(sw.executors.cf, "ProcessPoolExecutor", counted)
+    code, out, _ = cli(capsys, "sweep", spec, "--jobs", "2", "--out", tmp_path / "pool",
+                       "--quiet")
+    assert code == 0 and "16 run(s) simulated" in out
+    assert len(pools) == 4
+    code, out, _ = cli(capsys, "sweep", spec, "--jobs", "1", "--out", tmp_path / "serial",
+                       "--quiet")
+    assert code == 0
+    rows = [json.loads((tmp_path / d / "results.json").read_text())["rows"]
+            for d in ("pool", "serial")]
+    assert comparable(rows[0]) == comparable(rows[1]) and len(rows[0]) == 16
+
+
 def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr(sw.executors, "CONNECT_TIMEOUT", "1s")

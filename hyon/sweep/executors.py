@@ -5,6 +5,7 @@ pydrake is not fork-safe once imported, so pool workers are ``spawn``-ed.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import math
 import multiprocessing
@@ -20,6 +21,13 @@ RESULT_FIELDS = ("fell", "fall_time_s", "max_com_horizontal_error_m",
                  "final_com_horizontal_error_m", "min_com_height_m", "max_foot_lift_m",
                  "sim_time_s", "wall_time_s", "error", "steps")  # steps: how many (stepping on)
 PROCESS_DIED = "the simulation process died"
+# pydrake keeps every Diagram built with Python systems alive, about 6 MB a
+# run of the shipped robot (benchmarks/sweep_memory_benchmark.py): the pool
+# is replaced once its workers have taken this many runs each, so that a
+# long sweep's memory stays bounded, for a drain and a start (about 2 s)
+# every this many runs. (The pool's own max_tasks_per_child hangs on
+# Python 3.11.)
+RUNS_PER_WORKER = 20
 CONNECT_TIMEOUT = "20s"  # to a Dask scheduler
 
 
@@ -91,30 +99,70 @@ class SerialExecutor:
 
 
 class PoolExecutor:
-    """Processes on this machine, started with ``spawn``."""
+    """Processes on this machine, started with ``spawn``. The runs wait in
+    a queue here and go to the pool one per free worker; once the workers
+    have taken ``RUNS_PER_WORKER`` runs each, the pool drains and a fresh
+    one takes the next runs."""
 
     def __init__(self, jobs: int):
         self._jobs = jobs
-        self._pool = self._new_pool()
-
-    def _new_pool(self):
-        return cf.ProcessPoolExecutor(max_workers=self._jobs,
-                                      mp_context=multiprocessing.get_context("spawn"))
+        self._pool: cf.ProcessPoolExecutor | None = None
+        self._taken = 0  # runs the pool has been given
+        self._queue: collections.deque[tuple[cf.Future, Task]] = collections.deque()
+        self._running: dict[cf.Future, cf.Future] = {}  # the pool's future -> the caller's
 
     def submit(self, task: Task) -> cf.Future:
-        try:
-            return self._pool.submit(run_task, task)
-        except cf.process.BrokenProcessPool:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = self._new_pool()
-            return self._pool.submit(run_task, task)
+        future: cf.Future = cf.Future()
+        self._queue.append((future, task))
+        self._dispatch()
+        return future
+
+    def _dispatch(self) -> None:
+        while self._queue and len(self._running) < self._jobs:
+            if self._pool is None or self._taken >= RUNS_PER_WORKER * self._jobs:
+                if self._running:
+                    return  # the pool drains before it is replaced
+                self._replace_pool()
+            future, task = self._queue.popleft()
+            try:
+                inner = self._pool.submit(run_task, task)
+            except cf.process.BrokenProcessPool:
+                self._replace_pool()
+                inner = self._pool.submit(run_task, task)
+            self._taken += 1
+            self._running[inner] = future
+
+    def _replace_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = cf.ProcessPoolExecutor(max_workers=self._jobs,
+                                            mp_context=multiprocessing.get_context("spawn"))
+        self._taken = 0
 
     def wait(self, futures):
-        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
-        return done
+        """The caller's ``futures`` that are done, at least one."""
+        while True:
+            done = {f for f in futures if f.done()}
+            if done:
+                return done
+            if not self._running:  # nothing of theirs queued or running
+                raise ValueError("waiting for runs this executor was not given")
+            finished, _ = cf.wait(list(self._running), return_when=cf.FIRST_COMPLETED)
+            for inner in finished:
+                future = self._running.pop(inner)
+                error = inner.exception()
+                if error is None:
+                    future.set_result(inner.result())
+                else:
+                    future.set_exception(error)
+            self._dispatch()
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        for future, _ in self._queue:
+            future.cancel()
+        self._queue.clear()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskExecutor:
