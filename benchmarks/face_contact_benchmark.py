@@ -13,12 +13,16 @@
 2. Times the full diagram (``controller_benchmark.full_seconds``: CPU s per
    simulated s, the difference of a long and a short run) of the scenario
    and of the feet-only ``stand.yaml``, interleaved, and their ratio per round.
+   Each measurement runs in a fresh process: pydrake keeps every Diagram it
+   built alive (docs/sweeps.md), and a process that has built many runs
+   slower and less evenly.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,7 +34,7 @@ from pydrake.systems.framework import EventStatus
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.controller_benchmark import cpu_model, full_seconds, spread  # noqa: E402
+from benchmarks.controller_benchmark import cpu_model, spread  # noqa: E402
 from hyon.scenario.loading import load_scenario  # noqa: E402
 from hyon.sim.build import make_assembly  # noqa: E402
 from systems.allocation.wrench.request import allocate_any_normals  # noqa: E402
@@ -93,6 +97,19 @@ def time_allocations(law, ticks: list[dict], warm: bool
     return np.array(wall) * 1e6, np.array(cpu) * 1e6, forces
 
 
+def fresh_full_seconds(path: Path, duration: float, short: float) -> float:
+    """``full_seconds``' CPU s per simulated s, in a process of its own."""
+    code = ("import sys; from pathlib import Path; "
+            "from benchmarks.controller_benchmark import full_seconds; "
+            f"print(full_seconds(Path({str(path)!r}), {duration!r}, {short!r}, 0.001)[1])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, check=False)
+    if out.returncode != 0:
+        lines = out.stderr.strip().splitlines() or ["(no output)"]
+        raise SystemExit(f"{path.name}: the full-diagram run failed: {lines[-1]}")
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "lean_on_table.yaml"))
@@ -125,8 +142,8 @@ def main() -> None:
           "median [min-max]")
     feet, face = [], []
     for _ in range(args.repeats):
-        feet.append(full_seconds(stand, args.duration, args.short, 0.001)[1])
-        face.append(full_seconds(path, args.duration, args.short, 0.001)[1])
+        feet.append(fresh_full_seconds(stand, args.duration, args.short))
+        face.append(fresh_full_seconds(path, args.duration, args.short))
     print(f"  stand.yaml        {spread(feet)}")
     print(f"  {path.name:<17} {spread(face)}")
     print(f"  ratio per round   {spread([a / b for a, b in zip(face, feet, strict=True)])}")
