@@ -182,3 +182,32 @@ def test_the_inspector_serves_the_controller_process_stages():
         assert any(port["name"] == "user_force" for port in outputs)
     finally:
         inspector.close()
+
+
+def test_the_last_ticks_sensors_sent_again_get_the_same_answer_again():
+    """The controller runs its updates of a tick after answering it; sensors
+    of that tick sent again (the station lost the answer) get the command
+    and telemetry it sent, byte for byte, and count no tick."""
+    sensors, sent, subscribed = [], [], []
+    repeat_at = 25  # a tick
+
+    def idle(lcm: DrakeLcm, loop: ControllerLoop) -> None:
+        if not subscribed:
+            subscribed.append(True)
+            lcm.Subscribe("hyon_humanoid.sensors", sensors.append)
+            lcm.Subscribe("hyon_humanoid.command", lambda data: sent.append(bytes(data)))
+        answered = loop.ticks
+        loop.poll()
+        if loop.ticks > answered and round(loop.answered[0] / 0.001) == repeat_at:
+            lcm.HandleSubscriptions(0)  # the answer, received
+            ticks, count, last = loop.ticks, len(sent), sent[-1]
+            lcm.Publish("hyon_humanoid.sensors", sensors[-1])
+            loop.poll()  # the repeat, answered again
+            lcm.HandleSubscriptions(0)
+            assert loop.ticks == ticks and len(sent) == count + 1 and sent[-1] == last
+            # the controller had moved on: its updates of the tick ran after it
+            assert loop.context.get_time() == pytest.approx((repeat_at + 1) * 0.001)
+
+    _, report, loop = both(0.04, idle=idle)
+    assert not report["fell"] and sent
+    assert loop.summary()["ticks"] == 42  # t = 0 twice, then 1-40
