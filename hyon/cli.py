@@ -139,7 +139,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     lcm = open_lcm(options)
     viewer = None
     if args.meshcat or outs["html"] is not None:
-        viewer = Viewer(quiet_meshcat(), record=outs["html"] is not None)
+        # The push buttons act on the station, here; the gain sliders would
+        # need the controller, in the other process.
+        viewer = Viewer(quiet_meshcat(), record=outs["html"] is not None, pushes=args.meshcat)
         if args.meshcat:
             print(f"Meshcat: {viewer.url}", file=say, flush=True)
     result = run_station(scenario=scenario, base_dir=path.resolve().parent, where=loaded.where,

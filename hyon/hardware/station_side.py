@@ -133,7 +133,7 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
     holds = [hold]
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
-    if viewer is None or not viewer.live:
+    if viewer is None or not viewer.adds_pushes:
         add_no_live_pushes(builder, station)
     diagram = builder.Build()
     diagram.set_name("hyon sim")

@@ -97,7 +97,7 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     holds = [*controller.holds, hold]  # the controller's first: the telemetry reads them
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
-    if viewer is None or not viewer.live:
+    if viewer is None or not viewer.adds_pushes:
         add_no_live_pushes(builder, station)
     diagram = builder.Build()
     diagram.set_name(f"hyon: {Path(where).name}")

@@ -60,12 +60,14 @@ class LiveOptions:
 @dataclass
 class Viewer:
     """Meshcat for one run. ``live``: buttons, sliders and real time;
-    ``record``: keep an animation for ``write_html``; ``inspector``: live,
-    the page of the controller's port values."""
+    ``pushes``: the push buttons alone (the station without its controller,
+    ``hyon sim``); ``record``: keep an animation for ``write_html``;
+    ``inspector``: live, the page of the controller's port values."""
 
     meshcat: Meshcat
     live: bool = False
     record: bool = False
+    pushes: bool = False
     options: LiveOptions = field(default_factory=LiveOptions)
     params: VisualizationParams = field(default_factory=VisualizationParams)
     controls: LiveControls | None = None
@@ -75,6 +77,11 @@ class Viewer:
     @property
     def url(self) -> str:
         return self.meshcat.web_url()
+
+    @property
+    def adds_pushes(self) -> bool:
+        """Whether ``add_to`` feeds the buttons' pushes to the station."""
+        return self.live or self.pushes
 
     @property
     def stopped(self) -> bool:
@@ -88,7 +95,7 @@ class Viewer:
         held ``telemetry`` (hyon.sim.build), the step markers with a hold of
         their own when the controller steps and, live, the buttons' pushes
         into the station's ``applied_spatial_force``. Returns the holds added."""
-        if self.live:
+        if self.adds_pushes:
             self._add_pushes(builder, station, scenario.robot)
         plant, robot = station.plant, station.robot
         p = self.params
