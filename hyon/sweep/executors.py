@@ -5,7 +5,6 @@ pydrake is not fork-safe once imported, so pool workers are ``spawn``-ed.
 
 from __future__ import annotations
 
-import collections
 import concurrent.futures as cf
 import math
 import multiprocessing
@@ -26,7 +25,7 @@ PROCESS_DIED = "the simulation process died"
 # is replaced once its workers have taken this many runs each, so that a
 # long sweep's memory stays bounded, for a drain and a start (about 2 s)
 # every this many runs. (The pool's own max_tasks_per_child hangs on
-# Python 3.11.)
+# Python 3.11.) While it drains, the runs it finished wait to be recorded.
 RUNS_PER_WORKER = 20
 CONNECT_TIMEOUT = "20s"  # to a Dask scheduler
 
@@ -99,70 +98,39 @@ class SerialExecutor:
 
 
 class PoolExecutor:
-    """Processes on this machine, started with ``spawn``. The runs wait in
-    a queue here and go to the pool one per free worker; once the workers
-    have taken ``RUNS_PER_WORKER`` runs each, the pool drains and a fresh
-    one takes the next runs."""
+    """Processes on this machine, started with ``spawn``. Once its workers
+    have taken ``RUNS_PER_WORKER`` runs each, the pool is replaced: the next
+    ``submit`` waits for the runs it holds to finish (their futures stay
+    valid), then a fresh pool takes the run."""
 
     def __init__(self, jobs: int):
         self._jobs = jobs
-        self._pool: cf.ProcessPoolExecutor | None = None
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
         self._taken = 0  # runs the pool has been given
-        self._queue: collections.deque[tuple[cf.Future, Task]] = collections.deque()
-        self._running: dict[cf.Future, cf.Future] = {}  # the pool's future -> the caller's
+        return cf.ProcessPoolExecutor(max_workers=self._jobs,
+                                      mp_context=multiprocessing.get_context("spawn"))
 
     def submit(self, task: Task) -> cf.Future:
-        future: cf.Future = cf.Future()
-        self._queue.append((future, task))
-        self._dispatch()
-        return future
-
-    def _dispatch(self) -> None:
-        while self._queue and len(self._running) < self._jobs:
-            if self._pool is None or self._taken >= RUNS_PER_WORKER * self._jobs:
-                if self._running:
-                    return  # the pool drains before it is replaced
-                self._replace_pool()
-            future, task = self._queue.popleft()
-            try:
-                inner = self._pool.submit(run_task, task)
-            except cf.process.BrokenProcessPool:
-                self._replace_pool()
-                inner = self._pool.submit(run_task, task)
-            self._taken += 1
-            self._running[inner] = future
-
-    def _replace_pool(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-        self._pool = cf.ProcessPoolExecutor(max_workers=self._jobs,
-                                            mp_context=multiprocessing.get_context("spawn"))
-        self._taken = 0
+        if self._taken >= RUNS_PER_WORKER * self._jobs:
+            self._pool.shutdown(wait=True)
+            self._pool = self._new_pool()
+        self._taken += 1
+        try:
+            return self._pool.submit(run_task, task)
+        except cf.process.BrokenProcessPool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+            self._taken = 1
+            return self._pool.submit(run_task, task)
 
     def wait(self, futures):
-        """The caller's ``futures`` that are done, at least one."""
-        while True:
-            done = {f for f in futures if f.done()}
-            if done:
-                return done
-            if not self._running:  # nothing of theirs queued or running
-                raise ValueError("waiting for runs this executor was not given")
-            finished, _ = cf.wait(list(self._running), return_when=cf.FIRST_COMPLETED)
-            for inner in finished:
-                future = self._running.pop(inner)
-                error = inner.exception()
-                if error is None:
-                    future.set_result(inner.result())
-                else:
-                    future.set_exception(error)
-            self._dispatch()
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        return done
 
     def close(self) -> None:
-        for future, _ in self._queue:
-            future.cancel()
-        self._queue.clear()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskExecutor:
