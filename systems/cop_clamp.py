@@ -108,18 +108,18 @@ def moment_fraction(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
     and the CoP stays in the polygon of the ``support`` points (x, y first)
     shrunk by ``margin``. 0 when f_P has no vertical push or the support no
     area."""
-    return moment_fraction_in_polygon(f_P, r_P, N, sp.convex_hull(support.tolist()), margin)
+    hull = sp.convex_hull(support.tolist())
+    return moment_fraction_in_planes(f_P, r_P, N, inward_planes(hull, margin))
 
 
-def moment_fraction_in_polygon(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
-                               hull: list[sp.Point], margin: float) -> float:
-    """``moment_fraction`` with the support polygon given by its
-    counter-clockwise vertices ``hull``."""
+def moment_fraction_in_planes(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
+                              planes: list) -> float:
+    """``moment_fraction`` with the support polygon given by its half-planes
+    moved inward (``inward_planes``: none for a support with no area)."""
     fz = float(f_P[2])
-    if fz >= 0.0 or len(hull) < 3:
+    if fz >= 0.0 or not planes:
         return 0.0
-    return sp.ray_exit_fraction_planes(sp.inward_half_planes(hull, margin),
-                                       (float(r_P[0]), float(r_P[1])),
+    return sp.ray_exit_fraction_planes(planes, (float(r_P[0]), float(r_P[1])),
                                        (-float(N[1]) / fz, float(N[0]) / fz))
 
 
@@ -129,14 +129,15 @@ def cop_for_moment(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray, p_WS: np.nda
     moment N's roll and pitch about the CoM. Force first: the shift is cut
     where it would leave the support polygon (shrunk by the margin), and
     dropped when f_P has no vertical push (``moment_fraction``)."""
-    return cop_for_moment_in_polygon(f_P, r_P, N, sp.convex_hull(p_WS.tolist()), margin)
+    hull = sp.convex_hull(p_WS.tolist())
+    return cop_for_moment_in_planes(f_P, r_P, N, inward_planes(hull, margin))
 
 
-def cop_for_moment_in_polygon(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
-                              hull: list[sp.Point], margin: float) -> np.ndarray:
-    """``cop_for_moment`` with the support polygon given by its
-    counter-clockwise vertices ``hull``."""
-    t = moment_fraction_in_polygon(f_P, r_P, N, hull, margin)
+def cop_for_moment_in_planes(f_P: np.ndarray, r_P: np.ndarray, N: np.ndarray,
+                             planes: list) -> np.ndarray:
+    """``cop_for_moment`` with the support polygon given by its half-planes
+    moved inward (``inward_planes``)."""
+    t = moment_fraction_in_planes(f_P, r_P, N, planes)
     if t == 0.0:
         return r_P
     fz = float(f_P[2])
@@ -178,7 +179,7 @@ def clamp_signals(f_u: np.ndarray, p_WCm: np.ndarray, hull: list[sp.Point], plan
         return np.concatenate([f_P, r_P, [0.0]])
     if not all_finite(N):
         return np.concatenate([f_P, r_P, [1.0]])  # the moment dropped; fault
-    return np.concatenate([f_P, cop_for_moment_in_polygon(f_P, r_P, N, hull, margin), [0.0]])
+    return np.concatenate([f_P, cop_for_moment_in_planes(f_P, r_P, N, planes), [0.0]])
 
 
 def ground_points(active: np.ndarray, ground: np.ndarray | None) -> np.ndarray:
