@@ -10,7 +10,7 @@ Both run the scenario with ``controller.imu.body: pelvis`` for
 comes at 1 s), on ``udpm://239.255.76.67:PORT?ttl=0``, the port this
 process's own unless given. Prints, from ``hyon control``, the controller's
 answer to each sensor message (its compute: the message in hand to the
-command and telemetry sent, wall time) p50 and p99; from the station's
+command sent, wall time) p50 and p99; from the station's
 report (``lcm.wall_timing``), the command latency (its sensors sent to the
 command of the same stamp received) p50 and p99, and the missed deadlines,
 the control ticks t_{k+1} whose step ended before the command answering

@@ -28,7 +28,6 @@ from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -43,6 +42,7 @@ from hyon.hardware.links import (
     channels,
     command_layout,
     estimated,
+    quantiles_ms,
     say,
     sensor_layout,
     telemetry_layout,
@@ -247,14 +247,6 @@ class ControllerLoop:
         return {"ticks": self.ticks, "fault_ticks": self.fault_ticks,
                 "time_s": self.context.get_time(), "status": STATUS_NAMES[self.status],
                 "started": self.started, "answer_ms": quantiles_ms(self.answer_s)}
-
-
-def quantiles_ms(seconds) -> dict[str, float]:
-    """p50, p99 and the largest of wall durations [s], in ms (NaN: none)."""
-    if len(seconds) == 0:
-        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
-    p50, p99, top = np.percentile(np.asarray(seconds) * 1e3, [50.0, 99.0, 100.0])
-    return {"p50": float(p50), "p99": float(p99), "max": float(top)}
 
 
 def serve(process: ControllerProcess, lcm: DrakeLcm, options: LinkOptions,

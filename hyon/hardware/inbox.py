@@ -46,6 +46,7 @@ class Inbox:
         context = self.subscriber.GetMyMutableContextFromRoot(root_context)
         self.subscriber.ExecuteForcedEvents(context, publish=False)
 
+
 def handle(lcm: DrakeLcm, timeout_ms: int) -> None:
     """Dispatches what has arrived, waiting up to ``timeout_ms``; a message
     that cannot be decoded is dropped with one line."""

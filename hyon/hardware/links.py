@@ -1,12 +1,14 @@
 """What crosses the wire between ``hyon sim --lcm`` (the station) and
 ``hyon control --lcm`` (the controller): the options, the channels and the
 three messages' layouts (docs/hardware.md). Both ends build the layouts
-from the same scenario, so they agree on every entry's name and place."""
+from the same scenario, so they agree on every entry's name and place.
+Also the one line each end says, and the quantiles of their wall timing."""
 
 import math
 import sys
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.lcm import DrakeLcm
@@ -137,3 +139,11 @@ def telemetry_layout(scenario: Scenario, robot: RobotInfo) -> SignalLayout:
 def say(line: str) -> None:
     """One line for people on standard error (a link's fault, its recovery)."""
     print(f"hyon: {line}", file=sys.stderr, flush=True)
+
+
+def quantiles_ms(seconds) -> dict[str, float]:
+    """p50, p99 and the largest of wall durations [s], in ms (NaN: none)."""
+    if len(seconds) == 0:
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    p50, p99, top = np.percentile(np.asarray(seconds) * 1e3, [50.0, 99.0, 100.0])
+    return {"p50": float(p50), "p99": float(p99), "max": float(top)}

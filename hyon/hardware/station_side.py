@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import math
-import struct
 import time
 from array import array
 from dataclasses import dataclass, field
@@ -27,7 +26,6 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus, TriggerType
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
 
-from hyon.hardware.controller_side import quantiles_ms
 from hyon.hardware.inbox import Inbox
 from hyon.hardware.links import (
     Channels,
@@ -35,6 +33,7 @@ from hyon.hardware.links import (
     channels,
     command_layout,
     estimated,
+    quantiles_ms,
     say,
     sensor_layout,
     telemetry_layout,
@@ -52,10 +51,8 @@ from hyon.sim.build import (
 from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS, make_station
 from hyon.view.live import Viewer
-from systems.io.lcm_signals import Signal, SignalDecoder, SignalEncoder
+from systems.io.lcm_signals import Signal, SignalDecoder, SignalEncoder, stamp_of
 from systems.io.signals import OK, STATUS_NAMES, stamp_us
-
-STAMP = struct.Struct(">q")  # lcmt_drake_signal's timestamp, the last 8 bytes on the wire
 
 
 @dataclass
@@ -184,9 +181,9 @@ class CommandWatch:
         lcm.Subscribe(self.channel, self._receive)
 
     def _receive(self, data: bytes) -> None:
-        if len(data) < 20:  # no stamp: the decoder says what is wrong with it
+        stamp = stamp_of(data)
+        if stamp is None:
             return
-        stamp = STAMP.unpack_from(data, len(data) - 8)[0]  # the message's last field
         sent = self._sent.pop(stamp, None)
         if sent is not None:
             self.latency_s.append(time.perf_counter() - sent)

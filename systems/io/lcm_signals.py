@@ -65,6 +65,13 @@ def _doubles(n: int) -> struct.Struct:
     return struct.Struct(f">{n}d")
 
 
+def stamp_of(data: bytes) -> int | None:
+    """The ``timestamp`` [us] of an ``lcmt_drake_signal`` on the wire, its
+    last field, without decoding the rest; None for bytes too short to be
+    one (the decoder says what is wrong with them)."""
+    return _STAMP.unpack_from(data, len(data) - 8)[0] if len(data) >= 20 else None
+
+
 class Signal(lcmt_drake_signal):
     """``lcmt_drake_signal`` that is cheap to copy, encode and decode.
 
