@@ -13,6 +13,7 @@ from pydrake.systems.framework import (
     CacheEntry,
     Diagram,
     DiagramBuilder,
+    EventStatus,
     LeafSystem,
     OutputPort,
     ValueProducer,
@@ -116,6 +117,25 @@ def declare_events_at(system: LeafSystem, times, update: Callable[[Any, float], 
             update(state, t_k)
         system.DeclarePeriodicUnrestrictedUpdateEvent(ONE_SHOT_PERIOD, (k - 0.5) * period,
                                                       handler)
+
+
+def declare_ramp_ticks(system: LeafSystem, windows: list[tuple[float, float]],
+                       update: Callable[[Any, Any, float], EventStatus],
+                       period: float) -> None:
+    """While a ramp runs, the values of each tick: ``update(context, state,
+    t_k)`` half a period before every tick t_k inside one of the (start, end)
+    ``windows``, as ``declare_events_at`` sets the changes themselves; nothing
+    outside them, and no event at all without windows."""
+    if not windows:
+        return
+
+    def handler(context, state) -> EventStatus:
+        t_k = (round(context.get_time() / period - 0.5) + 1) * period
+        if not any(start <= t_k <= end for start, end in windows):
+            return EventStatus.DidNothing()
+        return update(context, state, t_k)
+
+    system.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.5 * period, handler)
 
 
 class SplitStage(Diagram):

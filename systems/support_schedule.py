@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem, OutputPort
 
-from systems.leaf_utils import declare_events_at
+from systems.leaf_utils import declare_events_at, declare_ramp_ticks
 
 PORTS = ("active_contacts", "com_target_weights", "held_joints", "held_angles")
 
@@ -85,7 +85,6 @@ class SupportSchedule(LeafSystem):
         if not phases:
             raise ValueError("a support schedule needs at least one phase")
         self._phases = sorted(phases, key=lambda p: p.start)
-        self._period = period
         self._indices = []
         for name, value in zip(PORTS, phase_values(0.0, self._phases), strict=True):
             index = self.DeclareDiscreteState(np.asarray(value, dtype=float))
@@ -95,19 +94,15 @@ class SupportSchedule(LeafSystem):
             lambda context, state: self._update(state, context.get_time()))
         declare_events_at(self, [p.start for p in self._phases], self._update, period)
         # up to the first tick after each ramp's end, when it reaches its end value
-        self._ramps = [(p.start, p.start + p.ramp + period) for k, p in enumerate(self._phases)
-                       if k > 0 and p.ramp > 0.0]
-        if self._ramps:  # half a tick before each tick, the values at the tick
-            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.5 * period, self._ramp_tick)
+        declare_ramp_ticks(self, [(p.start, p.start + p.ramp + period)
+                                  for k, p in enumerate(self._phases) if k > 0 and p.ramp > 0.0],
+                           self._ramp_tick, period)
 
     def _update(self, state, t: float) -> None:
         for index, value in zip(self._indices, phase_values(t, self._phases), strict=True):
             state.get_mutable_discrete_state(index).SetFromVector(value)
 
-    def _ramp_tick(self, context, state) -> EventStatus:
-        t_k = (round(context.get_time() / self._period - 0.5) + 1) * self._period
-        if not any(start <= t_k <= end for start, end in self._ramps):
-            return EventStatus.DidNothing()
+    def _ramp_tick(self, context, state, t_k: float) -> EventStatus:
         self._update(state, t_k)
         return EventStatus.Succeeded()
 

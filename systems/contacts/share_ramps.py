@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, InputPort, LeafSystem, OutputPort
 
-from systems.leaf_utils import declare_events_at
+from systems.leaf_utils import declare_events_at, declare_ramp_ticks
 from systems.support_schedule import ramp_fraction
 
 
@@ -131,7 +131,6 @@ class ShareRamps(LeafSystem):
             raise ValueError("each share's points must be contact point indices")
         self._points = tuple(tuple(int(i) for i in index) for index in points)
         self._schedule = schedule
-        self._period = float(period)
         share, held = ramped_shares(0.0, schedule)
         self._share = self.DeclareDiscreteState(share)
         self._held = self.DeclareDiscreteState(held)
@@ -144,9 +143,7 @@ class ShareRamps(LeafSystem):
         declare_events_at(self, schedule.starts,
                           lambda state, t: self._write(state, *ramped_shares(t, schedule)),
                           period)
-        self._ramps = schedule.ramp_windows(period)
-        if self._ramps:  # half a tick before each tick, the values at the tick
-            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.5 * period, self._ramp_tick)
+        declare_ramp_ticks(self, schedule.ramp_windows(period), self._set, period)
 
     def _write(self, state, share: np.ndarray, held: np.ndarray) -> None:
         state.get_mutable_discrete_state(self._share).SetFromVector(share)
@@ -159,12 +156,6 @@ class ShareRamps(LeafSystem):
             return EventStatus.DidNothing()
         self._write(state, share, held)
         return EventStatus.Succeeded()
-
-    def _ramp_tick(self, context, state) -> EventStatus:
-        t_k = (round(context.get_time() / self._period - 0.5) + 1) * self._period
-        if not any(start <= t_k <= end for start, end in self._ramps):
-            return EventStatus.DidNothing()
-        return self._set(context, state, t_k)
 
     def _active(self, context, output: BasicVector) -> None:
         output.SetFromVector(held_active_contacts(
