@@ -81,31 +81,35 @@ def support_phases(scenario: Scenario, robot: RobotInfo, where: str
     return phases, spans
 
 
+def _lists(phase, contact) -> bool:
+    """Whether a support phase has ``contact`` active (a phase that lists
+    none has every contact)."""
+    return not phase.active_contacts or contact.name in phase.active_contacts
+
+
+def _shared(contact) -> bool:
+    """A contact on a scene face with a load share."""
+    return contact.face is not None and contact.face.share is not None
+
+
 def ramped_face_contacts(scenario: Scenario) -> list[int]:
     """The indices (in ``robot.contacts``) of the face contacts with a
     ``face.share`` whose activity the support phases change: their shares
     are ramped (systems.contacts.share_ramps), not stepped."""
     phases = scenario.controller.support_schedule
-    ramped = []
-    for i, contact in enumerate(scenario.robot.contacts):
-        if contact.face is None or contact.face.share is None:
-            continue
-        active = {not p.active_contacts or contact.name in p.active_contacts for p in phases}
-        if len(active) > 1:
-            ramped.append(i)
-    return ramped
+    return [i for i, contact in enumerate(scenario.robot.contacts)
+            if _shared(contact) and len({_lists(p, contact) for p in phases}) > 1]
 
 
 def share_schedule(scenario: Scenario) -> ShareSchedule:
     """The support phases as each face share sees them (in the order of
     ``face_allocation``'s shares): whether each phase lists its contact."""
-    faced = [c for c in scenario.robot.contacts if c.face is not None and
-             c.face.share is not None]
+    faced = [c for c in scenario.robot.contacts if _shared(c)]
     phases = scenario.controller.support_schedule
     return ShareSchedule(
         [p.start for p in phases], [p.ramp for p in phases],
-        [[float(not p.active_contacts or c.name in p.active_contacts) for c in faced]
-         for p in phases], [float(c.face.share) for c in faced])
+        [[float(_lists(p, c)) for c in faced] for p in phases],
+        [float(c.face.share) for c in faced])
 
 
 def initial_region(scenario: Scenario, robot: RobotInfo) -> Callable[[np.ndarray], np.ndarray]:
