@@ -129,7 +129,7 @@ def test_recorder_clears_the_logs_after_each_chunk_and_keeps_every_sample():
     period = sc.report.sample_period
     assert log.t.size == round(0.5 / period) + 1 and log.t[0] == 0.0
     np.testing.assert_allclose(np.diff(log.t), period, rtol=1e-9)
-    alloc = recorder.report()["allocation"]
+    alloc = recorder.sections()["allocation"]
     assert sum(alloc[k] for k in ("closed_form_samples", "constrained_samples",
                                   "clamped_cop_samples")) == log.t.size
 

@@ -24,7 +24,7 @@ from hyon.progress import Progress
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.schema import Scenario
 from hyon.sim.build import latch_holds
-from hyon.sim.run import PROGRESS_AFTER_S, chunk_length, run_report
+from hyon.sim.run import PROGRESS_AFTER_S, chunk_length
 from hyon.view.live import Viewer
 from systems.io.signals import stamp_us
 
@@ -168,7 +168,7 @@ def run_station(*, scenario: Scenario, base_dir: Path, where: str, lcm: DrakeLcm
         except BaseException:
             recorder.abort()
             raise
-    report = run_report(recorder, context.get_time(), wall, error, assembly.mass)
+    report = recorder.report(context.get_time(), wall, error)
     report["lcm"] = {"url": options.url, "channels": vars(process.channels),
                      "lockstep": options.lockstep, "realtime": options.realtime,
                      "timeout_s": options.timeout, "command_fault_steps": watch.fault_steps,

@@ -114,7 +114,27 @@ class RunRecorder:
         """When the robot first fell and why (None, "" if it did not)."""
         return self._fall.when, self._fall.why
 
-    def report(self) -> dict:
+    def report(self, t: float, wall: float, error: str = "") -> dict:
+        """The report of a run that stopped at ``t`` after ``wall`` seconds:
+        how it ended (``error``: the simulator's failure, "" if none), the
+        mass the controller believes in, then the measured sections."""
+        fell_at, why = (t, "simulation failed") if error else self.fall
+        sim_time = float(t)
+        report = {
+            "fell": fell_at is not None,
+            "fall_time_s": fell_at,
+            "fall_reason": why,
+            "sim_time_s": sim_time,
+            "wall_time_s": wall,
+            "realtime_factor": sim_time / wall if wall > 0 else None,
+            "mass_kg": self._assembly.mass,
+        }
+        if error:
+            report["error"] = error
+        report.update(self.sections())
+        return report
+
+    def sections(self) -> dict:
         """The report's measured sections, in the report's order: the steps
         taken (after ``finish``), then each reduction's."""
         out = dict(self._steps)

@@ -37,11 +37,11 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
     chunk by chunk to the scenario's end (or the fall); after each chunk the
     measurements are reduced and dropped (hyon.measure.recorder), unless
     ``drop_chunks`` is False: then the logs hold the whole run until its end."""
+    duration = scenario.duration
+    chunk = chunk_length(duration)
     assembly, simulator = make_simulation(scenario, base_dir, where, viewer)
     recorder = RunRecorder(assembly, scenario, log_paths, drop_chunks)
     context = simulator.get_mutable_context()
-    duration = scenario.duration
-    chunk = chunk_length(duration)
     wall_start = time.perf_counter()
     error, t = "", 0.0
     with Progress(duration, show=progress and duration > PROGRESS_AFTER_S) as bar:
@@ -65,7 +65,7 @@ def run(*, scenario: Scenario, base_dir: Path, where: str = "scenario",
         except BaseException:
             recorder.abort()
             raise
-    report = run_report(recorder, context.get_time(), wall, error, assembly.mass)
+    report = recorder.report(context.get_time(), wall, error)
     return RunResult(assembly, report, recorder.log(), recorder.failed_outputs,
                      recorder.written_logs)
 
@@ -74,27 +74,6 @@ def chunk_length(duration: float) -> float:
     """Simulated seconds between two readings of the logs: a fortieth of
     the run, at least 0.25 s and at most MAX_CHUNK_S."""
     return min(MAX_CHUNK_S, max(0.25, duration / 40.0))
-
-
-def run_report(recorder: RunRecorder, t: float, wall: float, error: str, mass: float) -> dict:
-    """The report of a run that stopped at ``t`` after ``wall`` seconds: how
-    it ended (``error``: the simulator's failure, "" if none), then the
-    recorder's sections."""
-    fell_at, why = (t, "simulation failed") if error else recorder.fall
-    sim_time = float(t)
-    report = {
-        "fell": fell_at is not None,
-        "fall_time_s": fell_at,
-        "fall_reason": why,
-        "sim_time_s": sim_time,
-        "wall_time_s": wall,
-        "realtime_factor": sim_time / wall if wall > 0 else None,
-        "mass_kg": mass,
-    }
-    if error:
-        report["error"] = error
-    report.update(recorder.report())
-    return report
 
 
 def build_run(*, scenario: Scenario, base_dir: Path, where: str = "scenario") -> None:
