@@ -10,8 +10,7 @@ from pathlib import Path
 
 from hyon import __version__
 from hyon.measure.logs import RunLog, check_log_path
-from hyon.measure.report import outcome_line, write_json
-from hyon.measure.steps import steps_lines
+from hyon.measure.report import outcome_line, steps_lines, write_json
 from hyon.model.notes import show_notes
 from hyon.outputs import (
     GRAPHVIZ_FORMATS,

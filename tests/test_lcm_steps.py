@@ -11,7 +11,7 @@ from hyon.hardware.controller_side import ControllerLoop, make_controller_proces
 from hyon.hardware.links import LinkOptions
 from hyon.hardware.sim_run import run_station
 from hyon.hardware.step_record import StepsInbox, steps_message, steps_of
-from hyon.measure.steps import stepping_report
+from hyon.measure.report import stepping_report
 from hyon.scenario.loading import read_scenario
 from systems.stepping.records import Step
 from tests.conftest import SCENARIOS

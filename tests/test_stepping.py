@@ -12,7 +12,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from hyon.commands.recovery_map import standing_geometry
-from hyon.measure.steps import steps_lines
+from hyon.measure.report import steps_lines
 from hyon.scenario.controller_config import SteppingConfig
 from hyon.scenario.loading import load_scenario
 from hyon.sim.build import make_assembly

@@ -1,7 +1,7 @@
 """The step stage's record over LCM (docs/hardware.md): the controller sends
 its steps and refusals on ``<prefix>.steps`` whenever they change, and the
 station's report lists them as one process's report does
-(hyon.measure.steps).
+(hyon.measure.report).
 
 The record grows with each step, so it has no fixed layout: one
 ``lcmt_drake_signal`` of ``step<i>.<field>`` (``STEP_FIELDS``, NaN where a
@@ -16,7 +16,7 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import Context, Diagram
 
 from hyon.hardware.links import say
-from hyon.measure.steps import steps_section
+from hyon.measure.report import steps_section
 from systems.io.lcm_signals import Signal
 from systems.io.signals import stamp_us
 from systems.stepping.records import Step
@@ -112,7 +112,7 @@ class StepsInbox:
                 f"{' '.join(str(e).split())[:160]}")
 
     def report(self, root_context: Context) -> dict:
-        """The report's ``steps`` (hyon.measure.steps.steps_section), or
+        """The report's ``steps`` (hyon.measure.report.steps_section), or
         nothing with one line if no record came."""
         if self.record is None:
             say(f"sim: no step record came on {self.channel}: the report lists no steps")

@@ -17,8 +17,7 @@ from pydrake.systems.framework import Context
 from hyon.measure.logs import PLOT_SAMPLES, DecimatedLog, LogColumns, LogWriter, RunLog
 from hyon.measure.metrics import ExperimentStats
 from hyon.measure.monitor import Measurements
-from hyon.measure.report import BalanceStats, FallWatch, StatusStats
-from hyon.measure.steps import stepping_report
+from hyon.measure.report import BalanceStats, FallWatch, StatusStats, stepping_report
 from hyon.outputs import OutputError
 from hyon.scenario.schema import Scenario
 
@@ -39,9 +38,6 @@ class RunRecorder:
                  steps: Callable[[Context], dict] | None = None):
         r = scenario.report
         self._assembly, self._drop = assembly, drop_chunks
-        # The report's steps of the root context (a controller in another
-        # process sends its own); by default the controller's step stage's.
-        self._steps_of = steps or (lambda context: stepping_report(assembly.controller, context))
         self.measurements = Measurements(assembly, drop_logs=drop_chunks)
         # Without drop_chunks the whole run is read once, at finish, as one chunk.
         self._whole = None if drop_chunks else Measurements(assembly)
@@ -64,6 +60,9 @@ class RunRecorder:
         # Without drop_chunks the fall is watched as the logs grow.
         self._watch = self._fall if drop_chunks else FallWatch(*criterion)
         self._status = StatusStats(assembly.controller.fault_names)
+        # The report's steps of the root context (a controller in another
+        # process sends its own); by default the controller's step stage's.
+        self._steps_of = steps or (lambda context: stepping_report(assembly.controller, context))
         balance = BalanceStats(meta["feet"], r.settle_time, meta["face_contacts"])
         experiments = ExperimentStats(meta)
         # The report's sections, in the report's order.
@@ -89,7 +88,7 @@ class RunRecorder:
 
     def finish(self, root_context) -> None:
         """Takes in the rest of the run and the steps it took
-        (hyon.measure.steps), and completes the log files."""
+        (hyon.measure.report.stepping_report), and completes the log files."""
         self._steps = self._steps_of(root_context)
         if not self._drop:  # the whole run at once
             self._drop, self.measurements, self._watch = True, self._whole, self._fall
