@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -38,11 +39,7 @@ from hyon.view.controls import (
     LivePushes,
 )
 from hyon.view.inspector import Inspector
-from hyon.view.markers import (
-    VisualizationParams,
-    add_balance_visualization,
-    set_default_camera,
-)
+from hyon.view.markers import VisualizationParams, add_balance_visualization
 from hyon.view.session import FallCriterion, LiveSession
 from hyon.view.step_markers import add_step_visualization
 
@@ -175,6 +172,14 @@ class Viewer:
         finally:
             if self.inspector is not None:
                 self.inspector.close()
+
+
+def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:
+    """Looks at a robot facing +x, whose CoM is at p_WCm, from its front
+    right (where a push to its left comes from), the whole body in view."""
+    h = float(p_WCm[2])
+    target = np.array([p_WCm[0], p_WCm[1], 0.85 * h])
+    meshcat.SetCameraPose(target + h * np.array([1.6, -1.15, 0.25]), target)
 
 
 def own_ctrl_c() -> None:

@@ -312,14 +312,6 @@ def draw_on_top(meshcat: Meshcat, path: str) -> None:
     meshcat.SetProperty(mesh, "renderOrder", ON_TOP_RENDER_ORDER)
 
 
-def set_default_camera(meshcat: Meshcat, p_WCm: np.ndarray) -> None:
-    """Looks at a robot facing +x, whose CoM is at p_WCm, from its front
-    right (where a push to its left comes from), the whole body in view."""
-    h = float(p_WCm[2])
-    target = np.array([p_WCm[0], p_WCm[1], 0.85 * h])
-    meshcat.SetCameraPose(target + h * np.array([1.6, -1.15, 0.25]), target)
-
-
 def add_balance_visualization(builder: DiagramBuilder, meshcat: Meshcat, plant: MultibodyPlant,
                               robot: RobotInfo, *, robot_state: OutputPort,
                               contact_results: OutputPort, contact_forces: OutputPort,
