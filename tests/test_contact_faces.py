@@ -19,7 +19,7 @@ from hyon.cli import main
 from hyon.model.loader import add_robot, finalize_robot
 from hyon.scenario.schema import FACE_SIDES, SceneBox
 from hyon.sim.controller import make_controller
-from hyon.sim.scene import contact_pyramids, face_axes
+from hyon.sim.support import contact_pyramids, face_axes
 from systems.allocation.allocator import Allocator, allocate
 from systems.allocation.feasible import AllocationKind
 from systems.allocation.wrench.request import allocate_any_normals

@@ -14,10 +14,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from hyon.cli import main
 from hyon.model.loader import add_robot, finalize_robot
-from hyon.scenario.contacts import affine_dimension, check_initial_support, check_support_spans
+from hyon.scenario.contacts import affine_dimension, check_support_spans
 from hyon.scenario.errors import ScenarioError
 from hyon.scenario.loading import read_scenario
-from hyon.sim.support import contacts_span
+from hyon.sim.support import check_initial_support, contacts_span
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
 from systems.cop_clamp import desired_gaf_and_cop

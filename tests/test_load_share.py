@@ -14,7 +14,7 @@ import pytest
 from hyon.cli import main
 from hyon.model.checks.standing import static_torques
 from hyon.sim.controller import make_controller
-from hyon.sim.scene import contact_pyramids, face_allocation
+from hyon.sim.support import contact_pyramids, face_allocation
 from systems.allocation.wrench.whole_wrench import (
     LoadShare,
     pyramids_from_normals,

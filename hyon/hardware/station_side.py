@@ -20,6 +20,7 @@ from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -50,6 +51,7 @@ from hyon.sim.build import (
 )
 from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS, make_station
+from hyon.sim.support import face_normals
 from hyon.view.live import Viewer
 from systems.io.lcm_signals import Signal, SignalDecoder, SignalEncoder, stamp_of
 from systems.io.signals import OK, STATUS_NAMES, stamp_us
@@ -58,12 +60,15 @@ from systems.io.signals import OK, STATUS_NAMES, stamp_us
 @dataclass
 class RemoteController:
     """What the report and the viewer ask of the controller that runs in
-    the other process: its fault names, contact labels and stages; it has
+    the other process: its fault names, contact labels, faces' normals and
+    stages; it has
     no subsystems or ports here (no step markers; the steps come in a
     message of their own, ``StationProcess.steps``)."""
 
     fault_names: list[str]
     contact_labels: list[str]
+    # Per contact body, the normal of the face it presses on (None: a ground foot).
+    face_normals: list[np.ndarray | None]
     stage_names: list[str] = field(default_factory=list)
 
     def HasSubsystemNamed(self, name: str) -> bool:  # noqa: N802 (Drake's System API)
@@ -123,10 +128,11 @@ def make_station_process(scenario: Scenario, base_dir: Path, where: str, lcm: Dr
     remote = decoders["telemetry"]
     hold, telemetry = add_telemetry_hold(builder, {
         name: remote.GetOutputPort(name) for name in catalogue.TELEMETRY}, period)
-    logs = add_run_logs(builder, scenario, station, telemetry,
-                        remote.GetOutputPort("com_target_weights"))
     controller = RemoteController(fault_stages(scenario), list(robot.contact_labels),
+                                  face_normals(scenario),
                                   [s.name for s in catalogue.controller_stages(scenario)])
+    logs = add_run_logs(builder, scenario, station, telemetry,
+                        remote.GetOutputPort("com_target_weights"), controller.face_normals)
     holds = [hold]
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)

@@ -11,13 +11,12 @@ body on a line or two bodies on one point each never span an area.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from hyon.scenario.errors import choices, key_error
 from hyon.scenario.schema import Robot, Scenario
-from systems import support_polygon as sp
 
 # Spread below this fraction of the largest (or of the coordinates'
 # magnitude, for one location) is rounding: the allocator's tolerances.
@@ -68,60 +67,6 @@ def check_support_spans(spans: Sequence[Span], where: str) -> None:
     """``check_support_span`` of each (bodies, key, what), in order."""
     for bodies, key, what in spans:
         check_support_span(bodies, where, key, what)
-
-
-def check_initial_support(plant, instance, contact_sets, where: str,
-                          region: Callable[[np.ndarray], np.ndarray] | None = None,
-                          all_sets: Sequence = ()) -> None:
-    """In the initial posture (the plant's default context) the contact
-    points (the ground feet's: the caller leaves out face contacts) must
-    span a polygon and the CoM's ground projection must lie in it:
-    otherwise the robot starts falling (points of two feet on one line side
-    by side; one foot listed while the CoM is between both). With
-    ``region`` (the static support region's vertices of the points of
-    ``all_sets``, the feet's and the face contacts' in the scenario's
-    order), the CoM must lie in that instead."""
-    context = plant.CreateDefaultContext()
-    W = plant.world_frame()
-
-    def positions(sets) -> np.ndarray:
-        return np.vstack([plant.CalcPointsPositions(
-            context, plant.GetBodyByName(c.body, instance).body_frame(),
-            np.asarray(c.p_BS, dtype=float).reshape(-1, 3).T, W).T for c in sets])
-
-    p_WS = positions(contact_sets)
-    hull = sp.convex_hull(p_WS[:, :2].tolist())
-    extent = float(np.ptp(p_WS[:, :2], axis=0).max())
-    if len(hull) < 3 or sp.polygon_area(hull) <= RELATIVE_SPREAD * extent ** 2:
-        raise key_error(where, "robot.contacts",
-                        "in the initial posture the contact points lie on one line on the "
-                        "ground, a support of no area on which no CoP can be held; give the "
-                        "feet points that span a polygon (their soles' corners)")
-    com = plant.CalcCenterOfMassPositionInWorld(context, [instance])[:2]
-    if region is not None and all_sets:
-        polygon = [tuple(v) for v in region(positions(all_sets))]
-        if not (len(polygon) >= 3 and sp.contains(polygon, com, tol=1e-9)):
-            near = np.array(sp.nearest_point(polygon, com)) if polygon else com + np.inf
-            raise key_error(where, "robot.contacts",
-                            f"in the initial posture the CoM's ground projection {_mm(com)} "
-                            f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
-                            "static support region of the feet and the face contacts (their "
-                            "shares held), so the robot starts falling; give a posture "
-                            "(robot.initial_posture, robot.base_xy) with the CoM in it, or "
-                            "another face.share")
-        return
-    if not sp.contains(hull, com, tol=1e-9):
-        near = np.array(sp.nearest_point(hull, com))
-        raise key_error(where, "robot.contacts",
-                        f"in the initial posture the CoM's ground projection {_mm(com)} "
-                        f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
-                        "support polygon of the contact points, so the robot starts falling; "
-                        "list every body that stands on the ground, or give a posture "
-                        "(robot.initial_posture, robot.base_xy) with the CoM above them")
-
-
-def _mm(p: np.ndarray) -> str:
-    return "(" + ", ".join(str(round(1e3 * float(x))) for x in p) + ") mm"
 
 
 def check_distinct_points(robot: Robot, where: str) -> None:

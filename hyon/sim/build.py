@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
@@ -32,7 +33,6 @@ from hyon.model.notes import release_notes
 from hyon.scenario.schema import Scenario
 from hyon.sim import catalogue
 from hyon.sim.controller import Controller, make_controller
-from hyon.sim.scene import face_normals
 from hyon.sim.station import Station, make_station
 from hyon.view.live import Viewer
 
@@ -93,7 +93,8 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
         name: controller.GetOutputPort(name) for name in catalogue.TELEMETRY},
         scenario.controller.period)
     measurement_logs = add_run_logs(builder, scenario, station, telemetry,
-                                    controller.get_com_target_weights_output_port())
+                                    controller.get_com_target_weights_output_port(),
+                                    controller.face_normals)
     holds = [*controller.holds, hold]  # the controller's first: the telemetry reads them
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
@@ -143,15 +144,16 @@ def add_telemetry_hold(builder: DiagramBuilder, ports: dict[str, OutputPort], pe
 
 
 def add_run_logs(builder: DiagramBuilder, scenario: Scenario, station: Station,
-                 telemetry: dict[str, OutputPort], com_target_weights: OutputPort
-                 ) -> MeasurementLogs:
+                 telemetry: dict[str, OutputPort], com_target_weights: OutputPort,
+                 face_normals: list[np.ndarray | None]) -> MeasurementLogs:
     """The logs the report is rebuilt from: the station's signals and the
-    held ``telemetry`` (catalogue.TELEMETRY by name)."""
+    held ``telemetry`` (catalogue.TELEMETRY by name), the contact forces
+    read along the ``face_normals`` the controller gives its contacts."""
     return add_measurement_logs(
         builder, station.plant, station.robot, scenario.robot.floating_base, scenario.pushes,
         robot_state=station.get_state_output_port(),
         contact_results=station.get_contact_results_output_port(),
-        face_normals=face_normals(scenario),
+        face_normals=face_normals,
         contact_forces=telemetry["contact_forces"], desired_cop=telemetry["desired_cop"],
         torque=station.get_torque_output_port(),
         push_force=station.get_push_force_output_port(),

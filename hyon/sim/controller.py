@@ -36,7 +36,7 @@ from hyon.sim.catalogue import (
     fault_stages,
 )
 from hyon.sim.stages import ControllerModel
-from hyon.sim.support import add_support_sources
+from hyon.sim.support import add_support_sources, face_normals
 
 Signals = dict[str, OutputPort]  # what one part provides, by signal
 
@@ -56,6 +56,9 @@ class Controller(Diagram):
         finalize_robot(plant, scenario.robot, instance, where)
         model = ControllerModel(scenario, plant, instance, robot, where)
 
+        # Per contact body, the normal of the face it presses on (None: a ground
+        # foot), along which its contact forces push.
+        self.face_normals = face_normals(scenario)
         support = add_support_sources(builder, scenario, robot, where, (plant, instance))
         provided: list[Signals] = [{name: support[name] for name in SUPPORT_SIGNALS}]
         stages = controller_stages(scenario)

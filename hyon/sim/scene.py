@@ -1,7 +1,8 @@
 """The scene the robot stands in: the floor, its steps and the trapdoors,
 welded to the world or on joints of their own, with the ground's friction,
-and the scene's static boxes (a table, a wall, a rail), each with its own;
-and the contact normals and friction pyramids of the faces contacts press on."""
+and the scene's static boxes (a table, a wall, a rail), each with its own.
+The faces contacts press on, as the controller's support sees them, are
+hyon.sim.support's."""
 
 from __future__ import annotations
 
@@ -17,12 +18,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia
 
-from hyon.model.checks.standing import check_static_torques, static_torques
-from hyon.model.joints import group_effort_limits
 from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
-from hyon.scenario.schema import FACE_SIDES, GroundStep, Scenario, SceneBox, Trapdoor
-from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
+from hyon.scenario.schema import GroundStep, SceneBox, Trapdoor
 from systems.plant.pushes import PushSchedule
 
 
@@ -143,81 +141,3 @@ def robot_points(plant: MultibodyPlant, instance, robot: RobotInfo,
         for k, p in enumerate(p_WS):
             points[f"contact point {label}[{k}]"] = (p, radius)
     return points
-
-
-def face_axes(box: SceneBox, side: str) -> np.ndarray:
-    """(3, 3) rows n_W, t1_W, t2_W of the box's face ``side`` (one of
-    FACE_SIDES): its outward normal (from the surface toward the robot, which
-    pushes against it) and two of its edges, right-handed (t1 x t2 = n)."""
-    k = "xyz".index(side[1])
-    R_WBox = box_pose(box).rotation().matrix()
-    n, a, b = R_WBox[:, k], R_WBox[:, (k + 1) % 3], R_WBox[:, (k + 2) % 3]
-    return np.array([n, a, b]) if side[0] == "+" else np.array([-n, b, a])
-
-
-# A foot on the ground: normal up, the pyramid along world x and y (the
-# allocation's feet, bit for bit).
-GROUND_AXES = np.eye(3)[[2, 0, 1]]
-
-
-def face_allocation(scenario: Scenario, robot: RobotInfo
-                    ) -> tuple[list[LoadShare], np.ndarray | None]:
-    """The face contacts' load shares (``face.share``, over each contact's
-    points) and every point's tangential weight (1 on the feet; None where
-    every one is 1, the allocation as without the key)."""
-    shares, tangential, start = [], [], 0
-    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
-        k = len(points.p_BS)
-        face = contact.face
-        if face is not None and face.share is not None:
-            shares.append(LoadShare(tuple(range(start, start + k)), float(face.share)))
-        tangential += [1.0 if face is None else float(face.tangential_weight)] * k
-        start += k
-    return shares, (None if all(c == 1.0 for c in tangential) else np.array(tangential))
-
-
-def check_face_static_torques(scenario: Scenario, plant: MultibodyPlant, robot: RobotInfo,
-                              where: str) -> None:
-    """The pre-run effort-limit check (hyon.model.checks.standing) with the
-    face contacts carrying what the controller gives them (their shares),
-    not the feet alone: a hand's load is its arm's to hold."""
-    pyramids, ground = contact_pyramids(scenario, robot)
-    shares, tangential = face_allocation(scenario, robot)
-    tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
-                         robot.contact_sets, robot.joint_names, scenario.controller,
-                         (pyramids, ground, shares, tangential))
-    check_static_torques(tau, robot.tau_max, robot.joint_names,
-                         set(group_effort_limits(scenario.robot)), where)
-
-
-def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:
-    """Each contact point's normal and friction pyramid (world frame), and
-    whether it is a ground foot's (its contact has no ``face``): a face gives
-    its points its axes (``face_axes``) and its ``friction``, by default the
-    feet's ``controller.friction_coefficient``."""
-    boxes = {box.name: box for box in scenario.scene.boxes}
-    mu_feet = scenario.controller.friction_coefficient
-    axes, mu, ground = [], [], []
-    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
-        k = len(points.p_BS)
-        face = contact.face
-        if face is None:
-            frame, friction = GROUND_AXES, mu_feet
-        else:
-            assert face.side in FACE_SIDES and face.box in boxes  # checked on loading
-            frame = face_axes(boxes[face.box], face.side)
-            friction = mu_feet if face.friction is None else face.friction
-        axes += [frame] * k
-        mu += [float(friction)] * k
-        ground += [face is None] * k
-    n_W, t1_W, t2_W = np.array(axes).reshape(-1, 3, 3).transpose(1, 0, 2)
-    return Pyramids(n_W.copy(), t1_W.copy(), t2_W.copy(), np.array(mu)), np.array(ground)
-
-
-def face_normals(scenario: Scenario) -> list[np.ndarray | None]:
-    """Per contact body, the unit normal n_W of the face it presses on (the
-    first row of ``face_axes``), None for a ground foot."""
-    boxes = {box.name: box for box in scenario.scene.boxes}
-    return [None if contact.face is None
-            else face_axes(boxes[contact.face.box], contact.face.side)[0]
-            for contact in scenario.robot.contacts]

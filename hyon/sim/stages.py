@@ -22,9 +22,15 @@ from hyon.model.loader import RobotInfo
 from hyon.scenario.errors import key_error
 from hyon.scenario.names import unknown_name
 from hyon.scenario.schema import Scenario
-from hyon.sim.scene import check_face_static_torques, contact_pyramids, face_allocation
 from hyon.sim.stepping import step_stage
-from hyon.sim.support import point_allocation_settings, ramped_face_contacts, share_schedule
+from hyon.sim.support import (
+    check_face_static_torques,
+    contact_pyramids,
+    face_allocation,
+    point_allocation_settings,
+    ramped_face_contacts,
+    share_schedule,
+)
 from systems.allocation.allocator import Allocator
 from systems.allocation.wrench.whole_wrench import Pyramids
 from systems.balancer import Balancer

@@ -1,19 +1,25 @@
 """Support phases and per-point allocation settings, from the scenario's
-names to the stages' index arrays."""
+names to the stages' index arrays; the faces contacts press on (their axes,
+each point's friction pyramid, the load shares) and the initial support the
+controller starts from, checked in the initial posture."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Sequence
 
 import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.primitives import AffineSystem
 
+from hyon.model.checks.standing import check_static_torques, static_torques
+from hyon.model.joints import group_effort_limits
 from hyon.model.loader import RobotInfo
-from hyon.scenario.contacts import Span, check_initial_support, check_support_spans
+from hyon.scenario.contacts import RELATIVE_SPREAD, Span, check_support_spans
 from hyon.scenario.errors import choices, key_error
-from hyon.scenario.schema import Robot, Scenario
-from hyon.sim.scene import contact_pyramids, face_allocation
+from hyon.scenario.schema import FACE_SIDES, Robot, Scenario, SceneBox
+from systems import support_polygon as sp
+from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.contacts.share_ramps import ShareSchedule
 from systems.contacts.support_region import static_support_region
 from systems.support_schedule import PORTS, SupportPhase, SupportSchedule
@@ -112,16 +118,139 @@ def share_schedule(scenario: Scenario) -> ShareSchedule:
         [float(c.face.share) for c in faced])
 
 
-def initial_region(scenario: Scenario, robot: RobotInfo) -> Callable[[np.ndarray], np.ndarray]:
-    """The static support region of every contact point at ``p_WS`` (alpha x 3,
-    the scenario's order), the faces' shares held: vertices (N, 2)."""
-    pyramids, _ = contact_pyramids(scenario, robot)
-    shares, _ = face_allocation(scenario, robot)
+def face_axes(box: SceneBox, side: str) -> np.ndarray:
+    """(3, 3) rows n_W, t1_W, t2_W of the box's face ``side`` (one of
+    FACE_SIDES): its outward normal (from the surface toward the robot, which
+    pushes against it) and two of its edges, right-handed (t1 x t2 = n)."""
+    k = "xyz".index(side[1])
+    R_WBox = RotationMatrix(RollPitchYaw(np.array(box.rpy))).matrix()
+    n, a, b = R_WBox[:, k], R_WBox[:, (k + 1) % 3], R_WBox[:, (k + 2) % 3]
+    return np.array([n, a, b]) if side[0] == "+" else np.array([-n, b, a])
 
-    def region(p_WS: np.ndarray) -> np.ndarray:
-        return static_support_region(p_WS, *pyramids, 1.0, shares=shares)[0]
 
-    return region
+# A foot on the ground: normal up, the pyramid along world x and y (the
+# allocation's feet, bit for bit).
+GROUND_AXES = np.eye(3)[[2, 0, 1]]
+
+
+def face_allocation(scenario: Scenario, robot: RobotInfo
+                    ) -> tuple[list[LoadShare], np.ndarray | None]:
+    """The face contacts' load shares (``face.share``, over each contact's
+    points) and every point's tangential weight (1 on the feet; None where
+    every one is 1, the allocation as without the key)."""
+    shares, tangential, start = [], [], 0
+    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
+        k = len(points.p_BS)
+        face = contact.face
+        if face is not None and face.share is not None:
+            shares.append(LoadShare(tuple(range(start, start + k)), float(face.share)))
+        tangential += [1.0 if face is None else float(face.tangential_weight)] * k
+        start += k
+    return shares, (None if all(c == 1.0 for c in tangential) else np.array(tangential))
+
+
+def check_face_static_torques(scenario: Scenario, plant: MultibodyPlant, robot: RobotInfo,
+                              where: str) -> None:
+    """The pre-run effort-limit check (hyon.model.checks.standing) with the
+    face contacts carrying what the controller gives them (their shares),
+    not the feet alone: a hand's load is its arm's to hold."""
+    pyramids, ground = contact_pyramids(scenario, robot)
+    shares, tangential = face_allocation(scenario, robot)
+    tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
+                         robot.contact_sets, robot.joint_names, scenario.controller,
+                         (pyramids, ground, shares, tangential))
+    check_static_torques(tau, robot.tau_max, robot.joint_names,
+                         set(group_effort_limits(scenario.robot)), where)
+
+
+def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:
+    """Each contact point's normal and friction pyramid (world frame), and
+    whether it is a ground foot's (its contact has no ``face``): a face gives
+    its points its axes (``face_axes``) and its ``friction``, by default the
+    feet's ``controller.friction_coefficient``."""
+    boxes = {box.name: box for box in scenario.scene.boxes}
+    mu_feet = scenario.controller.friction_coefficient
+    axes, mu, ground = [], [], []
+    for contact, points in zip(scenario.robot.contacts, robot.contact_sets, strict=True):
+        k = len(points.p_BS)
+        face = contact.face
+        if face is None:
+            frame, friction = GROUND_AXES, mu_feet
+        else:
+            assert face.side in FACE_SIDES and face.box in boxes  # checked on loading
+            frame = face_axes(boxes[face.box], face.side)
+            friction = mu_feet if face.friction is None else face.friction
+        axes += [frame] * k
+        mu += [float(friction)] * k
+        ground += [face is None] * k
+    n_W, t1_W, t2_W = np.array(axes).reshape(-1, 3, 3).transpose(1, 0, 2)
+    return Pyramids(n_W.copy(), t1_W.copy(), t2_W.copy(), np.array(mu)), np.array(ground)
+
+
+def face_normals(scenario: Scenario) -> list[np.ndarray | None]:
+    """Per contact body, the unit normal n_W of the face it presses on (the
+    first row of ``face_axes``), None for a ground foot."""
+    boxes = {box.name: box for box in scenario.scene.boxes}
+    return [None if contact.face is None
+            else face_axes(boxes[contact.face.box], contact.face.side)[0]
+            for contact in scenario.robot.contacts]
+
+
+def check_initial_support(plant, instance, contact_sets, where: str,
+                          faces: tuple[Pyramids, list[LoadShare]] | None = None,
+                          all_sets: Sequence = ()) -> None:
+    """In the initial posture (the plant's default context) the contact
+    points (the ground feet's: the caller leaves out face contacts) must
+    span a polygon and the CoM's ground projection must lie in it:
+    otherwise the robot starts falling (points of two feet on one line side
+    by side; one foot listed while the CoM is between both). With
+    ``faces`` (the pyramids and the faces' load shares of the points of
+    ``all_sets``, the feet's and the face contacts' in the scenario's
+    order), the CoM must lie in their static support region, the shares
+    held, instead."""
+    context = plant.CreateDefaultContext()
+    W = plant.world_frame()
+
+    def positions(sets) -> np.ndarray:
+        return np.vstack([plant.CalcPointsPositions(
+            context, plant.GetBodyByName(c.body, instance).body_frame(),
+            np.asarray(c.p_BS, dtype=float).reshape(-1, 3).T, W).T for c in sets])
+
+    p_WS = positions(contact_sets)
+    hull = sp.convex_hull(p_WS[:, :2].tolist())
+    extent = float(np.ptp(p_WS[:, :2], axis=0).max())
+    if len(hull) < 3 or sp.polygon_area(hull) <= RELATIVE_SPREAD * extent ** 2:
+        raise key_error(where, "robot.contacts",
+                        "in the initial posture the contact points lie on one line on the "
+                        "ground, a support of no area on which no CoP can be held; give the "
+                        "feet points that span a polygon (their soles' corners)")
+    com = plant.CalcCenterOfMassPositionInWorld(context, [instance])[:2]
+    if faces is not None and all_sets:
+        pyramids, shares = faces
+        polygon = [tuple(v) for v in static_support_region(
+            positions(all_sets), *pyramids, 1.0, shares=shares)[0]]
+        if not (len(polygon) >= 3 and sp.contains(polygon, com, tol=1e-9)):
+            near = np.array(sp.nearest_point(polygon, com)) if polygon else com + np.inf
+            raise key_error(where, "robot.contacts",
+                            f"in the initial posture the CoM's ground projection {_mm(com)} "
+                            f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
+                            "static support region of the feet and the face contacts (their "
+                            "shares held), so the robot starts falling; give a posture "
+                            "(robot.initial_posture, robot.base_xy) with the CoM in it, or "
+                            "another face.share")
+        return
+    if not sp.contains(hull, com, tol=1e-9):
+        near = np.array(sp.nearest_point(hull, com))
+        raise key_error(where, "robot.contacts",
+                        f"in the initial posture the CoM's ground projection {_mm(com)} "
+                        f"is {1e3 * float(np.linalg.norm(com - near)):.0f} mm outside the "
+                        "support polygon of the contact points, so the robot starts falling; "
+                        "list every body that stands on the ground, or give a posture "
+                        "(robot.initial_posture, robot.base_xy) with the CoM above them")
+
+
+def _mm(p: np.ndarray) -> str:
+    return "(" + ", ".join(str(round(1e3 * float(x))) for x in p) + ") mm"
 
 
 def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: str,
@@ -136,10 +265,11 @@ def add_support_sources(builder, scenario: Scenario, robot: RobotInfo, where: st
         # The ground feet's polygon (a face contact, a hand on a table, is not in
         # it), or with face contacts on their faces from the start the static
         # support region of all of them, as the CoP clamp holds the CoP in.
-        region = initial_region(scenario, robot) if any(robot.on_face) and \
-            not scenario.controller.reach.enabled else None
+        faces = None
+        if any(robot.on_face) and not scenario.controller.reach.enabled:
+            faces = contact_pyramids(scenario, robot)[0], face_allocation(scenario, robot)[0]
         check_initial_support(*model, robot.ground_sets or robot.contact_sets, where,
-                              region, robot.contact_sets)
+                              faces, robot.contact_sets)
     if phases:
         schedule = builder.AddNamedSystem("support_schedule", SupportSchedule(
             phases, scenario.controller.period))
