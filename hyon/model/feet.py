@@ -6,6 +6,7 @@ the lowest points of the body's primitive collision geometry: the four bottom
 corners of a box sole, or the bottoms of the spheres a model places at its
 sole's corners. Meshes are not read (their lowest points are not known before
 Drake loads them), so a foot whose collision is a mesh needs explicit points.
+Given or read, a point is one contact's, once (``check_distinct_points``).
 A model's feet, before a scenario names them, are the lowest body of each
 limb, the limbs counted from where they branch (``find_feet``).
 """
@@ -101,6 +102,30 @@ def fill_sole_points(plant: MultibodyPlant, robot: Robot, instance, where: str,
                           for k, p in enumerate(p_BS)]
         note(f"{contact.name or contact.body}: contact points from its collision "
              f"geometry: {[[round(float(x), 4) + 0.0 for x in p] for p in p_BS]}")
+
+
+def check_distinct_points(robot: Robot, where: str) -> None:
+    """Two points of one body at the same place are one contact counted
+    twice: it would carry twice the load and pull the CoM target (the
+    points' centroid) toward it. A point's ``weight`` sets its share. Two
+    contacts may share a body (a heel and a toe), not a point."""
+    seen: dict[tuple[str, tuple[float, ...]], tuple[int, int]] = {}
+    for i, contact in enumerate(robot.contacts):
+        for j, point in enumerate(contact.points):
+            at = (contact.body, tuple(float(x) for x in point.p_BS))
+            if at in seen and seen[at][0] == i:
+                raise key_error(where, f"robot.contacts[{i}].points",
+                                f"points {seen[at][1]} and {j} are both at {list(at[1])} on "
+                                f"body {contact.body!r}; give each point once (a point's "
+                                "weight sets its share of the load)")
+            if at in seen:
+                other = robot.contacts[seen[at][0]]
+                raise key_error(where, f"robot.contacts[{i}].points",
+                                f"point {j} is at {list(at[1])} on body {contact.body!r}, as "
+                                f"point {seen[at][1]} of contact {other.name or other.body!r} "
+                                "is; a point belongs to one contact (two contacts on one body "
+                                "need points of their own, e.g. a heel and a toe)")
+            seen[at] = (i, j)
 
 
 @dataclass

@@ -41,7 +41,7 @@ from hyon.model.checks.standing import (
     check_static_torques,
     static_torques,
 )
-from hyon.model.feet import fill_sole_points, sole_points
+from hyon.model.feet import check_distinct_points, fill_sole_points, sole_points
 from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes
 from hyon.model.packages import (
@@ -62,7 +62,6 @@ from hyon.model.parsing import (
     parse_notes,
     read_model,
 )
-from hyon.scenario.contacts import check_distinct_points
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
 from hyon.scenario.names import check_names

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from hyon.scenario.errors import choices, key_error
-from hyon.scenario.schema import Robot, Scenario
+from hyon.scenario.schema import Scenario
 
 # Spread below this fraction of the largest (or of the coordinates'
 # magnitude, for one location) is rounding: the allocator's tolerances.
@@ -67,30 +67,6 @@ def check_support_spans(spans: Sequence[Span], where: str) -> None:
     """``check_support_span`` of each (bodies, key, what), in order."""
     for bodies, key, what in spans:
         check_support_span(bodies, where, key, what)
-
-
-def check_distinct_points(robot: Robot, where: str) -> None:
-    """Two points of one body at the same place are one contact counted
-    twice: it would carry twice the load and pull the CoM target (the
-    points' centroid) toward it. A point's ``weight`` sets its share. Two
-    contacts may share a body (a heel and a toe), not a point."""
-    seen: dict[tuple[str, tuple[float, ...]], tuple[int, int]] = {}
-    for i, contact in enumerate(robot.contacts):
-        for j, point in enumerate(contact.points):
-            at = (contact.body, tuple(float(x) for x in point.p_BS))
-            if at in seen and seen[at][0] == i:
-                raise key_error(where, f"robot.contacts[{i}].points",
-                                f"points {seen[at][1]} and {j} are both at {list(at[1])} on "
-                                f"body {contact.body!r}; give each point once (a point's "
-                                "weight sets its share of the load)")
-            if at in seen:
-                other = robot.contacts[seen[at][0]]
-                raise key_error(where, f"robot.contacts[{i}].points",
-                                f"point {j} is at {list(at[1])} on body {contact.body!r}, as "
-                                f"point {seen[at][1]} of contact {other.name or other.body!r} "
-                                "is; a point belongs to one contact (two contacts on one body "
-                                "need points of their own, e.g. a heel and a toe)")
-            seen[at] = (i, j)
 
 
 def check_contact_faces(scenario: Scenario, where: str) -> None:

@@ -16,8 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from hyon.model.feet import check_distinct_points
 from hyon.model.packages import check_model_sources, validate_robot_keys
-from hyon.scenario.contacts import check_contact_faces, check_distinct_points
+from hyon.scenario.contacts import check_contact_faces
 from hyon.scenario.errors import ScenarioError, Where
 from hyon.scenario.limits import MAX_DURATION_S
 from hyon.scenario.schema import Scenario
