@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,9 +37,11 @@ from pydrake.systems.framework import DiagramBuilder
 from hyon.model.checks.content import check_actuated, check_parsed
 from hyon.model.checks.files import check_includes
 from hyon.model.checks.standing import (
+    check_clear_of_boxes,
     check_mass_matrix,
     check_posture_limits,
     check_static_torques,
+    robot_points,
     static_torques,
 )
 from hyon.model.feet import check_distinct_points, fill_sole_points, sole_points
@@ -65,7 +68,7 @@ from hyon.model.parsing import (
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
 from hyon.scenario.names import check_names
-from hyon.scenario.schema import JointGroup, Robot
+from hyon.scenario.schema import JointGroup, Robot, SceneBox
 from systems.kinematics import ContactSet
 
 log = logging.getLogger("hyon.model")
@@ -262,10 +265,12 @@ def survey_robot(robot: Robot, base_dir: Path, where: str) -> LoadedRobot:
 
 
 def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
-                   controller: ControllerConfig | None = None) -> RobotInfo:
+                   controller: ControllerConfig | None = None,
+                   boxes: Sequence[SceneBox] = ()) -> RobotInfo:
     """After Finalize: the floating base's default pose (feet on the ground),
     the robot's actuator-ordered tables and the checks before a run (the
-    static torques only with ``controller`` given)."""
+    static torques only with ``controller`` given; nothing of the robot
+    inside one of the scene's ``boxes``)."""
     supply_pressure = (controller or ControllerConfig()).torque_servo.supply_pressure
     base = plant.GetBodyByName(robot.floating_base, instance)
     if not base.is_floating_base_body():
@@ -325,6 +330,9 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
         tau = static_torques(plant, context, instance, feet or contact_sets, joint_names,
                              controller)
         check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
+    if boxes:
+        check_clear_of_boxes(boxes, robot_points(plant, instance, contact_sets, labels,
+                                                 robot.contact_sphere_radius), where)
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      position_indices, hold_kp, hold_kd,

@@ -18,8 +18,6 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia
 
-from hyon.model.loader import RobotInfo
-from hyon.scenario.errors import key_error
 from hyon.scenario.schema import GroundStep, SceneBox, Trapdoor
 from systems.plant.pushes import PushSchedule
 
@@ -79,11 +77,6 @@ def add_trapdoors(plant: MultibodyPlant, scene_graph, trapdoors: list[Trapdoor],
     return holds
 
 
-# A preset point or a body origin deeper than this inside a box at the start
-# is the robot intersecting it (a point resting on a face is not) [m].
-INSIDE_TOLERANCE = 1e-3
-
-
 def box_pose(box: SceneBox) -> RigidTransform:
     return RigidTransform(RollPitchYaw(np.array(box.rpy)), np.array(box.center))
 
@@ -99,45 +92,3 @@ def add_scene_boxes(plant: MultibodyPlant, boxes: list[SceneBox]) -> None:
                                         f"scene_{box.name}", props)
         plant.RegisterVisualGeometry(plant.world_body(), X_WBox, shape, f"scene_{box.name}",
                                      [0.5, 0.45, 0.4, 1.0])
-
-
-def depth_inside(box: SceneBox, p_W: np.ndarray) -> np.ndarray:
-    """How deep each point (rows of ``p_W``) is inside the box [m] (<= 0: outside)."""
-    X_BoxW = box_pose(box).inverse()
-    p_Box = (X_BoxW.rotation().matrix() @ p_W.T).T + X_BoxW.translation()
-    return (np.array(box.size) / 2 - np.abs(p_Box)).min(axis=1)
-
-
-def check_clear_of_boxes(boxes: list[SceneBox], points: dict[str, tuple[np.ndarray, float]],
-                         where: str) -> None:
-    """Nothing the robot starts with inside a box: ``points`` names each body
-    origin and contact sphere, with its position and radius (0 for an origin)."""
-    if not points:
-        return
-    names = list(points)
-    p_W = np.array([points[n][0] for n in names])
-    radius = np.array([points[n][1] for n in names])
-    for i, box in enumerate(boxes):
-        depth = depth_inside(box, p_W) + radius
-        deepest = int(np.argmax(depth))
-        if depth[deepest] > INSIDE_TOLERANCE:
-            raise key_error(where, f"scene.boxes[{i}]", f"box {box.name!r} holds the "
-                            f"robot's {names[deepest]} at the start ({1e3 * depth[deepest]:.0f} "
-                            "mm inside); move the box or the robot (robot.base_xy)")
-
-
-def robot_points(plant: MultibodyPlant, instance, robot: RobotInfo,
-                 radius: float) -> dict[str, tuple[np.ndarray, float]]:
-    """The robot at the start, as ``check_clear_of_boxes`` reads it: each
-    body's origin, and each contact point with its sphere's radius."""
-    context = plant.CreateDefaultContext()
-    points = {f"body {plant.get_body(b).name()!r}":
-              (plant.get_body(b).EvalPoseInWorld(context).translation(), 0.0)
-              for b in plant.GetBodyIndices(instance)}
-    W = plant.world_frame()
-    for contact, label in zip(robot.contact_sets, robot.contact_labels, strict=True):
-        frame = plant.GetBodyByName(contact.body, instance).body_frame()
-        p_WS = plant.CalcPointsPositions(context, frame, contact.p_BS.T, W).T
-        for k, p in enumerate(p_WS):
-            points[f"contact point {label}[{k}]"] = (p, radius)
-    return points

@@ -36,13 +36,7 @@ from hyon.model.loader import RobotInfo, add_robot, finalize_robot
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.names import check_actuated_names
 from hyon.scenario.schema import Scenario
-from hyon.sim.scene import (
-    add_ground,
-    add_scene_boxes,
-    add_trapdoors,
-    check_clear_of_boxes,
-    robot_points,
-)
+from hyon.sim.scene import add_ground, add_scene_boxes, add_trapdoors
 from systems.plant.imu import ImuAttitude
 from systems.plant.pushes import PushSchedule, PushSource
 from systems.plant.torque_servo import TorqueServo
@@ -207,10 +201,8 @@ class Station(Diagram):
         plant.Finalize()
         check_actuated_names(plant, instance, robot_cfg, scenario.pushes, scenario.plot, where,
                              scenario.controller.imu.body)
-        robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller)
-        if scenario.scene.boxes:
-            check_clear_of_boxes(scenario.scene.boxes, robot_points(
-                plant, instance, robot, robot_cfg.contact_sphere_radius), where)
+        robot = finalize_robot(plant, robot_cfg, instance, where, scenario.controller,
+                               scenario.scene.boxes)
         self.plant, self.robot = plant, robot
         self.robot_name = plant.GetModelInstanceName(instance)
 

@@ -6,7 +6,8 @@
   named, with ``robot.welds`` as the remedy;
 - each actuator's effort limit covers 1.2 times its static standing torque
   (eq 25 with the contact forces that carry the weight, computed by the
-  stages' own laws), unless the scenario sets it.
+  stages' own laws), unless the scenario sets it;
+- nothing of the robot starts inside a scene box.
 """
 
 from __future__ import annotations
@@ -14,12 +15,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
 
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
-from hyon.scenario.schema import Robot
+from hyon.scenario.schema import Robot, SceneBox
 from systems.allocation.allocator import allocate
 from systems.allocation.wrench.request import allocate_any_normals
 from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
@@ -141,6 +143,54 @@ def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list
                 f"{STATIC_TORQUE_MARGIN} x its static standing torque {abs(torque):.3g} N m; "
                 "set the limit of its joint group "
                 "(robot.joint_groups.NAME.effort_limit or a hydraulic actuator)")
+
+
+# A preset point or a body origin deeper than this inside a box at the start
+# is the robot intersecting it (a point resting on a face is not) [m].
+INSIDE_TOLERANCE = 1e-3
+
+
+def depth_inside(box: SceneBox, p_W: np.ndarray) -> np.ndarray:
+    """How deep each point (rows of ``p_W``) is inside the box [m] (<= 0: outside)."""
+    X_BoxW = RigidTransform(RollPitchYaw(np.array(box.rpy)), np.array(box.center)).inverse()
+    p_Box = (X_BoxW.rotation().matrix() @ p_W.T).T + X_BoxW.translation()
+    return (np.array(box.size) / 2 - np.abs(p_Box)).min(axis=1)
+
+
+def check_clear_of_boxes(boxes: list[SceneBox], points: dict[str, tuple[np.ndarray, float]],
+                         where: str) -> None:
+    """Nothing the robot starts with inside a box: ``points`` names each body
+    origin and contact sphere, with its position and radius (0 for an origin)."""
+    if not points:
+        return
+    names = list(points)
+    p_W = np.array([points[n][0] for n in names])
+    radius = np.array([points[n][1] for n in names])
+    for i, box in enumerate(boxes):
+        depth = depth_inside(box, p_W) + radius
+        deepest = int(np.argmax(depth))
+        if depth[deepest] > INSIDE_TOLERANCE:
+            raise key_error(where, f"scene.boxes[{i}]", f"box {box.name!r} holds the "
+                            f"robot's {names[deepest]} at the start ({1e3 * depth[deepest]:.0f} "
+                            "mm inside); move the box or the robot (robot.base_xy)")
+
+
+def robot_points(plant: MultibodyPlant, instance, contact_sets: list[ContactSet],
+                 labels: list[str], radius: float) -> dict[str, tuple[np.ndarray, float]]:
+    """The robot at the start, as ``check_clear_of_boxes`` reads it: each
+    body's origin, and each contact point (of ``contact_sets``, named by
+    ``labels``) with its sphere's radius."""
+    context = plant.CreateDefaultContext()
+    points = {f"body {plant.get_body(b).name()!r}":
+              (plant.get_body(b).EvalPoseInWorld(context).translation(), 0.0)
+              for b in plant.GetBodyIndices(instance)}
+    W = plant.world_frame()
+    for contact, label in zip(contact_sets, labels, strict=True):
+        frame = plant.GetBodyByName(contact.body, instance).body_frame()
+        p_WS = plant.CalcPointsPositions(context, frame, contact.p_BS.T, W).T
+        for k, p in enumerate(p_WS):
+            points[f"contact point {label}[{k}]"] = (p, radius)
+    return points
 
 
 # The controller's first tick once the CoM is over its target is the same.
