@@ -96,6 +96,9 @@ class RobotInfo:
     # Per contact body: it presses on a scene face (robot.contacts[i].face),
     # not the ground; the feet-only measures and checks leave it out.
     on_face: tuple[bool, ...]
+    # The joints whose effort limit the scenario sets (robot.joint_groups: an
+    # explicit limit or a hydraulic actuator): the static torque checks leave them out.
+    scenario_limited: frozenset[str]
 
     @property
     def ground_sets(self) -> list[ContactSet]:
@@ -321,6 +324,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                                                                  strict=True)
                     for i, p in enumerate(c.points)]
     check_posture_limits(plant, robot, joint_names, instance, where)
+    limited = frozenset(group_effort_limits(robot))
     context = plant.CreateDefaultContext()
     check_mass_matrix(plant, context, instance, where)
     if controller is not None:
@@ -329,14 +333,14 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
         feet = [c for c, f in zip(contact_sets, robot.contacts, strict=True) if f.face is None]
         tau = static_torques(plant, context, instance, feet or contact_sets, joint_names,
                              controller)
-        check_static_torques(tau, tau_max, joint_names, set(group_effort_limits(robot)), where)
+        check_static_torques(tau, tau_max, joint_names, limited, where)
     if boxes:
         check_clear_of_boxes(boxes, robot_points(plant, instance, contact_sets, labels,
                                                  robot.contact_sphere_radius), where)
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      position_indices, hold_kp, hold_kd,
-                     tuple(c.face is not None for c in robot.contacts))
+                     tuple(c.face is not None for c in robot.contacts), limited)
 
 
 # A body origin this far below the ground the contact points stand on means

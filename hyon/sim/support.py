@@ -13,7 +13,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.primitives import AffineSystem
 
 from hyon.model.checks.standing import check_static_torques, static_torques
-from hyon.model.joints import group_effort_limits
 from hyon.model.loader import RobotInfo
 from hyon.scenario.contacts import RELATIVE_SPREAD, Span, check_support_spans
 from hyon.scenario.errors import choices, key_error
@@ -159,8 +158,7 @@ def check_face_static_torques(scenario: Scenario, plant: MultibodyPlant, robot: 
     tau = static_torques(plant, plant.CreateDefaultContext(), robot.instance,
                          robot.contact_sets, robot.joint_names, scenario.controller,
                          (pyramids, ground, shares, tangential))
-    check_static_torques(tau, robot.tau_max, robot.joint_names,
-                         set(group_effort_limits(scenario.robot)), where)
+    check_static_torques(tau, robot.tau_max, robot.joint_names, robot.scenario_limited, where)
 
 
 def contact_pyramids(scenario: Scenario, robot: RobotInfo) -> tuple[Pyramids, np.ndarray]:

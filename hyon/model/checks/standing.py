@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Set
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -132,7 +133,7 @@ def _face_forces(p_WS: np.ndarray, p_WCm: np.ndarray, mass: float, gravity: np.n
 
 
 def check_static_torques(tau: np.ndarray, tau_max: np.ndarray, joint_names: list[str],
-                         overridden: set[str], where: str) -> None:
+                         overridden: Set[str], where: str) -> None:
     for name, torque, limit in zip(joint_names, tau, tau_max, strict=True):
         if name in overridden or not math.isfinite(limit):
             continue
