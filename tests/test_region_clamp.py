@@ -23,8 +23,8 @@ PYRAMIDS = Pyramids(*(np.tile(a, (12, 1)) for a in AXES), np.full(12, 0.8))
 SHARES = (LoadShare(tuple(range(8, 12)), 0.2),)
 
 
-def _stage(dynamic: bool = False) -> RegionCopClamp:
-    return RegionCopClamp(MASS, GRAVITY, 12, MARGIN, GROUND, PYRAMIDS, SHARES, PERIOD,
+def _stage(dynamic: bool = False, period: float | None = PERIOD) -> RegionCopClamp:
+    return RegionCopClamp(MASS, GRAVITY, 12, MARGIN, GROUND, PYRAMIDS, SHARES, period,
                           dynamic_shares=dynamic)
 
 
@@ -96,6 +96,38 @@ def test_the_region_is_computed_once_per_change_of_contacts_or_shares():
     simulator.AdvanceTo(0.01)
     feet = sp.convex_hull((FEET + 1e-4).tolist())
     assert list(stage.support_polygon(context)) == feet
+
+
+def test_fixed_contacts_store_the_region_at_initialization_alone():
+    """Without a period (the contacts and shares the same every tick) the
+    region is stored by the initialization event, and the outputs over the
+    ticks are the per-tick stage's bit for bit. Should the contacts change
+    after all, the tick computes its own region: slower, still right."""
+    rng = np.random.default_rng(5)
+    stages = (_stage(), _stage(period=None))
+    contexts = [s.CreateDefaultContext() for s in stages]
+    simulators = []
+    for stage, context in zip(stages, contexts, strict=True):
+        _fix(stage, context, np.zeros(3), np.array([0.05, 0.0, 0.86]), P_WS, np.ones(12))
+        simulators.append(Simulator(stage, context))
+        simulators[-1].Initialize()
+    assert stages[1].support_polygon(contexts[1]) == stages[0].support_polygon(contexts[0])
+    stored = stages[1].support_polygon(contexts[1])
+    assert len(stored) >= 3
+    for k in range(1, 6):
+        f_u, p_WC = np.r_[rng.normal(0.0, 60.0, 2), 0.0], np.r_[rng.normal(0.05, 0.02, 2), 0.86]
+        outputs = []
+        for stage, context, simulator in zip(stages, contexts, simulators, strict=True):
+            _fix(stage, context, f_u, p_WC, P_WS, np.ones(12))
+            simulator.AdvanceTo(k * PERIOD)
+            outputs.append([stage.GetOutputPort(n).Eval(context)
+                            for n in ("desired_gaf", "desired_cop", "fault")])
+        for a, b in zip(*outputs, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert stages[1].support_polygon(contexts[1]) is stored  # no update since
+    hand_off = GROUND.astype(float)
+    _fix(stages[1], contexts[1], np.zeros(3), np.array([0.0, 0.0, 0.86]), P_WS, hand_off)
+    assert list(stages[1].current_polygon(contexts[1])) == sp.convex_hull(FEET.tolist())
 
 
 def test_a_non_finite_input_is_the_safe_output_and_the_fault():

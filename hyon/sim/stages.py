@@ -74,6 +74,13 @@ class ControllerModel:
         return c.reach.enabled or bool(ramped_face_contacts(self.scenario))
 
     @property
+    def fixed_contacts(self) -> bool:
+        """Whether the active contacts and the face shares are the same at
+        every tick: no support phases, no step and no reach change them."""
+        c = self.scenario.controller
+        return not (c.support_schedule or c.stepping.enabled or self.dynamic_shares)
+
+    @property
     def pyramids(self) -> tuple[Pyramids, np.ndarray | None]:
         """Each point's normal and friction pyramid, and which points are feet
         on the ground (None: all of them, the controller as without faces)."""
@@ -120,7 +127,7 @@ def cop_clamp(m: ControllerModel, built: Built) -> CopClamp:
         return CopClamp(mass, m.gravity, alpha, c.cop_margin, with_moment=m.with_moment)
     shares, _ = face_allocation(m.scenario, m.robot)
     return RegionCopClamp(mass, m.gravity, alpha, c.cop_margin, ground, pyramids, shares,
-                          c.period, with_moment=m.with_moment,
+                          None if m.fixed_contacts else c.period, with_moment=m.with_moment,
                           dynamic_shares=m.dynamic_shares)
 
 

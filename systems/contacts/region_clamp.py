@@ -18,11 +18,12 @@ R costs milliseconds (a few dozen LPs), so it is computed once per change of
 its key: the active points and the shares, each rounded to ``share_step``
 (a reach ramping its hand's share in changes the region 1 / share_step times,
 not every tick). The region and its key are abstract state of the Context,
-stored by a per-tick update; a tick whose key differs from the stored one
-computes the region afresh (one cache entry, read by the output and by the
-update alike, depending on the active contacts, the shares' input and the
-stored region only), so the region always belongs to the tick's contacts. It
-is taken at the contact positions of the tick it is computed on: contacts in
+stored at initialization and, where the contacts can change during the run,
+by a per-tick update; a tick whose key differs from the stored one computes
+the region afresh (one cache entry, read by the output and by the update
+alike, depending on the active contacts, the shares' input and the stored
+region only), so the region always belongs to the tick's contacts. It is
+taken at the contact positions of the tick it is computed on: contacts in
 stance do not move.
 """
 
@@ -136,12 +137,15 @@ class RegionCopClampLaw(LeafSystem):
     ``dynamic_shares``. ``ground`` (per point, a foot on the ground),
     ``pyramids`` (per point) and ``shares`` (global point indices; their
     ``share`` None for a free contact) describe the contacts; ``period`` is
-    the control tick at which the stored region is brought up to date."""
+    the control tick at which the stored region is brought up to date, None
+    where the active contacts and the shares are the same at every tick: the
+    region is then stored at initialization only (a per-tick update writes
+    the state, and so recomputes the cache entry, every tick)."""
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int, margin: float,
                  ground: np.ndarray, pyramids: Pyramids, shares: Sequence[LoadShare],
-                 period: float, with_moment: bool = False, dynamic_shares: bool = False,
-                 share_step: float = SHARE_STEP):
+                 period: float | None, with_moment: bool = False,
+                 dynamic_shares: bool = False, share_step: float = SHARE_STEP):
         super().__init__()
         self._mass = float(mass)
         self._gravity = np.asarray(gravity, dtype=float).copy()
@@ -168,7 +172,9 @@ class RegionCopClampLaw(LeafSystem):
             prerequisites.add(self._face_shares.ticket())
         self._region = declare_cached(self, "support_region", NO_REGION, self._calc_region,
                                       prerequisites)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._store_region)
+        if period is not None:
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._store_region)
         declare_signals_output(self, 7, self._calc)
 
     def region(self, context) -> RegionMemo:
@@ -232,7 +238,8 @@ class RegionCopClamp(CopClamp):
 
     def __init__(self, mass: float, gravity: np.ndarray, num_contacts: int, margin: float,
                  ground: np.ndarray, pyramids: Pyramids, shares: Sequence[LoadShare],
-                 period: float, with_moment: bool = False, dynamic_shares: bool = False):
+                 period: float | None, with_moment: bool = False,
+                 dynamic_shares: bool = False):
         SplitStage.__init__(self, "cop_clamp_law",
                          RegionCopClampLaw(mass, gravity, num_contacts, margin, ground,
                                            pyramids, shares, period, with_moment,
