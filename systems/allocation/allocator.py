@@ -188,18 +188,22 @@ class AllocatorLaw(LeafSystem):
         whole wrench did not run; None without the state)."""
         faces = None if self._faces is None else \
             context.get_discrete_state(self._faces).value()
-        signals, active_faces = self._signals_of(context, faces)
+        signals, active_faces, index = self._signals_of(context, faces)
         if active_faces is None:
             return signals, faces
-        settings = self._settings.Eval(context)
-        index = slice(None) if settings.active.index is None else settings.active.index
-        table = faces.reshape(self._alpha, _FACES).copy()
-        table[index] = 0.0
-        table[index, :active_faces.shape[1]] = active_faces
+        table = np.zeros((self._alpha, _FACES))
+        if index is None:
+            table[:, :active_faces.shape[1]] = active_faces
+        else:  # the inactive points' rows as they were
+            table[:] = faces.reshape(self._alpha, _FACES)
+            table[index] = 0.0
+            table[index, :active_faces.shape[1]] = active_faces
         return signals, table.reshape(-1)
 
     def _signals_of(self, context, faces: np.ndarray | None
-                    ) -> tuple[np.ndarray, np.ndarray | None]:
+                    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """(signals, the whole wrench's active faces (None: it did not run),
+        the active points' indices (None: every point))."""
         p_WS = self._contact_positions.Eval(context).reshape(-1, 3)
         f_P = self._desired_gaf.Eval(context)
         r_P = self._desired_cop.Eval(context)
@@ -208,12 +212,12 @@ class AllocatorLaw(LeafSystem):
         none = np.zeros((self._alpha, 3))
         finite = active.finite and all_finite(p_WS, f_P, r_P)
         if not finite or not active.any_active:
-            return self._signals(none, 0, 0.0, not finite), None  # safe: no contact force
+            return self._signals(none, 0, 0.0, not finite), None, None  # safe: no force
         if active.index is not None:  # distribute over the active points only
             p_WS = p_WS[active.index]
         moment = None if self._moment is None else self._moment.Eval(context)
         if moment is not None and not all_finite(moment):
-            return self._signals(none, 0, 0.0, True), None
+            return self._signals(none, 0, 0.0, True), None, None
         commanded, active_faces = None, None
         if settings.pyramids is None:
             f_S, kind, worst = allocate(self._method, p_WS, f_P, r_P, self._mu,
@@ -221,7 +225,7 @@ class AllocatorLaw(LeafSystem):
         else:
             p_WC = self._com_position.Eval(context)
             if not all_finite(p_WC):
-                return self._signals(none, 0, 0.0, True), None
+                return self._signals(none, 0, 0.0, True), None, None
             shares = settings.shares
             if self._face_shares is not None and shares:
                 values = self._face_shares.Eval(context)
@@ -238,11 +242,12 @@ class AllocatorLaw(LeafSystem):
                 active_faces = None
             commanded = max(commanded, 0.0) if active.index is not None else commanded
         if not all_finite(f_S):
-            return self._signals(none, kind, worst, True), None
+            return self._signals(none, kind, worst, True), None, None
         if active.index is not None:
             none[active.index] = f_S
             f_S = none
-        return self._signals(f_S, kind, worst, False, commanded), active_faces
+        return self._signals(f_S, kind, worst, False, commanded), active_faces, \
+            active.index
 
 
 class Allocator(SplitStage):
