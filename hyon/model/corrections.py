@@ -17,6 +17,7 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
+from hyon.model.checks.files import file_references, reference
 from hyon.model.mjcf_meshes import convert_stl_meshes, has_stl_meshes
 from hyon.model.packages import resolve_uri, resolved
 
@@ -73,23 +74,6 @@ def _mimics(tree: ET.ElementTree, welds: list[str]) -> tuple[list, list]:
             joint.remove(mimic)
             kept.append((name, other, *gear))
     return refused, kept
-
-
-def file_references(tree: ET.ElementTree, fmt: str) -> list[tuple[ET.Element, str | None]]:
-    """(element, attribute) of every file reference (None: the element's text)."""
-    found = []
-    for element in tree.iter():
-        if fmt == "urdf" and element.tag == "mesh" and "filename" in element.attrib:
-            found.append((element, "filename"))
-        elif fmt == "sdf" and element.tag == "uri" and element.text:
-            found.append((element, None))
-        elif fmt == "mjcf" and "file" in element.attrib:
-            found.append((element, "file"))
-    return found
-
-
-def reference(element: ET.Element, attribute: str | None) -> str:
-    return (element.get(attribute, "") if attribute else element.text or "").strip()
 
 
 def _set(element: ET.Element, attribute: str | None, value: str) -> None:

@@ -5,7 +5,8 @@ explicit options (LoadOptions).
 Everything robot-specific (file, packages, base, contact points, welds,
 posture, joint groups) comes from the scenario; the model file is used as
 its authors ship it (hyon.model.parsing), its packages found as
-hyon.model.packages says. In ``collision: contact_points`` mode the model's
+hyon.model.packages says, its file read and followed within the limits of
+hyon.model.checks. In ``collision: contact_points`` mode the model's
 collision geometry is dropped after parsing and a small sphere is put at
 every contact point instead. Every driven joint gets an actuator
 (hyon.model.joints); before the run the posture, the mass matrix and the
@@ -34,8 +35,9 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from hyon.model.checks.content import check_actuated, check_parsed
-from hyon.model.checks.files import check_includes
+from hyon.model.checks.content import check_actuated, check_model_content, check_parsed
+from hyon.model.checks.files import read_model
+from hyon.model.checks.includes import check_includes
 from hyon.model.checks.standing import (
     check_clear_of_boxes,
     check_mass_matrix,
@@ -63,7 +65,6 @@ from hyon.model.parsing import (
     log_parser_warnings,
     parse_model,
     parse_notes,
-    read_model,
 )
 from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.errors import key_error
@@ -172,8 +173,12 @@ def load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
 def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
                 options: LoadOptions) -> LoadedRobot:
     """Loads ``robot`` into ``plant`` (not yet finalized), in this order: the
-    model file and its packages (hyon.model.packages), the parse with its
-    corrections (hyon.model.parsing), the scenario's names checked, the sole
+    model file's path and the package map from the scenario's side
+    (hyon.model.packages), the file read within its limits
+    (hyon.model.checks.files) and its content checked, the packages its URLs
+    use checked and found (hyon.model.packages), its includes and meshes
+    followed (hyon.model.checks.includes), the parse with its corrections
+    (hyon.model.parsing), the scenario's names checked, the sole
     points of contacts given without points (filled into ``robot.contacts``)
     and of every body with ``options.every_sole``, the collision the mode
     drops, ``robot.welds``, the mimics as couplers, an actuator on every
@@ -192,6 +197,7 @@ def _load_robot(plant: MultibodyPlant, robot: Robot, base_dir: Path, where: str,
     populate_packages(package_map, robot, base_dir, where, path)
     resolved = {name: package_map.GetPath(name) for name in package_map.GetPackageNames()}
     model = read_model(path, where)
+    check_model_content(model.tree, model.fmt, path, where)
     uris = [robot.model, *model.uris]
     check_package_uris(model.uris, path, where)
     found = discover_packages(package_map, uris, path)

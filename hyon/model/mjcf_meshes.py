@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hyon.model.checks.files import MAX_INCLUDES, parse_xml
+from hyon.model.checks.files import parse_xml
+from hyon.model.checks.includes import MAX_INCLUDES
 from hyon.model.packages import resolved
 from hyon.scenario.errors import model_error
 
@@ -123,7 +124,7 @@ def _mesh_folder(root: ET.Element, model_dir: Path) -> Path:
 def has_stl_meshes(tree: ET.ElementTree, model_dir: Path) -> bool:
     """Whether the model or a file it includes names an .stl mesh (each
     file read once: an include loop is refused where the loader follows
-    the includes, hyon.model.checks.files)."""
+    the includes, hyon.model.checks.includes)."""
     pending, seen = [tree.getroot()], set()
     while pending:
         root = pending.pop()

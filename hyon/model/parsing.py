@@ -1,5 +1,5 @@
-"""Reading the user's model file and parsing it into a plant, as its
-authors ship it.
+"""Parsing the user's model file into a plant, as its authors ship it (the
+file is read before, hyon.model.checks.files).
 
 The model is parsed from its own file (relative meshes, MJCF includes and
 Drake's error labels stay right wherever it is installed). Only where Drake
@@ -33,14 +33,8 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from hyon.model.checks.content import check_model_content
-from hyon.model.checks.files import read_xml
-from hyon.model.corrections import (
-    corrections,
-    file_references,
-    make_references_absolute,
-    reference,
-)
+from hyon.model.checks.files import ModelFile, file_references, reference
+from hyon.model.corrections import corrections, make_references_absolute
 from hyon.model.packages import DIST_SCHEME, package_names
 from hyon.scenario.errors import model_error
 
@@ -48,16 +42,6 @@ log = logging.getLogger("hyon.model")
 
 # How a scenario maps a package the model uses that nothing else maps.
 PACKAGE_HINT = f"map each in robot.packages (a folder or {DIST_SCHEME}DISTRIBUTION/PATH)"
-
-
-@dataclass
-class ModelFile:
-    """A model file as read before parsing."""
-
-    path: Path
-    tree: ET.ElementTree
-    fmt: str  # "urdf", "sdf" or "mjcf"
-    uris: list[str]  # its file references, package:// URLs among them
 
 
 @dataclass
@@ -95,13 +79,6 @@ def drake_warnings() -> Iterator[list[str]]:
     finally:
         logger.removeHandler(handler)
         logger.propagate = propagate
-
-
-def _format(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix == ".xml":
-        return "mjcf"
-    return suffix.lstrip(".")
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -181,18 +158,6 @@ def _mjcf_actuator_efforts(tree: ET.ElementTree) -> dict[str, float]:
             if joint and limits and min(limits) * gear > 0.0:
                 efforts[joint] = min(limits) * gear
     return efforts
-
-
-def read_model(model_path: Path, where: str) -> ModelFile:
-    """The model file's XML, within the limits on a file
-    (hyon.model.checks.files) and its content checked
-    (hyon.model.checks.content), with its file references (the packages it
-    needs are found from these before it is parsed)."""
-    fmt = _format(model_path)
-    tree = read_xml(model_path, model_path, where)
-    check_model_content(tree, fmt, model_path, where)
-    uris = [reference(e, a) for e, a in file_references(tree, fmt)]
-    return ModelFile(model_path, tree, fmt, uris)
 
 
 def parse_model(plant: MultibodyPlant, package_map: PackageMap, model: ModelFile,

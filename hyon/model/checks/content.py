@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex, RotationalInertia
 
-from hyon.model.checks.files import MAX_BODIES
+from hyon.model.checks.includes import MAX_BODIES
 from hyon.model.checks.magnitudes import check_magnitudes
 from hyon.scenario.errors import key_error, model_error
 
