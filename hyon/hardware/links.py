@@ -14,7 +14,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.lcm import DrakeLcm
 
 from hyon.model.loader import RobotInfo
-from hyon.scenario.errors import ScenarioError, choices
+from hyon.scenario.errors import ScenarioError, choices, key_error
 from hyon.scenario.schema import Scenario
 from hyon.sim.catalogue import fault_stages
 from hyon.sim.station import SENSOR_PORTS
@@ -103,6 +103,9 @@ def estimated(scenario: Scenario, where: str) -> Scenario:
         raise ScenarioError(f"{where}: key 'controller.imu.body': the controller over LCM "
                             "reads the sensors only (controller.state: estimated), and they "
                             "need an IMU: give its body, e.g. pelvis")
+    if c.sensing_delay_ticks:
+        raise key_error(where, "controller.sensing_delay_ticks", "is for one process "
+                        "(hyon run); over LCM the link itself reads the sensors a tick late")
     if c.state != "estimated":
         say(f"{where}: controller.state: estimated over LCM (the scenario's: {c.state})")
     return replace(scenario, controller=replace(c, state="estimated"))

@@ -215,6 +215,10 @@ class ReachConfig:
 class ControllerConfig:
     # Control period [s] (the paper: 1 kHz, 500 Hz in its experiments).
     period: float = positive(0.001, 1.0, "s")
+    # Control ticks between the station's measurement and the controller's
+    # reading of it in one process (a robot's sensing latency); over LCM
+    # (`hyon sim`, `hyon control`) the link itself adds one, and this is refused.
+    sensing_delay_ticks: int = nonnegative(0, 100)
     balancer: BalancerConfig = dc.field(default_factory=BalancerConfig)
     # Inward margin of the support polygon for the desired CoP [m] (D.9).
     cop_margin: float = nonnegative(0.01, 1.0, "m")

@@ -30,6 +30,7 @@ from pydrake.systems.primitives import (
 from hyon.measure.monitor import MeasurementLogs, add_measurement_logs
 from hyon.model.loader import RobotInfo
 from hyon.model.notes import release_notes
+from hyon.scenario.controller_config import ControllerConfig
 from hyon.scenario.schema import Scenario
 from hyon.sim import catalogue
 from hyon.sim.controller import Controller, make_controller
@@ -80,12 +81,12 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     station = builder.AddNamedSystem("station", make_station(scenario, base_dir, where))
     controller = builder.AddNamedSystem("controller", make_controller(
         scenario, station.robot, base_dir, where))
-    if controller.HasInputPort("state"):
-        builder.Connect(station.get_state_measured_output_port(),
-                        controller.get_state_input_port())
-    for name in controller.input_names:  # the sensors the state estimator reads
-        if name != "state":
-            builder.Connect(station.get_sensor_output_port(name), controller.GetInputPort(name))
+    delays: list[ZeroOrderHold] = []  # the sensing latency's, upstream first
+    for name in controller.input_names:  # the state, or the sensors the estimator reads
+        measured = (station.get_state_measured_output_port() if name == "state"
+                    else station.get_sensor_output_port(name))
+        builder.Connect(add_sensing_delay(builder, measured, scenario.controller, delays),
+                        controller.GetInputPort(name))
     builder.Connect(controller.get_desired_torque_output_port(),
                     station.get_desired_torque_input_port())
 
@@ -95,7 +96,8 @@ def make_assembly(scenario: Scenario, base_dir: Path, where: str,
     measurement_logs = add_run_logs(builder, scenario, station, telemetry,
                                     controller.get_com_target_weights_output_port(),
                                     controller.face_normals)
-    holds = [*controller.holds, hold]  # the controller's first: the telemetry reads them
+    # Upstream first: each is latched to its input's initial value in turn.
+    holds = [*delays, *controller.holds, hold]
     if viewer is not None:
         holds += viewer.add_to(builder, station, controller, telemetry, scenario)
     if viewer is None or not viewer.adds_pushes:
@@ -141,6 +143,20 @@ def add_telemetry_hold(builder: DiagramBuilder, ports: dict[str, OutputPort], pe
     split = builder.AddNamedSystem("sampled_telemetry_parts", Demultiplexer(sizes))
     builder.Connect(hold.get_output_port(), split.get_input_port())
     return hold, {name: split.get_output_port(i) for i, name in enumerate(ports)}
+
+
+def add_sensing_delay(builder: DiagramBuilder, port: OutputPort, controller: ControllerConfig,
+                      holds: list[ZeroOrderHold]) -> OutputPort:
+    """``port`` as the controller reads it, ``controller.sensing_delay_ticks``
+    control ticks late: a chain of ZeroOrderHolds at the control period
+    (appended to ``holds``, to be latched with the run's), or ``port`` itself."""
+    for _ in range(controller.sensing_delay_ticks):
+        hold = builder.AddSystem(ZeroOrderHold(controller.period, port.size()))
+        hold.set_name(f"{port.get_system().get_name()}_{port.get_name()}_delay_{len(holds)}")
+        builder.Connect(port, hold.get_input_port())
+        port = hold.get_output_port()
+        holds.append(hold)
+    return port
 
 
 def add_run_logs(builder: DiagramBuilder, scenario: Scenario, station: Station,
