@@ -18,7 +18,7 @@ from pydrake.systems.framework import (
     OutputPort,
     ValueProducer,
 )
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
 
 
 def all_finite(*arrays) -> bool:
@@ -143,17 +143,30 @@ class SplitStage(Diagram):
     tick into its one output ``signals``, and a C++ Demultiplexer handing the
     pieces to the stage's named output ports (``outputs``: name -> size, in
     the order of ``signals``). The law's inputs are the stage's inputs, by
-    name; reading any output, or several, costs one call into Python."""
+    name; reading any output, or several, costs one call into Python.
+    ``held``: law input -> (one of ``outputs``, period): that output fed back
+    into that input through a C++ ZeroOrderHold at the period, inside the
+    stage, so the law reads its own value of the last tick (the hold's state,
+    in the Context) without an update event of its own."""
 
-    def __init__(self, name: str, law: LeafSystem, outputs: dict[str, int]):
+    def __init__(self, name: str, law: LeafSystem, outputs: dict[str, int],
+                 held: dict[str, tuple[str, float]] | None = None):
         super().__init__()
         builder = DiagramBuilder()
         builder.AddNamedSystem(name, law)
         split = builder.AddNamedSystem(f"{name}_outputs", Demultiplexer(list(outputs.values())))
         builder.Connect(law.GetOutputPort("signals"), split.get_input_port())
+        held = held or {}
+        for input_name, (output, period) in held.items():
+            hold = builder.AddNamedSystem(f"{name}_{input_name}",
+                                          ZeroOrderHold(period, outputs[output]))
+            builder.Connect(split.get_output_port(list(outputs).index(output)),
+                            hold.get_input_port())
+            builder.Connect(hold.get_output_port(), law.GetInputPort(input_name))
         for i in range(law.num_input_ports()):
             port = law.get_input_port(i)
-            builder.ExportInput(port, port.get_name())
+            if port.get_name() not in held:
+                builder.ExportInput(port, port.get_name())
         for i, output in enumerate(outputs):
             builder.ExportOutput(split.get_output_port(i), output)
         builder.BuildInto(self)

@@ -93,9 +93,9 @@ def test_a_slowly_moving_request_is_solved_from_the_last_faces() -> None:
 
 
 def test_the_allocator_keeps_its_faces_in_the_context() -> None:
-    """The stage with a period: its Context's active faces are the last
-    tick's (they certify that tick's optimum alone, in one solve), and each
-    tick's forces are the stateless stage's."""
+    """The stage with a period: its Context's active faces (its hold's state)
+    are the last tick's (they certify that tick's optimum alone, in one
+    solve), and each tick's forces are the stateless stage's."""
     rng = np.random.default_rng(11)
     p, pyr, p_WC, w, c_t, shares, target = problem(rng)
     k = len(p)
@@ -106,8 +106,11 @@ def test_the_allocator_keeps_its_faces_in_the_context() -> None:
     law = stateful.law
     warm = WarmWrench(pyr, w, c_t, shares)
     ctx, ctx0 = stateful.CreateDefaultContext(), stateless.CreateDefaultContext()
-    law_ctx = stateful.GetSubsystemContext(law, ctx)
-    assert law_ctx.num_discrete_state_groups() == 1 and ctx0.num_discrete_state_groups() == 0
+    hold = stateful.GetSubsystemByName("allocator_law_last_active_faces")
+    hold_ctx = stateful.GetMutableSubsystemContext(hold, ctx)
+    assert law.HasInputPort("last_active_faces") and not stateless.law.HasInputPort(
+        "last_active_faces")
+    assert ctx.num_discrete_state_groups() == 1 and ctx0.num_discrete_state_groups() == 0
     for tick in range(5):
         f_P = target[:3] * (1.0 + 0.01 * tick)
         # f_P through r_P: the part of the producible moment across f_P.
@@ -126,8 +129,8 @@ def test_the_allocator_keeps_its_faces_in_the_context() -> None:
         status0 = stateless.get_allocation_status_output_port().Eval(ctx0)
         assert status[0] == status0[0]  # the kind; the least-norm and commanded normal GAFs:
         assert np.abs(status[1:] - status0[1:]).max() <= AGREE * scale
-        law_ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(law_ctx))
-        faces = law_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
+        hold_ctx.SetDiscreteState(hold.EvalUniquePeriodicDiscreteUpdate(hold_ctx))
+        faces = hold_ctx.get_discrete_state(0).value().reshape(k, -1)[:, :warm.faces] > 0.5
         assert solved_from(warm, p, p_WC, f_P, np.cross(r_P - p_WC, f_P), shares, faces)
 
 

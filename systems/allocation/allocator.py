@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.systems.framework import EventStatus, InputPort, LeafSystem, OutputPort
+from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 
 from systems.allocation.closed_form import pseudo_inverse_allocation
 from systems.allocation.feasible import AllocationKind, feasible_allocation
@@ -71,8 +71,8 @@ class ActiveSettings(NamedTuple):
     warm: WarmWrench | None = None  # with a period: the last tick's faces tried first
 
 
-# Pyramid faces per point in the discrete state ``active_faces``: four, and a
-# push row where mu = 0 (whole_wrench.face_rows).
+# Pyramid faces per point in ``active_faces``: four, and a push row where
+# mu = 0 (whole_wrench.face_rows).
 _FACES = 5
 
 
@@ -81,9 +81,10 @@ class AllocatorLaw(LeafSystem):
     [f_S (3 alpha); allocation_status (3); fault (1)]. ``with_moment`` adds
     the input ``desired_moment``; ``pyramids`` with a point that is not
     ``ground`` the input ``com_position``, and with a ``period`` (and no
-    ``fixed`` forces) the discrete state ``active_faces`` (alpha x 5, 0/1),
-    the whole wrench's active pyramid faces at the last tick, updated every
-    period from t = 0 and tried first at the next (warm_start.py)."""
+    ``fixed`` forces) the input ``last_active_faces`` (alpha x 5, 0/1): the
+    whole wrench's active pyramid faces at the last tick, tried first at this
+    one (warm_start.py); ``signals`` then ends with this tick's, which the
+    ``Allocator`` stage holds for the next (``SplitStage``'s ``held``)."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
@@ -124,12 +125,14 @@ class AllocatorLaw(LeafSystem):
         # Each share's value per tick (a reach ramping its hand's in).
         self._face_shares = self.DeclareVectorInputPort("face_shares", len(self._shares)) \
             if dynamic_shares and self._shares else None
-        # The last tick's active faces start the next tick's whole wrench.
+        # The last tick's active faces start the next tick's whole wrench: an
+        # input the stage feeds from this law's own output through a C++ hold.
         self._faces = None
         if self._ground is not None and period is not None and not self._fixed:
             if not period > 0.0:
                 raise ValueError("the allocator's period must be positive")
-            self._faces = self.DeclareDiscreteState(np.zeros(alpha * _FACES))
+            self._faces = self.DeclareVectorInputPort("last_active_faces", alpha * _FACES)
+        self.period = period if self._faces is not None else None
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = declare_cached(
@@ -137,20 +140,9 @@ class AllocatorLaw(LeafSystem):
             lambda c: self.active_settings(self._active.Eval(c)), {self._active.ticket()})
         if self._faces is None:
             declare_signals_output(self, 3 * alpha + 4, lambda c: self._calc(c)[0])
-            return
-        # The output and the update share one computation per tick.
-        self._tick = declare_cached(
-            self, "allocation_tick", (np.zeros(3 * alpha + 4), np.zeros(alpha * _FACES)),
-            self._calc, {self.all_input_ports_ticket(), self.xd_ticket()})
-        self.DeclareVectorOutputPort(
-            "signals", 3 * alpha + 4,
-            lambda c, output: output.SetFromVector(self._tick.Eval(c)[0]),
-            prerequisites_of_calc={self._tick.ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-
-    def _update(self, context, discrete_state) -> EventStatus:
-        discrete_state.get_mutable_vector(self._faces).SetFromVector(self._tick.Eval(context)[1])
-        return EventStatus.Succeeded()
+        else:  # the active faces after this tick, last
+            declare_signals_output(self, 3 * alpha + 4 + alpha * _FACES,
+                                   lambda c: np.concatenate(self._calc(c)))
 
     def active_settings(self, active_in: np.ndarray) -> ActiveSettings:
         active = ActiveSet.of(active_in)
@@ -184,10 +176,9 @@ class AllocatorLaw(LeafSystem):
         return np.concatenate([f_S.reshape(-1), [kind, worst, commanded, float(fault)]])
 
     def _calc(self, context) -> tuple[np.ndarray, np.ndarray | None]:
-        """(signals, the active faces after this tick: the state's where the
-        whole wrench did not run; None without the state)."""
-        faces = None if self._faces is None else \
-            context.get_discrete_state(self._faces).value()
+        """(signals, the active faces after this tick: the last tick's where
+        the whole wrench did not run; None without them)."""
+        faces = None if self._faces is None else self._faces.Eval(context)
         signals, active_faces, index = self._signals_of(context, faces)
         if active_faces is None:
             return signals, faces
@@ -270,9 +261,9 @@ class Allocator(SplitStage):
     active points; ``dynamic_shares`` adds the input ``face_shares`` (one
     value per share, read every tick in place of the shares' own). ``period``
     (the control period), with such points and no ``fixed``, keeps the whole
-    wrench's active faces in the Context from tick to tick
-    (``AllocatorLaw``): the same forces, to rounding, at a fraction of the
-    cost."""
+    wrench's active faces in the Context from tick to tick (a ZeroOrderHold
+    of the law's ``active_faces``, ``AllocatorLaw``): the same forces, to
+    rounding, at a fraction of the cost."""
 
     def __init__(self, num_contacts: int, method: str, friction_coefficient: float,
                  weights: np.ndarray | None = None,
@@ -281,10 +272,15 @@ class Allocator(SplitStage):
                  shares: Sequence[LoadShare] = (),
                  tangential_weights: np.ndarray | None = None, dynamic_shares: bool = False,
                  period: float | None = None):
-        super().__init__("allocator_law", AllocatorLaw(
-            num_contacts, method, friction_coefficient, weights, fixed, with_moment, pyramids,
-            ground, shares, tangential_weights, dynamic_shares, period),
-            {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1})
+        law = AllocatorLaw(num_contacts, method, friction_coefficient, weights, fixed,
+                           with_moment, pyramids, ground, shares, tangential_weights,
+                           dynamic_shares, period)
+        outputs = {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1}
+        held = {}
+        if law.period is not None:  # the faces of each tick held for the next
+            outputs["active_faces"] = num_contacts * _FACES
+            held["last_active_faces"] = ("active_faces", law.period)
+        super().__init__("allocator_law", law, outputs, held)
 
     def get_desired_gaf_input_port(self) -> InputPort:
         return self.GetInputPort("desired_gaf")
