@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
 
-from systems.leaf_utils import GainStage, all_finite, declare_cached, declare_signals_output
+from systems.leaf_utils import Digest, GainStage, all_finite, declare_signals_output
 
 
 def target_weights(weights: np.ndarray | None, num_contacts: int) -> np.ndarray:
@@ -81,13 +81,12 @@ class BalancerLaw(LeafSystem):
             "contact_positions", 3 * num_contacts)
         self._target_weights = self.DeclareVectorInputPort("com_target_weights", num_contacts)
         # The weights change with the support phase only, not every tick.
-        self._weights = declare_cached(
+        self._weights = Digest(
             self, "normalised_target_weights", TargetWeights(np.zeros(num_contacts), True),
-            self._calc_weights, {self._target_weights.ticket()})
+            [self._target_weights], self._calc_weights)
         declare_signals_output(self, 4, self._calc)
 
-    def _calc_weights(self, context) -> TargetWeights:
-        weights = self._target_weights.Eval(context)
+    def _calc_weights(self, weights: np.ndarray) -> TargetWeights:
         if not all_finite(weights):
             return TargetWeights(target_weights(None, len(weights)), False)
         if self._ground is not None and (weights * self._ground).sum() > 0.0:

@@ -27,9 +27,9 @@ from pydrake.systems.framework import InputPort, LeafSystem, OutputPort
 from systems import support_polygon as sp
 from systems.leaf_utils import (
     ActiveSet,
+    Digest,
     SplitStage,
     all_finite,
-    declare_cached,
     declare_signals_output,
 )
 
@@ -215,10 +215,9 @@ class CopClampLaw(LeafSystem):
         self._moment = self.DeclareVectorInputPort("desired_moment", 3) if with_moment \
             else None
         # The active set changes with the support phase only, not every tick.
-        self._active_set = declare_cached(
-            self, "active_set", ActiveSet.of(np.ones(num_contacts)),
-            lambda c: ActiveSet.of(ground_points(self._active.Eval(c), ground)),
-            {self._active.ticket()})
+        self._active_set = Digest(
+            self, "active_set", ActiveSet.of(np.ones(num_contacts)), [self._active],
+            lambda active: ActiveSet.of(ground_points(active, ground)))
         declare_signals_output(self, 7, self._calc)
 
     def _calc(self, context) -> np.ndarray:

@@ -67,6 +67,33 @@ def declare_cached(
     )
 
 
+class Digest:
+    """A cache entry holding ``calc(*values)``, the values being those of
+    ``ports`` (input ports of ``system``): a digest of inputs that change
+    rarely (the support phase's). It is recomputed only when one of them
+    changes value: Drake marks an input changed whenever its source's state
+    is written, even to the same values (a source with an update at every
+    tick), and then the digest, the same object, is kept. ``Eval(context)``
+    is the digest."""
+
+    def __init__(self, system: LeafSystem, description: str, model_value: Any,
+                 ports: list, calc: Callable[..., Any]):
+        def fill(context, value) -> None:
+            values = [port.Eval(context) for port in ports]
+            key = tuple(v.tobytes() for v in values)
+            if value.get_value()[0] != key:
+                value.set_value((key, calc(*values)))
+
+        self._entry = system.DeclareCacheEntry(
+            description=description,
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make((None, model_value)).Clone, calc=fill),
+            prerequisites_of_calc={port.ticket() for port in ports})
+
+    def Eval(self, context) -> Any:  # noqa: N802 (as Drake's)
+        return self._entry.Eval(context)[1]
+
+
 def declare_signals_output(system: LeafSystem, size: int,
                            calc: Callable[[Any], np.ndarray]) -> OutputPort:
     """The law's one output ``signals`` (its named outputs concatenated, see

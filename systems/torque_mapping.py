@@ -19,7 +19,13 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.systems.framework import BasicVector, InputPort, LeafSystem, OutputPort
 
-from systems.leaf_utils import SplitStage, all_finite, declare_cached, declare_signals_output
+from systems.leaf_utils import (
+    Digest,
+    SplitStage,
+    all_finite,
+    declare_cached,
+    declare_signals_output,
+)
 
 
 def contact_torques(
@@ -98,12 +104,10 @@ class TorqueMappingLaw(LeafSystem):
         self._gains = declare_cached(
             self, "joint_gains", JointGains(np.zeros(n), np.zeros(n), np.zeros(n)),
             self._calc_gains, {self.all_parameters_ticket()})
-        self._split = declare_cached(
+        self._split = Digest(
             self, "held_split",
             self._held_split(np.zeros(n), np.ones(num_contacts), np.zeros(n)),
-            lambda c: self._held_split(self._held.Eval(c), self._active.Eval(c),
-                                       self._held_angles.Eval(c)),
-            {self._held.ticket(), self._active.ticket(), self._held_angles.ticket()})
+            [self._held, self._active, self._held_angles], self._held_split)
         self._safe = np.zeros(n + 1)
         self._safe[n] = 1.0  # no torque; fault
         declare_signals_output(self, n + 1, self._calc)

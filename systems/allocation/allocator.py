@@ -23,6 +23,7 @@ from systems.allocation.wrench.warm_start import WarmWrench
 from systems.allocation.wrench.whole_wrench import LoadShare, Pyramids
 from systems.leaf_utils import (
     ActiveSet,
+    Digest,
     SplitStage,
     all_finite,
     declare_cached,
@@ -135,9 +136,8 @@ class AllocatorLaw(LeafSystem):
         self.period = period if self._faces is not None else None
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
-        self._settings = declare_cached(
-            self, "active_settings", self.active_settings(np.ones(alpha)),
-            lambda c: self.active_settings(self._active.Eval(c)), {self._active.ticket()})
+        self._settings = Digest(self, "active_settings", self.active_settings(np.ones(alpha)),
+                                [self._active], self.active_settings)
         if self._faces is None:
             declare_signals_output(self, 3 * alpha + 4, lambda c: self._calc(c)[0])
         else:  # the active faces after this tick, last
