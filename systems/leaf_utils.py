@@ -149,20 +149,27 @@ def declare_events_at(system: LeafSystem, times, update: Callable[[Any, float], 
 def declare_ramp_ticks(system: LeafSystem, windows: list[tuple[float, float]],
                        update: Callable[[Any, Any, float], EventStatus],
                        period: float) -> None:
-    """While a ramp runs, the values of each tick: ``update(context, state,
-    t_k)`` half a period before every tick t_k inside one of the (start, end)
-    ``windows``, as ``declare_events_at`` sets the changes themselves; nothing
-    outside them, and no event at all without windows."""
+    """While a ramp runs, the values of each tick set one tick ahead: at
+    every tick t_k (every ``period`` from 0), a discrete update
+    ``update(context, discrete_values, t_{k+1})`` when t_{k+1} lies in one
+    of the (start, end) ``windows``, nothing otherwise; no event at all
+    without windows. At t_k, Drake runs the publishes, then the
+    unrestricted updates, then computes every discrete update from the
+    state as it is then; so each reader at t_k (a log, the region clamp,
+    the allocator, the torque servo's loop) still reads the values of t_k,
+    and the simulator stops at the ticks only. A discrete update marks its
+    system's outputs changed even when it does nothing: readers digest them
+    with ``Digest``, which compares the values."""
     if not windows:
         return
 
-    def handler(context, state) -> EventStatus:
-        t_k = (round(context.get_time() / period - 0.5) + 1) * period
-        if not any(start <= t_k <= end for start, end in windows):
+    def handler(context, discrete_values) -> EventStatus:
+        t_next = (round(context.get_time() / period) + 1) * period
+        if not any(start <= t_next <= end for start, end in windows):
             return EventStatus.DidNothing()
-        return update(context, state, t_k)
+        return update(context, discrete_values, t_next)
 
-    system.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.5 * period, handler)
+    system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, handler)
 
 
 class SplitStage(Diagram):

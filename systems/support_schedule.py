@@ -75,10 +75,15 @@ class SupportSchedule(LeafSystem):
 
     The values change only at a phase's start and, during its ramp, at the
     control ticks (every ``period`` from 0), so they are discrete state: set
-    at initialisation, and half a tick before the first tick of each phase
-    and, if a phase ramps, before each tick, to the values at that tick (an
-    event outside the ramps does nothing, so the stages' digests stay
-    valid). The outputs are state output ports, read in C++."""
+    at initialisation, half a tick before the first tick of each phase, and,
+    while a phase ramps, at each tick, in a discrete update, to the values
+    of the next tick (``declare_ramp_ticks``): every
+    reader at a tick, a publish or an update, sees the values of that tick,
+    and the simulator stops nowhere but at the ticks. Outside the ramps the
+    update does nothing, though Drake marks the outputs changed at every
+    tick all the same; the stages' digests of them (``leaf_utils.Digest``)
+    compare the values and keep theirs. The outputs are state output ports,
+    read in C++."""
 
     def __init__(self, phases: list[SupportPhase], period: float):
         super().__init__()
@@ -91,19 +96,23 @@ class SupportSchedule(LeafSystem):
             self.DeclareStateOutputPort(name, index)
             self._indices.append(index)
         self.DeclareInitializationUnrestrictedUpdateEvent(
-            lambda context, state: self._update(state, context.get_time()))
-        declare_events_at(self, [p.start for p in self._phases], self._update, period)
+            lambda context, state: self._update(state.get_mutable_discrete_state(),
+                                                context.get_time()))
+        declare_events_at(self, [p.start for p in self._phases],
+                          lambda state, t: self._update(state.get_mutable_discrete_state(), t),
+                          period)
         # up to the first tick after each ramp's end, when it reaches its end value
         declare_ramp_ticks(self, [(p.start, p.start + p.ramp + period)
                                   for k, p in enumerate(self._phases) if k > 0 and p.ramp > 0.0],
                            self._ramp_tick, period)
 
-    def _update(self, state, t: float) -> None:
+    def _update(self, values, t: float) -> None:
+        """The values at t into ``values`` (this system's DiscreteValues)."""
         for index, value in zip(self._indices, phase_values(t, self._phases), strict=True):
-            state.get_mutable_discrete_state(index).SetFromVector(value)
+            values.get_mutable_vector(index).SetFromVector(value)
 
-    def _ramp_tick(self, context, state, t_k: float) -> EventStatus:
-        self._update(state, t_k)
+    def _ramp_tick(self, context, values, t_k: float) -> EventStatus:
+        self._update(values, t_k)
         return EventStatus.Succeeded()
 
     def get_active_contacts_output_port(self) -> OutputPort:

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ZeroOrderHold
 
 from systems.contacts.share_ramps import (
     ShareRamps,
@@ -82,24 +84,44 @@ def test_several_phases_carry_on_from_the_level_reached():
 
 
 def test_the_system_sets_each_tick_before_it():
-    """The outputs read at a tick are the law's at that tick: the phases'
-    changes and the ramp's steps take effect half a tick before each."""
+    """The outputs read at a tick are the law's at that tick, by a publish
+    (or after AdvanceTo) and by a discrete update there (a ZeroOrderHold at
+    the tick); the phases' changes take effect half a tick before their
+    first tick, the ramp's steps at the tick before theirs, so the simulator
+    stops at the ticks and at those half ticks alone."""
     alpha = 6  # two feet points, the hand's four
     phases = schedule((0.0, 0.0, 0), (0.01, 0.005, 1), (0.02, 0.005, 0))
-    ramps = ShareRamps(alpha, [(2, 3, 4, 5)], phases, PERIOD)
-    simulator = Simulator(ramps)
+    builder = DiagramBuilder()
+    ramps = builder.AddSystem(ShareRamps(alpha, [(2, 3, 4, 5)], phases, PERIOD))
+    hold = builder.AddSystem(ZeroOrderHold(PERIOD, 1))
+    builder.Connect(ramps.get_load_share_output_port(), hold.get_input_port())
+    simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
+    ramps_context = ramps.GetMyContextFromRoot(context)
+    hold_context = hold.GetMyContextFromRoot(context)
     ramps.get_support_active_contacts_input_port().FixValue(
-        ramps.GetMyContextFromRoot(context), [1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+        ramps_context, [1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    stops = []
+
+    def note_stop(root_context) -> EventStatus:
+        stops.append(root_context.get_time())
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(note_stop)
     simulator.Initialize()
     for k in range(31):
         t_k = k * PERIOD
         simulator.AdvanceTo(t_k)
         share, held = ramped_shares(t_k, phases)
-        assert ramps.get_load_share_output_port().Eval(context)[0] == share[0], k
-        active = ramps.get_active_contacts_output_port().Eval(context)
+        assert ramps.get_load_share_output_port().Eval(ramps_context)[0] == share[0], k
+        active = ramps.get_active_contacts_output_port().Eval(ramps_context)
         assert active.tolist() == [1.0, 1.0] + [held[0]] * 4, k
+        if k > 0:  # what the hold sampled at the tick before
+            previous, _ = ramped_shares((k - 1) * PERIOD, phases)
+            assert hold_context.get_discrete_state(0).value()[0] == previous[0], k
     assert simulator.get_context().get_time() == pytest.approx(0.03)
+    off_ticks = [t for t in stops if abs(t / PERIOD - round(t / PERIOD)) > 1e-6]
+    assert off_ticks == pytest.approx([0.0095, 0.0195])
 
 
 # The per-tick change a ramp allows a foot's desired vertical force: the

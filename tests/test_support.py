@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ZeroOrderHold
 
 from hyon.sim.run import run
 from systems.allocation.allocator import Allocator
-from systems.support_schedule import SupportPhase, phase_values
+from systems.support_schedule import SupportPhase, SupportSchedule, phase_values
 from systems.torque_mapping import null_space_torques
 from tests.conftest import SCENARIOS, scenario
 
@@ -29,6 +32,44 @@ def test_phase_values_ramp_the_target_and_held_angles():
     assert angles == pytest.approx([0.3, 0.2])
     _, weights, _, angles = phase_values(5.0, [both, left])
     assert weights == pytest.approx(LEFT / 4) and angles == pytest.approx([0.5, 0.2])
+
+
+def test_the_schedule_sets_each_tick_before_it():
+    """At each control tick a publish (after AdvanceTo) and a discrete update
+    there (a ZeroOrderHold) read the values of that tick; during the ramp the
+    simulator stops at the ticks alone, and half a tick before each phase."""
+    period = 2e-3
+    both = SupportPhase(0.0, np.ones(8), np.ones(8), np.zeros(2), np.array([0.1, 0.2]))
+    left = SupportPhase(0.011, LEFT, LEFT, np.array([1.0, 0.0]), np.array([0.5, 0.2]),
+                        ramp=0.02)
+    builder = DiagramBuilder()
+    support = builder.AddSystem(SupportSchedule([both, left], period))
+    hold = builder.AddSystem(ZeroOrderHold(period, 8))
+    builder.Connect(support.get_com_target_weights_output_port(), hold.get_input_port())
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    stops = []
+
+    def note_stop(root_context) -> EventStatus:
+        stops.append(root_context.get_time())
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(note_stop)
+    simulator.Initialize()
+    for k in range(25):
+        simulator.AdvanceTo(k * period)
+        _, weights, _, angles = phase_values(k * period, [both, left])
+        support_context = support.GetMyContextFromRoot(context)
+        assert support.get_com_target_weights_output_port().Eval(
+            support_context).tolist() == weights.tolist(), k
+        assert support.get_held_angles_output_port().Eval(
+            support_context).tolist() == angles.tolist(), k
+        if k > 0:  # what the hold sampled at the tick before
+            _, previous, _, _ = phase_values((k - 1) * period, [both, left])
+            assert hold.GetMyContextFromRoot(context).get_discrete_state(
+                0).value().tolist() == previous.tolist(), k
+    off_ticks = [t for t in stops if abs(t / period - round(t / period)) > 1e-6]
+    assert off_ticks == pytest.approx([0.011])
 
 
 def allocator_forces(allocator, active, cop=(0.04, 0.05)):

@@ -20,7 +20,9 @@ side in one vector (a C++ ``Multiplexer``, ``MeasurementLogs.rows``),
 - ``torque``: the torque servo's ``torque``, the torque delivered to the plant;
 - ``push_force``: the ``pushes`` system's current force of each scheduled push;
 - ``com_target_weights``: the support schedule's weights of the balancer's
-  target, the preset contact points;
+  target, the preset contact points, as they stand at the sample: at a
+  control tick, that tick's (during a ramp, between two ticks, the next
+  tick's);
 - ``desired_moment``: the controller's desired moment N, held likewise
   (zero without the trunk term);
 - ``allocation_status`` and ``faults``: the allocator's status and the

@@ -113,11 +113,10 @@ class ShareRamps(LeafSystem):
 
     The shares' values and which are held are discrete state, set at
     initialisation, half a tick before the first tick of each phase and,
-    during a ramp, before each tick, to the values at that tick (a ramp's
-    tick that changes nothing does nothing, so the readers' digests stay
-    valid);
-    ``load_share`` is a state output port, ``active_contacts`` depends on
-    the input and that state only."""
+    during a ramp, at each tick to the values of the next one, as the
+    support schedule sets its own (``declare_ramp_ticks``); ``load_share``
+    is a state output port, ``active_contacts`` depends on the input and
+    that state only."""
 
     def __init__(self, num_contacts: int, points: Sequence[Sequence[int]],
                  schedule: ShareSchedule, period: float):
@@ -139,22 +138,25 @@ class ShareRamps(LeafSystem):
                                      {self._support.ticket(), self.xd_ticket()})
         self.DeclareStateOutputPort("load_share", self._share)
         self.DeclareInitializationUnrestrictedUpdateEvent(
-            lambda context, state: self._set(context, state, context.get_time()))
+            lambda context, state: self._set(context, state.get_mutable_discrete_state(),
+                                             context.get_time()))
         declare_events_at(self, schedule.starts,
-                          lambda state, t: self._write(state, *ramped_shares(t, schedule)),
+                          lambda state, t: self._write(state.get_mutable_discrete_state(),
+                                                       *ramped_shares(t, schedule)),
                           period)
         declare_ramp_ticks(self, schedule.ramp_windows(period), self._set, period)
 
-    def _write(self, state, share: np.ndarray, held: np.ndarray) -> None:
-        state.get_mutable_discrete_state(self._share).SetFromVector(share)
-        state.get_mutable_discrete_state(self._held).SetFromVector(held)
+    def _write(self, values, share: np.ndarray, held: np.ndarray) -> None:
+        """``share`` and ``held`` into ``values`` (this system's DiscreteValues)."""
+        values.get_mutable_vector(self._share).SetFromVector(share)
+        values.get_mutable_vector(self._held).SetFromVector(held)
 
-    def _set(self, context, state, t: float) -> EventStatus:
+    def _set(self, context, values, t: float) -> EventStatus:
         share, held = ramped_shares(t, self._schedule)
         if (np.array_equal(share, context.get_discrete_state(self._share).value())
                 and np.array_equal(held, context.get_discrete_state(self._held).value())):
             return EventStatus.DidNothing()
-        self._write(state, share, held)
+        self._write(values, share, held)
         return EventStatus.Succeeded()
 
     def _active(self, context, output: BasicVector) -> None:
