@@ -95,16 +95,19 @@ class SupportSchedule(LeafSystem):
             index = self.DeclareDiscreteState(np.asarray(value, dtype=float))
             self.DeclareStateOutputPort(name, index)
             self._indices.append(index)
-        self.DeclareInitializationUnrestrictedUpdateEvent(
-            lambda context, state: self._update(state.get_mutable_discrete_state(),
-                                                context.get_time()))
-        declare_events_at(self, [p.start for p in self._phases],
-                          lambda state, t: self._update(state.get_mutable_discrete_state(), t),
-                          period)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        declare_events_at(self, [p.start for p in self._phases], self._set_at, period)
         # up to the first tick after each ramp's end, when it reaches its end value
         declare_ramp_ticks(self, [(p.start, p.start + p.ramp + period)
                                   for k, p in enumerate(self._phases) if k > 0 and p.ramp > 0.0],
                            self._ramp_tick, period)
+
+    def _initialize(self, context, state) -> None:
+        self._set_at(state, context.get_time())
+
+    def _set_at(self, state, t: float) -> None:
+        """The values at t into ``state`` (an unrestricted update's)."""
+        self._update(state.get_mutable_discrete_state(), t)
 
     def _update(self, values, t: float) -> None:
         """The values at t into ``values`` (this system's DiscreteValues)."""

@@ -26,7 +26,6 @@ from systems.leaf_utils import (
     Digest,
     SplitStage,
     all_finite,
-    declare_cached,
     declare_signals_output,
 )
 
