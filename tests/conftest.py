@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from pydrake.systems.framework import EventStatus
 
 from hyon.cli import main
 from hyon.measure.logs import RunLog, read_log
@@ -80,3 +81,15 @@ def fixed(system, **inputs):
 def out(system, context, name):
     """The output port ``name`` of ``system``, evaluated."""
     return system.GetOutputPort(name).Eval(context)
+
+
+def noting_stops(simulator) -> list[float]:
+    """The times ``simulator`` stops at from now on (its monitor notes each)."""
+    stops: list[float] = []
+
+    def note_stop(root_context) -> EventStatus:
+        stops.append(root_context.get_time())
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(note_stop)
+    return stops

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
 
 from systems.contacts.share_ramps import (
@@ -17,7 +17,7 @@ from systems.contacts.share_ramps import (
     ramped_shares,
     share_levels,
 )
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import SCENARIOS, noting_stops, scenario
 
 SHARE = 0.2
 PERIOD = 1e-3  # lean_on_table.yaml's control tick
@@ -101,13 +101,7 @@ def test_the_system_sets_each_tick_before_it():
     hold_context = hold.GetMyContextFromRoot(context)
     ramps.get_support_active_contacts_input_port().FixValue(
         ramps_context, [1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
-    stops = []
-
-    def note_stop(root_context) -> EventStatus:
-        stops.append(root_context.get_time())
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(note_stop)
+    stops = noting_stops(simulator)
     simulator.Initialize()
     for k in range(31):
         t_k = k * PERIOD

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
 
 from hyon.sim.run import run
 from systems.allocation.allocator import Allocator
 from systems.support_schedule import SupportPhase, SupportSchedule, phase_values
 from systems.torque_mapping import null_space_torques
-from tests.conftest import SCENARIOS, scenario
+from tests.conftest import SCENARIOS, noting_stops, scenario
 
 MASS_G = 93.7 * 9.81
 FEET = np.array([[x, y, 0.0] for y0 in (0.1, -0.1) for x in (0.15, -0.07)
@@ -48,13 +48,7 @@ def test_the_schedule_sets_each_tick_before_it():
     builder.Connect(support.get_com_target_weights_output_port(), hold.get_input_port())
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
-    stops = []
-
-    def note_stop(root_context) -> EventStatus:
-        stops.append(root_context.get_time())
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(note_stop)
+    stops = noting_stops(simulator)
     simulator.Initialize()
     for k in range(25):
         simulator.AdvanceTo(k * period)
