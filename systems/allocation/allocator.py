@@ -132,7 +132,6 @@ class AllocatorLaw(LeafSystem):
             if not period > 0.0:
                 raise ValueError("the allocator's period must be positive")
             self._faces = self.DeclareVectorInputPort("last_active_faces", alpha * _FACES)
-        self.period = period if self._faces is not None else None
         # The active set and its share of the settings change with the support
         # phase only, not every tick.
         self._settings = Digest(self, "active_settings", self.active_settings(np.ones(alpha)),
@@ -276,9 +275,9 @@ class Allocator(SplitStage):
                            dynamic_shares, period)
         outputs = {"contact_forces": 3 * num_contacts, "allocation_status": 3, "fault": 1}
         held = {}
-        if law.period is not None:  # the faces of each tick held for the next
+        if law.HasInputPort("last_active_faces"):  # each tick's faces held for the next
             outputs["active_faces"] = num_contacts * _FACES
-            held["last_active_faces"] = ("active_faces", law.period)
+            held["last_active_faces"] = ("active_faces", period)
         super().__init__("allocator_law", law, outputs, held)
 
     def get_desired_gaf_input_port(self) -> InputPort:
