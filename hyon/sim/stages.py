@@ -9,6 +9,7 @@ order and wires what they make by the signals the catalogue names.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -80,10 +81,11 @@ class ControllerModel:
         c = self.scenario.controller
         return not (c.support_schedule or c.stepping.enabled or self.dynamic_shares)
 
-    @property
+    @cached_property
     def pyramids(self) -> tuple[Pyramids, np.ndarray | None]:
         """Each point's normal and friction pyramid, and which points are feet
-        on the ground (None: all of them, the controller as without faces)."""
+        on the ground (None: all of them, the controller as without faces),
+        computed once for the stages that read them."""
         pyramids, ground = contact_pyramids(self.scenario, self.robot)
         return pyramids, (None if ground.all() else ground)
 
@@ -198,7 +200,7 @@ def reach(m: ControllerModel, built: Built) -> Reach:
     c = m.scenario.controller
     r = c.reach
     points = reach_points(m)
-    pyramids, _ = contact_pyramids(m.scenario, m.robot)
+    pyramids = m.pyramids[0]
     share = m.scenario.robot.contacts[m.robot.contact_labels.index(r.contact)].face.share
     settings = ReachSettings(np.array(r.point), pyramids.n_W[points[0]], r.max_force,
                              r.clearance, tolerance=r.tolerance,
