@@ -46,11 +46,15 @@ def balancer_user_force(
     mass: float,
     kp: float,
     kd: float,
+    scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
 ) -> np.ndarray:
-    """f_u = m (K_P e + K_D edot), f_uz = 0 (D.7, D.8; sign as in the module doc)."""
+    """f_u = m (K_P e + K_D edot), f_uz = 0 (D.7, D.8; sign as in the module doc),
+    K_P = kp diag(scale[:2]) and K_D = kd diag(scale[2:]) on the world x, y."""
     (cx, cy, *_), (vx, vy, *_) = p_WCm.tolist(), v_WCm.tolist()
     tx, ty, *_ = p_target_xy.tolist()
-    return np.array([mass * (kp * (cx - tx) + kd * vx), mass * (kp * (cy - ty) + kd * vy), 0.0])
+    sp_x, sp_y, sd_x, sd_y = scale
+    return np.array([mass * (kp * sp_x * (cx - tx) + kd * sd_x * vx),
+                     mass * (kp * sp_y * (cy - ty) + kd * sd_y * vy), 0.0])
 
 
 class TargetWeights(NamedTuple):
@@ -63,12 +67,15 @@ class TargetWeights(NamedTuple):
 class BalancerLaw(LeafSystem):
     """The balancer's law: inputs as ``Balancer``'s; output ``signals`` =
     [f_u (3); fault (1)]. The gains are numeric parameters [K_P (1/s^2),
-    K_D (1/s)] of the Context, so they can be changed while running."""
+    K_D (1/s)] of the Context, so they can be changed while running; their
+    factors per world axis, ``scale`` (kp's x, y; kd's x, y), are fixed."""
 
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
-                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None):
+                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None,
+                 scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)):
         super().__init__()
         self._mass = float(mass)
+        self._scale = tuple(float(x) for x in scale)
         # p_TO: the CoM target moved off the target points' centroid (world x, y).
         self._offset = None if target_offset is None or not np.any(target_offset) else \
             np.append(np.asarray(target_offset, dtype=float)[:2], 0.0)
@@ -104,7 +111,8 @@ class BalancerLaw(LeafSystem):
         p_target = target.weights.dot(p_WS.reshape(-1, 3))
         if self._offset is not None:
             p_target = p_target + self._offset
-        f_x, f_y, f_z = balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd)
+        f_x, f_y, f_z = balancer_user_force(p_WCm, v_WCm, p_target, self._mass, kp, kd,
+                                            self._scale)
         return np.array([f_x, f_y, f_z, 0.0])
 
 
@@ -121,12 +129,14 @@ class Balancer(GainStage):
     contact on a scene face does not move it (the CoP clamp's polygon is the
     feet's too). ``target_offset`` (x, y; world) moves the target off that
     centroid, e.g. past the toes while a hand on a table carries a share
-    (the CoP clamp's region then reaches there: systems.contacts.region_clamp)."""
+    (the CoP clamp's region then reaches there: systems.contacts.region_clamp).
+    ``scale`` (kp's x, y; kd's x, y) scales the gains per world axis."""
 
     def __init__(self, mass: float, num_contacts: int, kp: float, kd: float,
-                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None):
+                 ground: np.ndarray | None = None, target_offset: np.ndarray | None = None,
+                 scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)):
         super().__init__("balancer_law",
-                         BalancerLaw(mass, num_contacts, kp, kd, ground, target_offset),
+                         BalancerLaw(mass, num_contacts, kp, kd, ground, target_offset, scale),
                          {"user_force": 3, "fault": 1})
 
     def get_com_position_input_port(self) -> InputPort:

@@ -21,6 +21,13 @@ class BalancerConfig:
 
     kp: float = nonnegative(50.0, 1.0e4, "1/s^2")
     kd: float = nonnegative(10.0, 1.0e3, "1/s")
+    # kp's and kd's factors on the CoM's world x and y (K_P = kp diag(kp_scale),
+    # K_D = kd diag(kd_scale)): a foot long fore and aft and a stance wide
+    # sideways want different ones.
+    kp_scale: list[float] = ranged(low=0.0, high=100.0, lengths=(2,),
+                                   factory=lambda: [1.0, 1.0])
+    kd_scale: list[float] = ranged(low=0.0, high=100.0, lengths=(2,),
+                                   factory=lambda: [1.0, 1.0])
     # The CoM target moved off the target points' centre by this (world x, y)
     # [m]: past the feet while a hand on a face carries a share.
     target_offset: list[float] = vector(lambda: [0.0, 0.0], 2, 10.0, "m")

@@ -107,7 +107,8 @@ def _mass_and_contacts(built: Built) -> tuple[float, int]:
 def balancer(m: ControllerModel, built: Built) -> Balancer:
     c = m.scenario.controller.balancer
     return Balancer(*_mass_and_contacts(built), c.kp, c.kd, ground=m.pyramids[1],
-                    target_offset=np.array(c.target_offset))
+                    target_offset=np.array(c.target_offset),
+                    scale=(*c.kp_scale, *c.kd_scale))
 
 
 def trunk_orientation(m: ControllerModel, built: Built) -> TrunkOrientation:
