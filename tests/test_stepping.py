@@ -359,11 +359,11 @@ def test_pushes_of_80_percent_of_the_bound_never_step():
 
 @NEEDS_ROBOTS
 def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
-    """g1_step_push.yaml: 12.75 N s forward, 1.2 times the 10.625 N s the G1
-    holds without a step (it falls at 10.94 N s, docs/sweeps.md)."""
+    """g1_step_push.yaml: 13.8 N s forward, 1.2 times the 11.5 N s the G1
+    holds without a step (it falls at 11.5625 N s, docs/sweeps.md)."""
     robots = SCENARIOS / "robots"
-    assert not _pushed("g1.yaml", 10.625, 0.0, False, robots)["fell"]
-    assert _pushed("g1.yaml", 10.9375, 0.0, False, robots)["fell"]
+    assert not _pushed("g1.yaml", 11.5, 0.0, False, robots)["fell"]
+    assert _pushed("g1.yaml", 11.5625, 0.0, False, robots)["fell"]
     runs = {}
     for on in (False, True):
         text = f"{{controller: {{stepping: {{enabled: {str(on).lower()}}}}}}}"
@@ -374,7 +374,7 @@ def test_g1_recovers_1_2_times_its_stepping_off_limit_with_one_step():
     assert not report["fell"]
     (step,) = report["steps"]
     push = load_scenario(robots / "g1_step_push.yaml").pushes[0]
-    assert push.force[0] * push.duration == pytest.approx(1.2 * 10.625)
+    assert push.force[0] * push.duration == pytest.approx(1.2 * 11.5)
     assert step["capturable"] and step["landing_xy_m"][0] > 0.15  # ahead of the toes (0.148 m)
     assert step["tilt_deg"] < 2.0
     assert report["sim_time_s"] - step["touchdown_time_s"] >= 2.0

@@ -1,7 +1,7 @@
 # The Unitree G1 (29 joints, 33.3 kg) exactly as example-robot-data 6.0.0
-# installs it (pip install 'hyon[robots]'), standing 5 s on both feet under
-# the controller's defaults. Its soles are four collision spheres each, so
-# the contact points come from the model. A sideways push: g1_push.yaml.
+# installs it (pip install 'hyon[robots]'), standing 5 s on both feet. Its
+# soles are four collision spheres each, so the contact points come from the
+# model. A sideways push: g1_push.yaml.
 duration: 5.0
 robot:
   model: package://example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf
@@ -46,6 +46,21 @@ robot:
                right_wrist_pitch_joint, right_wrist_yaw_joint]
       damping: 0.2
       posture_stiffness: 5.0
+controller:
+  # Its feet reach 0.085 m fore and aft of the CoM: the ankles alone stop
+  # about m omega d = 10.6 N s there. Fore and aft the balancer's gains are
+  # twenty times the paper's: K_D = 200 1/s asks for the CoP at the toe or
+  # the heel (0.08 m off) from 6 mm/s of CoM speed, where kd = 10 asks for it
+  # from 112 mm/s, and K_P = 1000 1/s^2 keeps the CoM's return to the target
+  # at a time constant of 0.2 s (kp = 50 with that damping: 4 s). Sideways,
+  # where the stance is wide, such damping tilts the feet (7.4 deg on a
+  # 10 N s push with kd = 96 on both axes): there the gains stay the paper's.
+  # Pushed at the pelvis, 0.1 s, both feet down, it recovers 11.5 N s forward
+  # and backward and 16.5 sideways, where the paper's gains on both axes and
+  # a 0.01 m CoP margin recover 10.75, 10.75 and 16.25 (docs/actuators.md,
+  # "Pushes the G1 recovers").
+  balancer: {kp: 50.0, kd: 10.0, kp_scale: [20.0, 1.0], kd_scale: [20.0, 1.0]}
+  cop_margin: 0.005
 plot:
   axis: y
   base_angle: roll
