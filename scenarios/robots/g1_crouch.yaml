@@ -5,9 +5,10 @@
 # and with it the push the ankles alone can stop, m omega d: 11.31 N s fore
 # and aft (d = 0.085 m, CoM to toe or heel) against 10.63 N s, 19.41 N s
 # sideways against 18.24 N s. Pushed at the pelvis for 0.1 s with both feet
-# down it recovers 11.75 N s forward, 12.25 N s backward and 17.75 N s
-# sideways (12.0, 12.25, 18.0 with an ideal servo), where g1.yaml recovers
-# 10.75, 10.75 and 16.25 (docs/actuators.md, "Pushes the G1 recovers").
+# down, with g1.yaml's balancer gains, it recovers 12.5 N s forward, 13.0 N s
+# backward and 18.0 N s sideways (12.75, 13.0, 18.0 with an ideal servo),
+# where g1.yaml recovers 11.5, 11.5 and 16.0 (docs/actuators.md, "Pushes the
+# G1 recovers").
 base_scenario: g1.yaml
 robot:
   initial_posture:
