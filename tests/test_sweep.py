@@ -63,7 +63,7 @@ BAD_SPECS = [
      "derived: {b: \"__import__('os')\"}", ["derived.b", "functions"]),
     (f"scenario: {STAND}\nsearch: {{name: j, lo: 5, hi: 1, tolerance: 1}}", ["lo < hi"]),
     (f"scenario: {STAND}\naxes: [{{name: a, key: controller.balancer.kpp, values: [1]}}]",
-     ["axes[0].key", "controller.balancer.kpp", "kd, kp"]),
+     ["axes[0].key", "controller.balancer.kpp", "kd, kd_scale, kp, kp_scale"]),
     (f"scenario: {STAND}\naxes: [{{name: a, values: [-1]}}]\ntemplate: 'duration: ${{a}}'",
      ["run a=-1", "duration", "positive"]),
     (f"scenario: {STAND}\naxes: [{{name: a, values: [1]}}]\ntemplate: 'durration: ${{a}}'",
