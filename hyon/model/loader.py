@@ -47,7 +47,7 @@ from hyon.model.checks.standing import (
     static_torques,
 )
 from hyon.model.feet import check_distinct_points, fill_sole_points, sole_points
-from hyon.model.joints import actuate_joints, weld_joints
+from hyon.model.joints import actuate_joints, group_effort_limits, weld_joints
 from hyon.model.notes import hold_notes
 from hyon.model.packages import (
     DIST_SCHEME,
@@ -301,7 +301,6 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     tau_max = np.array([a.effort_limit() for a in actuators])  # hyon.model.joints set them
     qdot_max = np.full(n, np.inf)
     index = {name: i for i, name in enumerate(joint_names)}
-    limited = set()  # the joints whose effort limit the scenario sets (hyon.model.joints)
     for group in robot.joint_groups.values():  # actuated (names.check_actuated_names)
         for name in group.joints:
             i = index[name]
@@ -309,8 +308,6 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
             stiffness[i] = group.posture_stiffness
             cylinder = group.actuator
             lever = cylinder.piston_area * cylinder.moment_arm  # [m^3]
-            if lever > 0.0 or group.effort_limit > 0.0:
-                limited.add(name)
             if lever > 0.0:
                 tau_max[i] = supply_pressure * lever
                 if cylinder.valve_flow > 0.0:
@@ -333,6 +330,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
                                                                  strict=True)
                     for i, p in enumerate(c.points)]
     check_posture_limits(plant, robot, joint_names, instance, where)
+    limited = frozenset(group_effort_limits(robot))  # the scenario's (hyon.model.joints)
     context = plant.CreateDefaultContext()
     check_mass_matrix(plant, context, instance, where)
     if controller is not None:
@@ -348,7 +346,7 @@ def finalize_robot(plant: MultibodyPlant, robot: Robot, instance, where: str,
     return RobotInfo(instance, joint_names, contact_sets, labels, point_labels, q0,
                      damping, stiffness, tau_max, qdot_max, friction, velocity_indices,
                      position_indices, hold_kp, hold_kd,
-                     tuple(c.face is not None for c in robot.contacts), frozenset(limited))
+                     tuple(c.face is not None for c in robot.contacts), limited)
 
 
 # A body origin this far below the ground the contact points stand on means
