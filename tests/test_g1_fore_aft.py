@@ -1,6 +1,7 @@
 """The G1 stops 11.5 N s forward and backward at the pelvis with its ankles
 alone, both feet down, under the ideal and the 50 Hz servo: g1.yaml with its
-fore-aft CoM damping (controller.balancer.kd_scale, docs/actuators.md), and
+fore-aft balancer gains (controller.balancer.kp_scale and kd_scale,
+docs/actuators.md), and
 the crouched g1_crouch.yaml (knees bent 1.2 rad, its CoM 0.617 m above the
 soles). The ankle-strategy bound m omega d is 10.6 N s for g1.yaml's stance,
 11.3 N s crouched; with the paper's scalar kd = 10 and the 0.01 m CoP margin
